@@ -1,0 +1,38 @@
+# Two commands do all the set-up on a fresh machine with Python 3.11:
+#   make run    the main job        make test    the test suite
+# Both depend on `make venv`, which builds .venv/ once and reinstalls the package when a
+# source file changed. The package is installed as a wheel (not editable), so .venv is a
+# ROS-style prefix: lib/friction_servo_ros/<exe>, share/friction_servo_ros/, the ament index.
+
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(VENV)/bin
+SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
+	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' \) 2>/dev/null)
+
+.PHONY: venv run test bench clean
+
+venv: $(VENV)/.installed
+
+$(VENV)/.requirements: requirements.txt
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	touch $@
+
+$(VENV)/.installed: $(VENV)/.requirements $(SOURCES)
+	rm -rf build
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
+		--force-reinstall .
+	touch $@
+
+run: venv
+	$(BIN)/study --offline
+
+test: venv
+	$(BIN)/pytest -q test
+
+bench: venv
+	$(BIN)/python test/benchmark_core.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,6 @@
+# Section 4.2, case 2: S = [sgn(x'), x'], P = [fC, fv]; k1 = 10, Gamma = diag(0.1).
+controller:
+  ros__parameters:
+    regressor: case2
+    k1: 10.0
+    gamma: [0.1]

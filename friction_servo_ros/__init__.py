@@ -1,0 +1,1 @@
+"""Adaptive friction compensation of a servo axis (Ge, Lee & Ren 2001) on ROS 2."""

@@ -1,0 +1,1 @@
+"""Command-line entry points that run studies and experiments on top of the other layers."""

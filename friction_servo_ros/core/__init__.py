@@ -1,0 +1,1 @@
+"""The algorithms, free of ROS: friction models, plant, references, regressors, the law, the loop."""

@@ -1,0 +1,94 @@
+"""The offline closed loop: plant, reference and sampled controller in one process.
+
+Per sample k: measure x(t_k), evaluate the law at t_k, hold u_k over [t_k, t_k + T] while the
+plant takes its sub-steps. The lockstep ROS loop runs the very same kernels in the same order.
+Every array of a ``Run`` has time first and the batch second, so a sweep of B gain sets and a
+single configuration (B = 1) are one code path.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .controller import E, OUTPUTS, ROBUST_TERMS, U, ControllerConfig, law_step
+from .jit import kernel, prange
+from .plant import PlantConfig, ServoPlant, advance_axis
+from .regressors import Regressor
+
+DEFAULT_RATE = 1000.0       # Hz: control rate, one plant command per period
+DIVERGENCE_LIMIT = 10.0     # m: a tracking error beyond this counts as a diverged loop
+
+
+@dataclass
+class Run:
+    t: np.ndarray             # (K,) sample times
+    xd: np.ndarray            # (K,) reference position, velocity, acceleration
+    vd: np.ndarray
+    ad: np.ndarray
+    x: np.ndarray             # (K, B) measured position and velocity
+    v: np.ndarray
+    friction: np.ndarray      # (K, B) true friction force of the plant at t_k
+    law: np.ndarray           # (K, B, len(OUTPUTS)) every term of the law, see controller.OUTPUTS
+    theta: np.ndarray         # (K, B, n) estimates [m^; P^] after the update of sample k
+    diverged: np.ndarray      # (B,) bool
+    labels: tuple[str, ...]   # names of theta's entries
+
+    def __getattr__(self, name):
+        """``run.e``, ``run.u``, ``run.u_friction``... : one column of ``law``, shape (K, B)."""
+        if name in OUTPUTS:
+            return self.law[:, :, OUTPUTS.index(name)]
+        raise AttributeError(name)
+
+
+@kernel(parallel=True)
+def _loop(xd, vd, ad, period, noise, disturbance, code, m, coefficients, band, breakaway, lam, k1,
+          ki, k2, robust, eps_r, sigma, u_max, gamma, theta, terms, centres, width_sq, regressor_band,
+          x_out, v_out, friction_out, law_out, theta_out, diverged):
+    steps, batch = x_out.shape
+    h = period / disturbance.shape[1]
+    for b in prange(batch):   # the entries of a batch are independent loops
+        x = v = z = friction = integral = 0.0
+        phi = np.zeros(theta.shape[1])
+        for k in range(steps):
+            xm = x + noise[k, b, 0]
+            vm = v + noise[k, b, 1]
+            x_out[k, b], v_out[k, b], friction_out[k, b] = xm, vm, friction
+            integral = law_step(xm, vm, xd[k], vd[k], ad[k], period, lam, k1[b], ki, k2, robust,
+                                eps_r, sigma, u_max, gamma[b], theta[b], integral, terms, centres,
+                                width_sq, regressor_band, phi, law_out[k, b])
+            # A diverged loop is switched off rather than integrated to overflow, so the rest of
+            # a batch goes on and every number stays finite.
+            if not abs(law_out[k, b, E]) < DIVERGENCE_LIMIT:
+                diverged[b] = True
+            if diverged[b]:
+                law_out[k, b, U] = 0.0
+            theta_out[k, b] = theta[b]
+            x, v, z, friction = advance_axis(code, x, v, z, law_out[k, b, U], disturbance[k], h, m,
+                                             coefficients, band, breakaway)
+
+
+def simulate(plant_config: PlantConfig, controller_config: ControllerConfig, regressor: Regressor,
+             reference, duration: float, rate: float = DEFAULT_RATE, batch: int = 1) -> Run:
+    """Run the sampled loop for ``duration`` s from rest at x = 0, for B gain sets at once."""
+    if not rate > 0 or not duration > 0:
+        raise ValueError(f"rate and duration must be > 0, got rate={rate}, duration={duration}")
+    period = 1.0 / rate
+    steps = int(round(duration * rate))
+    t = np.arange(steps) * period
+    xd, vd, ad = (np.ascontiguousarray(np.broadcast_to(a, t.shape), dtype=float) for a in reference(t))
+    plant = ServoPlant(plant_config, batch=batch)
+    disturbance = plant.disturbance_samples(t, period)
+    noise = plant_config.noise.source()((steps, batch))
+    k1, gamma, theta = controller_config.batch_arrays(regressor.size + 1, batch)
+    c = controller_config
+    x_out, v_out, friction_out = (np.empty((steps, batch)) for _ in range(3))
+    law_out = np.empty((steps, batch, len(OUTPUTS)))
+    theta_out = np.empty((steps, batch, regressor.size + 1))
+    diverged = np.zeros(batch, dtype=np.bool_)
+    _loop(xd, vd, ad, period, noise, disturbance, *plant.kernel_parameters, c.lambda_, k1, c.ki,
+          c.k2, ROBUST_TERMS.index(c.robust), c.eps_r, c.sigma, c.u_max, gamma, theta,
+          regressor.codes, regressor.centres, regressor.width_sq, regressor.zero_velocity_band,
+          x_out, v_out, friction_out, law_out, theta_out, diverged)
+    return Run(t=t, xd=xd, vd=vd, ad=ad, x=x_out, v=v_out, friction=friction_out, law=law_out,
+               theta=theta_out, diverged=diverged, labels=("m",) + regressor.labels)

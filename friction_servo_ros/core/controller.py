@@ -1,0 +1,145 @@
+"""The unified adaptive law of Ge, Lee & Ren (2001), sampled at the control rate.
+
+    e = xd - x,  r = e' + lambda e,  x''r = x''d + lambda e'                      (26)-(29)
+    u = m^ x''r + S^T P^ + k1 r + ur + ki * integral(r)                           (30)
+    theta^' = Gamma phi r - sigma theta^,  theta^ = [m^; P^],  phi = [x''r; S]    (33), (42)
+
+Discretisation. Each sample first integrates the estimate over the period with the present phi
+and r, then computes u with the *updated* estimate. The textbook order, u from the previous
+sample's estimate, puts a one-sample delay into the loop that adaptation and mass form. That
+loop is an oscillator whose squared frequency is phi^T Gamma phi / m; with the paper's RBF gains
+(100 nodes near 1, Gamma = 100) and the initial x''r = lambda e'(0) = 50 pi it lies far above
+the sample rate, and the delayed update diverges within milliseconds at 1 kHz. Updating first is
+the semi-implicit (symplectic) Euler step of that oscillator, which adds no energy to it as
+long as its frequency times the period stays well below 2. The paper's model cases meet that at 1 kHz; its RBF case starts at
+omega T = 1.6 at 1 kHz and diverges there too, and is bounded and within 20 % of the continuous
+loop from 3 kHz on, so its configuration runs at 5 kHz (omega T = 0.3). The scheme converges to
+the continuous law as the period shrinks; the test oracle checks both.
+
+Every gain may differ per batch entry, so a grid of gains runs as one loop.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .jit import kernel
+from .regressors import Regressor, evaluate
+
+ROBUST_TERMS = ("none", "sgn", "tanh", "saturation")   # ur of (30), (38)-(41)
+NONE, SGN, TANH, SATURATION = range(len(ROBUST_TERMS))
+
+# What one sample of the law reports, in this column order.
+OUTPUTS = ("u", "e", "e_dot", "r", "xr_ddot", "u_mass", "u_friction", "u_feedback", "u_robust",
+           "u_integral")
+U, E, E_DOT, R, XR_DDOT, U_MASS, U_FRICTION, U_FEEDBACK, U_ROBUST, U_INTEGRAL = range(len(OUTPUTS))
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains of (30), (33), (42). ``k1`` may be an array over the batch, ``gamma`` (B, n) or (n,)."""
+
+    lambda_: float = 50.0           # lambda of (26), section 4
+    k1: float | np.ndarray = 10.0   # feedback gain of (30)
+    ki: float = 0.0                 # integral gain of (30); section 4 uses 0
+    k2: float = 0.0                 # robust gain of (30); section 4 uses 0, Theorem 1 asks >= b_d
+    robust: str = "tanh"            # ur: k2 sgn(r), k2 tanh(r / eps_r) (38)-(41), or k2 sat(r / eps_r)
+    eps_r: float = 0.01             # boundary-layer width of the tanh and saturation terms
+    gamma: float | np.ndarray = 0.0  # diag(Gamma) over [m^; P^], one value or one per entry
+    sigma: float = 0.0              # sigma-modification of (42); 0 gives (33)
+    theta0: float | np.ndarray = 0.0  # theta^(0); section 4 starts from 0
+    u_max: float = 0.0              # output limit |u| <= u_max; 0 means none
+
+    def __post_init__(self):
+        if self.robust not in ROBUST_TERMS:
+            raise ValueError(f"unknown robust term {self.robust!r}; choose one of {', '.join(ROBUST_TERMS)}")
+        checks = {"lambda > 0": self.lambda_ > 0, "eps_r > 0": self.eps_r > 0,
+                  "ki >= 0": self.ki >= 0, "k2 >= 0": self.k2 >= 0, "sigma >= 0": self.sigma >= 0,
+                  "u_max >= 0": self.u_max >= 0, "k1 >= 0": np.all(np.asarray(self.k1) >= 0),
+                  "gamma >= 0": np.all(np.asarray(self.gamma) >= 0)}
+        bad = [rule for rule, ok in checks.items() if not ok]
+        if bad:
+            raise ValueError(f"controller gains out of range: need {', '.join(bad)}")
+
+    def batch_arrays(self, size: int, batch: int):
+        """k1 (B,), gamma (B, n) and theta0 (B, n) for an estimate of ``size`` entries."""
+        def shaped(value, name, shape):
+            a = np.asarray(value, dtype=float)
+            if a.ndim >= 1 and a.shape[-1] not in (1, shape[-1]):
+                raise ValueError(f"{name} has {a.shape[-1]} entries; the estimate [m^; P^] has "
+                                 f"{shape[-1]} (1 + {shape[-1] - 1} regressor terms)")
+            return np.array(np.broadcast_to(a, shape), dtype=float)  # a writable copy
+        return (shaped(self.k1, "k1", (batch,)), shaped(self.gamma, "gamma", (batch, size)),
+                shaped(self.theta0, "theta0", (batch, size)))
+
+
+@kernel
+def law_step(x, v, xd, vd, ad, period, lam, k1, ki, k2, robust, eps_r, sigma, u_max, gamma, theta,
+             integral, terms, centres, width_sq, band, phi, out):
+    """One sample of (30) with (33)/(42) for one axis; updates theta in place, returns the integral."""
+    e = xd - x
+    e_dot = vd - v
+    r = e_dot + lam * e
+    xr_ddot = ad + lam * e_dot
+    phi[0] = xr_ddot
+    evaluate(terms, centres, width_sq, band, x, v, phi[1:])
+    for j in range(theta.size):
+        theta[j] += period * (gamma[j] * phi[j] * r - sigma * theta[j])
+    integral += period * r
+    u_friction = 0.0
+    for j in range(1, theta.size):
+        u_friction += phi[j] * theta[j]
+    if robust == SGN:
+        u_robust = k2 * (1.0 if r > 0.0 else (-1.0 if r < 0.0 else 0.0))
+    elif robust == TANH:
+        u_robust = k2 * math.tanh(r / eps_r)
+    elif robust == SATURATION:
+        u_robust = k2 * min(1.0, max(-1.0, r / eps_r))
+    else:
+        u_robust = 0.0
+    out[E], out[E_DOT], out[R], out[XR_DDOT] = e, e_dot, r, xr_ddot
+    out[U_MASS], out[U_FRICTION], out[U_FEEDBACK] = theta[0] * xr_ddot, u_friction, k1 * r
+    out[U_ROBUST], out[U_INTEGRAL] = u_robust, ki * integral
+    u = out[U_MASS] + u_friction + out[U_FEEDBACK] + u_robust + out[U_INTEGRAL]
+    if u_max > 0.0:
+        u = min(u_max, max(-u_max, u))
+    out[U] = u
+    return integral
+
+
+class AdaptiveController:
+    """The law (30) with (33)/(42) for a regressor S and a batch of B gain sets."""
+
+    def __init__(self, config: ControllerConfig, regressor: Regressor, batch: int = 1):
+        self.config = config
+        self.regressor = regressor
+        self.batch = batch
+        self.k1, self.gamma, self._theta0 = config.batch_arrays(regressor.size + 1, batch)
+        self._robust = ROBUST_TERMS.index(config.robust)
+        self._phi = np.zeros(regressor.size + 1)
+        self.reset()
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """Names of the entries of theta^: the mass, then one per regressor term."""
+        return ("m",) + self.regressor.labels
+
+    def reset(self) -> None:
+        """Estimates back to theta^(0), integral of r to zero."""
+        self.theta = self._theta0.copy()
+        self.integral = np.zeros(self.batch)
+
+    def update(self, x, v, xd: float, vd: float, ad: float, period: float) -> np.ndarray:
+        """One sample for every axis: returns (B, len(OUTPUTS)), column U being the command."""
+        c, s = self.config, self.regressor
+        x, v = np.broadcast_to(x, (self.batch,)), np.broadcast_to(v, (self.batch,))
+        out = np.empty((self.batch, len(OUTPUTS)))
+        for b in range(self.batch):
+            self.integral[b] = law_step(
+                float(x[b]), float(v[b]), xd, vd, ad, period, c.lambda_, self.k1[b], c.ki, c.k2,
+                self._robust, c.eps_r, c.sigma, c.u_max, self.gamma[b], self.theta[b],
+                self.integral[b], s.codes, s.centres, s.width_sq, s.zero_velocity_band, self._phi,
+                out[b])
+        return out

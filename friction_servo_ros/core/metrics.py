@@ -1,0 +1,31 @@
+"""Tracking metrics of a run, the columns of the study table (names kept stable)."""
+from __future__ import annotations
+
+import numpy as np
+
+LAST_WINDOW = 1.0   # s: the "last second" of a run, where the transient is over
+
+
+def tracking_metrics(t, e, u, theta, diverged=False) -> dict:
+    """rms_e, rms_e_last1s, max_abs_e_last1s, max_abs_u, theta_final, diverged for one axis.
+
+    t (K,), e (K,), u (K,), theta (K, n). Non-finite samples count as divergence.
+    """
+    t, e, u, theta = (np.asarray(a, dtype=float) for a in (t, e, u, theta))
+    if t.size == 0:
+        raise ValueError("no samples to compute metrics from")
+    last = t >= t[-1] - LAST_WINDOW + 0.5 * (t[1] - t[0] if t.size > 1 else 0.0)
+    finite = bool(np.all(np.isfinite(e)) and np.all(np.isfinite(u)))
+    return {
+        "rms_e": float(np.sqrt(np.mean(e ** 2))),
+        "rms_e_last1s": float(np.sqrt(np.mean(e[last] ** 2))),
+        "max_abs_e_last1s": float(np.max(np.abs(e[last]))),
+        "max_abs_u": float(np.max(np.abs(u))),
+        "theta_final": [float(x) for x in theta[-1]] if theta.size else [],
+        "diverged": bool(diverged) or not finite,
+    }
+
+
+def run_metrics(run, b: int = 0) -> dict:
+    """Metrics of entry b of a core ``Run``."""
+    return tracking_metrics(run.t, run.e[:, b], run.u[:, b], run.theta[:, b], run.diverged[b])

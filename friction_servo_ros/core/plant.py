@@ -1,0 +1,144 @@
+"""The servo axis m x'' + f(x, x') + d(t) = u of (1), advanced one control period at a time.
+
+LuGre's bristle state is very stiff (time constant g(x')/|x'|, about 1e-5 s at 0.3 m/s), so the
+LuGre axis takes backward-Euler sub-steps on (x', z) with a Newton solve each: L-stable, so any
+sub-step is stable and the stiff mode settles onto its quasi-steady state instead of ringing.
+Static models stick by Karnopp's rule: inside a small velocity band the axis holds still while
+the applied force stays below the breakaway force.
+
+State arrays have one entry per axis, so a batch of closed loops advances in one call.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .disturbance import Disturbance, MeasurementNoise
+from .friction import (DEFAULT_ZERO_VELOCITY_BAND, FC, FS, FV, LUGRE, SIGMA0, SIGMA1, VS,
+                       FrictionCoefficients, breakaway_force, kinetic_friction, model_code)
+from .jit import kernel
+
+NEWTON_TOLERANCE = 1e-13    # m/s: a velocity correction this small ends the Newton solve
+NEWTON_MAX_ITERATIONS = 50
+DEFAULT_MAX_SUBSTEP = 1e-4  # s: longest plant sub-step; 10 per period at 1 kHz
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    mass: float = 1.0       # m of (1), kg; not stated in the paper (LuGre benchmark value)
+    friction_model: str = "lugre"
+    friction: FrictionCoefficients = field(default_factory=FrictionCoefficients)
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    noise: MeasurementNoise = field(default_factory=MeasurementNoise)
+    max_substep: float = DEFAULT_MAX_SUBSTEP
+    zero_velocity_band: float = DEFAULT_ZERO_VELOCITY_BAND
+
+    def __post_init__(self):
+        model_code(self.friction_model)
+        if not self.mass > 0:
+            raise ValueError(f"mass must be > 0, got {self.mass}")
+        if not self.max_substep > 0:
+            raise ValueError(f"max_substep must be > 0, got {self.max_substep}")
+
+    def substeps(self, period: float) -> int:
+        """Sub-steps per control period: as few as keep each one within max_substep."""
+        return max(1, math.ceil(period / self.max_substep - 1e-9))
+
+
+@kernel
+def lugre_substep(v, z, force, h, m, c):
+    """Backward Euler over h of (1) with (23)-(24): returns x'(t+h), z(t+h) and f(t+h)."""
+    stribeck = c[FS] - c[FC]
+    sigma0, sigma1, vs = c[SIGMA0], c[SIGMA1], c[VS]
+    v1 = v
+    for _ in range(NEWTON_MAX_ITERATIONS):
+        hump = stribeck * math.exp(-(v1 / vs) ** 2)
+        g = c[FC] + hump                                # sigma0 g(x'), (25)
+        den = 1.0 + h * abs(v1) * sigma0 / g
+        z1 = (z + h * v1) / den                         # backward Euler of (23)
+        residual = m * (v1 - v) / h - force + sigma0 * z1 + sigma1 * (z1 - z) / h + c[FV] * v1
+        sign = 1.0 if v1 > 0.0 else (-1.0 if v1 < 0.0 else 0.0)
+        da = sigma0 * (sign / g + abs(v1) * hump * 2.0 * v1 / (vs * vs * g * g))  # d/dv of |v|/g
+        dz1 = h * (1.0 - z1 * da) / den
+        dv = residual / (m / h + (sigma0 + sigma1 / h) * dz1 + c[FV])
+        v1 -= dv
+        if abs(dv) < NEWTON_TOLERANCE:
+            break
+    z1 = (z + h * v1) / (1.0 + h * abs(v1) * sigma0 / (c[FC] + stribeck * math.exp(-(v1 / vs) ** 2)))
+    return v1, z1, sigma0 * z1 + sigma1 * (z1 - z) / h + c[FV] * v1
+
+
+@kernel
+def static_substep(code, x, v, force, h, m, c, band, breakaway):
+    """Semi-implicit Euler over h with Karnopp stiction: returns x'(t+h) and the friction force."""
+    at_rest = abs(v) < band
+    if at_rest and abs(force) <= breakaway:
+        return 0.0, force           # stuck: friction is the force of constraint (3)
+    # Breaking away, the friction opposes the applied force; sliding, it opposes the motion.
+    v_eval = (band if force > 0.0 else -band) if at_rest else v
+    friction = kinetic_friction(code, v_eval, x, c, band)
+    v1 = v + h * (force - friction) / m
+    # A reversal inside one sub-step stops the axis; it breaks away next step if the force
+    # suffices. This keeps Coulomb friction from chattering about zero velocity.
+    if v1 * v < 0.0:
+        v1 = 0.0
+    return v1, friction
+
+
+@kernel
+def advance_axis(code, x, v, z, u, disturbance, h, m, c, band, breakaway):
+    """One axis over len(disturbance) sub-steps of h with u held: returns x, x', z, friction."""
+    friction = 0.0
+    for i in range(disturbance.size):
+        force = u - disturbance[i]
+        if code == LUGRE:
+            v, z, friction = lugre_substep(v, z, force, h, m, c)
+        else:
+            v, friction = static_substep(code, x, v, force, h, m, c, band, breakaway)
+        x += h * v
+    return x, v, z, friction
+
+
+class ServoPlant:
+    """One axis, or a batch of identical axes driven by different commands."""
+
+    def __init__(self, config: PlantConfig = PlantConfig(), batch: int = 1,
+                 position: float = 0.0, velocity: float = 0.0):
+        self.config = config
+        # What the compiled kernels take: model code, mass, coefficients, band, breakaway force.
+        self.kernel_parameters = (model_code(config.friction_model), config.mass,
+                                  config.friction.as_array(), config.zero_velocity_band,
+                                  breakaway_force(config.friction_model, config.friction))
+        self._disturbance = config.disturbance.signal()
+        self._noise = config.noise.source()
+        self.t = 0.0
+        self.x = np.full(batch, float(position))
+        self.v = np.full(batch, float(velocity))
+        self.z = np.zeros(batch)
+        self.friction = np.zeros(batch)
+
+    def disturbance_samples(self, t0, period: float) -> np.ndarray:
+        """d at the end of each sub-step of the periods starting at t0: shape t0.shape + (substeps,).
+
+        Backward Euler evaluates the force at the end of its step.
+        """
+        n = self.config.substeps(period)
+        times = np.asarray(t0, dtype=float)[..., None] + np.arange(1, n + 1) * (period / n)
+        return np.ascontiguousarray(self._disturbance(times))
+
+    def measure(self):
+        """Measured (position, velocity), with the configured noise."""
+        noise = self._noise(self.x.shape)
+        return self.x + noise[:, 0], self.v + noise[:, 1]
+
+    def step(self, u, period: float) -> None:
+        """Advance by ``period`` seconds with the force ``u`` held (zero-order hold)."""
+        u = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=float), self.x.shape))
+        d = self.disturbance_samples(self.t, period)
+        for b in range(self.x.size):
+            self.x[b], self.v[b], self.z[b], self.friction[b] = advance_axis(
+                self.kernel_parameters[0], self.x[b], self.v[b], self.z[b], u[b], d,
+                period / d.size, *self.kernel_parameters[1:])
+        self.t += period

@@ -1,0 +1,285 @@
+"""Every parameter of the three nodes, declared once: name, type, default, range, description.
+
+In the spirit of generate_parameter_library's YAML: the nodes declare and validate from these
+tables, the offline study builds the same core objects from the same values, and the tests
+check config/*.yaml and the README against them. Defaults that come from the paper are taken
+from the named defaults of the core, so each number is written once. No ROS import here.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import yaml
+
+from .core.controller import ROBUST_TERMS, ControllerConfig
+from .core.disturbance import Disturbance, MeasurementNoise
+from .core.friction import MODEL_NAMES, FrictionCoefficients
+from .core.plant import PlantConfig
+from .core.regressors import BASIS_TERMS, NAMED_SETS, RBF_WIDTH_SQ, Regressor
+from .core.trajectory import PROFILES, ConstantVelocitySweep, Quintic, Sinusoid
+
+DOUBLE, INTEGER, STRING, BOOL, DOUBLES, STRINGS = ("double", "integer", "string", "bool",
+                                                   "double_array", "string_array")
+INF = math.inf
+
+
+@dataclass(frozen=True)
+class Parameter:
+    name: str
+    type: str
+    default: object
+    description: str
+    low: float = -INF              # inclusive range of a number (each entry of an array)
+    high: float = INF
+    choices: tuple = ()            # allowed strings (each entry of a string array)
+    read_only: bool = False        # fixed at start-up: a live change makes no sense
+    positive: bool = False         # strictly > low
+
+    def check(self, value) -> None:
+        """Raise ValueError naming the limit when ``value`` is not allowed."""
+        items = value if self.type in (DOUBLES, STRINGS) else [value]
+        if self.type in (DOUBLES, STRINGS) and not isinstance(value, (list, tuple)):
+            raise ValueError(f"{self.name} must be a list, got {value!r}")
+        for item in items:
+            if self.type in (DOUBLE, INTEGER, DOUBLES):
+                # As strict as rclpy: a double is written 10.0, an integer 10.
+                wanted = int if self.type == INTEGER else float
+                if isinstance(item, bool) or not isinstance(item, wanted):
+                    raise ValueError(f"{self.name} must be {'an integer' if wanted is int else 'a double'}"
+                                     f" (write {'10' if wanted is int else '10.0'}), got {item!r}")
+                if not math.isfinite(item):
+                    raise ValueError(f"{self.name} must be finite, got {item}")
+                if item < self.low or item > self.high or (self.positive and item <= self.low):
+                    raise ValueError(f"{self.name} = {item} is outside {self.range_text()}")
+            elif self.type == BOOL and not isinstance(item, bool):
+                raise ValueError(f"{self.name} must be true or false, got {item!r}")
+            elif self.type in (STRING, STRINGS) and not isinstance(item, str):
+                raise ValueError(f"{self.name} must be a string, got {item!r}")
+            elif self.choices and item not in self.choices:
+                raise ValueError(f"{self.name} = {item!r} is not one of {', '.join(self.choices)}")
+
+    def range_text(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        low = "(" if self.positive else "["
+        return f"{low}{self.low:g}, {self.high:g}]"
+
+
+def _p(name, type_, default, description, **limits) -> Parameter:
+    return Parameter(name, type_, default, description, **limits)
+
+
+_F = FrictionCoefficients()
+_D = Disturbance()
+_N = MeasurementNoise()
+_PLANT = PlantConfig()
+_C = ControllerConfig()
+_SIN, _QUINTIC, _SWEEP = Sinusoid(), Quintic(), ConstantVelocitySweep()
+_NONNEG = {"low": 0.0}
+_POS = {"low": 0.0, "positive": True}
+
+COMMON = [
+    _p("rate", DOUBLE, 1000.0, "Control rate in Hz: one state, reference and command per period.",
+       low=1.0, high=100000.0, read_only=True),
+]
+
+_FRICTION_TEXT = {
+    "fc": "Coulomb level fC (6), N", "fs": "static / breakaway level fs (3), (9), (25), N",
+    "fv": "viscous coefficient fv (7), (44), N s/m", "fd": "drag coefficient fd (8), N s^2/m^2",
+    "fr": "square-root coefficient fr of the LIP model (14), N (s/m)^0.5",
+    "ft": "pre-sliding spring ft at zero velocity (5), N/m",
+    "vs": "Stribeck velocity x's (9), (25), m/s", "beta": "Stribeck exponent beta of (9)",
+    "fs2": "height of the second break of (11)-(12), N",
+    "vs2": "width of the second break of (11)-(12), m/s",
+    "v10": "velocity offset x'10 of the first break (12), m/s",
+    "v20": "velocity offset x'20 of the second break (12), m/s",
+    "sigma0": "LuGre bristle stiffness sigma0 (24), N/m",
+    "sigma1": "LuGre bristle damping sigma1 (24), N s/m",
+}
+_POSITIVE_FRICTION = {"vs", "vs2", "beta", "sigma0"}
+
+PLANT = COMMON + [
+    _p("mass", DOUBLE, _PLANT.mass, "Moving mass m of (1), kg.", **_POS),
+    _p("friction.model", STRING, _PLANT.friction_model, "Plant friction model (section 2.2).",
+       choices=MODEL_NAMES),
+] + [
+    _p(f"friction.{f.name}", DOUBLE, getattr(_F, f.name), _FRICTION_TEXT[f.name] + ".",
+       **(_POS if f.name in _POSITIVE_FRICTION else (_NONNEG if f.name not in ("v10", "v20") else {})))
+    for f in fields(FrictionCoefficients)
+] + [
+    _p("zero_velocity_band", DOUBLE, _PLANT.zero_velocity_band,
+       "Velocity below which a static-model axis counts as at rest (Karnopp band), m/s.", **_POS),
+    _p("max_substep", DOUBLE, _PLANT.max_substep,
+       "Longest plant integration sub-step, s; each period takes as many as this needs.",
+       low=1e-7, high=1e-2),
+    _p("disturbance.constant", DOUBLE, _D.constant, "Constant part of d(t) in (1), N."),
+    _p("disturbance.amplitude", DOUBLE, _D.amplitude, "Amplitude of the sinusoid in d(t), N."),
+    _p("disturbance.frequency", DOUBLE, _D.frequency, "Frequency of the sinusoid in d(t), Hz.",
+       **_NONNEG),
+    _p("disturbance.noise_std", DOUBLE, _D.noise_std, "Std of the band-limited noise in d(t), N.",
+       **_NONNEG),
+    _p("disturbance.noise_bandwidth", DOUBLE, _D.noise_bandwidth,
+       "Bandwidth of the disturbance noise, Hz.", **_NONNEG),
+    _p("disturbance.seed", INTEGER, _D.seed, "Seed of the disturbance noise.", low=0),
+    _p("disturbance.bound", DOUBLE, _D.bound, "Bound b_d on |d(t)|, N; 0 = no clipping.",
+       **_NONNEG),
+    _p("noise.position_std", DOUBLE, _N.position_std, "Std of position measurement noise, m.",
+       **_NONNEG),
+    _p("noise.velocity_std", DOUBLE, _N.velocity_std, "Std of velocity measurement noise, m/s.",
+       **_NONNEG),
+    _p("noise.seed", INTEGER, _N.seed, "Seed of the measurement noise.", low=0),
+]
+
+TRAJECTORY = COMMON + [
+    _p("profile", STRING, "sinusoid", "Reference profile.", choices=tuple(PROFILES)),
+    _p("sinusoid.amplitude", DOUBLE, _SIN.amplitude, "Amplitude of xd (section 4), m."),
+    _p("sinusoid.frequency", DOUBLE, _SIN.frequency, "Frequency of xd (section 4), Hz.", **_NONNEG),
+    _p("sinusoid.offset", DOUBLE, _SIN.offset, "Offset of xd, m."),
+    _p("sinusoid.phase", DOUBLE, _SIN.phase, "Phase of xd, rad."),
+    _p("quintic.start", DOUBLE, _QUINTIC.start, "Start position of the quintic move, m."),
+    _p("quintic.end", DOUBLE, _QUINTIC.end, "End position of the quintic move, m."),
+    _p("quintic.t0", DOUBLE, _QUINTIC.t0, "Start time of the quintic move, s.", **_NONNEG),
+    _p("quintic.duration", DOUBLE, _QUINTIC.duration, "Duration of the quintic move, s.", **_POS),
+    _p("sweep.velocities", DOUBLES, list(_SWEEP.velocities),
+       "Velocities held in turn by the constant-velocity sweep, m/s."),
+    _p("sweep.segment", DOUBLE, _SWEEP.segment, "Time each sweep velocity is held, s.", **_POS),
+    _p("sweep.ramp", DOUBLE, _SWEEP.ramp, "Smoothing time of each velocity step, s.", **_POS),
+    _p("sweep.start", DOUBLE, _SWEEP.start, "Start position of the sweep, m."),
+]
+
+REGRESSORS = tuple(NAMED_SETS) + ("nn", "custom")
+
+CONTROLLER = COMMON + [
+    _p("regressor", STRING, "case1",
+       "Friction regressor S of (30): pid (none, section 4.1), case1..case4 (section 4.2), "
+       "complete (18), nn (RBF network (20), section 4.3), custom (the list in 'terms').",
+       choices=REGRESSORS),
+    _p("terms", STRINGS, ["coulomb"], "Basis terms of the custom regressor.",
+       choices=tuple(BASIS_TERMS)),
+    _p("nn.nodes_position", INTEGER, 10, "RBF centres along position (grid), section 4.3.",
+       low=1, high=1000),
+    _p("nn.nodes_velocity", INTEGER, 10, "RBF centres along velocity (grid), section 4.3.",
+       low=1, high=1000),
+    _p("nn.position_range", DOUBLES, [-0.5, 0.5], "Position range [low, high] of the RBF grid, m."),
+    _p("nn.velocity_range", DOUBLES, [-math.pi, math.pi],
+       "Velocity range [low, high] of the RBF grid, m/s (what the reference sweeps)."),
+    _p("nn.width_sq", DOUBLE, RBF_WIDTH_SQ, "RBF width sigma^2 of (20).", **_POS),
+    _p("nn.centres", DOUBLES, [], "Explicit RBF centres as x1, v1, x2, v2, ...; empty = grid."),
+    _p("zero_velocity_band", DOUBLE, Regressor().zero_velocity_band,
+       "Width of delta(x') in the stiction term of (18), m/s.", **_POS),
+    _p("lambda", DOUBLE, _C.lambda_, "lambda of r = e' + lambda e (26), 1/s.", **_POS),
+    _p("k1", DOUBLE, float(_C.k1), "Feedback gain k1 of (30), N s/m.", **_NONNEG),
+    _p("ki", DOUBLE, _C.ki, "Integral gain ki of (30), N/m.", **_NONNEG),
+    _p("k2", DOUBLE, _C.k2, "Robust gain k2 of (30); Theorem 1 asks k2 >= |d + eps|, N.",
+       **_NONNEG),
+    _p("robust", STRING, _C.robust, "Robust term ur: none, sgn, tanh (38)-(41), saturation.",
+       choices=ROBUST_TERMS),
+    _p("eps_r", DOUBLE, _C.eps_r, "Boundary-layer width of the tanh / saturation term.", **_POS),
+    _p("gamma", DOUBLES, [float(_C.gamma)],
+       "diag(Gamma) of (33) over [m^; P^]: one value for all entries, or one per entry.",
+       **_NONNEG),
+    _p("sigma", DOUBLE, _C.sigma, "sigma-modification of (42); 0 gives (33), 1/s.", **_NONNEG),
+    _p("theta0", DOUBLES, [float(_C.theta0)],
+       "theta^(0) over [m^; P^]: one value for all entries, or one per entry; used at start and reset."),
+    _p("u_max", DOUBLE, _C.u_max, "Output limit |u| <= u_max, N; 0 = none.", **_NONNEG),
+]
+
+TABLES = {"plant": PLANT, "trajectory": TRAJECTORY, "controller": CONTROLLER}
+
+
+def defaults(table) -> dict:
+    return {p.name: p.default for p in table}
+
+
+def validate(table, values: dict) -> None:
+    """Check names, types and ranges; raise ValueError naming the parameter and its limit."""
+    known = {p.name: p for p in table}
+    for name, value in values.items():
+        if name not in known:
+            raise ValueError(f"unknown parameter {name!r}")
+        known[name].check(value)
+
+
+# --- from parameter values to core objects; these also catch inconsistent combinations -------
+
+def plant_config(values: dict) -> PlantConfig:
+    v = {**defaults(PLANT), **values}
+    friction = FrictionCoefficients(**{f.name: float(v[f"friction.{f.name}"])
+                                       for f in fields(FrictionCoefficients)})
+    disturbance = Disturbance(**{f.name: v[f"disturbance.{f.name}"] for f in fields(Disturbance)})
+    noise = MeasurementNoise(**{f.name: v[f"noise.{f.name}"] for f in fields(MeasurementNoise)})
+    return PlantConfig(mass=v["mass"], friction_model=v["friction.model"], friction=friction,
+                       disturbance=disturbance, noise=noise, max_substep=v["max_substep"],
+                       zero_velocity_band=v["zero_velocity_band"])
+
+
+def trajectory(values: dict):
+    v = {**defaults(TRAJECTORY), **values}
+    name = v["profile"]
+    cls = PROFILES[name]
+    args = {f.name: v[f"{name}.{f.name}"] for f in fields(cls)}
+    if name == "sweep":
+        args["velocities"] = tuple(args["velocities"])
+    return cls(**args)
+
+
+def regressor(values: dict) -> Regressor:
+    v = {**defaults(CONTROLLER), **values}
+    band = v["zero_velocity_band"]
+    if v["regressor"] == "custom":
+        return Regressor(terms=tuple(v["terms"]), zero_velocity_band=band)
+    if v["regressor"] != "nn":
+        return Regressor.named(v["regressor"], band)
+    if v["nn.centres"]:
+        if len(v["nn.centres"]) % 2:
+            raise ValueError("nn.centres needs pairs x, v: its length must be even")
+        return Regressor(centres=v["nn.centres"], width_sq=v["nn.width_sq"])
+    for key in ("nn.position_range", "nn.velocity_range"):
+        if len(v[key]) != 2 or not v[key][0] <= v[key][1]:
+            raise ValueError(f"{key} must be [low, high] with low <= high, got {v[key]}")
+    return Regressor.rbf_grid(v["nn.nodes_position"], v["nn.nodes_velocity"],
+                              v["nn.position_range"], v["nn.velocity_range"], v["nn.width_sq"])
+
+
+def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
+    v = {**defaults(CONTROLLER), **values}
+    s = regressor(v)
+    config = ControllerConfig(lambda_=v["lambda"], k1=v["k1"], ki=v["ki"], k2=v["k2"],
+                              robust=v["robust"], eps_r=v["eps_r"], gamma=list(v["gamma"]),
+                              sigma=v["sigma"], theta0=list(v["theta0"]), u_max=v["u_max"])
+    config.batch_arrays(s.size + 1, 1)   # raises if gamma or theta0 do not fit the regressor
+    return config, s
+
+
+# --- ROS 2 parameter files, read without ROS -----------------------------------------------
+
+def load_params_file(path) -> dict[str, dict]:
+    """Read a ``--params-file`` YAML: {node name: {parameter: value}}, ``/**`` merged into each.
+
+    Nested keys are flattened with dots, as ROS 2 does (``friction: {fc: 1}`` is ``friction.fc``).
+    """
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as error:
+        raise ValueError(f"cannot read parameter file {path}: {error}") from error
+    by_node: dict[str, dict] = {}
+    for key, section in document.items():
+        if not isinstance(section, dict) or "ros__parameters" not in section:
+            raise ValueError(f"{path}: section {key!r} has no ros__parameters")
+        by_node[str(key).strip("/")] = _flatten(section["ros__parameters"])
+    shared = by_node.pop("**", {})
+    return {node: {**shared, **by_node.get(node, {})} for node in TABLES}
+
+
+def _flatten(tree: dict, prefix: str = "") -> dict:
+    flat = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            flat.update(_flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
