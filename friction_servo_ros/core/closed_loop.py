@@ -45,7 +45,7 @@ class Run:
 def _loop(xd, vd, ad, period, noise, disturbance, code, m, coefficients, band, breakaway, lam, k1,
           ki, k2, robust, eps_r, sigma, u_max, gamma, theta, terms, centres, width_sq, regressor_band,
           x_out, v_out, friction_out, law_out, theta_out, diverged):
-    steps, batch = x_out.shape
+    batch, steps = x_out.shape
     h = period / disturbance.shape[1]
     for b in prange(batch):   # the entries of a batch are independent loops
         x = v = z = friction = integral = 0.0
@@ -53,18 +53,19 @@ def _loop(xd, vd, ad, period, noise, disturbance, code, m, coefficients, band, b
         for k in range(steps):
             xm = x + noise[k, b, 0]
             vm = v + noise[k, b, 1]
-            x_out[k, b], v_out[k, b], friction_out[k, b] = xm, vm, friction
+            x_out[b, k], v_out[b, k], friction_out[b, k] = xm, vm, friction
             integral = law_step(xm, vm, xd[k], vd[k], ad[k], period, lam, k1[b], ki, k2, robust,
                                 eps_r, sigma, u_max, gamma[b], theta[b], integral, terms, centres,
-                                width_sq, regressor_band, phi, law_out[k, b])
-            # A diverged loop is switched off rather than integrated to overflow, so the rest of
-            # a batch goes on and every number stays finite.
-            if not abs(law_out[k, b, E]) < DIVERGENCE_LIMIT:
+                                width_sq, regressor_band, phi, law_out[b, k])
+            theta_out[b, k] = theta[b]
+            # A diverged loop stops where it crossed the limit, command off, rather than being
+            # integrated to overflow: the rest of a batch goes on and every number stays finite.
+            if not abs(law_out[b, k, E]) < DIVERGENCE_LIMIT:
                 diverged[b] = True
             if diverged[b]:
-                law_out[k, b, U] = 0.0
-            theta_out[k, b] = theta[b]
-            x, v, z, friction = advance_axis(code, x, v, z, law_out[k, b, U], disturbance[k], h, m,
+                law_out[b, k, U] = 0.0
+                continue
+            x, v, z, friction = advance_axis(code, x, v, z, law_out[b, k, U], disturbance[k], h, m,
                                              coefficients, band, breakaway)
 
 
@@ -82,13 +83,15 @@ def simulate(plant_config: PlantConfig, controller_config: ControllerConfig, reg
     noise = plant_config.noise.source()((steps, batch))
     k1, gamma, theta = controller_config.batch_arrays(regressor.size + 1, batch)
     c = controller_config
-    x_out, v_out, friction_out = (np.empty((steps, batch)) for _ in range(3))
-    law_out = np.empty((steps, batch, len(OUTPUTS)))
-    theta_out = np.empty((steps, batch, regressor.size + 1))
+    # Each batch entry writes one contiguous block; the Run shows them time first.
+    x_out, v_out, friction_out = (np.empty((batch, steps)) for _ in range(3))
+    law_out = np.empty((batch, steps, len(OUTPUTS)))
+    theta_out = np.empty((batch, steps, regressor.size + 1))
     diverged = np.zeros(batch, dtype=np.bool_)
     _loop(xd, vd, ad, period, noise, disturbance, *plant.kernel_parameters, c.lambda_, k1, c.ki,
           c.k2, ROBUST_TERMS.index(c.robust), c.eps_r, c.sigma, c.u_max, gamma, theta,
           regressor.codes, regressor.centres, regressor.width_sq, regressor.zero_velocity_band,
           x_out, v_out, friction_out, law_out, theta_out, diverged)
-    return Run(t=t, xd=xd, vd=vd, ad=ad, x=x_out, v=v_out, friction=friction_out, law=law_out,
-               theta=theta_out, diverged=diverged, labels=("m",) + regressor.labels)
+    return Run(t=t, xd=xd, vd=vd, ad=ad, x=x_out.T, v=v_out.T, friction=friction_out.T,
+               law=law_out.swapaxes(0, 1), theta=theta_out.swapaxes(0, 1), diverged=diverged,
+               labels=("m",) + regressor.labels)

@@ -91,7 +91,9 @@ def law_step(x, v, xd, vd, ad, period, lam, k1, ki, k2, robust, eps_r, sigma, u_
     u_friction = 0.0
     for j in range(1, theta.size):
         u_friction += phi[j] * theta[j]
-    if robust == SGN:
+    if k2 == 0.0:
+        u_robust = 0.0
+    elif robust == SGN:
         u_robust = k2 * (1.0 if r > 0.0 else (-1.0 if r < 0.0 else 0.0))
     elif robust == TANH:
         u_robust = k2 * math.tanh(r / eps_r)

@@ -25,7 +25,8 @@ class _HeldNoise:
         self._values = np.zeros(0)
 
     def __call__(self, t):
-        k = (np.asarray(t, dtype=float) / NOISE_GRID).astype(np.int64)
+        # Snapped so that a time on the grid, however it was computed, picks its own point.
+        k = np.floor(np.asarray(t, dtype=float) / NOISE_GRID + 1e-6).astype(np.int64)
         needed = int(np.max(k, initial=0)) + 1
         if needed > self._values.size:
             # Extend in large blocks; the filter state carries over, so values never change.

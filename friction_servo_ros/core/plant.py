@@ -20,7 +20,7 @@ from .friction import (DEFAULT_ZERO_VELOCITY_BAND, FC, FS, FV, LUGRE, SIGMA0, SI
                        FrictionCoefficients, breakaway_force, kinetic_friction, model_code)
 from .jit import kernel
 
-NEWTON_TOLERANCE = 1e-13    # m/s: a velocity correction this small ends the Newton solve
+NEWTON_TOLERANCE = 1e-13    # a velocity correction below this, relative to 1 m/s + |x'|, ends Newton
 NEWTON_MAX_ITERATIONS = 50
 DEFAULT_MAX_SUBSTEP = 1e-4  # s: longest plant sub-step; 10 per period at 1 kHz
 
@@ -51,23 +51,29 @@ class PlantConfig:
 def lugre_substep(v, z, force, h, m, c):
     """Backward Euler over h of (1) with (23)-(24): returns x'(t+h), z(t+h) and f(t+h)."""
     stribeck = c[FS] - c[FC]
-    sigma0, sigma1, vs = c[SIGMA0], c[SIGMA1], c[VS]
+    sigma0, sigma1, fv = c[SIGMA0], c[SIGMA1], c[FV]
+    inv_h = 1.0 / h
+    inv_vs2 = 1.0 / (c[VS] * c[VS])
+    # Divisions dominate this loop's cost, so each reciprocal is taken once.
+    jacobian_mass = m * inv_h + fv
+    bristle_gain = sigma0 + sigma1 * inv_h
     v1 = v
+    z1 = z
     for _ in range(NEWTON_MAX_ITERATIONS):
-        hump = stribeck * math.exp(-(v1 / vs) ** 2)
-        g = c[FC] + hump                                # sigma0 g(x'), (25)
-        den = 1.0 + h * abs(v1) * sigma0 / g
-        z1 = (z + h * v1) / den                         # backward Euler of (23)
-        residual = m * (v1 - v) / h - force + sigma0 * z1 + sigma1 * (z1 - z) / h + c[FV] * v1
+        hump = stribeck * math.exp(-v1 * v1 * inv_vs2)
+        inv_g = 1.0 / (c[FC] + hump)                    # 1 / (sigma0 g(x')), (25)
+        speed = abs(v1)
+        inv_den = 1.0 / (1.0 + h * speed * sigma0 * inv_g)
+        z1 = (z + h * v1) * inv_den                     # backward Euler of (23)
+        residual = m * (v1 - v) * inv_h - force + sigma0 * z1 + sigma1 * (z1 - z) * inv_h + fv * v1
         sign = 1.0 if v1 > 0.0 else (-1.0 if v1 < 0.0 else 0.0)
-        da = sigma0 * (sign / g + abs(v1) * hump * 2.0 * v1 / (vs * vs * g * g))  # d/dv of |v|/g
-        dz1 = h * (1.0 - z1 * da) / den
-        dv = residual / (m / h + (sigma0 + sigma1 / h) * dz1 + c[FV])
+        da = sigma0 * inv_g * (sign + speed * hump * 2.0 * v1 * inv_vs2 * inv_g)  # d/dv |v|/g
+        dz1 = h * (1.0 - z1 * da) * inv_den
+        dv = residual / (jacobian_mass + bristle_gain * dz1)
         v1 -= dv
-        if abs(dv) < NEWTON_TOLERANCE:
-            break
-    z1 = (z + h * v1) / (1.0 + h * abs(v1) * sigma0 / (c[FC] + stribeck * math.exp(-(v1 / vs) ** 2)))
-    return v1, z1, sigma0 * z1 + sigma1 * (z1 - z) / h + c[FV] * v1
+        if abs(dv) < NEWTON_TOLERANCE * (1.0 + abs(v1)):
+            break   # z1 belongs to v1 + dv; a last correction this small changes it by ~h dv
+    return v1, z1, sigma0 * z1 + sigma1 * (z1 - z) * inv_h + fv * v1
 
 
 @kernel

@@ -1,0 +1,67 @@
+"""The sampled law (30) with (33)/(42): one sample against a hand calculation, and its parts."""
+import numpy as np
+import pytest
+
+from friction_servo_ros.core.controller import OUTPUTS, AdaptiveController, ControllerConfig
+from friction_servo_ros.core.regressors import Regressor
+
+T = 1e-3
+col = OUTPUTS.index
+
+
+def test_one_sample_by_hand():
+    config = ControllerConfig(lambda_=50.0, k1=80.0, ki=2.0, k2=0.5, robust="tanh", eps_r=0.01,
+                              gamma=[10.0, 1.0, 2.0], sigma=0.1, theta0=[1.0, 0.5, 0.2])
+    law = AdaptiveController(config, Regressor.named("case2"))
+    x, v, xd, vd, ad = 0.1, 0.2, 0.11, 0.25, -1.0
+    out = law.update(x, v, xd, vd, ad, T)[0]
+    e, e_dot = xd - x, vd - v
+    r = e_dot + 50.0 * e
+    phi = np.array([ad + 50.0 * e_dot, np.sign(v), v])
+    theta = np.array([1.0, 0.5, 0.2])
+    theta = theta + T * (np.array([10.0, 1.0, 2.0]) * phi * r - 0.1 * theta)   # (42), then used
+    integral = T * r
+    u = theta @ phi + 80.0 * r + 0.5 * np.tanh(r / 0.01) + 2.0 * integral
+    assert out[col("u")] == pytest.approx(u, rel=1e-12)
+    assert out[col("r")] == pytest.approx(r) and out[col("xr_ddot")] == pytest.approx(phi[0])
+    assert out[col("u_friction")] == pytest.approx(theta[1:] @ phi[1:])
+    assert out[col("u_mass")] + out[col("u_friction")] + out[col("u_feedback")] \
+        + out[col("u_robust")] + out[col("u_integral")] == pytest.approx(u)
+    np.testing.assert_allclose(law.theta[0], theta)
+
+
+@pytest.mark.parametrize("robust,expected", [("none", 0.0), ("sgn", 2.0), ("tanh", 2.0 * np.tanh(0.5)),
+                                             ("saturation", 1.0)])
+def test_robust_terms(robust, expected):
+    law = AdaptiveController(ControllerConfig(lambda_=1.0, k1=0.0, k2=2.0, robust=robust, eps_r=2.0),
+                             Regressor.named("pid"))
+    out = law.update(0.0, 0.0, 0.0, 1.0, 0.0, T)[0]     # r = 1
+    assert out[col("u_robust")] == pytest.approx(expected)
+
+
+def test_sigma_modification_pulls_the_estimate_to_zero_without_error():
+    law = AdaptiveController(ControllerConfig(gamma=5.0, sigma=2.0, theta0=1.0), Regressor.named("case1"))
+    for _ in range(1000):
+        law.update(0.0, 0.1, 0.0, 0.1, 0.0, T)           # r = 0
+    np.testing.assert_allclose(law.theta[0], (1.0 - 2.0 * T) ** 1000 * np.ones(2), rtol=1e-9)
+    np.testing.assert_allclose(law.theta[0], np.exp(-2.0), rtol=3e-3)   # the continuous decay
+    law.reset()
+    np.testing.assert_allclose(law.theta[0], [1.0, 1.0])
+    assert law.integral[0] == 0.0
+
+
+def test_output_limit_and_batch_entries_are_independent():
+    config = ControllerConfig(k1=np.array([10.0, 1000.0]), u_max=50.0)
+    out = AdaptiveController(config, Regressor.named("pid"), batch=2).update(0.0, 0.0, 0.1, 0.0, 0.0, T)
+    np.testing.assert_allclose(out[:, col("u")], [10.0 * 5.0, 50.0])
+
+
+def test_bad_gains_are_refused_with_the_rule():
+    with pytest.raises(ValueError, match="k1 >= 0"):
+        ControllerConfig(k1=-1.0)
+    with pytest.raises(ValueError, match="lambda > 0"):
+        ControllerConfig(lambda_=0.0)
+    with pytest.raises(ValueError, match="unknown robust term"):
+        ControllerConfig(robust="smc")
+    with pytest.raises(ValueError, match="gamma has 3 entries.*has 5"):
+        AdaptiveController(ControllerConfig(gamma=[1.0, 2.0, 3.0]), Regressor.named("case4"))

@@ -1,0 +1,84 @@
+"""The offline loop: batching, divergence handling, seeded noise, the pure-Python fallback."""
+import json
+import os
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from friction_servo_ros.core.closed_loop import simulate
+from friction_servo_ros.core.controller import ControllerConfig
+from friction_servo_ros.core.disturbance import Disturbance, MeasurementNoise
+from friction_servo_ros.core.metrics import run_metrics
+from friction_servo_ros.core.plant import PlantConfig
+from friction_servo_ros.core.regressors import Regressor
+from friction_servo_ros.core.sweep import sweep
+from friction_servo_ros.core.trajectory import Sinusoid
+
+CASE3 = ControllerConfig(k1=80.0, gamma=10.0)
+S3 = Regressor.named("case3")
+
+
+def test_a_batch_equals_its_entries_run_alone():
+    gains = np.array([10.0, 80.0, 200.0])
+    batch = simulate(PlantConfig(), replace(CASE3, k1=gains), S3, Sinusoid(), 1.0, batch=3)
+    for b, k1 in enumerate(gains):
+        alone = simulate(PlantConfig(), replace(CASE3, k1=k1), S3, Sinusoid(), 1.0)
+        np.testing.assert_array_equal(batch.law[:, b], alone.law[:, 0])
+        np.testing.assert_array_equal(batch.theta[:, b], alone.theta[:, 0])
+
+
+def test_sweep_gives_one_record_per_grid_point_matching_single_runs():
+    records = sweep(PlantConfig(), CASE3, S3, Sinusoid(), 1.0, k1=[10.0, 80.0], gamma=[0.1, 10.0])
+    assert [(r["k1"], r["gamma"]) for r in records] == [(10, 0.1), (10, 10), (80, 0.1), (80, 10)]
+    alone = run_metrics(simulate(PlantConfig(), replace(CASE3, k1=80.0, gamma=0.1), S3, Sinusoid(), 1.0))
+    assert records[2]["rms_e"] == alone["rms_e"]
+    assert records[3]["rms_e"] < records[0]["rms_e"]
+
+
+def test_a_diverging_entry_is_flagged_and_stopped_while_the_rest_goes_on():
+    nn = Regressor.rbf_grid(10, 10, (-0.5, 0.5), (-np.pi, np.pi))
+    config = ControllerConfig(k1=10.0, gamma=np.array([[100.0], [0.0]]))   # paper NN gains at 1 kHz
+    run = simulate(PlantConfig(), config, nn, Sinusoid(), 0.5, rate=1000.0, batch=2)
+    assert run.diverged.tolist() == [True, False]
+    assert np.all(np.isfinite(run.law)) and np.all(np.isfinite(run.x))
+    assert run_metrics(run, 0)["diverged"] and not run_metrics(run, 1)["diverged"]
+
+
+def test_noise_and_disturbance_are_seeded_and_bounded():
+    plant = PlantConfig(disturbance=Disturbance(constant=0.2, amplitude=0.3, noise_std=1.0, seed=4,
+                                                bound=0.6),
+                        noise=MeasurementNoise(position_std=1e-5, velocity_std=1e-3, seed=9))
+    first, again = (simulate(plant, CASE3, S3, Sinusoid(), 0.5) for _ in range(2))
+    np.testing.assert_array_equal(first.x, again.x)
+    other = simulate(replace(plant, noise=MeasurementNoise(1e-5, 1e-3, seed=10)), CASE3, S3,
+                     Sinusoid(), 0.5)
+    assert not np.array_equal(first.x, other.x)
+    d = Disturbance(noise_std=5.0, bound=0.6, seed=4).signal()(np.linspace(0, 2, 20001))
+    assert np.max(np.abs(d)) == pytest.approx(0.6)
+
+
+def test_disturbance_does_not_depend_on_how_often_it_is_read():
+    signal = Disturbance(noise_std=1.0, seed=3).signal
+    t = np.linspace(0, 1, 1001)
+    coarse = signal()(t)
+    fine = signal()(np.linspace(0, 1, 10001))[::10]
+    np.testing.assert_array_equal(coarse, fine)
+
+
+def test_the_kernels_give_the_same_numbers_as_plain_python():
+    """numba is optional: with it disabled the same code runs interpreted, to the same result."""
+    script = ("import json; from friction_servo_ros.core.closed_loop import simulate;"
+              "from friction_servo_ros.core.controller import ControllerConfig as C;"
+              "from friction_servo_ros.core.plant import PlantConfig as P;"
+              "from friction_servo_ros.core.regressors import Regressor as R;"
+              "from friction_servo_ros.core.trajectory import Sinusoid as S;"
+              "r = simulate(P(), C(k1=80.0, gamma=10.0), R.named('case4'), S(), 0.05);"
+              "print(json.dumps([r.u[:, 0].tolist(), r.theta[-1, 0].tolist()]))")
+    results = [json.loads(subprocess.run([sys.executable, "-c", script], check=True, text=True,
+                                         capture_output=True, env={**os.environ, "NUMBA_DISABLE_JIT": flag}
+                                         ).stdout) for flag in ("0", "1")]
+    np.testing.assert_allclose(results[0][0], results[1][0], rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(results[0][1], results[1][1], rtol=1e-12)

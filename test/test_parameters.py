@@ -1,0 +1,85 @@
+"""The parameter tables, the paper's parameter files, and the objects built from them."""
+import math
+from pathlib import Path
+
+import pytest
+
+from friction_servo_ros import parameters as P
+from friction_servo_ros.core.friction import FrictionCoefficients
+
+CONFIG = Path(__file__).resolve().parents[1] / "config"
+PARAMS_FILES = sorted(p for p in CONFIG.glob("*.yaml") if p.name != "study.yaml")
+
+
+def test_every_parameter_is_described_and_its_default_is_valid():
+    for node, table in P.TABLES.items():
+        names = [p.name for p in table]
+        assert len(names) == len(set(names)), node
+        for parameter in table:
+            assert parameter.description.endswith("."), parameter.name
+            parameter.check(parameter.default)
+
+
+@pytest.mark.parametrize("path", PARAMS_FILES, ids=lambda p: p.name)
+def test_parameter_files_hold_only_known_well_typed_values_that_build(path):
+    values = P.load_params_file(path)
+    for node, table in P.TABLES.items():
+        P.validate(table, values[node])
+    P.plant_config(values["plant"])
+    P.trajectory(values["trajectory"])
+    P.controller(values["controller"])
+
+
+def test_paper_numbers_reach_the_objects():
+    friction = P.plant_config({}).friction
+    assert (friction.vs, friction.sigma0, friction.fv) == (0.001, 1e5, 0.4)
+    assert friction.sigma1 == pytest.approx(math.sqrt(1e5))
+    control, s = P.controller(P.load_params_file(CONFIG / "nn.yaml")["controller"])
+    assert s.size == 100 and s.width_sq == 10.0 and control.k1 == 10.0 and control.gamma == [100.0]
+    assert control.lambda_ == 50.0 and control.ki == 0.0 and control.k2 == 0.0
+
+
+@pytest.mark.parametrize("name,value,reason", [
+    ("k1", -1.0, r"k1 = -1.0 is outside \[0, inf\]"),
+    ("k1", 10, "k1 must be a double"),
+    ("lambda", 0.0, r"lambda = 0.0 is outside \(0, inf\]"),
+    ("gamma", [1.0, math.nan], "gamma must be finite"),
+    ("regressor", "case9", "regressor = 'case9' is not one of pid, case1"),
+    ("robust", "smc", "robust = 'smc' is not one of none, sgn, tanh, saturation"),
+    ("terms", ["coulomb", "magic"], "terms = 'magic' is not one of"),
+    ("k3", 1.0, "unknown parameter 'k3'"),
+])
+def test_bad_values_are_rejected_naming_the_limit(name, value, reason):
+    with pytest.raises(ValueError, match=reason):
+        P.validate(P.CONTROLLER, {name: value})
+
+
+def test_inconsistent_combinations_are_rejected():
+    with pytest.raises(ValueError, match="gamma has 3 entries"):
+        P.controller({"regressor": "case4", "gamma": [1.0, 1.0, 1.0]})
+    with pytest.raises(ValueError, match="pairs"):
+        P.controller({"regressor": "nn", "nn.centres": [0.0, 1.0, 2.0]})
+    with pytest.raises(ValueError, match="unknown friction model"):
+        P.plant_config({"friction.model": "magic"})
+
+
+def test_params_file_layout_and_errors(tmp_path):
+    good = tmp_path / "good.yaml"
+    good.write_text("/**:\n  ros__parameters:\n    rate: 2000.0\n"
+                    "plant:\n  ros__parameters:\n    friction:\n      fc: 2.0\n")
+    values = P.load_params_file(good)
+    assert values["plant"] == {"rate": 2000.0, "friction.fc": 2.0}
+    assert values["controller"] == {"rate": 2000.0}
+    corrupt = tmp_path / "corrupt.yaml"
+    corrupt.write_text("plant: [unclosed\n")
+    with pytest.raises(ValueError, match="cannot read parameter file"):
+        P.load_params_file(corrupt)
+    flat = tmp_path / "flat.yaml"
+    flat.write_text("plant:\n  k1: 1.0\n")
+    with pytest.raises(ValueError, match="no ros__parameters"):
+        P.load_params_file(flat)
+
+
+def test_friction_parameters_cover_every_coefficient():
+    names = {p.name for p in P.PLANT}
+    assert {f"friction.{n}" for n in FrictionCoefficients.names()} <= names
