@@ -13,6 +13,9 @@ from setuptools import setup
 
 PACKAGE = "friction_servo_ros"
 EXECUTABLES = {
+    "plant_node": "friction_servo_ros.nodes.plant_node:main",
+    "trajectory_node": "friction_servo_ros.nodes.trajectory_node:main",
+    "controller_node": "friction_servo_ros.nodes.controller_node:main",
     "study": "friction_servo_ros.commands.study:main",
 }
 
@@ -20,6 +23,7 @@ data_files = [
     ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
     (f"share/{PACKAGE}", ["package.xml"]),
     (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+    (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
 ]
 
 cmdclass = {}
@@ -52,7 +56,7 @@ if bdist_wheel is not None:
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE, f"{PACKAGE}.core", f"{PACKAGE}.commands"],
+    packages=[PACKAGE, f"{PACKAGE}.core", f"{PACKAGE}.nodes", f"{PACKAGE}.commands"],
     data_files=data_files,
     python_requires=">=3.10",
     # What a ROS 2 install provides through rosdep; ROS packages themselves come from the install.

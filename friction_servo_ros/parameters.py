@@ -83,7 +83,23 @@ _POS = {"low": 0.0, "positive": True}
 COMMON = [
     _p("rate", DOUBLE, 1000.0, "Control rate in Hz: one state, reference and command per period.",
        low=1.0, high=100000.0, read_only=True),
+    _p("lockstep", BOOL, True, "Sim-time lockstep: the plant publishes /clock and advances one "
+       "period per command; false runs the plant on a wall-clock timer.", read_only=True),
+    _p("joint_name", STRING, "axis", "Name of the simulated joint in every message.",
+       read_only=True),
+    _p("frame_id", STRING, "axis", "frame_id of the messages' headers.", read_only=True),
 ]
+
+
+def _topic(name, default, what):
+    return _p(f"topics.{name}", STRING, default, f"Topic of {what}; remapping works too.",
+              read_only=True)
+
+
+STATE_TOPIC = _topic("state", "joint_states", "the axis state (sensor_msgs/JointState)")
+COMMAND_TOPIC = _topic("command", "command", "the force command (sensor_msgs/JointState effort)")
+REFERENCE_TOPIC = _topic("reference", "reference",
+                         "the reference (trajectory_msgs/JointTrajectory: xd, xd', xd'' per point)")
 
 _FRICTION_TEXT = {
     "fc": "Coulomb level fC (6), N", "fs": "static / breakaway level fs (3), (9), (25), N",
@@ -101,6 +117,21 @@ _FRICTION_TEXT = {
 _POSITIVE_FRICTION = {"vs", "vs2", "beta", "sigma0"}
 
 PLANT = COMMON + [
+    STATE_TOPIC, COMMAND_TOPIC,
+    _topic("friction", "friction", "the true friction force (sensor_msgs/JointState effort)"),
+    _p("command_timeout", DOUBLE, 0.5, "Wall time the lockstep plant waits for a command before "
+       "it counts a miss and advances with the held command, s.", low=1e-3, high=60.0),
+    _p("command_decay", DOUBLE, 0.02, "Time constant with which a held command fades while "
+       "commands are missing (sim time), s; 0 holds it unchanged.", **_NONNEG),
+    _p("clock_period", DOUBLE, 0.01, "Sim time between /clock messages in lockstep, s; at most "
+       "one per cycle. Every message costs each sim-time node a callback, so the clock is "
+       "coarser than the cycle by default; stamps carry the exact cycle time.", **_NONNEG,
+       read_only=True),
+    _p("wait_for_subscribers", INTEGER, 1, "Subscribers the state topic must have before the "
+       "lockstep run starts (the controller; 2 with a recorder, so it misses nothing).",
+       low=0, high=100, read_only=True),
+    _p("duration", DOUBLE, 0.0, "Sim time after which the plant ends the run and exits, s; "
+       "0 runs until stopped.", **_NONNEG),
     _p("mass", DOUBLE, _PLANT.mass, "Moving mass m of (1), kg.", **_POS),
     _p("friction.model", STRING, _PLANT.friction_model, "Plant friction model (section 2.2).",
        choices=MODEL_NAMES),
@@ -133,6 +164,11 @@ PLANT = COMMON + [
 ]
 
 TRAJECTORY = COMMON + [
+    REFERENCE_TOPIC, STATE_TOPIC,
+    _p("lookahead", INTEGER, 1000, "Periods the lockstep reference is published ahead of sim "
+       "time, in batches, so the controller never waits for it (it also covers the time this "
+       "node needs to discover the plant's /clock); a live change of the reference takes effect "
+       "after them.", low=1, high=1000000, read_only=True),
     _p("profile", STRING, "sinusoid", "Reference profile.", choices=tuple(PROFILES)),
     _p("sinusoid.amplitude", DOUBLE, _SIN.amplitude, "Amplitude of xd (section 4), m."),
     _p("sinusoid.frequency", DOUBLE, _SIN.frequency, "Frequency of xd (section 4), Hz.", **_NONNEG),
@@ -152,6 +188,9 @@ TRAJECTORY = COMMON + [
 REGRESSORS = tuple(NAMED_SETS) + ("nn", "custom")
 
 CONTROLLER = COMMON + [
+    STATE_TOPIC, REFERENCE_TOPIC, COMMAND_TOPIC,
+    _topic("controller_state", "controller_state",
+           "every term of the law (sensor_msgs/JointState: name[i] labels position[i])"),
     _p("regressor", STRING, "case1",
        "Friction regressor S of (30): pid (none, section 4.1), case1..case4 (section 4.2), "
        "complete (18), nn (RBF network (20), section 4.3), custom (the list in 'terms').",
@@ -186,7 +225,19 @@ CONTROLLER = COMMON + [
     _p("u_max", DOUBLE, _C.u_max, "Output limit |u| <= u_max, N; 0 = none.", **_NONNEG),
 ]
 
-TABLES = {"plant": PLANT, "trajectory": TRAJECTORY, "controller": CONTROLLER}
+RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controller_state", "/clock",
+              "/parameter_events", "/rosout", "/diagnostics"]
+
+RECORDER = [
+    _p("output", STRING, "", "Bag directory to create (must not exist or be empty).",
+       read_only=True),
+    _p("topics", STRINGS, RUN_TOPICS, "Topics to record; each is subscribed once it has a "
+       "publisher.", read_only=True),
+    _p("flush_period", DOUBLE, 0.5, "Wall time between flushes of the bag file to disk, s.",
+       low=0.01, high=60.0, read_only=True),
+]
+
+TABLES = {"plant": PLANT, "trajectory": TRAJECTORY, "controller": CONTROLLER, "recorder": RECORDER}
 
 
 def defaults(table) -> dict:
@@ -256,7 +307,7 @@ def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
 # --- ROS 2 parameter files, read without ROS -----------------------------------------------
 
 def load_params_file(path) -> dict[str, dict]:
-    """Read a ``--params-file`` YAML: {node name: {parameter: value}}, ``/**`` merged into each.
+    """Read a ``--params-file`` YAML: {node name: {parameter: value}}, ``/**`` merged in.
 
     Nested keys are flattened with dots, as ROS 2 does (``friction: {fc: 1}`` is ``friction.fc``).
     """
@@ -271,7 +322,9 @@ def load_params_file(path) -> dict[str, dict]:
             raise ValueError(f"{path}: section {key!r} has no ros__parameters")
         by_node[str(key).strip("/")] = _flatten(section["ros__parameters"])
     shared = by_node.pop("**", {})
-    return {node: {**shared, **by_node.get(node, {})} for node in TABLES}
+    # As in ROS, a wildcard value reaches only the nodes that declare that parameter.
+    return {node: {**{k: v for k, v in shared.items() if k in {p.name for p in table}},
+                   **by_node.get(node, {})} for node, table in TABLES.items()}
 
 
 def _flatten(tree: dict, prefix: str = "") -> dict:
@@ -283,3 +336,25 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
         else:
             flat[name] = value
     return flat
+
+
+def markdown(node: str) -> str:
+    """The README's table of one node's parameters (a test keeps the README equal to it)."""
+    def shown(value):
+        if isinstance(value, list):
+            return "[" + ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in value) + "]"
+        return f"{value:g}" if isinstance(value, float) else str(value).lower() \
+            if isinstance(value, bool) else str(value)
+    rows = ["| parameter | type | default | range | description |", "|---|---|---|---|---|"]
+    for p in TABLES[node]:
+        limits = p.range_text() if p.type not in (BOOL,) and (p.choices or p.low > -INF
+                                                              or p.high < INF) else ""
+        flags = " (read-only)" if p.read_only else ""
+        rows.append(f"| `{p.name}` | {p.type} | `{shown(p.default)}` | {limits} | "
+                    f"{p.description}{flags} |")
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    for node_name in TABLES:
+        print(f"### {node_name}\n\n{markdown(node_name)}\n")

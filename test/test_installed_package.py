@@ -11,6 +11,7 @@ from ament_index_python.packages import get_package_prefix, get_package_share_di
 PREFIX = Path(sys.prefix)
 PACKAGE = "friction_servo_ros"
 EXECUTABLES = ["study"]
+NODES = ["plant_node", "trajectory_node", "controller_node"]
 ENV = {**os.environ, "AMENT_PREFIX_PATH": str(PREFIX)}
 
 
@@ -36,6 +37,21 @@ def test_executables_are_where_ros2_run_looks_and_in_bin(executable, monkeypatch
         done = subprocess.run([str(path), "--help"], capture_output=True, text=True, env=ENV,
                               cwd="/", timeout=120)
         assert done.returncode == 0 and "usage" in done.stdout, done.stderr
+
+
+@pytest.mark.parametrize("node", NODES)
+def test_node_executables_are_where_ros2_run_looks(node, monkeypatch):
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(PREFIX))
+    ros2_run_path(node)
+    assert os.access(PREFIX / "bin" / node, os.X_OK)
+
+
+def test_the_launch_file_is_installed_and_names_the_executables(monkeypatch):
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(PREFIX))
+    launch = Path(get_package_share_directory(PACKAGE)) / "launch" / "closed_loop.launch.py"
+    text = launch.read_text()
+    compile(text, str(launch), "exec")
+    assert all(f'executable="{node}"' in text for node in NODES)
 
 
 def test_study_offline_json_from_the_ros2_run_path(monkeypatch):

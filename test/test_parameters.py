@@ -83,3 +83,9 @@ def test_params_file_layout_and_errors(tmp_path):
 def test_friction_parameters_cover_every_coefficient():
     names = {p.name for p in P.PLANT}
     assert {f"friction.{n}" for n in FrictionCoefficients.names()} <= names
+
+
+def test_the_readme_shows_every_parameter_table_as_declared():
+    readme = (CONFIG.parent / "README.md").read_text()
+    for node in P.TABLES:
+        assert P.markdown(node) in readme, f"README's {node} table is out of date"

@@ -69,14 +69,24 @@ def _loop(xd, vd, ad, period, noise, disturbance, code, m, coefficients, band, b
                                              coefficients, band, breakaway)
 
 
+def sample_times(duration: float, rate: float):
+    """Sample times and period, from an integer period in nanoseconds as ROS stamps carry it.
+
+    The lockstep nodes compute t_k = k * period_ns / 1e9 from their stamps; the same formula
+    here makes the offline loop see bit-identical times.
+    """
+    period_ns = round(1e9 / rate)
+    steps = int(round(duration * 1e9 / period_ns))
+    return np.arange(steps, dtype=np.int64) * period_ns / 1e9, period_ns / 1e9
+
+
 def simulate(plant_config: PlantConfig, controller_config: ControllerConfig, regressor: Regressor,
              reference, duration: float, rate: float = DEFAULT_RATE, batch: int = 1) -> Run:
     """Run the sampled loop for ``duration`` s from rest at x = 0, for B gain sets at once."""
     if not rate > 0 or not duration > 0:
         raise ValueError(f"rate and duration must be > 0, got rate={rate}, duration={duration}")
-    period = 1.0 / rate
-    steps = int(round(duration * rate))
-    t = np.arange(steps) * period
+    t, period = sample_times(duration, rate)
+    steps = t.size
     xd, vd, ad = (np.ascontiguousarray(np.broadcast_to(a, t.shape), dtype=float) for a in reference(t))
     plant = ServoPlant(plant_config, batch=batch)
     disturbance = plant.disturbance_samples(t, period)

@@ -112,18 +112,25 @@ class ServoPlant:
 
     def __init__(self, config: PlantConfig = PlantConfig(), batch: int = 1,
                  position: float = 0.0, velocity: float = 0.0):
-        self.config = config
-        # What the compiled kernels take: model code, mass, coefficients, band, breakaway force.
-        self.kernel_parameters = (model_code(config.friction_model), config.mass,
-                                  config.friction.as_array(), config.zero_velocity_band,
-                                  breakaway_force(config.friction_model, config.friction))
-        self._disturbance = config.disturbance.signal()
-        self._noise = config.noise.source()
+        self.config = None
+        self.reconfigure(config)
         self.t = 0.0
         self.x = np.full(batch, float(position))
         self.v = np.full(batch, float(velocity))
         self.z = np.zeros(batch)
         self.friction = np.zeros(batch)
+
+    def reconfigure(self, config: PlantConfig) -> None:
+        """Take a new configuration and keep the state; the seeded signals restart only if changed."""
+        previous, self.config = self.config, config
+        # What the compiled kernels take: model code, mass, coefficients, band, breakaway force.
+        self.kernel_parameters = (model_code(config.friction_model), config.mass,
+                                  config.friction.as_array(), config.zero_velocity_band,
+                                  breakaway_force(config.friction_model, config.friction))
+        if previous is None or previous.disturbance != config.disturbance:
+            self._disturbance = config.disturbance.signal()
+        if previous is None or previous.noise != config.noise:
+            self._noise = config.noise.source()
 
     def disturbance_samples(self, t0, period: float) -> np.ndarray:
         """d at the end of each sub-step of the periods starting at t0: shape t0.shape + (substeps,).

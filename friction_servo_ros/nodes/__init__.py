@@ -1,0 +1,1 @@
+"""The ROS 2 nodes: parameters, topics and timers around one call into the core per cycle."""

@@ -1,0 +1,239 @@
+"""What the three nodes share: parameters from the tables, stamps, QoS, message checks, counters.
+
+Nothing here knows about friction or control; it is the ROS glue around ``parameters.py``.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import Counter, deque
+
+import numpy as np
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterUninitializedException)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .. import parameters as P
+
+# Lockstep traffic must not be dropped: reliable, and deep enough for a cycle's worth of bursts.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+# The reference is published ahead of time, so a subscriber that joins late (a controller that
+# starts after the trajectory, or is restarted) must still get what was sent: transient local,
+# and deep enough to hold the whole lookahead (at least one point per message).
+REFERENCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Without lockstep only the newest sample matters: a backlog would be a delay in the loop.
+LATEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+DIAGNOSTICS_PERIOD = 1.0        # s of wall time between /diagnostics messages
+WARN_THROTTLE = 2.0             # s of wall time between repeats of one warning
+TIMING_WINDOW = 10000           # most recent durations kept for the /diagnostics percentiles
+
+_TYPES = {P.DOUBLE: ParameterType.PARAMETER_DOUBLE, P.INTEGER: ParameterType.PARAMETER_INTEGER,
+          P.STRING: ParameterType.PARAMETER_STRING, P.BOOL: ParameterType.PARAMETER_BOOL,
+          P.DOUBLES: ParameterType.PARAMETER_DOUBLE_ARRAY,
+          P.STRINGS: ParameterType.PARAMETER_STRING_ARRAY}
+_RCLPY_TYPES = {P.DOUBLES: Parameter.Type.DOUBLE_ARRAY, P.STRINGS: Parameter.Type.STRING_ARRAY}
+_INT_LIMIT = 2 ** 62
+
+
+def descriptor(p: P.Parameter) -> ParameterDescriptor:
+    """The rcl_interfaces descriptor ``ros2 param describe`` shows for a table entry."""
+    d = ParameterDescriptor(name=p.name, type=_TYPES[p.type], description=p.description,
+                            read_only=p.read_only, additional_constraints=p.range_text()
+                            if p.type not in (P.BOOL,) else "")
+    if p.type == P.DOUBLE:
+        d.floating_point_range = [FloatingPointRange(from_value=float(p.low), to_value=float(p.high),
+                                                     step=0.0)]
+    elif p.type == P.INTEGER:
+        d.integer_range = [IntegerRange(from_value=int(max(p.low, -_INT_LIMIT)),
+                                        to_value=int(min(p.high, _INT_LIMIT)), step=0)]
+    return d
+
+
+def declare(node, table) -> dict:
+    """Declare every parameter of ``table`` on ``node``; return the values in force."""
+    for p in table:
+        if p.type in _RCLPY_TYPES and not p.default:
+            # An empty list says nothing of its type: declare by type, then give the default.
+            node.declare_parameter(p.name, _RCLPY_TYPES[p.type], descriptor(p))
+            try:
+                node.get_parameter(p.name)      # given by --params-file or -p
+            except ParameterUninitializedException:
+                node.set_parameters([Parameter(p.name, _RCLPY_TYPES[p.type], [])])
+        else:
+            node.declare_parameter(p.name, p.default, descriptor(p))
+    return current_values(node, table)
+
+
+def plain(value):
+    """A parameter value as the tables take it: rclpy's arrays become lists."""
+    return value if isinstance(value, (bool, int, float, str)) else list(value)
+
+
+def current_values(node, table) -> dict:
+    return {p.name: plain(node.get_parameter(p.name).value) for p in table}
+
+
+class ParameterGate:
+    """Validates live changes against the table and a builder, and holds them until applied.
+
+    ``builder(values)`` builds the node's core objects and raises ValueError on an inconsistent
+    combination, so a change is accepted only if the node could run with it. Accepted changes
+    wait in ``pending`` until the node takes them at the start of its next cycle.
+    """
+
+    def __init__(self, node, table, builder):
+        self._table = table
+        self._builder = builder
+        self.values = declare(node, table)
+        self.pending: dict = {}
+        self.built = self._build(self.values)     # raises on a bad --params-file
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def _build(self, values):
+        P.validate(self._table, values)
+        return self._builder(values)
+
+    def _on_set(self, changes) -> SetParametersResult:
+        # Parameters outside the table (use_sim_time, qos overrides...) belong to rclpy.
+        names = {p.name for p in self._table}
+        update = {c.name: plain(c.value) for c in changes if c.name in names}
+        if not update:
+            return SetParametersResult(successful=True, reason="")
+        try:
+            self._build({**self.values, **self.pending, **update})
+        except ValueError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        self.pending.update(update)
+        return SetParametersResult(successful=True, reason="")
+
+    def take(self):
+        """(changed names, the new values, the built objects), or None when nothing is pending."""
+        if not self.pending:
+            return None
+        changed, self.pending = self.pending, {}
+        self.values = {**self.values, **changed}
+        self.built = self._builder(self.values)
+        return set(changed), self.values, self.built
+
+
+def use_sim_time(node) -> None:
+    """Lockstep runs on the plant's /clock: switch the node's clock to it."""
+    result = node.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])[0]
+    if not result.successful:
+        raise RuntimeError(f"cannot switch to sim time: {result.reason}")
+
+
+def time_msg(ns: int):
+    from builtin_interfaces.msg import Time
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def period_ns(rate: float) -> int:
+    """The control period in integer nanoseconds: stamps are exact multiples of it."""
+    return round(1e9 / rate)
+
+
+def finite(values) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+class Health:
+    """Counts what a node drops or misses, warns (throttled) and reports it on /diagnostics.
+
+    ``timings`` holds recent durations by name (seconds); /diagnostics shows their p50 / p99.
+    """
+
+    def __init__(self, node, level_keys=()):
+        self._node = node
+        self.counts = Counter()
+        self.timings: dict[str, deque] = {}
+        self._warned: dict[str, float] = {}
+        self._level_keys = set(level_keys)   # counters that turn the status to WARN
+        self._publisher = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        node.create_timer(DIAGNOSTICS_PERIOD, self.publish, clock=rclpy.clock.Clock())
+
+    def count(self, key: str, warning: str | None = None) -> None:
+        self.counts[key] += 1
+        now = time.monotonic()
+        # Throttled per counter: one kind of trouble must not hide another.
+        if warning and now - self._warned.get(key, -math.inf) >= WARN_THROTTLE:
+            self._warned[key] = now
+            self._node.get_logger().warning(f"{warning} ({key}: {self.counts[key]} so far)")
+
+    def time(self, name: str, seconds: float) -> None:
+        self.timings.setdefault(name, deque(maxlen=TIMING_WINDOW)).append(seconds)
+
+    def figures(self) -> dict[str, str]:
+        """The counters, and p50 / p99 of each timing in microseconds."""
+        figures = {k: str(v) for k, v in sorted(self.counts.items())}
+        for name, samples in sorted(self.timings.items()):
+            if samples:
+                for label, value in zip(("p50", "p99"), np.percentile(samples, [50, 99])):
+                    figures[f"{name}_{label}_us"] = f"{value * 1e6:.1f}"
+        return figures
+
+    def publish(self) -> None:
+        worst = any(self.counts[k] for k in self._level_keys)
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if worst else DiagnosticStatus.OK,
+            name=self._node.get_fully_qualified_name(), hardware_id="friction_servo_ros",
+            message="dropped or missed messages" if worst else "ok",
+            values=[KeyValue(key=k, value=v) for k, v in self.figures().items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = rclpy.clock.Clock().now().to_msg()
+        self._publisher.publish(msg)
+
+
+def run(node_class, args=None) -> int:
+    """Create the node, spin it until SIGINT or SIGTERM, shut down cleanly; exit status.
+
+    Bad arguments, a bad --params-file or a parameter value out of its range end the process
+    with status 2 and the reason on stderr.
+    """
+    try:
+        rclpy.init(args=args if args is not None else sys.argv)
+    except RCLError as error:
+        print(f"{node_class.__name__}: invalid arguments: {error}", file=sys.stderr)
+        return 2
+    try:
+        node = node_class()
+    except (ValueError, InvalidParameterValueException, InvalidParameterTypeException) as error:
+        print(f"{node_class.__name__}: invalid parameters: {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RCLError:
+        if rclpy.ok():      # not a callback cut short by SIGINT's shutdown: a real failure
+            raise
+    finally:
+        health = getattr(node, "health", None)
+        if health is not None:   # the figures of the run, for whoever reads the log
+            print(f"{node.get_name()}: " + ", ".join(f"{k}={v}" for k, v in health.figures().items()),
+                  flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

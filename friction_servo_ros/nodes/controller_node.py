@@ -1,0 +1,170 @@
+"""``controller_node``: the adaptive law (30) with (33)/(42) on the axis.
+
+In lockstep the controller runs a cycle when the state and the reference for the same stamp
+have both arrived: it applies accepted parameter changes (and a requested reset), evaluates the
+law, and publishes ``command`` (sensor_msgs/JointState, effort = u) and ``controller_state``
+with the same stamp. Without lockstep each state is answered with the latest reference.
+
+``controller_state`` is a sensor_msgs/JointState whose ``name[i]`` labels ``position[i]``:
+the reference (xd, xd_dot, xd_ddot), the feedback (x, x_dot), e, e_dot, r, xr_ddot, u and each
+of its terms (u_mass, u_friction = f^, u_feedback, u_robust, u_integral), then theta.<label>
+for every entry of theta^ = [m^; P^].
+
+Live changes are validated against the parameter table and against the regressor they imply
+(a Gamma or theta0 of the wrong length is refused). When the regressor changes, theta^ keeps
+the entries whose label survives (m^ always; a basis term by name; RBF nodes only if the
+network is unchanged) and starts the others from theta0. ``~/reset`` puts theta^ back to
+theta0 and the integral of r to zero at the next cycle.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from .. import parameters as P
+from ..core.controller import OUTPUTS, U, AdaptiveController
+from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, Health, ParameterGate, finite, period_ns, run, stamp_ns,
+                     time_msg)
+
+DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
+PENDING_STATES = 1000       # states waiting for their reference; older ones are discarded
+
+
+class ControllerNode(Node):
+    def __init__(self):
+        super().__init__("controller")
+        self.params = ParameterGate(self, P.CONTROLLER, P.controller)
+        v = self.params.values
+        self.joint, self.frame = v["joint_name"], v["frame_id"]
+        self.period = period_ns(v["rate"]) / 1e9
+        self.lockstep = v["lockstep"]
+        self.law = AdaptiveController(*self.params.built)
+        self.states: dict[int, tuple[float, float]] = {}
+        self.references: dict[int, tuple[float, float, float]] = {}
+        self.last_cycle = -1
+        self.reset_requested = False
+        self.health = Health(self, DROPS)
+        qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
+        self.command_pub = self.create_publisher(JointState, v["topics.command"], qos)
+        self.state_pub = self.create_publisher(JointState, v["topics.controller_state"], LOCKSTEP_QOS)
+        self.create_subscription(JointState, v["topics.state"], self.on_state, qos)
+        self.create_subscription(JointTrajectory, v["topics.reference"], self.on_reference,
+                                 REFERENCE_QOS if self.lockstep else LATEST_QOS)
+        self.create_service(Trigger, "~/reset", self.on_reset)
+        self.get_logger().info(f"controller: regressor {v['regressor']} ({self.law.regressor.size} "
+                               f"terms), k1 {v['k1']:g}, {v['rate']:g} Hz")
+
+    # --- inputs ------------------------------------------------------------------------------
+    def on_state(self, msg: JointState) -> None:
+        if self.joint not in msg.name:
+            return self.health.count("dropped_wrong_joint", f"state without joint '{self.joint}' dropped")
+        i = msg.name.index(self.joint)
+        if len(msg.position) <= i or len(msg.velocity) <= i:
+            return self.health.count("dropped_empty", "state without position or velocity dropped")
+        x, v = msg.position[i], msg.velocity[i]
+        if not finite([x, v]):
+            return self.health.count("dropped_nan", "state with NaN or Inf dropped")
+        stamp = stamp_ns(msg.header.stamp)
+        if self.lockstep:
+            self.states[stamp] = (x, v)
+            self.try_cycle(stamp)
+        elif self.references:
+            self.cycle(stamp, (x, v), self.references[max(self.references)])
+            self.last_cycle = stamp
+
+    def on_reference(self, msg: JointTrajectory) -> None:
+        if self.joint not in msg.joint_names:
+            return self.health.count("dropped_wrong_joint", f"reference without joint '{self.joint}' dropped")
+        i = msg.joint_names.index(self.joint)
+        points = []
+        for point in msg.points:
+            if min(len(point.positions), len(point.velocities), len(point.accelerations)) <= i:
+                return self.health.count("dropped_empty", "reference without position, velocity "
+                                         "and acceleration dropped")
+            values = (point.positions[i], point.velocities[i], point.accelerations[i])
+            if not finite(values):
+                return self.health.count("dropped_nan", "reference with NaN or Inf dropped")
+            points.append((stamp_ns(msg.header.stamp) + stamp_ns(point.time_from_start), values))
+        if not points:
+            return self.health.count("dropped_empty", "reference without points dropped")
+        if not self.lockstep:
+            self.references = dict(points[-1:])
+            return
+        self.references.update(points)
+        for stamp, _ in points:
+            self.try_cycle(stamp)
+
+    def on_reset(self, request, response):
+        self.reset_requested = True
+        response.success, response.message = True, "theta^ and the integral reset at the next cycle"
+        return response
+
+    # --- the cycle -----------------------------------------------------------------------------
+    def try_cycle(self, stamp: int) -> None:
+        if stamp > self.last_cycle and stamp in self.states and stamp in self.references:
+            self.cycle(stamp, self.states.pop(stamp), self.references.pop(stamp))
+            self.last_cycle = stamp
+            self.forget_before(stamp)
+        elif len(self.states) > PENDING_STATES:   # states without a reference: keep the newest
+            del self.states[min(self.states)]
+
+    def forget_before(self, stamp: int) -> None:
+        """Drop what is older than ``stamp``; both arrive in time order, so from the front."""
+        for pending in (self.states, self.references):
+            while pending and (oldest := next(iter(pending))) < stamp:
+                del pending[oldest]
+
+    def cycle(self, stamp: int, state, reference) -> None:
+        started = time.perf_counter()
+        self.apply_parameter_changes()
+        if self.reset_requested:
+            self.law.reset()
+            self.reset_requested = False
+            self.get_logger().info(f"estimates reset at t = {stamp / 1e9:.6f} s")
+        out = self.law.update(np.array([state[0]]), np.array([state[1]]), *reference,
+                              self.elapsed(stamp))[0]
+        command = JointState(name=[self.joint], effort=[float(out[U])])
+        command.header.stamp, command.header.frame_id = time_msg(stamp), self.frame
+        self.command_pub.publish(command)
+        self.health.time("compute", time.perf_counter() - started)   # state in to command out
+        labels = ["xd", "xd_dot", "xd_ddot", "x", "x_dot", *OUTPUTS,
+                  *(f"theta.{label}" for label in self.law.labels)]
+        values = [*reference, *state, *(float(o) for o in out), *(float(t) for t in self.law.theta[0])]
+        self.state_pub.publish(JointState(header=command.header, name=labels, position=values))
+        self.health.counts["cycles"] += 1
+
+    def elapsed(self, stamp: int) -> float:
+        """The period the law integrates over: fixed in lockstep; on the wall clock the time
+        since the last state it answered, as states may be skipped (within ten periods)."""
+        if self.lockstep or self.last_cycle < 0:
+            return self.period
+        return min(max((stamp - self.last_cycle) / 1e9, 0.0), 10 * self.period)
+
+    def apply_parameter_changes(self) -> None:
+        taken = self.params.take()
+        if taken is None:
+            return
+        changed, _, (config, regressor) = taken
+        old = self.law
+        self.law = AdaptiveController(config, regressor)
+        self.law.integral = old.integral.copy()
+        same_network = (np.array_equal(old.regressor.centres, regressor.centres)
+                        and old.regressor.width_sq == regressor.width_sq)
+        for j, label in enumerate(self.law.labels):
+            if label in old.labels and (not label.startswith("rbf") or same_network):
+                self.law.theta[0, j] = old.theta[0, old.labels.index(label)]
+        self.get_logger().info(f"applied: {', '.join(sorted(changed))}")
+
+
+def main(args=None) -> int:
+    return run(ControllerNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

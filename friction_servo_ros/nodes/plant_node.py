@@ -1,0 +1,189 @@
+"""``plant_node``: the simulated servo axis.
+
+Publishes, stamped t_k, the measured state on ``joint_states`` (position, velocity, and as
+effort the force applied over the period that ended at t_k) and the true friction force on
+``friction`` (effort). In lockstep it also publishes ``/clock`` = t_k and advances one period
+when the command stamped t_k arrives. Until the first command arrives it repeats state t_0 (the
+other nodes may still be starting); afterwards a command missing for ``command_timeout`` wall
+seconds is counted, warned about, and replaced by the held command, fading with
+``command_decay``. Without lockstep a wall timer advances the plant at ``rate`` with the last
+command held.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from .. import parameters as P
+from ..core.plant import ServoPlant
+from .common import LATEST_QOS, LOCKSTEP_QOS, Health, ParameterGate, finite, period_ns, run, stamp_ns, time_msg
+
+MAX_WALL_STEP = 10      # periods: the longest step a late wall-clock tick takes
+
+# Counters that mean the loop did not run as configured.
+MISSES = ("missed_commands", "dropped_nan", "dropped_wrong_joint", "dropped_empty", "stale_commands")
+
+
+class PlantNode(Node):
+    def __init__(self):
+        super().__init__("plant")
+        self.params = ParameterGate(self, P.PLANT, P.plant_config)
+        v = self.params.values
+        self.joint, self.frame = v["joint_name"], v["frame_id"]
+        self.period_ns = period_ns(v["rate"])
+        self.period = self.period_ns / 1e9
+        self.lockstep = v["lockstep"]
+        self.plant = ServoPlant(self.params.built)
+        self.k = 0
+        self.u = 0.0                 # command held over the current period
+        self.applied = 0.0           # command held over the period that ended at t_k
+        self.started = False         # a first command has arrived
+        self.health = Health(self, MISSES)
+        qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
+        self.state_pub = self.create_publisher(JointState, v["topics.state"], qos)
+        self.friction_pub = self.create_publisher(JointState, v["topics.friction"], LOCKSTEP_QOS)
+        self.create_subscription(JointState, v["topics.command"], self.on_command, qos)
+        if self.lockstep:
+            self.clock_pub = self.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
+            self.waiting_since = -math.inf     # offer t_0 at the first look
+            self.next_clock_ns = 0
+            self.create_timer(min(0.01, v["command_timeout"] / 4), self.watch_command)
+        else:
+            self.create_timer(self.period, self.wall_tick)
+        self.get_logger().info(f"plant: {v['friction.model']} friction, {v['rate']:g} Hz, "
+                               f"{'lockstep on /clock' if self.lockstep else 'wall clock'}")
+
+    # --- lockstep ------------------------------------------------------------------------
+    @property
+    def t_ns(self) -> int:
+        return self.k * self.period_ns
+
+    def publish_state(self) -> None:
+        """Lockstep: the state stamped t_k first (the controller waits for it), then /clock."""
+        stamp = time_msg(self.t_ns)
+        self.publish_measurement(stamp)
+        if self.t_ns >= self.next_clock_ns:
+            self.clock_pub.publish(Clock(clock=stamp))
+            self.next_clock_ns = self.t_ns + round(self.params.values["clock_period"] * 1e9)
+
+    def publish_measurement(self, stamp) -> None:
+        x, v = self.plant.measure()
+        state = JointState(name=[self.joint], position=[float(x[0])], velocity=[float(v[0])],
+                           effort=[self.applied])
+        state.header.stamp, state.header.frame_id = stamp, self.frame
+        self.state_pub.publish(state)
+        friction = JointState(name=[self.joint], effort=[float(self.plant.friction[0])])
+        friction.header = state.header
+        self.friction_pub.publish(friction)
+
+    def on_command(self, msg: JointState) -> None:
+        u = self.command_value(msg)
+        if u is None:
+            return
+        if not self.lockstep:
+            self.u, self.last_command, self.started = u, time.monotonic(), True
+            return
+        stamp = stamp_ns(msg.header.stamp)
+        if stamp != self.t_ns:
+            self.health.count("stale_commands",
+                              f"command for t = {stamp / 1e9:.6f} s ignored at t = {self.t_ns / 1e9:.6f} s")
+            return
+        if not self.started:
+            self.started, self.first_command = True, time.monotonic()
+        self.u = u
+        self.advance()
+
+    def command_value(self, msg: JointState):
+        """The force for our joint, or None (counted) for a message that must not be applied."""
+        if self.joint not in msg.name:
+            self.health.count("dropped_wrong_joint", f"command without joint '{self.joint}' dropped")
+            return None
+        i = msg.name.index(self.joint)
+        if len(msg.effort) <= i:
+            self.health.count("dropped_empty", "command without an effort for our joint dropped")
+            return None
+        if not finite([msg.effort[i]]):
+            self.health.count("dropped_nan", "command with NaN or Inf dropped")
+            return None
+        return float(msg.effort[i])
+
+    def advance(self) -> None:
+        self.apply_parameter_changes()
+        self.plant.step(self.u, self.period)
+        self.applied = self.u
+        self.k += 1
+        self.health.counts["cycles"] += 1
+        duration = self.params.values["duration"]
+        if duration > 0 and self.t_ns >= round(duration * 1e9):
+            self.publish_state()
+            wall = time.monotonic() - self.first_command
+            self.get_logger().info(f"run of {duration:g} s complete: {self.k} cycles in {wall:.3f} s "
+                                   f"wall ({self.k / wall:.0f} cycles/s, {duration / wall:.2f}x real "
+                                   f"time); missed commands: {self.health.counts['missed_commands']}")
+            self.health.publish()
+            raise SystemExit(0)
+        self.waiting_since = time.monotonic()
+        self.publish_state()
+
+    def watch_command(self) -> None:
+        waited = time.monotonic() - self.waiting_since
+        if waited < self.params.values["command_timeout"]:
+            return
+        if not self.started:           # the controller is not up yet: offer t_0 again
+            if self.state_pub.get_subscription_count() >= self.params.values["wait_for_subscribers"]:
+                self.waiting_since = time.monotonic()
+                self.publish_state()
+            return
+        self.health.count("missed_commands", f"no command for t = {self.t_ns / 1e9:.6f} s within "
+                          f"{self.params.values['command_timeout']:g} s: holding {self.u:.4g} N")
+        self.u *= self.decay_factor()
+        self.advance()
+
+    def decay_factor(self) -> float:
+        tau = self.params.values["command_decay"]
+        return math.exp(-self.period / tau) if tau > 0 else 1.0
+
+    # --- wall clock ------------------------------------------------------------------------
+    def wall_tick(self) -> None:
+        """Advance by the wall time since the last tick, so plant time keeps up with wall time
+        when the timer fires late (a late tick: over 1.5 periods). A stall of more than
+        MAX_WALL_STEP periods is not integrated in one step with a stale command: plant time
+        falls behind by the excess instead."""
+        now = time.monotonic()
+        elapsed = self.period
+        if self.k:
+            elapsed = now - self.last_tick
+            self.health.time("period", elapsed)
+            self.health.counts["late_ticks"] += elapsed > 1.5 * self.period
+        self.last_tick = now
+        if self.started and now - self.last_command > self.params.values["command_timeout"]:
+            self.health.count("missed_commands", "no fresh command: fading the held one")
+            self.u *= self.decay_factor()
+        self.apply_parameter_changes()
+        self.plant.step(self.u, min(elapsed, MAX_WALL_STEP * self.period))
+        self.applied = self.u
+        self.k += 1
+        self.health.counts["cycles"] += 1
+        self.publish_measurement(self.get_clock().now().to_msg())
+
+    # --- live parameters ---------------------------------------------------------------------
+    def apply_parameter_changes(self) -> None:
+        taken = self.params.take()
+        if taken is None:
+            return
+        changed, _, config = taken
+        self.plant.reconfigure(config)
+        self.get_logger().info(f"applied at t = {self.t_ns / 1e9:.6f} s: {', '.join(sorted(changed))}")
+
+
+def main(args=None) -> int:
+    return run(PlantNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

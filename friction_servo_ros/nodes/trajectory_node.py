@@ -1,0 +1,94 @@
+"""``trajectory_node``: the reference xd with its velocity and acceleration.
+
+Publishes ``reference`` as trajectory_msgs/JointTrajectory: each point's ``positions``,
+``velocities`` and ``accelerations`` are xd, xd' and xd'' at the header stamp plus the point's
+``time_from_start``. In lockstep (sim time, which lockstep switches on) the node keeps the
+reference ``lookahead`` periods ahead of ``/clock``, one message per clock tick, so the
+controller never waits for it. A live change of the reference applies from the first period
+not yet published. Without lockstep a wall timer
+publishes one point per period, for the time since the plant's first state (so a run starts
+on the reference, as in lockstep).
+"""
+from __future__ import annotations
+
+import sys
+
+from builtin_interfaces.msg import Duration
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from .. import parameters as P
+from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, Health, ParameterGate, period_ns, run, stamp_ns,
+                     time_msg, use_sim_time)
+
+# Larger messages (some 600 points, 30 kB) were seen never to arrive over this transport.
+POINTS_PER_MESSAGE = 100
+
+
+class TrajectoryNode(Node):
+    def __init__(self):
+        super().__init__("trajectory")
+        self.params = ParameterGate(self, P.TRAJECTORY, P.trajectory)
+        v = self.params.values
+        self.joint, self.frame = v["joint_name"], v["frame_id"]
+        self.period_ns = period_ns(v["rate"])
+        self.next_ns = 0              # first stamp not yet published
+        self.health = Health(self)
+        self.publisher = self.create_publisher(JointTrajectory, v["topics.reference"],
+                                               REFERENCE_QOS if v["lockstep"] else LATEST_QOS)
+        if v["lockstep"]:
+            use_sim_time(self)
+            self.create_subscription(Clock, "/clock", self.on_clock, LOCKSTEP_QOS)
+            self.keep_ahead(0)
+        else:
+            self.first_state = self.create_subscription(JointState, v["topics.state"],
+                                                        self.on_first_state, LATEST_QOS)
+
+    def on_clock(self, msg: Clock) -> None:
+        self.keep_ahead(stamp_ns(msg.clock))
+
+    def keep_ahead(self, now_ns: int) -> None:
+        horizon = now_ns + self.params.values["lookahead"] * self.period_ns
+        if now_ns + self.period_ns < self.next_ns - self.params.values["lookahead"] * self.period_ns:
+            self.next_ns = now_ns - now_ns % self.period_ns      # sim time went back: a new run
+        while self.next_ns <= horizon:
+            count = min((horizon - self.next_ns) // self.period_ns + 1, POINTS_PER_MESSAGE)
+            self.publish([self.next_ns + j * self.period_ns for j in range(count)])
+            self.next_ns += count * self.period_ns
+
+    def on_first_state(self, msg: JointState) -> None:
+        self.destroy_subscription(self.first_state)
+        self.start_ns = stamp_ns(msg.header.stamp)
+        self.on_wall_tick()
+        self.create_timer(self.period_ns / 1e9, self.on_wall_tick)
+
+    def on_wall_tick(self) -> None:
+        self.publish([self.get_clock().now().nanoseconds - self.start_ns])
+
+    def publish(self, stamps: list[int]) -> None:
+        taken = self.params.take()
+        if taken is not None:
+            self.get_logger().info(f"reference changed from t = {stamps[0] / 1e9:.6f} s: "
+                                   f"{', '.join(sorted(taken[0]))}")
+        profile = self.params.built
+        points = []
+        for t_ns in stamps:
+            xd, vd, ad = (float(a) for a in profile(t_ns / 1e9))
+            offset = t_ns - stamps[0]
+            points.append(JointTrajectoryPoint(
+                positions=[xd], velocities=[vd], accelerations=[ad],
+                time_from_start=Duration(sec=offset // 1_000_000_000, nanosec=offset % 1_000_000_000)))
+        msg = JointTrajectory(joint_names=[self.joint], points=points)
+        msg.header.stamp, msg.header.frame_id = time_msg(stamps[0]), self.frame
+        self.publisher.publish(msg)
+        self.health.counts["points_published"] += len(points)
+
+
+def main(args=None) -> int:
+    return run(TrajectoryNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

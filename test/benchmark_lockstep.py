@@ -1,0 +1,123 @@
+"""Benchmark: the three node processes over DDS on loopback.
+
+    .venv/bin/python test/benchmark_lockstep.py [--seconds 5] [--wall-seconds 30]
+
+1. Lockstep at 1 kHz (case 3): control cycles per wall second, the real-time factor, and the
+   controller's per-cycle compute time (state in to command out) p50 / p99.
+2. Wall-clock mode at 1 kHz (PID-type law): the plant's tick period p50 / p99 and the ticks
+   later than 1.5 periods (missed cycles), over --wall-seconds.
+Baseline, measured in the same run: two bare rclpy processes ping-ponging a JointState with
+SingleThreadedExecutor. One lockstep cycle is one such round trip plus the plant and the law,
+so cycles/s over round trips/s says what the nodes cost beyond the middleware. Target: 2x real
+time, i.e. 2000 cycles/s at 1 kHz.
+"""
+import argparse
+import re
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from ros_harness import CONFIG, ENV, Loop, NodeProcess  # noqa: E402
+
+PING_PONG = textwrap.dedent("""
+    import sys, time, rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    role, n = sys.argv[1], int(sys.argv[2])
+    qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+    rclpy.init(args=[])
+    node = rclpy.create_node("bench_" + role)
+    if role == "pong":
+        pub = node.create_publisher(JointState, "bench_pong", qos)
+        node.create_subscription(JointState, "bench_ping", pub.publish, qos)
+        try:
+            rclpy.spin(node)
+        except BaseException:
+            pass
+    else:
+        pub = node.create_publisher(JointState, "bench_ping", qos)
+        got = [0, 0.0]
+        def back(msg):
+            got[0] += 1
+            if got[0] == 1:
+                got[1] = time.perf_counter()
+            if got[0] < n:
+                pub.publish(msg)
+        node.create_subscription(JointState, "bench_pong", back, qos)
+        while pub.get_subscription_count() < 1 or node.count_publishers("bench_pong") < 1:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        time.sleep(1.0)
+        pub.publish(JointState(name=["axis"], position=[0.0], velocity=[0.0], effort=[0.0]))
+        while got[0] < n:
+            rclpy.spin_once(node, timeout_sec=1.0)
+        print((n - 1) / (time.perf_counter() - got[1]))
+""")
+
+
+def ping_pong(round_trips: int = 5000) -> float:
+    pong = subprocess.Popen([sys.executable, "-c", PING_PONG, "pong", "0"], env=ENV,
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        out = subprocess.run([sys.executable, "-c", PING_PONG, "ping", str(round_trips)], env=ENV,
+                             capture_output=True, text=True, timeout=300, check=True).stdout
+    finally:
+        import os
+        import signal
+        os.killpg(pong.pid, signal.SIGINT)
+        pong.wait(timeout=10)
+    return float(out.strip().splitlines()[-1])
+
+
+def figures(text: str, node: str) -> dict:
+    """The key=value figures a node prints when it shuts down."""
+    line = next(line for line in text.splitlines()[::-1] if line.startswith(f"{node}: "))
+    return dict(item.split("=") for item in line[len(node) + 2:].split(", "))
+
+
+def lockstep(seconds: float, log_dir: Path):
+    loop = Loop(log_dir, CONFIG / "case3.yaml", seconds)
+    assert loop.wait(timeout=600) == 0, loop.plant.output()
+    loop.stop()
+    done = re.search(r"(\d+) cycles in ([\d.]+) s wall \((\d+) cycles/s, ([\d.]+)x real time\); "
+                     r"missed commands: (\d+)", loop.plant.output())
+    return done, figures(loop.controller.output(), "controller")
+
+
+def wall_clock(seconds: float, log_dir: Path):
+    wall = ("-p", "lockstep:=false")
+    loop = Loop(log_dir, CONFIG / "pid.yaml", 0.0, plant=wall, controller=(*wall, "-p", "k1:=50.0"),
+                trajectory=wall)
+    time.sleep(seconds)
+    loop.stop()
+    return figures(loop.plant.output(), "plant")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=5.0, help="sim seconds of the lockstep run")
+    parser.add_argument("--wall-seconds", type=float, default=30.0, help="length of the wall-clock run")
+    args = parser.parse_args()
+    log_dir = Path("/tmp") / f"friction_servo_ros-bench-{time.monotonic_ns()}"
+    log_dir.mkdir()
+    baseline = ping_pong()
+    done, controller = lockstep(args.seconds, log_dir)
+    cycles, wall_s, rate, factor, missed = done.groups()
+    print(f"baseline: bare rclpy ping-pong {baseline:.0f} round trips/s")
+    print(f"lockstep 1 kHz, case 3, {args.seconds:g} s: {cycles} cycles in {wall_s} s wall = "
+          f"{rate} cycles/s = {factor}x real time (target 2x); {missed} missed commands; "
+          f"cycles / ping-pong round trips = {int(rate) / baseline:.2f}")
+    print(f"controller compute per cycle: p50 {controller['compute_p50_us']} us, "
+          f"p99 {controller['compute_p99_us']} us")
+    plant = wall_clock(args.wall_seconds, log_dir)
+    ticks = int(plant.get("cycles", 0)) or None
+    print(f"wall clock 1 kHz, {args.wall_seconds:g} s: period p50 {plant['period_p50_us']} us, "
+          f"p99 {plant['period_p99_us']} us; ticks later than 1.5 periods: {plant['late_ticks']}"
+          + (f" of {ticks}" if ticks else ""))
+    print(f"logs: {log_dir}")
+
+
+if __name__ == "__main__":
+    main()

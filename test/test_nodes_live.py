@@ -1,0 +1,201 @@
+"""Live behaviour of the nodes: parameter services, a controller killed and restarted, bad input,
+the wall-clock mode, and clear errors for bad parameter files."""
+import math
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterType
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from ros_harness import CONFIG, ENV, Loop, NodeProcess, Observer, executable
+from test_nodes_lockstep import controller_series
+
+
+@pytest.fixture
+def observer():
+    obs = Observer()
+    obs.record(JointState, "controller_state")
+    obs.record(JointState, "joint_states")
+    obs.record(DiagnosticArray, "/diagnostics")
+    yield obs
+    obs.close()
+
+
+def sim_time(observer) -> float:
+    states = observer.received("controller_state")
+    return states[-1].header.stamp.sec + states[-1].header.stamp.nanosec * 1e-9 if states else -1.0
+
+
+def start(observer, tmp_path, params_file, duration, **kwargs) -> Loop:
+    return Loop(tmp_path, params_file, duration, ready=lambda: observer.wait_matched("controller_state"),
+                **kwargs)
+
+
+def test_live_k1_change_is_applied_between_cycles_and_bad_values_change_nothing(observer, tmp_path):
+    loop = start(observer, tmp_path, CONFIG / "case1.yaml", 4.0)
+    try:
+        observer.wait_for(lambda: sim_time(observer) >= 1.0, 60, "1 s of sim time")
+        rejected = observer.set_parameters("controller", k1=-5.0)[0]
+        assert not rejected.successful and "k1 out of range Min: 0.0, Max: inf" in rejected.reason
+        wrong_length = observer.set_parameters("controller", gamma=[0.1, 0.1, 0.1])[0]
+        assert not wrong_length.successful and "gamma has 3 entries" in wrong_length.reason
+        read_only = observer.set_parameters("controller", rate=2000.0)[0]
+        assert not read_only.successful and "read-only" in read_only.reason
+        observer.wait_for(lambda: sim_time(observer) >= 2.0, 60, "2 s of sim time")
+        assert observer.set_parameters("controller", k1=80.0)[0].successful
+        assert loop.wait(timeout=120) == 0
+    finally:
+        loop.stop()
+    run = controller_series(observer.received("controller_state"))
+    t = run["t_ns"] / 1e9
+    gain = np.divide(run["u_feedback"], run["r"], out=np.full_like(t, np.nan), where=run["r"] != 0)
+    switch = np.argmax(np.isclose(gain, 80.0))
+    assert 2.0 <= t[switch] < 3.0                      # applied between two cycles, once
+    assert np.allclose(gain[:switch][run["r"][:switch] != 0], 10.0)
+    assert np.allclose(gain[switch:][run["r"][switch:] != 0], 80.0)
+    before = np.sqrt(np.mean(run["e"][(t >= 1.0) & (t < 2.0)] ** 2))
+    after = np.sqrt(np.mean(run["e"][(t >= 3.0) & (t < 4.0)] ** 2))
+    assert after < 0.5 * before
+
+
+def test_describe_parameters_gives_descriptions_ranges_and_read_only(observer, tmp_path):
+    loop = start(observer, tmp_path, CONFIG / "case3.yaml", 30.0)
+    try:
+        k1, rate, robust, gamma = observer.describe_parameters("controller", "k1", "rate", "robust",
+                                                              "gamma")
+        assert k1.type == ParameterType.PARAMETER_DOUBLE and "k1 of (30)" in k1.description
+        assert k1.floating_point_range[0].from_value == 0.0
+        assert math.isinf(k1.floating_point_range[0].to_value)
+        assert rate.read_only and not k1.read_only
+        assert "tanh" in robust.additional_constraints
+        assert gamma.type == ParameterType.PARAMETER_DOUBLE_ARRAY
+        friction = observer.describe_parameters("plant", "friction.model")[0]
+        assert "lugre" in friction.additional_constraints
+    finally:
+        loop.stop()
+
+
+def test_switching_the_regressor_live_keeps_the_surviving_estimates(observer, tmp_path):
+    loop = start(observer, tmp_path, CONFIG / "case1.yaml", 3.0)
+    try:
+        observer.wait_for(lambda: sim_time(observer) >= 1.0, 60, "1 s of sim time")
+        result = observer.set_parameters("controller", regressor="case3", k1=80.0, gamma=[10.0])
+        assert all(r.successful for r in result)
+        observer.wait_for(lambda: any("theta.drag" in m.name for m in
+                                      observer.received("controller_state")), 60, "the switch")
+        answer = observer.call(Trigger, "/controller/reset", Trigger.Request())
+        assert answer.success
+        assert loop.wait(timeout=120) == 0
+    finally:
+        loop.stop()
+    states = observer.received("controller_state")
+    first_new = next(i for i, m in enumerate(states) if "theta.drag" in m.name)
+    old, new = states[first_new - 1], states[first_new]
+    value = lambda m, label: m.position[list(m.name).index(label)]   # noqa: E731
+    # m^ and the Coulomb estimate carry over (then move by one update); the new terms start at 0
+    for label in ("theta.m", "theta.coulomb"):
+        assert value(new, label) == pytest.approx(value(old, label), abs=0.05)
+    assert abs(value(new, "theta.drag")) < 0.05
+    assert value(old, "theta.m") > 0.2
+    assert any(abs(value(m, "theta.m")) < 0.05 for m in states[first_new:])    # the reset
+
+
+def test_a_killed_controller_leaves_the_plant_safe_and_a_new_one_resumes(observer, tmp_path):
+    # Case 1's gains: a restart meets the axis at rest far from the reference, a transient the
+    # fast mass adaptation of case 3 (Gamma = 10) does not survive at 1 kHz.
+    loop = start(observer, tmp_path, CONFIG / "case1.yaml", 60.0,
+                 plant=("-p", "command_timeout:=0.05", "-p", "command_decay:=0.005"))
+    try:
+        observer.wait_for(lambda: sim_time(observer) >= 1.0, 60, "1 s of sim time")
+        assert loop.controller.stop() == 0                 # SIGINT: a clean exit
+        killed_at = sim_time(observer)
+        time.sleep(3.0)                                     # ~60 missed cycles at 50 ms each
+        assert loop.plant.process.poll() is None, loop.plant.output()
+        efforts = [m.effort[0] for m in observer.received("joint_states")
+                   if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > killed_at]
+        assert len(efforts) > 20
+        # the held command fades with command_decay (5 ms): gone after some 50 missed periods
+        assert abs(efforts[-1]) < 1e-3 * max(abs(e) for e in efforts)
+        observer.wait_for(lambda: int(observer.diagnostics("/plant").get("missed_commands", 0)) > 20,
+                          10, "missed commands on /diagnostics")
+        restarted = NodeProcess("controller_node", "--params-file", str(CONFIG / "case1.yaml"),
+                                log_dir=tmp_path)
+        resumed_from = len(observer.received("controller_state"))
+        observer.wait_for(lambda: len(observer.received("controller_state")) > resumed_from + 2000,
+                          120, "2000 cycles of the restarted controller")
+        recent = observer.received("controller_state")[-500:]
+        e = np.array([m.position[list(m.name).index("e")] for m in recent])
+        assert np.sqrt(np.mean(e ** 2)) < 2e-2            # tracking again
+        assert restarted.stop() == 0
+    finally:
+        loop.stop()
+
+
+def test_bad_messages_are_counted_and_ignored(observer, tmp_path):
+    intruder = observer.node.create_publisher(JointState, "command", 10)
+    bad_state = observer.node.create_publisher(JointState, "joint_states", 10)
+    loop = start(observer, tmp_path, CONFIG / "case3.yaml", 3.0)
+    try:
+        observer.wait_for(lambda: sim_time(observer) >= 0.5, 60, "0.5 s of sim time")
+        observer.wait_for(lambda: intruder.get_subscription_count() and
+                          bad_state.get_subscription_count(), 30, "the intruders to be matched")
+        for msg in (JointState(name=["axis"], effort=[math.nan]),
+                    JointState(name=["other_axis"], effort=[1.0]),
+                    JointState(name=["axis"], effort=[]),
+                    JointState(name=["axis"], effort=[math.inf])):
+            intruder.publish(msg)
+        for msg in (JointState(name=["axis"], position=[math.nan], velocity=[0.0]),
+                    JointState(name=["axis"], position=[], velocity=[])):
+            bad_state.publish(msg)
+        assert loop.wait(timeout=120) == 0
+        observer.wait_for(lambda: observer.diagnostics("/controller").get("dropped_empty"), 5,
+                          "controller diagnostics")
+    finally:
+        loop.stop()
+    plant, controller = observer.diagnostics("/plant"), observer.diagnostics("/controller")
+    assert (plant["dropped_nan"], plant["dropped_wrong_joint"], plant["dropped_empty"]) == ("2", "1", "1")
+    assert (controller["dropped_nan"], controller["dropped_empty"]) == ("1", "1")
+    run = controller_series(observer.received("controller_state"))
+    assert np.all(np.isfinite(run["u"])) and np.sqrt(np.mean(run["e"][-1000:] ** 2)) < 1e-3
+
+
+def test_wall_clock_mode_tracks(observer, tmp_path):
+    """The plant on its wall timer, the PID-type law on whatever states reach it. (The adaptive
+    cases need lockstep here: rclpy's delays and jitter on two loaded cores feed the mass
+    estimate's fast loop through x''r = x''d + lambda e'.)"""
+    wall = ("-p", "lockstep:=false")
+    loop = start(observer, tmp_path, CONFIG / "pid.yaml", 0.0, plant=wall,
+                 controller=(*wall, "-p", "k1:=50.0"), trajectory=wall)
+    try:
+        observer.wait_for(lambda: len(observer.received("controller_state")) > 3000, 60,
+                          "3 s of wall-clock control")
+    finally:
+        codes = loop.stop()
+    assert codes == [0, 0, 0]
+    e = np.array([m.position[list(m.name).index("e")] for m in observer.received("controller_state")])
+    # a lag of a few milliseconds at 3 m/s: some 0.03 m here; 0.5 m is the amplitude
+    assert np.all(np.isfinite(e)) and np.sqrt(np.mean(e[-1000:] ** 2)) < 0.05
+
+
+@pytest.mark.parametrize("args,message", [
+    (["-p", "k1:=-3.0"], "k1 out of range Min: 0.0, Max: inf, value: -3.0"),
+    (["-p", "k1:=10"], "k1"),                      # an integer where a double is declared
+    (["-p", "regressor:=magic"], "regressor = 'magic' is not one of pid, case1"),
+    (["-p", "regressor:=case4", "-p", "gamma:=[1.0, 2.0]"], "gamma has 2 entries"),
+])
+def test_bad_parameters_at_start_exit_with_a_clear_error(args, message):
+    done = subprocess.run([str(executable("controller_node")), "--ros-args", *args],
+                          capture_output=True, text=True, env=ENV, timeout=60)
+    assert done.returncode == 2 and message in done.stderr, done.stderr
+
+
+def test_a_corrupt_params_file_is_refused(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("controller:\n  ros__parameters:\n    k1: [unclosed\n")
+    done = subprocess.run([str(executable("controller_node")), "--ros-args", "--params-file",
+                           str(bad)], capture_output=True, text=True, env=ENV, timeout=60)
+    assert done.returncode != 0 and "bad.yaml" in done.stderr + done.stdout

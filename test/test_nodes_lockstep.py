@@ -1,0 +1,80 @@
+"""The three nodes as separate processes over real DDS on loopback, in sim-time lockstep."""
+import time
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+
+from friction_servo_ros import parameters as P
+from friction_servo_ros.core.closed_loop import simulate
+from friction_servo_ros.study import load_study
+from ros_harness import CONFIG, Loop, Observer
+
+DURATION, CASES = load_study()
+RUNS = [(case, k1) for case in CASES for k1 in case.runs()]
+
+
+@pytest.fixture
+def observer():
+    obs = Observer()
+    obs.record(JointState, "controller_state")
+    yield obs
+    obs.close()
+
+
+def controller_series(messages) -> dict:
+    """controller_state messages as arrays by label, in stamp order (one entry per cycle)."""
+    by_stamp = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec: m for m in messages}
+    ordered = [by_stamp[s] for s in sorted(by_stamp)]
+    names = list(ordered[0].name)
+    values = np.array([list(m.position) for m in ordered])
+    return {"t_ns": np.array(sorted(by_stamp)), **{n: values[:, i] for i, n in enumerate(names)}}
+
+
+def run_loop(observer, tmp_path, params_file, duration, controller=(), plant=()):
+    loop = Loop(tmp_path, params_file, duration, controller=controller, plant=plant,
+                ready=lambda: observer.wait_matched("controller_state"))
+    try:
+        assert loop.wait(timeout=300) == 0, loop.plant.output()
+        # The last cycle's messages may still be on their way.
+        count = int(round(duration * rate_of(params_file)))
+        observer.wait_for(lambda: len(observer.received("controller_state")) >= count, 10,
+                          f"{count} controller states")
+    finally:
+        codes = loop.stop()
+    assert codes[1:] == [0, 0], (loop.controller.output(), loop.trajectory.output())
+    return controller_series(observer.received("controller_state")), loop
+
+
+def rate_of(params_file) -> float:
+    values = P.load_params_file(params_file) if params_file else {"controller": {}}
+    return values["controller"].get("rate", P.defaults(P.CONTROLLER)["rate"])
+
+
+def offline(params_file, duration, k1=None):
+    values = P.load_params_file(params_file)
+    control, regressor = P.controller({**values["controller"], **({"k1": k1} if k1 else {})})
+    return simulate(P.plant_config(values["plant"]), control, regressor,
+                    P.trajectory(values["trajectory"]), duration, rate_of(params_file))
+
+
+@pytest.mark.parametrize("case,k1", RUNS, ids=[f"{c.case}-{k or ''}" for c, k in RUNS])
+def test_lockstep_run_of_each_paper_case_equals_the_offline_core(case, k1, observer, tmp_path):
+    extra = ("-p", f"k1:={k1}") if k1 else ()
+    ros, _ = run_loop(observer, tmp_path, case.params_file, DURATION, controller=extra)
+    core = offline(case.params_file, DURATION, k1)
+    steps = core.t.size
+    assert np.array_equal(ros["t_ns"][:steps] / 1e9, core.t)
+    np.testing.assert_array_equal(ros["x"][:steps], core.x[:, 0])
+    np.testing.assert_array_equal(ros["u"][:steps], core.u[:, 0])
+    np.testing.assert_array_equal(ros["e"][:steps], core.e[:, 0])
+    theta = np.stack([ros[f"theta.{label}"] for label in core.labels], axis=1)[:steps]
+    np.testing.assert_array_equal(theta, core.theta[:, 0])
+
+
+def test_two_runs_of_one_configuration_are_identical(observer, tmp_path):
+    first, _ = run_loop(observer, tmp_path, CONFIG / "case2.yaml", 0.5)
+    observer.messages["controller_state"].clear()
+    second, _ = run_loop(observer, tmp_path, CONFIG / "case2.yaml", 0.5)
+    for key in ("t_ns", "x", "x_dot", "u", "theta.m", "theta.coulomb", "theta.viscous"):
+        np.testing.assert_array_equal(first[key][:500], second[key][:500])
