@@ -25,8 +25,9 @@ $(VENV)/.installed: $(VENV)/.requirements $(SOURCES)
 		--force-reinstall .
 	touch $@
 
+# The main job: the paper's RBF case through the ROS nodes, recorded to runs/ and analysed.
 run: venv
-	$(BIN)/study --offline
+	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(BIN)/experiment
 
 test: venv
 	$(BIN)/pytest -q test

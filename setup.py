@@ -16,6 +16,9 @@ EXECUTABLES = {
     "plant_node": "friction_servo_ros.nodes.plant_node:main",
     "trajectory_node": "friction_servo_ros.nodes.trajectory_node:main",
     "controller_node": "friction_servo_ros.nodes.controller_node:main",
+    "recorder_node": "friction_servo_ros.nodes.recorder_node:main",
+    "experiment": "friction_servo_ros.commands.experiment:main",
+    "analyze": "friction_servo_ros.commands.analyze:main",
     "study": "friction_servo_ros.commands.study:main",
 }
 
@@ -56,7 +59,8 @@ if bdist_wheel is not None:
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE, f"{PACKAGE}.core", f"{PACKAGE}.nodes", f"{PACKAGE}.commands"],
+    packages=[PACKAGE, f"{PACKAGE}.core", f"{PACKAGE}.nodes", f"{PACKAGE}.recording",
+              f"{PACKAGE}.commands"],
     data_files=data_files,
     python_requires=">=3.10",
     # What a ROS 2 install provides through rosdep; ROS packages themselves come from the install.

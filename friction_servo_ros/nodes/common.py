@@ -5,6 +5,7 @@ Nothing here knows about friction or control; it is the ROS glue around ``parame
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import time
 from collections import Counter, deque
@@ -18,7 +19,8 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterUninitializedException)
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor, TimeoutException
+from rclpy.signals import SignalHandlerOptions
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -40,6 +42,7 @@ LATEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         durability=DurabilityPolicy.VOLATILE)
 DIAGNOSTICS_PERIOD = 1.0        # s of wall time between /diagnostics messages
 WARN_THROTTLE = 2.0             # s of wall time between repeats of one warning
+DRAIN_LIMIT = 5.0               # s a draining node takes messages after SIGINT at most
 TIMING_WINDOW = 10000           # most recent durations kept for the /diagnostics percentiles
 
 _TYPES = {P.DOUBLE: ParameterType.PARAMETER_DOUBLE, P.INTEGER: ParameterType.PARAMETER_INTEGER,
@@ -203,14 +206,18 @@ class Health:
         self._publisher.publish(msg)
 
 
-def run(node_class, args=None) -> int:
+def run(node_class, args=None, drain: float = 0.0) -> int:
     """Create the node, spin it until SIGINT or SIGTERM, shut down cleanly; exit status.
 
     Bad arguments, a bad --params-file or a parameter value out of its range end the process
-    with status 2 and the reason on stderr.
+    with status 2 and the reason on stderr. With ``drain`` > 0 the node handles the signals
+    itself and, once told to stop, goes on taking messages until none came for ``drain``
+    seconds, so that what is queued for it is not lost (the recorder, whose ``stop_timers``
+    is called first).
     """
+    options = SignalHandlerOptions.NO if drain else SignalHandlerOptions.ALL
     try:
-        rclpy.init(args=args if args is not None else sys.argv)
+        rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=options)
     except RCLError as error:
         print(f"{node_class.__name__}: invalid arguments: {error}", file=sys.stderr)
         return 2
@@ -223,7 +230,10 @@ def run(node_class, args=None) -> int:
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        executor.spin()
+        if drain:
+            _spin_then_drain(executor, node, drain)
+        else:
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:
@@ -237,3 +247,19 @@ def run(node_class, args=None) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _spin_then_drain(executor, node, idle: float) -> None:
+    stop = []
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, lambda *_: stop.append(True))
+    while not stop:
+        executor.spin_once(timeout_sec=0.1)
+    node.stop_timers()
+    deadline = time.monotonic() + DRAIN_LIMIT     # others may go on publishing: stop anyway
+    while time.monotonic() < deadline:
+        try:
+            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=idle)
+        except TimeoutException:
+            return
+        handler()

@@ -15,6 +15,7 @@ import math
 import sys
 import time
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -23,6 +24,7 @@ from .. import parameters as P
 from ..core.plant import ServoPlant
 from .common import LATEST_QOS, LOCKSTEP_QOS, Health, ParameterGate, finite, period_ns, run, stamp_ns, time_msg
 
+FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
 MAX_WALL_STEP = 10      # periods: the longest step a late wall-clock tick takes
 
 # Counters that mean the loop did not run as configured.
@@ -126,6 +128,8 @@ class PlantNode(Node):
                                    f"wall ({self.k / wall:.0f} cycles/s, {duration / wall:.2f}x real "
                                    f"time); missed commands: {self.health.counts['missed_commands']}")
             self.health.publish()
+            for publisher in (self.state_pub, self.friction_pub, self.clock_pub):
+                publisher.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
             raise SystemExit(0)
         self.waiting_since = time.monotonic()
         self.publish_state()

@@ -1,0 +1,58 @@
+"""``analyze``: metrics, parameter changes and the paper's figures from recorded bags.
+
+    analyze BAG [BAG ...] [--json] [--figures DIR]
+
+BAG is a bag directory (or its .mcap file). The table has the columns of ``study``; with several
+bags the figures overlay them (the six PID gains, cases 1-4).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from ..recording.analysis import figures, load_run
+from ..recording.bag import BagError
+from ..study import format_table
+
+
+def records(runs) -> list[dict]:
+    """The study's record per run; k1 and Gamma as the controller declared them at start."""
+    out = []
+    for run in runs:
+        declared = run.controller_parameters
+        gamma = declared.get("gamma") or [float("nan")]
+        adaptive = any(g > 0 for g in gamma)
+        out.append({"case": run.name, "law": "adaptive" if adaptive else "PID-type",
+                    "regressors": declared.get("regressor", ", ".join(run.theta_labels[1:]) or "none"),
+                    "k1": float(declared.get("k1", float("nan"))),
+                    "gamma": gamma[0] if len(gamma) == 1 else gamma, **run.metrics()})
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="analyze", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("bags", nargs="+", help="bag directories or .mcap files")
+    parser.add_argument("--json", action="store_true", help="print JSON records instead of a table")
+    parser.add_argument("--figures", default=None, help="write PNG figures into this directory")
+    args = parser.parse_args(argv)
+    try:
+        runs = [load_run(bag) for bag in args.bags]
+    except BagError as error:
+        print(f"analyze: {error}", file=sys.stderr)
+        return 2
+    table = records(runs)
+    print(json.dumps(table, indent=1) if args.json else format_table(table))
+    for run in runs:
+        for t_ns, node, name, value in run.parameter_changes:
+            print(f"{run.name}: {node} set {name} = {value} at wall time {t_ns / 1e9:.3f} s",
+                  file=sys.stderr if args.json else sys.stdout)
+    if args.figures:
+        for path in figures(runs, args.figures):
+            print(f"figure: {path}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,106 @@
+"""``experiment``: one recorded closed-loop run of the ROS nodes, then its analysis.
+
+    experiment [--params-file FILE] [--duration S] [--output DIR]
+
+Starts recorder_node, controller_node, trajectory_node and plant_node as separate processes in
+sim-time lockstep (default: the paper's RBF case, config/nn.yaml, for 5 s), waits for the plant
+to end the run, stops the others with SIGINT (SIGKILL after a grace period), then prints the
+metrics and writes the figures. Prints where the bag directory and the figures are.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from ..recording.analysis import PARAMS_COPY, figures, load_run
+from ..recording.bag import BagError
+from ..resources import config_file
+from ..study import format_table
+from .analyze import records
+
+GRACE = 10.0                # s a node gets to exit after SIGINT
+RUN_TIMEOUT = 3600.0        # s of wall time a run may take at most
+
+
+class Process:
+    def __init__(self, module: str, args: list[str], log: Path):
+        self.log = log
+        self._file = open(log, "w")
+        self.process = subprocess.Popen([sys.executable, "-m", f"friction_servo_ros.nodes.{module}",
+                                         "--ros-args", *args], stdout=self._file,
+                                        stderr=subprocess.STDOUT, start_new_session=True)
+
+    def stop(self) -> int:
+        if self.process.poll() is None:
+            os.killpg(self.process.pid, signal.SIGINT)
+            try:
+                self.process.wait(timeout=GRACE)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.process.pid, signal.SIGKILL)
+                self.process.wait()
+        self._file.close()
+        return self.process.returncode
+
+
+def run_experiment(params_file: Path, duration: float, output: Path, log=print) -> Path:
+    """Run and record; returns the bag directory. Raises RuntimeError if a node failed."""
+    bag = output / "bag"
+    logs = output / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    # The parameters the nodes start from, for the analysis (live changes are in the bag).
+    shutil.copyfile(params_file, output / PARAMS_COPY)
+    common = ["--params-file", str(params_file)]
+    recorder = Process("recorder_node", ["-p", f"output:={bag}"], logs / "recorder.log")
+    nodes = [Process("controller_node", common, logs / "controller.log"),
+             Process("trajectory_node", common, logs / "trajectory.log"),
+             recorder]          # stopped last: it takes what is still queued for it
+    plant = Process("plant_node", [*common, "-p", f"duration:={float(duration)}",
+                                   "-p", "wait_for_subscribers:=2"], logs / "plant.log")
+    started = time.monotonic()
+    try:
+        plant.process.wait(timeout=RUN_TIMEOUT)
+    finally:
+        codes = [plant.stop()] + [node.stop() for node in nodes]
+    if codes != [0] * len(codes):
+        raise RuntimeError(f"a node failed (exit codes plant, controller, trajectory, recorder: "
+                           f"{codes}); logs in {logs}")
+    log(f"run of {duration:g} s recorded in {time.monotonic() - started:.1f} s wall")
+    return bag
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="experiment", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--params-file", default="nn.yaml",
+                        help="parameter file for all nodes (a name in config/ or a path)")
+    parser.add_argument("--duration", type=float, default=5.0, help="sim seconds to run")
+    parser.add_argument("--output", default=None,
+                        help="directory for the bag, logs and figures (default: runs/<case>-<time>)")
+    args = parser.parse_args(argv)
+    params_file = config_file(args.params_file)
+    if not params_file.is_file():
+        parser.error(f"no parameter file {args.params_file}")
+    output = Path(args.output or Path("runs") / f"{params_file.stem}-{time.strftime('%Y%m%d-%H%M%S')}")
+    if (output / "bag").exists():
+        parser.error(f"{output / 'bag'} exists already")
+    try:
+        bag = run_experiment(params_file, args.duration, output)
+        run = load_run(bag)
+    except (RuntimeError, BagError) as error:
+        print(f"experiment: {error}", file=sys.stderr)
+        return 2
+    print(format_table(records([run])))
+    for path in figures([run], output / "figures"):
+        print(f"figure: {path}")
+    print(f"bag: {bag}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

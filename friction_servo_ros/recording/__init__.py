@@ -1,0 +1,1 @@
+"""Recording runs to rosbag2-compatible MCAP, and reading them back; no ROS client library."""

@@ -1,0 +1,151 @@
+"""From a recorded bag: the study's metrics, the moments parameters changed, the paper's figures.
+
+Works on what the controller published (``controller_state``: every term of the law per cycle)
+and the plant's true ``friction``; no ROS client library needed.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import parameters as P
+from ..core.metrics import tracking_metrics
+from .bag import BagError, mcap_file, read_messages
+
+
+PARAMS_COPY = "params.yaml"     # the run's --params-file, kept beside its bag by experiment
+
+
+@dataclass
+class RecordedRun:
+    name: str
+    t: np.ndarray                          # (K,) s, the cycle stamps
+    series: dict                           # label -> (K,) from controller_state
+    theta_labels: list
+    friction_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    friction: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    parameter_changes: list = field(default_factory=list)   # (t wall ns, node, name, value)
+    controller_parameters: dict = field(default_factory=dict)  # as declared at start
+    counts: dict = field(default_factory=dict)
+
+    @property
+    def theta(self) -> np.ndarray:
+        return np.stack([self.series[f"theta.{label}"] for label in self.theta_labels], axis=1) \
+            if self.theta_labels else np.zeros((self.t.size, 0))
+
+    def metrics(self) -> dict:
+        return tracking_metrics(self.t, self.series["e"], self.series["u"], self.theta)
+
+
+def _stamp(header) -> int:
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+_PARAMETER_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value",
+                     7: "integer_array_value", 8: "double_array_value", 9: "string_array_value"}
+
+
+def _value(parameter_value):
+    field_name = _PARAMETER_FIELDS.get(parameter_value.type)
+    if field_name is None:
+        return None
+    value = getattr(parameter_value, field_name)
+    return value if isinstance(value, (bool, int, float, str)) else list(value)
+
+
+def load_run(path) -> RecordedRun:
+    """Read one bag (directory or .mcap); BagError if it is unreadable or holds no control run."""
+    states, friction, changes, counts, declared = {}, {}, [], {}, {}
+    for topic, log_time, msg in read_messages(path):
+        counts[topic] = counts.get(topic, 0) + 1
+        if topic == "/controller_state":
+            states[_stamp(msg.header)] = (list(msg.name), list(msg.position))
+        elif topic == "/friction":
+            friction[_stamp(msg.header)] = msg.effort[0] if len(msg.effort) else np.nan
+        elif topic == "/parameter_events":
+            if msg.node == "/controller":
+                for p in msg.new_parameters:
+                    declared[p.name] = _value(p.value)
+            for p in msg.changed_parameters:
+                if p.name != "use_sim_time":
+                    changes.append((log_time, msg.node, p.name, _value(p.value)))
+    if not states:
+        raise BagError(f"{mcap_file(path)} holds no /controller_state messages")
+    stamps = sorted(states)
+    names = states[stamps[0]][0]
+    # A live regressor switch changes the labels: analyse the stretch with the first ones.
+    stamps = [s for s in stamps if states[s][0] == names]
+    values = np.array([states[s][1] for s in stamps])
+    series = {n: values[:, i] for i, n in enumerate(names)}
+    f_stamps = sorted(friction)
+    path = Path(path)
+    name = path.parent.name if path.name in ("bag",) or path.suffix == ".mcap" else path.name
+    params_copy = (path if path.is_dir() else path.parent).parent / PARAMS_COPY
+    if not declared and params_copy.is_file():
+        declared = {**P.defaults(P.CONTROLLER), **P.load_params_file(params_copy)["controller"]}
+    return RecordedRun(name=name, t=np.array(stamps) / 1e9, series=series,
+                       theta_labels=[n[len("theta."):] for n in names if n.startswith("theta.")],
+                       friction_t=np.array(f_stamps) / 1e9,
+                       friction=np.array([friction[s] for s in f_stamps]),
+                       parameter_changes=changes, controller_parameters=declared, counts=counts)
+
+
+def figures(runs: list[RecordedRun], directory) -> list[Path]:
+    """PNG figures like the paper's, every run overlaid: tracking, error, control, estimates,
+    estimated vs true friction, and the friction-velocity phase plot."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    written = []
+
+    def save(fig, name):
+        path = directory / f"{name}.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.plot(runs[0].t, runs[0].series["xd"], "k--", lw=1.2, label="xd")
+    for run in runs:
+        ax.plot(run.t, run.series["x"], lw=0.9, label=f"x {run.name}")
+    ax.set(xlabel="t [s]", ylabel="position [m]", title="Tracking")
+    ax.legend(fontsize=7)
+    save(fig, "tracking")
+    for key, ylabel, title in (("e", "e [m]", "Tracking error"), ("u", "u [N]", "Control")):
+        fig, ax = plt.subplots(figsize=(8, 4))
+        for run in runs:
+            ax.plot(run.t, run.series[key], lw=0.8, label=run.name)
+        ax.set(xlabel="t [s]", ylabel=ylabel, title=title)
+        ax.legend(fontsize=7)
+        save(fig, {"e": "error", "u": "control"}[key])
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for run in runs:
+        theta = run.theta
+        shown = range(min(theta.shape[1], 8))
+        for j in shown:
+            ax.plot(run.t, theta[:, j], lw=0.8, label=f"{run.theta_labels[j]} {run.name}")
+    ax.set(xlabel="t [s]", ylabel="theta^", title="Estimates theta^ = [m^; P^] (first 8)")
+    ax.legend(fontsize=6, ncol=2)
+    save(fig, "estimates")
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for run in runs:
+        if run.friction.size:
+            ax.plot(run.friction_t, run.friction, lw=0.8, label=f"true {run.name}")
+        ax.plot(run.t, run.series["u_friction"], lw=0.8, ls="--", label=f"f^ {run.name}")
+    ax.set(xlabel="t [s]", ylabel="friction [N]", title="Estimated and true friction")
+    ax.legend(fontsize=7)
+    save(fig, "friction")
+    fig, ax = plt.subplots(figsize=(6, 5))
+    for run in runs:
+        if run.friction.size:
+            velocity = np.interp(run.friction_t, run.t, run.series["x_dot"])
+            ax.plot(velocity, run.friction, ".", ms=1.5, label=run.name)
+    ax.set(xlabel="x' [m/s]", ylabel="f [N]", title="Friction against velocity")
+    ax.legend(fontsize=7, markerscale=5)
+    save(fig, "friction_velocity")
+    return written

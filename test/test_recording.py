@@ -1,0 +1,118 @@
+"""Recording a lockstep run to MCAP and reading it with two independent readers; analysis."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from friction_servo_ros.recording.analysis import load_run
+from friction_servo_ros.recording.bag import BagError, read_messages
+from ros_harness import CONFIG, ENV, NodeProcess, PREFIX
+
+RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controller_state", "/clock"]
+
+
+def figures(text: str, node: str) -> dict:
+    """The key=value figures a node prints when it shuts down."""
+    line = next(line for line in text.splitlines()[::-1] if line.startswith(f"{node}: "))
+    return dict(item.split("=") for item in line[len(node) + 2:].split(", "))
+
+
+def record(tmp_path, duration, params="case3.yaml", kill_recorder=False):
+    bag = tmp_path / "bag"
+    common = ["--params-file", str(CONFIG / params)]
+    recorder = NodeProcess("recorder_node", "-p", f"output:={bag}", log_dir=tmp_path)
+    controller = NodeProcess("controller_node", *common, log_dir=tmp_path)
+    trajectory = NodeProcess("trajectory_node", *common, log_dir=tmp_path)
+    plant = NodeProcess("plant_node", *common, "-p", f"duration:={duration}",
+                        "-p", "wait_for_subscribers:=2", log_dir=tmp_path)
+    try:
+        if kill_recorder:
+            time.sleep(kill_recorder)
+            os.killpg(recorder.process.pid, signal.SIGKILL)
+            recorder.process.wait()
+        assert plant.wait(timeout=600) == 0, plant.output()
+    finally:
+        codes = [p.stop() for p in (plant, controller, trajectory, recorder)]
+    return bag, codes, controller
+
+
+def test_a_recorded_run_holds_every_message_and_two_readers_agree(tmp_path):
+    bag, codes, controller = record(tmp_path, 2.0)
+    assert codes[:3] == [0, 0, 0] and codes[3] == 0
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    # Recorded counts equal published counts: the controller published one command and one
+    # controller state per cycle it ran (the plant's 2000 and the final state's).
+    published = int(figures(controller.output(), "controller")["cycles"])
+    assert counts["/command"] == counts["/controller_state"] == published >= 2000
+    assert counts["/joint_states"] == counts["/friction"] >= 2001
+    assert meta["storage_identifier"] == "mcap" and meta["message_count"] == sum(counts.values())
+    decoded = {}
+    for topic, _, msg in read_messages(bag):
+        decoded.setdefault(topic, []).append(msg)
+    assert {t: len(m) for t, m in decoded.items()} == counts
+    from rosbags.highlevel import AnyReader
+    with AnyReader([bag]) as reader:
+        by_rosbags = {}
+        for connection, _, raw in reader.messages():
+            msg = reader.deserialize(raw, connection.msgtype)
+            by_rosbags.setdefault(connection.topic, []).append(msg)
+    assert {t: len(m) for t, m in by_rosbags.items()} == counts
+    a, b = decoded["/controller_state"][-1], by_rosbags["/controller_state"][-1]
+    assert list(a.name) == list(b.name) and np.array_equal(a.position, b.position)
+    run = load_run(bag)
+    assert run.t.size >= 2000 and not run.metrics()["diverged"]
+    assert run.metrics()["rms_e_last1s"] < 1e-3
+
+
+def test_a_killed_recorder_leaves_a_readable_file(tmp_path):
+    bag, codes, _ = record(tmp_path, 3.0, kill_recorder=4.0)
+    assert not (bag / "metadata.yaml").exists()
+    messages = list(read_messages(bag))
+    assert len(messages) > 100                 # everything up to the last flushed chunk
+    assert {topic for topic, _, _ in messages} >= {"/joint_states", "/command"}
+
+
+def test_analysis_of_bad_files_gives_clear_errors(tmp_path):
+    not_mcap = tmp_path / "x.mcap"
+    not_mcap.write_bytes(b"this is no mcap file at all")
+    with pytest.raises(BagError, match="not an MCAP file"):
+        list(read_messages(not_mcap))
+    with pytest.raises(BagError, match="no bag at"):
+        list(read_messages(tmp_path / "missing"))
+    done = subprocess.run([str(PREFIX / "bin" / "analyze"), str(not_mcap)], capture_output=True,
+                          text=True, env=ENV, timeout=120)
+    assert done.returncode == 2 and "not an MCAP file" in done.stderr
+
+
+def test_an_unwritable_output_is_a_clear_error(tmp_path):
+    blocked = tmp_path / "file"
+    blocked.write_text("x")
+    done = subprocess.run([str(PREFIX / "bin" / "recorder_node"), "--ros-args", "-p",
+                           f"output:={blocked}/bag"], capture_output=True, text=True, env=ENV,
+                          timeout=60)
+    assert done.returncode == 2 and "cannot write a bag" in done.stderr
+
+
+def test_experiment_runs_records_and_analyses(tmp_path):
+    out = tmp_path / "run"
+    done = subprocess.run([str(PREFIX / "bin" / "experiment"), "--params-file", "case2.yaml",
+                           "--duration", "0.5", "--output", str(out)], capture_output=True,
+                          text=True, env=ENV, timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert f"bag: {out / 'bag'}" in done.stdout
+    pngs = {p.name for p in (out / "figures").glob("*.png")}
+    assert pngs == {"tracking.png", "error.png", "control.png", "estimates.png", "friction.png",
+                    "friction_velocity.png"}
+    analysed = subprocess.run([str(PREFIX / "bin" / "analyze"), str(out / "bag"), "--json"],
+                              capture_output=True, text=True, env=ENV, timeout=120)
+    import json
+    record = json.loads(analysed.stdout)[0]
+    assert (record["k1"], record["gamma"], record["regressors"]) == (10.0, 0.1, "case2")
+    assert not record["diverged"] and record["rms_e"] < 0.05
