@@ -17,6 +17,7 @@ EXECUTABLES = {
     "trajectory_node": "friction_servo_ros.nodes.trajectory_node:main",
     "controller_node": "friction_servo_ros.nodes.controller_node:main",
     "recorder_node": "friction_servo_ros.nodes.recorder_node:main",
+    "replay_node": "friction_servo_ros.nodes.replay_node:main",
     "experiment": "friction_servo_ros.commands.experiment:main",
     "analyze": "friction_servo_ros.commands.analyze:main",
     "study": "friction_servo_ros.commands.study:main",

@@ -130,6 +130,9 @@ PLANT = COMMON + [
     _p("wait_for_subscribers", INTEGER, 1, "Subscribers the state topic must have before the "
        "lockstep run starts (the controller; 2 with a recorder, so it misses nothing).",
        low=0, high=100, read_only=True),
+    _p("wait_for_clock_subscribers", INTEGER, 1, "Subscribers /clock must have before the "
+       "lockstep run starts (the trajectory node keeps the reference ahead of /clock; 0 when "
+       "a replayed reference drives the run).", low=0, high=100, read_only=True),
     _p("duration", DOUBLE, 0.0, "Sim time after which the plant ends the run and exits, s; "
        "0 runs until stopped.", **_NONNEG),
     _p("mass", DOUBLE, _PLANT.mass, "Moving mass m of (1), kg.", **_POS),
@@ -237,7 +240,18 @@ RECORDER = [
        low=0.01, high=60.0, read_only=True),
 ]
 
-TABLES = {"plant": PLANT, "trajectory": TRAJECTORY, "controller": CONTROLLER, "recorder": RECORDER}
+REPLAY = [
+    _p("bag", STRING, "", "Bag directory (or .mcap file) to replay.", read_only=True),
+    _p("speed", DOUBLE, 1.0, "Replay speed: 2 replays twice as fast as recorded.", low=0.001,
+       high=1000.0, read_only=True),
+    _p("topics", STRINGS, RUN_TOPICS[:6], "Topics to replay (those in the bag).",
+       read_only=True),
+    _p("start_delay", DOUBLE, 1.0, "Wall time before the first message, for discovery, s.",
+       low=0.0, high=60.0, read_only=True),
+]
+
+TABLES = {"plant": PLANT, "trajectory": TRAJECTORY, "controller": CONTROLLER, "recorder": RECORDER,
+          "replay": REPLAY}
 
 
 def defaults(table) -> dict:

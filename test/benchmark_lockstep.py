@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ros_harness import CONFIG, ENV, Loop, NodeProcess  # noqa: E402
+from ros_harness import CONFIG, ENV, Loop, figures  # noqa: E402
 
 PING_PONG = textwrap.dedent("""
     import sys, time, rclpy
@@ -69,12 +69,6 @@ def ping_pong(round_trips: int = 5000) -> float:
         os.killpg(pong.pid, signal.SIGINT)
         pong.wait(timeout=10)
     return float(out.strip().splitlines()[-1])
-
-
-def figures(text: str, node: str) -> dict:
-    """The key=value figures a node prints when it shuts down."""
-    line = next(line for line in text.splitlines()[::-1] if line.startswith(f"{node}: "))
-    return dict(item.split("=") for item in line[len(node) + 2:].split(", "))
 
 
 def lockstep(seconds: float, log_dir: Path):

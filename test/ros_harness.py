@@ -151,6 +151,12 @@ class Observer:
         self.rclpy.shutdown(context=self.context)
 
 
+def figures(text: str, node: str) -> dict:
+    """The key=value figures a node prints when it shuts down."""
+    line = next(line for line in text.splitlines()[::-1] if line.startswith(f"{node}: "))
+    return dict(item.split("=") for item in line[len(node) + 2:].split(", "))
+
+
 def loop_args(params_file: Path | None = None, *extra: str) -> list[str]:
     return (["--params-file", str(params_file)] if params_file else []) + list(extra)
 

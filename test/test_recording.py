@@ -10,17 +10,12 @@ import numpy as np
 import pytest
 import yaml
 
+from friction_servo_ros.commands.experiment import MATCH_BEFORE_PLANT, wait_until_matched
 from friction_servo_ros.recording.analysis import load_run
 from friction_servo_ros.recording.bag import BagError, read_messages
-from ros_harness import CONFIG, ENV, NodeProcess, PREFIX
+from ros_harness import CONFIG, ENV, NodeProcess, PREFIX, figures
 
 RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controller_state", "/clock"]
-
-
-def figures(text: str, node: str) -> dict:
-    """The key=value figures a node prints when it shuts down."""
-    line = next(line for line in text.splitlines()[::-1] if line.startswith(f"{node}: "))
-    return dict(item.split("=") for item in line[len(node) + 2:].split(", "))
 
 
 def record(tmp_path, duration, params="case3.yaml", kill_recorder=False):
@@ -29,8 +24,10 @@ def record(tmp_path, duration, params="case3.yaml", kill_recorder=False):
     recorder = NodeProcess("recorder_node", "-p", f"output:={bag}", log_dir=tmp_path)
     controller = NodeProcess("controller_node", *common, log_dir=tmp_path)
     trajectory = NodeProcess("trajectory_node", *common, log_dir=tmp_path)
+    wait_until_matched(recorder, MATCH_BEFORE_PLANT)
     plant = NodeProcess("plant_node", *common, "-p", f"duration:={duration}",
-                        "-p", "wait_for_subscribers:=2", log_dir=tmp_path)
+                        "-p", "wait_for_subscribers:=2", "-p", "wait_for_clock_subscribers:=2",
+                        log_dir=tmp_path)
     try:
         if kill_recorder:
             time.sleep(kill_recorder)
@@ -72,10 +69,11 @@ def test_a_recorded_run_holds_every_message_and_two_readers_agree(tmp_path):
 
 
 def test_a_killed_recorder_leaves_a_readable_file(tmp_path):
-    bag, codes, _ = record(tmp_path, 3.0, kill_recorder=4.0)
+    bag, codes, _ = record(tmp_path, 3.0, kill_recorder=5.5)
     assert not (bag / "metadata.yaml").exists()
     messages = list(read_messages(bag))
-    assert len(messages) > 100                 # everything up to the last flushed chunk
+    print("readable after SIGKILL:", len(messages), "messages")
+    assert len(messages) > 1000                # everything up to the last flushed chunk
     assert {topic for topic, _, _ in messages} >= {"/joint_states", "/command"}
 
 
@@ -116,3 +114,60 @@ def test_experiment_runs_records_and_analyses(tmp_path):
     record = json.loads(analysed.stdout)[0]
     assert (record["k1"], record["gamma"], record["regressors"]) == (10.0, 0.1, "case2")
     assert not record["diverged"] and record["rms_e"] < 0.05
+
+
+def test_replay_republishes_with_recorded_timing_and_drives_a_live_controller(tmp_path):
+    out = tmp_path / "recorded"
+    done = subprocess.run([str(PREFIX / "bin" / "experiment"), "--params-file", "case2.yaml",
+                           "--duration", "1.0", "--output", str(out)], capture_output=True,
+                          text=True, env=ENV, timeout=600)
+    assert done.returncode == 0, done.stderr
+    from ros_harness import Observer
+    from sensor_msgs.msg import JointState
+    observer = Observer()
+    observer.record(JointState, "controller_state")
+    try:
+        # a live plant and controller, and the recorded reference in place of the trajectory node
+        common = ["--params-file", str(CONFIG / "case2.yaml")]
+        controller = NodeProcess("controller_node", *common, log_dir=tmp_path)
+        replay = NodeProcess("replay_node", "-p", f"bag:={out / 'bag'}", "-p", "topics:=[/reference]",
+                             "-p", "speed:=5.0", log_dir=tmp_path)
+        observer.wait_matched("controller_state")
+        plant = NodeProcess("plant_node", *common, "-p", "duration:=0.8",
+                            "-p", "wait_for_clock_subscribers:=0", log_dir=tmp_path)
+        assert plant.wait(timeout=300) == 0, plant.output()
+        assert replay.wait(timeout=60) == 0, replay.output()
+        codes = [p.stop() for p in (controller, plant, replay)]
+        assert codes == [0, 0, 0]
+        states = observer.received("controller_state")
+    finally:
+        observer.close()
+    e = np.array([m.position[list(m.name).index("e")] for m in states])
+    # the recorded reference is the trajectory node's, bit for bit: the run is the offline one
+    from test_nodes_lockstep import offline
+    core = offline(CONFIG / "case2.yaml", 0.8)
+    assert len(e) >= 800
+    np.testing.assert_array_equal(e[:800], core.e[:, 0])
+
+
+def test_replay_of_a_missing_bag_is_a_clear_error(tmp_path):
+    done = subprocess.run([str(PREFIX / "bin" / "replay_node"), "--ros-args", "-p",
+                           f"bag:={tmp_path / 'nothing'}"], capture_output=True, text=True, env=ENV,
+                          timeout=60)
+    assert done.returncode == 2 and "no bag at" in done.stderr
+
+
+def test_the_study_through_the_nodes_writes_a_report_beside_the_offline_table(tmp_path):
+    out = tmp_path / "study"
+    done = subprocess.run([str(PREFIX / "bin" / "study"), "--cases", "case1", "case3",
+                           "--duration", "0.5", "--output", str(out), "--json"],
+                          capture_output=True, text=True, env=ENV, timeout=900)
+    assert done.returncode == 0, done.stderr
+    import json
+    records = json.loads(done.stdout)
+    assert [r["case"] for r in records] == ["case1", "case3"]
+    assert (records[0]["k1"], records[1]["k1"]) == (10.0, 80.0)
+    report = (out / "report.md").read_text()
+    assert "## Through the nodes" in report and "## The offline core, same cases" in report
+    assert (out / "figures" / "cases" / "tracking.png").is_file()
+    assert (out / "case1" / "bag" / "metadata.yaml").is_file()

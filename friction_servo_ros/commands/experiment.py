@@ -18,7 +18,9 @@ import sys
 import time
 from pathlib import Path
 
-from ..recording.analysis import PARAMS_COPY, figures, load_run
+import yaml
+
+from ..recording.analysis import OVERRIDES_COPY, PARAMS_COPY, figures, load_run
 from ..recording.bag import BagError
 from ..resources import config_file
 from ..study import format_table
@@ -26,6 +28,8 @@ from .analyze import records
 
 GRACE = 10.0                # s a node gets to exit after SIGINT
 RUN_TIMEOUT = 3600.0        # s of wall time a run may take at most
+MATCH_TIMEOUT = 60.0        # s the recorder may take to discover the controller and trajectory
+MATCH_BEFORE_PLANT = ("/controller_state", "/command", "/reference")
 
 
 class Process:
@@ -48,20 +52,44 @@ class Process:
         return self.process.returncode
 
 
-def run_experiment(params_file: Path, duration: float, output: Path, log=print) -> Path:
-    """Run and record; returns the bag directory. Raises RuntimeError if a node failed."""
+def wait_until_matched(recorder: Process, topics, timeout: float = MATCH_TIMEOUT) -> None:
+    """Until the recorder says it is matched with a publisher of each topic (it discovered
+    those nodes), so that it misses nothing of the run; the plant's topics are ensured by the
+    plant, which waits for the recorder's subscriptions before its first cycle."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        text = recorder.log.read_text()
+        if all(f"matched {topic}" in text for topic in topics):
+            return
+        if recorder.process.poll() is not None:
+            raise RuntimeError(f"the recorder ended: {text[-2000:]}")
+        time.sleep(0.05)
+    raise RuntimeError(f"the recorder did not see {', '.join(topics)} within {timeout:g} s")
+
+
+def run_experiment(params_file: Path, duration: float, output: Path, log=print,
+                   controller_args=()) -> Path:
+    """Run and record; returns the bag directory. Raises RuntimeError if a node failed.
+
+    ``controller_args`` are extra --ros-args for the controller (``-p k1:=30.0``)."""
     bag = output / "bag"
     logs = output / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     # The parameters the nodes start from, for the analysis (live changes are in the bag).
     shutil.copyfile(params_file, output / PARAMS_COPY)
+    overrides = dict(arg.split(":=", 1) for arg in controller_args if ":=" in arg)
+    if overrides:
+        (output / OVERRIDES_COPY).write_text(yaml.safe_dump(
+            {k: yaml.safe_load(v) for k, v in overrides.items()}))
     common = ["--params-file", str(params_file)]
     recorder = Process("recorder_node", ["-p", f"output:={bag}"], logs / "recorder.log")
-    nodes = [Process("controller_node", common, logs / "controller.log"),
+    nodes = [Process("controller_node", [*common, *controller_args], logs / "controller.log"),
              Process("trajectory_node", common, logs / "trajectory.log"),
              recorder]          # stopped last: it takes what is still queued for it
+    wait_until_matched(recorder, MATCH_BEFORE_PLANT)
     plant = Process("plant_node", [*common, "-p", f"duration:={float(duration)}",
-                                   "-p", "wait_for_subscribers:=2"], logs / "plant.log")
+                                   "-p", "wait_for_subscribers:=2",
+                                   "-p", "wait_for_clock_subscribers:=2"], logs / "plant.log")
     started = time.monotonic()
     try:
         plant.process.wait(timeout=RUN_TIMEOUT)

@@ -236,7 +236,7 @@ def run(node_class, args=None, drain: float = 0.0) -> int:
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RCLError:
+    except (RCLError, RuntimeError):
         if rclpy.ok():      # not a callback cut short by SIGINT's shutdown: a real failure
             raise
     finally:

@@ -139,7 +139,9 @@ class PlantNode(Node):
         if waited < self.params.values["command_timeout"]:
             return
         if not self.started:           # the controller is not up yet: offer t_0 again
-            if self.state_pub.get_subscription_count() >= self.params.values["wait_for_subscribers"]:
+            v = self.params.values
+            if self.state_pub.get_subscription_count() >= v["wait_for_subscribers"] and \
+                    self.clock_pub.get_subscription_count() >= v["wait_for_clock_subscribers"]:
                 self.waiting_since = time.monotonic()
                 self.publish_state()
             return

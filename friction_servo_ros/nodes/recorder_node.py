@@ -70,7 +70,7 @@ class RecorderNode(Node):
             raise ValueError(str(error)) from error
         self.wall = Clock()
         self.pending = [t if t.startswith("/") else f"/{t}" for t in v["topics"]]
-        self.subscriptions_by_topic, self.types = {}, {}
+        self.subscriptions_by_topic, self.types, self.matched = {}, {}, set()
         self.timers_to_stop = [self.create_timer(DISCOVERY_PERIOD, self.discover, clock=self.wall),
                                self.create_timer(v["flush_period"], self.bag.flush, clock=self.wall)]
         self.discover()
@@ -79,7 +79,12 @@ class RecorderNode(Node):
 
     def discover(self) -> None:
         """Subscribe to every pending topic whose type is known (the run's own topics are known
-        from the start, so nothing published early is missed) or now seen on the graph."""
+        from the start, so nothing published early is missed) or now seen on the graph; say
+        once per topic when a publisher is matched (experiment waits for that)."""
+        for topic, subscription in self.subscriptions_by_topic.items():
+            if topic not in self.matched and subscription.get_publisher_count() > 0:
+                self.matched.add(topic)
+                self.get_logger().info(f"matched {topic}")
         graph = dict(self.get_topic_names_and_types())
         for topic in list(self.pending):
             type_name = KNOWN_TYPES.get(topic) or (graph.get(topic) or [None])[0]

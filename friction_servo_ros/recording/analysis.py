@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from .. import parameters as P
 from ..core.metrics import tracking_metrics
@@ -16,6 +17,7 @@ from .bag import BagError, mcap_file, read_messages
 
 
 PARAMS_COPY = "params.yaml"     # the run's --params-file, kept beside its bag by experiment
+OVERRIDES_COPY = "controller_overrides.yaml"   # and the controller's -p overrides
 
 
 @dataclass
@@ -85,6 +87,9 @@ def load_run(path) -> RecordedRun:
     params_copy = (path if path.is_dir() else path.parent).parent / PARAMS_COPY
     if not declared and params_copy.is_file():
         declared = {**P.defaults(P.CONTROLLER), **P.load_params_file(params_copy)["controller"]}
+        overrides = params_copy.parent / OVERRIDES_COPY
+        if overrides.is_file():
+            declared.update(yaml.safe_load(overrides.read_text()) or {})
     return RecordedRun(name=name, t=np.array(stamps) / 1e9, series=series,
                        theta_labels=[n[len("theta."):] for n in names if n.startswith("theta.")],
                        friction_t=np.array(f_stamps) / 1e9,

@@ -179,6 +179,22 @@ def mcap_file(path) -> Path:
     return path
 
 
+def _records(path, topics=None, decoder_factories=()):
+    """(schema, channel, message) in file order; a file cut short ends at its last whole chunk."""
+    file = mcap_file(path)
+    with open(file, "rb") as stream:
+        reader = NonSeekingReader(stream, record_size_limit=None,
+                                  decoder_factories=list(decoder_factories))
+        try:
+            yield from reader.iter_messages(topics=topics, log_time_order=False)
+        except InvalidMagic as error:
+            raise BagError(f"{file} is not an MCAP file") from error
+        except (EndOfFile, EOFError):
+            return   # cut short: what was read stands
+        except McapError as error:
+            raise BagError(f"{file} is damaged: {error}") from error
+
+
 def read_messages(path, topics=None):
     """Decoded messages ``(topic, log_time_ns, message)`` in file order.
 
@@ -186,20 +202,15 @@ def read_messages(path, topics=None):
     complete chunk and then stops; a file that is not MCAP raises BagError.
     """
     from mcap_ros2.decoder import DecoderFactory
-    file = mcap_file(path)
     decoders = DecoderFactory()
     cache = {}
-    with open(file, "rb") as stream:
-        reader = NonSeekingReader(stream, record_size_limit=None, decoder_factories=[decoders])
-        try:
-            for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=False):
-                key = channel.id
-                if key not in cache:
-                    cache[key] = decoders.decoder_for(channel.message_encoding, schema)
-                yield channel.topic, message.log_time, cache[key](message.data)
-        except InvalidMagic as error:
-            raise BagError(f"{file} is not an MCAP file") from error
-        except (EndOfFile, EOFError):
-            return   # cut short: what was read stands
-        except McapError as error:
-            raise BagError(f"{file} is damaged: {error}") from error
+    for schema, channel, message in _records(path, topics, [decoders]):
+        if channel.id not in cache:
+            cache[channel.id] = decoders.decoder_for(channel.message_encoding, schema)
+        yield channel.topic, message.log_time, cache[channel.id](message.data)
+
+
+def read_raw(path, topics=None) -> list:
+    """``(topic, type, log_time_ns, cdr bytes)`` of every message, in file order."""
+    return [(channel.topic, schema.name, message.log_time, bytes(message.data))
+            for schema, channel, message in _records(path, topics)]

@@ -1,0 +1,70 @@
+"""``replay_node``: republishes a recorded bag's topics with their recorded timing.
+
+    replay_node --ros-args -p bag:=runs/nn-.../bag [-p speed:=0.5] [-p topics:="[/reference]"]
+
+Messages go out as the exact recorded bytes, each at its recorded log time scaled by ``speed``
+(2.0 replays twice as fast), on publishers of the recorded type. A selection of ``topics``
+replays part of a run: ``/reference`` alone makes a recorded reference drive a live controller
+and plant (the reference is published transient local, ahead of time, as the trajectory node
+does); ``/clock`` is replayed as recorded. The node exits when the bag is done.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from rclpy.clock import Clock
+from rclpy.node import Node
+
+from .. import parameters as P
+from ..recording.bag import BagError, read_raw
+from .common import LOCKSTEP_QOS, REFERENCE_QOS, ParameterGate, run
+from .recorder_node import message_class
+
+TICK = 0.001    # s of wall time between looks at the schedule
+
+
+class ReplayNode(Node):
+    def __init__(self):
+        super().__init__("replay")
+        self.params = ParameterGate(self, P.REPLAY, lambda values: values)
+        v = self.params.values
+        selected = {t if t.startswith("/") else f"/{t}" for t in v["topics"]}
+        try:
+            self.schedule = [m for m in read_raw(v["bag"]) if m[0] in selected]
+        except BagError as error:
+            raise ValueError(str(error)) from error
+        if not self.schedule:
+            raise ValueError(f"nothing to replay from {v['bag']} on {', '.join(sorted(selected))}")
+        self.schedule.sort(key=lambda m: m[2])
+        self.publishers_by_topic = {}
+        for topic, type_name, _, _ in self.schedule:
+            if topic not in self.publishers_by_topic:
+                self.publishers_by_topic[topic] = self.create_publisher(
+                    message_class(type_name), topic,
+                    REFERENCE_QOS if topic == "/reference" else LOCKSTEP_QOS)
+        self.next = 0
+        self.first_log = self.schedule[0][2]
+        self.start = time.monotonic() + v["start_delay"]
+        self.create_timer(TICK, self.tick, clock=Clock())
+        self.get_logger().info(f"replaying {len(self.schedule)} messages on "
+                               f"{', '.join(self.publishers_by_topic)} at {v['speed']:g}x")
+
+    def tick(self) -> None:
+        now = (time.monotonic() - self.start) * self.params.values["speed"]
+        while self.next < len(self.schedule) and \
+                (self.schedule[self.next][2] - self.first_log) / 1e9 <= now:
+            topic, _, _, data = self.schedule[self.next]
+            self.publishers_by_topic[topic].publish(data)
+            self.next += 1
+        if self.next == len(self.schedule):
+            self.get_logger().info(f"replayed {self.next} messages")
+            raise SystemExit(0)
+
+
+def main(args=None) -> int:
+    return run(ReplayNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
