@@ -20,7 +20,7 @@ DOMAIN_ID = str(10 + (os.getpid() + int(time.time())) % 90)
 ENV = {**os.environ, "ROS_DOMAIN_ID": DOMAIN_ID, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
        "AMENT_PREFIX_PATH": str(PREFIX), "PYTHONUNBUFFERED": "1"}
 os.environ.update({k: ENV[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-GRACE = 5.0
+GRACE = 10.0
 
 
 def executable(name: str) -> Path:

@@ -18,6 +18,12 @@ from ros_harness import CONFIG, ENV, NodeProcess, PREFIX, figures
 RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controller_state", "/clock"]
 
 
+def command(name, *args, timeout=600):
+    """Run one of the package's executables from bin/, as a user would."""
+    return subprocess.run([str(PREFIX / "bin" / name), *map(str, args)], capture_output=True,
+                          text=True, env=ENV, timeout=timeout)
+
+
 def record(tmp_path, duration, params="case3.yaml", kill_recorder=False):
     bag = tmp_path / "bag"
     common = ["--params-file", str(CONFIG / params)]
@@ -68,12 +74,23 @@ def test_a_recorded_run_holds_every_message_and_two_readers_agree(tmp_path):
     assert run.metrics()["rms_e_last1s"] < 1e-3
 
 
+def test_a_minute_at_1khz_loses_nothing(tmp_path):
+    bag, codes, controller = record(tmp_path, 60.0, params="case4.yaml")
+    assert codes == [0, 0, 0, 0]
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    published = int(figures(controller.output(), "controller")["cycles"])
+    assert counts["/command"] == counts["/controller_state"] == published >= 60000
+    assert counts["/joint_states"] == counts["/friction"] >= 60001
+
+
 def test_a_killed_recorder_leaves_a_readable_file(tmp_path):
     bag, codes, _ = record(tmp_path, 3.0, kill_recorder=5.5)
     assert not (bag / "metadata.yaml").exists()
     messages = list(read_messages(bag))
-    print("readable after SIGKILL:", len(messages), "messages")
     assert len(messages) > 1000                # everything up to the last flushed chunk
+    done = command("analyze", bag)
+    assert done.returncode == 0 and "was not closed by its recorder" in done.stderr
     assert {topic for topic, _, _ in messages} >= {"/joint_states", "/command"}
 
 
@@ -84,32 +101,26 @@ def test_analysis_of_bad_files_gives_clear_errors(tmp_path):
         list(read_messages(not_mcap))
     with pytest.raises(BagError, match="no bag at"):
         list(read_messages(tmp_path / "missing"))
-    done = subprocess.run([str(PREFIX / "bin" / "analyze"), str(not_mcap)], capture_output=True,
-                          text=True, env=ENV, timeout=120)
+    done = command("analyze", not_mcap)
     assert done.returncode == 2 and "not an MCAP file" in done.stderr
 
 
 def test_an_unwritable_output_is_a_clear_error(tmp_path):
     blocked = tmp_path / "file"
     blocked.write_text("x")
-    done = subprocess.run([str(PREFIX / "bin" / "recorder_node"), "--ros-args", "-p",
-                           f"output:={blocked}/bag"], capture_output=True, text=True, env=ENV,
-                          timeout=60)
+    done = command("recorder_node", "--ros-args", "-p", f"output:={blocked}/bag")
     assert done.returncode == 2 and "cannot write a bag" in done.stderr
 
 
 def test_experiment_runs_records_and_analyses(tmp_path):
     out = tmp_path / "run"
-    done = subprocess.run([str(PREFIX / "bin" / "experiment"), "--params-file", "case2.yaml",
-                           "--duration", "0.5", "--output", str(out)], capture_output=True,
-                          text=True, env=ENV, timeout=600)
+    done = command("experiment", "--params-file", "case2.yaml", "--duration", "0.5", "--output", out)
     assert done.returncode == 0, done.stdout + done.stderr
     assert f"bag: {out / 'bag'}" in done.stdout
     pngs = {p.name for p in (out / "figures").glob("*.png")}
     assert pngs == {"tracking.png", "error.png", "control.png", "estimates.png", "friction.png",
                     "friction_velocity.png"}
-    analysed = subprocess.run([str(PREFIX / "bin" / "analyze"), str(out / "bag"), "--json"],
-                              capture_output=True, text=True, env=ENV, timeout=120)
+    analysed = command("analyze", out / "bag", "--json")
     import json
     record = json.loads(analysed.stdout)[0]
     assert (record["k1"], record["gamma"], record["regressors"]) == (10.0, 0.1, "case2")
@@ -118,9 +129,7 @@ def test_experiment_runs_records_and_analyses(tmp_path):
 
 def test_replay_republishes_with_recorded_timing_and_drives_a_live_controller(tmp_path):
     out = tmp_path / "recorded"
-    done = subprocess.run([str(PREFIX / "bin" / "experiment"), "--params-file", "case2.yaml",
-                           "--duration", "1.0", "--output", str(out)], capture_output=True,
-                          text=True, env=ENV, timeout=600)
+    done = command("experiment", "--params-file", "case2.yaml", "--duration", "1.0", "--output", out)
     assert done.returncode == 0, done.stderr
     from ros_harness import Observer
     from sensor_msgs.msg import JointState
@@ -151,17 +160,14 @@ def test_replay_republishes_with_recorded_timing_and_drives_a_live_controller(tm
 
 
 def test_replay_of_a_missing_bag_is_a_clear_error(tmp_path):
-    done = subprocess.run([str(PREFIX / "bin" / "replay_node"), "--ros-args", "-p",
-                           f"bag:={tmp_path / 'nothing'}"], capture_output=True, text=True, env=ENV,
-                          timeout=60)
+    done = command("replay_node", "--ros-args", "-p", f"bag:={tmp_path / 'nothing'}")
     assert done.returncode == 2 and "no bag at" in done.stderr
 
 
 def test_the_study_through_the_nodes_writes_a_report_beside_the_offline_table(tmp_path):
     out = tmp_path / "study"
-    done = subprocess.run([str(PREFIX / "bin" / "study"), "--cases", "case1", "case3",
-                           "--duration", "0.5", "--output", str(out), "--json"],
-                          capture_output=True, text=True, env=ENV, timeout=900)
+    done = command("study", "--cases", "case1", "case3", "--duration", "0.5", "--output", out,
+                   "--json", timeout=900)
     assert done.returncode == 0, done.stderr
     import json
     records = json.loads(done.stdout)

@@ -12,7 +12,7 @@ import json
 import sys
 
 from ..recording.analysis import figures, load_run
-from ..recording.bag import BagError
+from ..recording.bag import BagError, is_closed
 from ..study import format_table
 
 
@@ -39,6 +39,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         runs = [load_run(bag) for bag in args.bags]
+        for bag, run in zip(args.bags, runs):
+            if not is_closed(bag):
+                print(f"analyze: {bag} was not closed by its recorder (killed?); analysing the "
+                      f"{run.t.size} cycles up to its last complete chunk", file=sys.stderr)
     except BagError as error:
         print(f"analyze: {error}", file=sys.stderr)
         return 2

@@ -42,7 +42,8 @@ LATEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         durability=DurabilityPolicy.VOLATILE)
 DIAGNOSTICS_PERIOD = 1.0        # s of wall time between /diagnostics messages
 WARN_THROTTLE = 2.0             # s of wall time between repeats of one warning
-DRAIN_LIMIT = 5.0               # s a draining node takes messages after SIGINT at most
+DRAIN_LIMIT = 8.0               # s a draining node takes messages after SIGINT at most (within
+                                # the grace experiment gives it)
 TIMING_WINDOW = 10000           # most recent durations kept for the /diagnostics percentiles
 
 _TYPES = {P.DOUBLE: ParameterType.PARAMETER_DOUBLE, P.INTEGER: ParameterType.PARAMETER_INTEGER,

@@ -179,6 +179,12 @@ def mcap_file(path) -> Path:
     return path
 
 
+def is_closed(path) -> bool:
+    """Whether the bag was closed by its recorder (footer written, metadata.yaml beside it)."""
+    file = mcap_file(path)
+    return (file.parent / "metadata.yaml").is_file()
+
+
 def _records(path, topics=None, decoder_factories=()):
     """(schema, channel, message) in file order; a file cut short ends at its last whole chunk."""
     file = mcap_file(path)
