@@ -8,7 +8,6 @@ whole study at equal accuracy; a 100-point case-3 sweep in no more time than one
 """
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np

@@ -1,5 +1,4 @@
 """The three nodes as separate processes over real DDS on loopback, in sim-time lockstep."""
-import time
 
 import numpy as np
 import pytest
