@@ -109,6 +109,7 @@ def test_a_killed_controller_leaves_the_plant_safe_and_a_new_one_resumes(observe
     # fast mass adaptation of case 3 (Gamma = 10) does not survive at 1 kHz.
     loop = start(observer, tmp_path, CONFIG / "case1.yaml", 60.0,
                  plant=("-p", "command_timeout:=0.05", "-p", "command_decay:=0.005"))
+    restarted = None
     try:
         observer.wait_for(lambda: sim_time(observer) >= 1.0, 60, "1 s of sim time")
         assert loop.controller.stop() == 0                 # SIGINT: a clean exit
@@ -132,6 +133,8 @@ def test_a_killed_controller_leaves_the_plant_safe_and_a_new_one_resumes(observe
         assert np.sqrt(np.mean(e ** 2)) < 2e-2            # tracking again
         assert restarted.stop() == 0
     finally:
+        if restarted is not None:
+            restarted.stop()
         loop.stop()
 
 

@@ -133,21 +133,23 @@ def test_replay_republishes_with_recorded_timing_and_drives_a_live_controller(tm
     from sensor_msgs.msg import JointState
     observer = Observer()
     observer.record(JointState, "controller_state")
+    nodes = []
     try:
         # a live plant and controller, and the recorded reference in place of the trajectory node
         common = ["--params-file", str(CONFIG / "case2.yaml")]
-        controller = NodeProcess("controller_node", *common, log_dir=tmp_path)
-        replay = NodeProcess("replay_node", "-p", f"bag:={out / 'bag'}", "-p", "topics:=[/reference]",
-                             "-p", "speed:=5.0", log_dir=tmp_path)
+        nodes += [NodeProcess("controller_node", *common, log_dir=tmp_path),
+                  NodeProcess("replay_node", "-p", f"bag:={out / 'bag'}", "-p",
+                              "topics:=[/reference]", "-p", "speed:=5.0", log_dir=tmp_path)]
         observer.wait_matched("controller_state")
-        plant = NodeProcess("plant_node", *common, "-p", "duration:=0.8",
-                            "-p", "wait_for_clock_subscribers:=0", log_dir=tmp_path)
-        assert plant.wait(timeout=300) == 0, plant.output()
-        assert replay.wait(timeout=60) == 0, replay.output()
-        codes = [p.stop() for p in (controller, plant, replay)]
-        assert codes == [0, 0, 0]
+        nodes.append(NodeProcess("plant_node", *common, "-p", "duration:=0.8",
+                                 "-p", "wait_for_clock_subscribers:=0", log_dir=tmp_path))
+        assert nodes[2].wait(timeout=300) == 0, nodes[2].output()
+        assert nodes[1].wait(timeout=60) == 0, nodes[1].output()
+        assert [p.stop() for p in nodes] == [0, 0, 0]
         states = observer.received("controller_state")
     finally:
+        for node in nodes:
+            node.stop()
         observer.close()
     e = np.array([m.position[list(m.name).index("e")] for m in states])
     # the recorded reference is the trajectory node's, bit for bit: the run is the offline one
