@@ -37,8 +37,9 @@ def run_loop(observer, tmp_path, params_file, duration, controller=(), plant=())
         assert loop.wait(timeout=300) == 0, loop.plant.output()
         # The last cycle's messages may still be on their way.
         count = int(round(duration * rate_of(params_file)))
-        observer.wait_for(lambda: len(observer.received("controller_state")) >= count, 10,
-                          f"{count} controller states")
+        # The observer's Python thread may lag the loop by many messages: allow it to catch up.
+        observer.wait_for(lambda: len(observer.received("controller_state")) >= count,
+                          10 + count / 100, f"{count} controller states")
     finally:
         codes = loop.stop()
     assert codes[1:] == [0, 0], (loop.controller.output(), loop.trajectory.output())
