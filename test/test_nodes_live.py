@@ -180,8 +180,9 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
         codes = loop.stop()
     assert codes == [0, 0, 0]
     e = np.array([m.position[list(m.name).index("e")] for m in observer.received("controller_state")])
-    # a lag of a few milliseconds at 3 m/s: some 0.03 m here; 0.5 m is the amplitude
-    assert np.all(np.isfinite(e)) and np.sqrt(np.mean(e[-1000:] ** 2)) < 0.05
+    # A lag of a few milliseconds at 3 m/s: 0.03-0.06 m here, by the machine's load. Without
+    # control the error would be the reference itself, 0.35 m RMS.
+    assert np.all(np.isfinite(e)) and np.sqrt(np.mean(e[-1000:] ** 2)) < 0.1
 
 
 @pytest.mark.parametrize("args,message", [

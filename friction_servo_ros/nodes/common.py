@@ -210,15 +210,17 @@ class Health:
 def run(node_class, args=None, drain: float = 0.0) -> int:
     """Create the node, spin it until SIGINT or SIGTERM, shut down cleanly; exit status.
 
-    Bad arguments, a bad --params-file or a parameter value out of its range end the process
-    with status 2 and the reason on stderr. With ``drain`` > 0 the node handles the signals
-    itself and, once told to stop, goes on taking messages until none came for ``drain``
-    seconds, so that what is queued for it is not lost (the recorder, whose ``stop_timers``
-    is called first).
+    The signals only set a flag that the spin loop checks between callbacks: rclpy's own
+    handler raises KeyboardInterrupt wherever the process is, which inside a take of a message
+    surfaces as a RuntimeError and a failed exit. Bad arguments, a bad --params-file or a
+    parameter value out of its range end the process with status 2 and the reason on stderr.
+    With ``drain`` > 0 the node, once told to stop, goes on taking messages until none came
+    for ``drain`` seconds, so that what is queued for it is not lost (the recorder, whose
+    ``stop_timers`` is called first).
     """
-    options = SignalHandlerOptions.NO if drain else SignalHandlerOptions.ALL
     try:
-        rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=options)
+        rclpy.init(args=args if args is not None else sys.argv,
+                   signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as error:
         print(f"{node_class.__name__}: invalid arguments: {error}", file=sys.stderr)
         return 2
@@ -230,16 +232,16 @@ def run(node_class, args=None, drain: float = 0.0) -> int:
         return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    stop = []
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, lambda *_: stop.append(True))
     try:
+        while not stop:
+            executor.spin_once(timeout_sec=0.1)
         if drain:
-            _spin_then_drain(executor, node, drain)
-        else:
-            executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+            _drain(executor, node, drain)
+    except ExternalShutdownException:
         pass
-    except (RCLError, RuntimeError):
-        if rclpy.ok():      # not a callback cut short by SIGINT's shutdown: a real failure
-            raise
     finally:
         health = getattr(node, "health", None)
         if health is not None:   # the figures of the run, for whoever reads the log
@@ -250,12 +252,7 @@ def run(node_class, args=None, drain: float = 0.0) -> int:
     return 0
 
 
-def _spin_then_drain(executor, node, idle: float) -> None:
-    stop = []
-    for number in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(number, lambda *_: stop.append(True))
-    while not stop:
-        executor.spin_once(timeout_sec=0.1)
+def _drain(executor, node, idle: float) -> None:
     node.stop_timers()
     deadline = time.monotonic() + DRAIN_LIMIT     # others may go on publishing: stop anyway
     while time.monotonic() < deadline:
