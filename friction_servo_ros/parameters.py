@@ -246,8 +246,14 @@ REPLAY = [
        high=1000.0, read_only=True),
     _p("topics", STRINGS, RUN_TOPICS[:6], "Topics to replay (those in the bag).",
        read_only=True),
-    _p("start_delay", DOUBLE, 1.0, "Wall time before the first message, for discovery, s.",
-       low=0.0, high=60.0, read_only=True),
+    _p("start_delay", DOUBLE, 1.0, "Wall time before the first message, for discovery, s "
+       "(counted from when wait_for_subscribers is met).", low=0.0, high=60.0, read_only=True),
+    _p("wait_for_subscribers", INTEGER, 0, "Subscriptions every replayed topic must have "
+       "before the replay starts (1 to drive a live controller: a replay is over in a blink).",
+       low=0, high=100, read_only=True),
+    _p("final_ack_timeout", DOUBLE, 5.0, "Wall time to wait, at the end, for subscribers to "
+       "acknowledge every reliable message before the node exits, s.", **_NONNEG,
+       read_only=True),
 ]
 
 TABLES = {"plant": PLANT, "trajectory": TRAJECTORY, "controller": CONTROLLER, "recorder": RECORDER,

@@ -139,11 +139,12 @@ def test_replay_republishes_with_recorded_timing_and_drives_a_live_controller(tm
         common = ["--params-file", str(CONFIG / "case2.yaml")]
         nodes += [NodeProcess("controller_node", *common, log_dir=tmp_path),
                   NodeProcess("replay_node", "-p", f"bag:={out / 'bag'}", "-p",
-                              "topics:=[/reference]", "-p", "speed:=5.0", log_dir=tmp_path)]
+                              "topics:=[/reference]", "-p", "speed:=5.0",
+                                  "-p", "wait_for_subscribers:=1", log_dir=tmp_path)]
         observer.wait_matched("controller_state")
         nodes.append(NodeProcess("plant_node", *common, "-p", "duration:=0.8",
                                  "-p", "wait_for_clock_subscribers:=0", log_dir=tmp_path))
-        assert nodes[2].wait(timeout=300) == 0, nodes[2].output()
+        assert nodes[2].wait(timeout=120) == 0, nodes[2].output()
         assert nodes[1].wait(timeout=60) == 0, nodes[1].output()
         assert [p.stop() for p in nodes] == [0, 0, 0]
         states = observer.received("controller_state")

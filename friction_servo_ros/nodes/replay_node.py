@@ -6,7 +6,10 @@ Messages go out as the exact recorded bytes, each at its recorded log time scale
 (2.0 replays twice as fast), on publishers of the recorded type. A selection of ``topics``
 replays part of a run: ``/reference`` alone makes a recorded reference drive a live controller
 and plant (the reference is published transient local, ahead of time, as the trajectory node
-does); ``/clock`` is replayed as recorded. The node exits when the bag is done.
+does); ``/clock`` is replayed as recorded. A replay is quick, and what a publisher that has
+exited sent is lost to subscribers that had not matched it yet, so ``wait_for_subscribers``
+holds the start until every replayed topic has that many, and the node waits for reliable
+subscribers to acknowledge everything (``final_ack_timeout``) before it exits.
 """
 from __future__ import annotations
 
@@ -14,6 +17,7 @@ import sys
 import time
 
 from rclpy.clock import Clock
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from .. import parameters as P
@@ -45,20 +49,31 @@ class ReplayNode(Node):
                     REFERENCE_QOS if topic == "/reference" else LOCKSTEP_QOS)
         self.next = 0
         self.first_log = self.schedule[0][2]
-        self.start = time.monotonic() + v["start_delay"]
+        self.start = None
         self.create_timer(TICK, self.tick, clock=Clock())
         self.get_logger().info(f"replaying {len(self.schedule)} messages on "
-                               f"{', '.join(self.publishers_by_topic)} at {v['speed']:g}x")
+                               f"{', '.join(self.publishers_by_topic)} at {v['speed']:g}x" + (
+                                   f", once each has {v['wait_for_subscribers']} subscribers"
+                                   if v["wait_for_subscribers"] else ""))
 
     def tick(self) -> None:
-        now = (time.monotonic() - self.start) * self.params.values["speed"]
+        v = self.params.values
+        if self.start is None:
+            if any(p.get_subscription_count() < v["wait_for_subscribers"]
+                   for p in self.publishers_by_topic.values()):
+                return
+            self.start = time.monotonic() + v["start_delay"]
+        now = (time.monotonic() - self.start) * v["speed"]
         while self.next < len(self.schedule) and \
                 (self.schedule[self.next][2] - self.first_log) / 1e9 <= now:
             topic, _, _, data = self.schedule[self.next]
             self.publishers_by_topic[topic].publish(data)
             self.next += 1
         if self.next == len(self.schedule):
-            self.get_logger().info(f"replayed {self.next} messages")
+            timeout = Duration(seconds=v["final_ack_timeout"])
+            acked = all([p.wait_for_all_acked(timeout) for p in self.publishers_by_topic.values()])
+            self.get_logger().info(f"replayed {self.next} messages" + (
+                "" if acked else f"; not all acknowledged within {v['final_ack_timeout']:g} s"))
             raise SystemExit(0)
 
 
