@@ -8,7 +8,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter, lfilter_zi
 
 NOISE_GRID = 1e-4   # s: sample period of the disturbance noise before it is held
 
@@ -20,7 +19,7 @@ class _HeldNoise:
         pole = float(np.exp(-2.0 * np.pi * bandwidth * NOISE_GRID)) if bandwidth > 0 else 0.0
         # Input scaled so that the filtered output keeps the standard deviation std.
         self._b, self._a = [std * np.sqrt(1.0 - pole ** 2)], [1.0, -pole]
-        self._state = lfilter_zi(self._b, self._a) * 0.0
+        self._state = np.zeros(1)      # the first-order filter's state, at rest
         self._rng = np.random.default_rng(seed)
         self._values = np.zeros(0)
 
@@ -31,6 +30,9 @@ class _HeldNoise:
         if needed > self._values.size:
             # Extend in large blocks; the filter state carries over, so values never change.
             count = max(needed - self._values.size, self._values.size, 1024)
+            # Imported here: scipy.signal is most of a node's start-up (0.9 of 1.4 s here), and
+            # only band-limited noise needs it.
+            from scipy.signal import lfilter
             block, self._state = lfilter(self._b, self._a, self._rng.standard_normal(count),
                                          zi=self._state)
             self._values = np.concatenate([self._values, block])
