@@ -80,7 +80,14 @@ _SIN, _QUINTIC, _SWEEP = Sinusoid(), Quintic(), ConstantVelocitySweep()
 _NONNEG = {"low": 0.0}
 _POS = {"low": 0.0, "positive": True}
 
+# Every node: which rclpy executor spins it (run() in nodes/common.py reads it).
+EXECUTOR = _p("executor", STRING, "events", "rclpy executor: events (the C++ "
+              "rclpy.experimental.EventsExecutor of Kilted, 1.7x the lockstep throughput here) or "
+              "single (SingleThreadedExecutor; used anyway where rclpy has no EventsExecutor).",
+              choices=("events", "single"), read_only=True)
+
 COMMON = [
+    EXECUTOR,
     _p("rate", DOUBLE, 1000.0, "Control rate in Hz: one state, reference and command per period.",
        low=1.0, high=100000.0, read_only=True),
     _p("lockstep", BOOL, True, "Sim-time lockstep: the plant publishes /clock and advances one "
@@ -232,6 +239,7 @@ RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controll
               "/parameter_events", "/rosout", "/diagnostics"]
 
 RECORDER = [
+    EXECUTOR,
     _p("output", STRING, "", "Bag directory to create (must not exist or be empty).",
        read_only=True),
     _p("topics", STRINGS, RUN_TOPICS, "Topics to record; each is subscribed once it has a "
@@ -241,6 +249,7 @@ RECORDER = [
 ]
 
 REPLAY = [
+    EXECUTOR,
     _p("bag", STRING, "", "Bag directory (or .mcap file) to replay.", read_only=True),
     _p("speed", DOUBLE, 1.0, "Replay speed: 2 replays twice as fast as recorded.", low=0.001,
        high=1000.0, read_only=True),

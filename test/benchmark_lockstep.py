@@ -2,14 +2,15 @@
 
     .venv/bin/python test/benchmark_lockstep.py [--seconds 5] [--wall-seconds 30]
 
-1. Lockstep at 1 kHz (case 3): control cycles per wall second, the real-time factor, and the
-   controller's per-cycle compute time (state in to command out) p50 / p99.
+1. Lockstep at 1 kHz (case 3), with each rclpy executor the nodes can use (the ``executor``
+   parameter): control cycles per wall second, the real-time factor, and the controller's
+   per-cycle compute time (state in to command out) p50 / p99.
 2. Wall-clock mode at 1 kHz (PID-type law): the plant's tick period p50 / p99 and the ticks
    later than 1.5 periods (missed cycles), over --wall-seconds.
-Baseline, measured in the same run: two bare rclpy processes ping-ponging a JointState with
-SingleThreadedExecutor. One lockstep cycle is one such round trip plus the plant and the law,
-so cycles/s over round trips/s says what the nodes cost beyond the middleware. Target: 2x real
-time, i.e. 2000 cycles/s at 1 kHz.
+Baseline, measured in the same run: two bare rclpy processes ping-ponging a JointState, with
+each executor. One lockstep cycle is one such round trip plus the plant and the law, so cycles/s
+over round trips/s says what the nodes cost beyond the middleware. Target: 2x real time, i.e.
+2000 cycles/s at 1 kHz.
 """
 import argparse
 import re
@@ -22,19 +23,26 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ros_harness import CONFIG, ENV, Loop, figures  # noqa: E402
 
+EXECUTORS = ("single", "events")
+
 PING_PONG = textwrap.dedent("""
     import sys, time, rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    role, n = sys.argv[1], int(sys.argv[2])
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
+    role, n, kind = sys.argv[1], int(sys.argv[2]), sys.argv[3]
     qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
     rclpy.init(args=[])
     node = rclpy.create_node("bench_" + role)
+    executor = EventsExecutor() if kind == "events" else SingleThreadedExecutor()
+    executor.add_node(node)
     if role == "pong":
         pub = node.create_publisher(JointState, "bench_pong", qos)
         node.create_subscription(JointState, "bench_ping", pub.publish, qos)
         try:
-            rclpy.spin(node)
+            while True:       # spin_once: EventsExecutor.spin() runs no callback here
+                executor.spin_once(timeout_sec=1.0)
         except BaseException:
             pass
     else:
@@ -48,20 +56,20 @@ PING_PONG = textwrap.dedent("""
                 pub.publish(msg)
         node.create_subscription(JointState, "bench_pong", back, qos)
         while pub.get_subscription_count() < 1 or node.count_publishers("bench_pong") < 1:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.1)
         time.sleep(1.0)
         pub.publish(JointState(name=["axis"], position=[0.0], velocity=[0.0], effort=[0.0]))
         while got[0] < n:
-            rclpy.spin_once(node, timeout_sec=1.0)
+            executor.spin_once(timeout_sec=1.0)
         print((n - 1) / (time.perf_counter() - got[1]))
 """)
 
 
-def ping_pong(round_trips: int = 5000) -> float:
-    pong = subprocess.Popen([sys.executable, "-c", PING_PONG, "pong", "0"], env=ENV,
+def ping_pong(executor: str, round_trips: int = 5000) -> float:
+    pong = subprocess.Popen([sys.executable, "-c", PING_PONG, "pong", "0", executor], env=ENV,
                             start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        out = subprocess.run([sys.executable, "-c", PING_PONG, "ping", str(round_trips)], env=ENV,
+        out = subprocess.run([sys.executable, "-c", PING_PONG, "ping", str(round_trips), executor], env=ENV,
                              capture_output=True, text=True, timeout=300, check=True).stdout
     finally:
         import os
@@ -71,8 +79,10 @@ def ping_pong(round_trips: int = 5000) -> float:
     return float(out.strip().splitlines()[-1])
 
 
-def lockstep(seconds: float, log_dir: Path):
-    loop = Loop(log_dir, CONFIG / "case3.yaml", seconds)
+def lockstep(executor: str, seconds: float, log_dir: Path):
+    chosen = ("-p", f"executor:={executor}")
+    loop = Loop(log_dir, CONFIG / "case3.yaml", seconds, plant=chosen, controller=chosen,
+                trajectory=chosen)
     assert loop.wait(timeout=600) == 0, loop.plant.output()
     loop.stop()
     done = re.search(r"(\d+) cycles in ([\d.]+) s wall \((\d+) cycles/s, ([\d.]+)x real time\); "
@@ -96,15 +106,18 @@ def main():
     args = parser.parse_args()
     log_dir = Path("/tmp") / f"friction_servo_ros-bench-{time.monotonic_ns()}"
     log_dir.mkdir()
-    baseline = ping_pong()
-    done, controller = lockstep(args.seconds, log_dir)
-    cycles, wall_s, rate, factor, missed = done.groups()
-    print(f"baseline: bare rclpy ping-pong {baseline:.0f} round trips/s")
-    print(f"lockstep 1 kHz, case 3, {args.seconds:g} s: {cycles} cycles in {wall_s} s wall = "
-          f"{rate} cycles/s = {factor}x real time (target 2x); {missed} missed commands; "
-          f"cycles / ping-pong round trips = {int(rate) / baseline:.2f}")
-    print(f"controller compute per cycle: p50 {controller['compute_p50_us']} us, "
-          f"p99 {controller['compute_p99_us']} us")
+    rates = {}
+    for executor in EXECUTORS:
+        baseline = ping_pong(executor)
+        done, controller = lockstep(executor, args.seconds, log_dir)
+        cycles, wall_s, rate, factor, missed = done.groups()
+        print(f"{executor}: bare rclpy ping-pong {baseline:.0f} round trips/s; lockstep 1 kHz, "
+              f"case 3, {args.seconds:g} s: {cycles} cycles in {wall_s} s wall = {rate} cycles/s "
+              f"= {factor}x real time (target 2x); {missed} missed commands; cycles / ping-pong "
+              f"round trips = {int(rate) / baseline:.2f}; controller compute per cycle: "
+              f"p50 {controller['compute_p50_us']} us, p99 {controller['compute_p99_us']} us")
+        rates[executor] = int(rate)
+    print(f"lockstep cycles/s, events over single: {rates['events'] / rates['single']:.2f}")
     plant = wall_clock(args.wall_seconds, log_dir)
     ticks = int(plant.get("cycles", 0)) or None
     print(f"wall clock 1 kHz, {args.wall_seconds:g} s: period p50 {plant['period_p50_us']} us, "

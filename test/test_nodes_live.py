@@ -192,6 +192,7 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
     (["-p", "k1:=10"], "k1"),                      # an integer where a double is declared
     (["-p", "regressor:=magic"], "regressor = 'magic' is not one of pid, case1"),
     (["-p", "regressor:=case4", "-p", "gamma:=[1.0, 2.0]"], "gamma has 2 entries"),
+    (["-p", "executor:=multi"], "executor = 'multi' is not one of events, single"),
 ])
 def test_bad_parameters_at_start_exit_with_a_clear_error(args, message):
     done = subprocess.run([str(executable("controller_node")), "--ros-args", *args],

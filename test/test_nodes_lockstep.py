@@ -30,9 +30,9 @@ def controller_series(messages) -> dict:
     return {"t_ns": np.array(sorted(by_stamp)), **{n: values[:, i] for i, n in enumerate(names)}}
 
 
-def run_loop(observer, tmp_path, params_file, duration, controller=(), plant=()):
+def run_loop(observer, tmp_path, params_file, duration, controller=(), plant=(), trajectory=()):
     loop = Loop(tmp_path, params_file, duration, controller=controller, plant=plant,
-                ready=lambda: observer.wait_matched("controller_state"))
+                trajectory=trajectory, ready=lambda: observer.wait_matched("controller_state"))
     try:
         assert loop.wait(timeout=300) == 0, loop.plant.output()
         # The last cycle's messages may still be on their way.
@@ -72,9 +72,12 @@ def test_lockstep_run_of_each_paper_case_equals_the_offline_core(case, k1, obser
     np.testing.assert_array_equal(theta, core.theta[:, 0])
 
 
-def test_two_runs_of_one_configuration_are_identical(observer, tmp_path):
-    first, _ = run_loop(observer, tmp_path, CONFIG / "case2.yaml", 0.5)
+def test_two_runs_of_one_configuration_are_identical_with_either_executor(observer, tmp_path):
+    first, loop = run_loop(observer, tmp_path, CONFIG / "case2.yaml", 0.5)
+    assert "no EventsExecutor" not in loop.plant.output()     # the default really is events
     observer.messages["controller_state"].clear()
-    second, _ = run_loop(observer, tmp_path, CONFIG / "case2.yaml", 0.5)
+    single = ("-p", "executor:=single")
+    second, _ = run_loop(observer, tmp_path, CONFIG / "case2.yaml", 0.5, controller=single,
+                         plant=single, trajectory=single)
     for key in ("t_ns", "x", "x_dot", "u", "theta.m", "theta.coulomb", "theta.viscous"):
         np.testing.assert_array_equal(first[key][:500], second[key][:500])

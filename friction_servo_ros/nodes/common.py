@@ -19,7 +19,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterUninitializedException)
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor, TimeoutException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -207,16 +207,33 @@ class Health:
         self._publisher.publish(msg)
 
 
+def make_executor(kind: str, node):
+    """The executor the ``executor`` parameter names; SingleThreadedExecutor where this rclpy
+    has no EventsExecutor (before Kilted), with a warning."""
+    if kind == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:
+            node.get_logger().warning("this rclpy has no EventsExecutor: using SingleThreadedExecutor")
+        else:
+            return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
 def run(node_class, args=None, drain: float = 0.0) -> int:
-    """Create the node, spin it until SIGINT or SIGTERM, shut down cleanly; exit status.
+    """Create the node, spin it until SIGINT or SIGTERM or until it sets ``exit_status``, shut
+    down cleanly; the exit status.
 
     The signals only set a flag that the spin loop checks between callbacks: rclpy's own
     handler raises KeyboardInterrupt wherever the process is, which inside a take of a message
-    surfaces as a RuntimeError and a failed exit. Bad arguments, a bad --params-file or a
-    parameter value out of its range end the process with status 2 and the reason on stderr.
-    With ``drain`` > 0 the node, once told to stop, goes on taking messages until none came
-    for ``drain`` seconds, so that what is queued for it is not lost (the recorder, whose
-    ``stop_timers`` is called first).
+    surfaces as a RuntimeError and a failed exit. For the same reason a node ends its run by
+    setting ``exit_status`` in a callback, never by raising there. The loop calls
+    ``spin_once``, never ``spin``: EventsExecutor.spin() of this rclpy spun at 100 % CPU and
+    ran no callback (measured), spin_once works with both executors. Bad arguments, a bad
+    --params-file or a parameter value out of its range end the process with status 2 and the
+    reason on stderr. With ``drain`` > 0 the node, once told to stop, goes on taking messages
+    until none came for ``drain`` seconds, so that what is queued for it is not lost (the
+    recorder, whose ``stop_timers`` is called first and whose ``received`` counts messages).
     """
     try:
         rclpy.init(args=args if args is not None else sys.argv,
@@ -230,15 +247,15 @@ def run(node_class, args=None, drain: float = 0.0) -> int:
         print(f"{node_class.__name__}: invalid parameters: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = SingleThreadedExecutor()
+    executor = make_executor(node.params.values["executor"], node)
     executor.add_node(node)
     stop = []
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, lambda *_: stop.append(True))
     try:
-        while not stop:
+        while not stop and _status(node) is None:
             executor.spin_once(timeout_sec=0.1)
-        if drain:
+        if drain and _status(node) is None:
             _drain(executor, node, drain)
     except ExternalShutdownException:
         pass
@@ -249,15 +266,20 @@ def run(node_class, args=None, drain: float = 0.0) -> int:
                   flush=True)
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return _status(node) or 0
+
+
+def _status(node):
+    return getattr(node, "exit_status", None)
 
 
 def _drain(executor, node, idle: float) -> None:
     node.stop_timers()
     deadline = time.monotonic() + DRAIN_LIMIT     # others may go on publishing: stop anyway
-    while time.monotonic() < deadline:
-        try:
-            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=idle)
-        except TimeoutException:
+    seen, quiet_since = node.received, time.monotonic()
+    while _status(node) is None and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=idle / 10)
+        if node.received != seen:
+            seen, quiet_since = node.received, time.monotonic()
+        elif time.monotonic() - quiet_since >= idle:
             return
-        handler()

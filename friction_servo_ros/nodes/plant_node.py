@@ -130,7 +130,8 @@ class PlantNode(Node):
             self.health.publish()
             for publisher in (self.state_pub, self.friction_pub, self.clock_pub):
                 publisher.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
-            raise SystemExit(0)
+            self.exit_status = 0
+            return
         self.waiting_since = time.monotonic()
         self.publish_state()
 

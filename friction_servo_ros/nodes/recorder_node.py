@@ -69,6 +69,7 @@ class RecorderNode(Node):
         except BagError as error:
             raise ValueError(str(error)) from error
         self.wall = Clock()
+        self.received, self.exit_status = 0, None
         self.pending = [t if t.startswith("/") else f"/{t}" for t in v["topics"]]
         self.subscriptions_by_topic, self.types, self.matched = {}, {}, set()
         self.timers_to_stop = [self.create_timer(DISCOVERY_PERIOD, self.discover, clock=self.wall),
@@ -102,6 +103,9 @@ class RecorderNode(Node):
                 LATCHED_QOS if topic in LATCHED else RECORD_QOS, raw=True)
 
     def on_message(self, topic: str, data: bytes) -> None:
+        self.received += 1
+        if self.exit_status is not None:
+            return
         try:
             if topic not in self.bag.topics:   # the channel, with its publishers' QoS
                 self.bag.add_topic(topic, self.types[topic],
@@ -109,7 +113,7 @@ class RecorderNode(Node):
             self.bag.write(topic, data, self.wall.now().nanoseconds)
         except BagError as error:
             self.get_logger().fatal(str(error))
-            raise SystemExit(2) from error
+            self.exit_status = 2
 
     def stop_timers(self) -> None:
         for timer in self.timers_to_stop:

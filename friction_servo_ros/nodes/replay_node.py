@@ -74,7 +74,7 @@ class ReplayNode(Node):
             acked = all([p.wait_for_all_acked(timeout) for p in self.publishers_by_topic.values()])
             self.get_logger().info(f"replayed {self.next} messages" + (
                 "" if acked else f"; not all acknowledged within {v['final_ack_timeout']:g} s"))
-            raise SystemExit(0)
+            self.exit_status = 0
 
 
 def main(args=None) -> int:
