@@ -371,13 +371,16 @@ def markdown(node: str) -> str:
     """The README's table of one node's parameters (a test keeps the README equal to it)."""
     def shown(value):
         if isinstance(value, list):
-            return "[" + ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in value) + "]"
-        return f"{value:g}" if isinstance(value, float) else str(value).lower() \
-            if isinstance(value, bool) else str(value)
+            return "[" + ", ".join(shown(v) for v in value) + "]"
+        if isinstance(value, bool):
+            return str(value).lower()
+        if isinstance(value, float):
+            return f"{value:g}"
+        return str(value)
     rows = ["| parameter | type | default | range | description |", "|---|---|---|---|---|"]
     for p in TABLES[node]:
-        limits = p.range_text() if p.type not in (BOOL,) and (p.choices or p.low > -INF
-                                                              or p.high < INF) else ""
+        bounded = p.choices or p.low > -INF or p.high < INF
+        limits = p.range_text() if p.type != BOOL and bounded else ""
         flags = " (read-only)" if p.read_only else ""
         rows.append(f"| `{p.name}` | {p.type} | `{shown(p.default)}` | {limits} | "
                     f"{p.description}{flags} |")

@@ -43,9 +43,8 @@ def load_study(path=None) -> tuple[float, list[StudyCase]]:
         raise ValueError(f"bad study definition {path}: {error!r}") from error
 
 
-def describe(case: str, controller_values: dict) -> dict:
+def describe(case: str, config, regressor) -> dict:
     """The law and regressor columns of a record."""
-    config, regressor = parameters.controller(controller_values)
     adaptive = np.any(np.asarray(config.gamma) > 0)
     return {"law": "adaptive" if adaptive else "PID-type",
             "regressors": f"RBF x{regressor.size}" if case == "nn" and regressor.centres.size
@@ -63,7 +62,7 @@ def run_offline(case: StudyCase, duration: float, rate: float | None = None) -> 
     run = simulate(plant, replace(controller, k1=np.array(gains)), regressor, reference, duration,
                    rate, batch=len(gains))
     gamma = list(values["controller"].get("gamma", parameters.defaults(parameters.CONTROLLER)["gamma"]))
-    return [{"case": case.case, **describe(case.case, values["controller"]), "k1": k1,
+    return [{"case": case.case, **describe(case.case, controller, regressor), "k1": k1,
              "gamma": gamma[0] if len(gamma) == 1 else gamma, "rate": float(rate),
              **run_metrics(run, b)} for b, k1 in enumerate(gains)]
 

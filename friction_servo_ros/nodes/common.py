@@ -20,6 +20,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterUninitializedException)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -158,6 +159,19 @@ def period_ns(rate: float) -> int:
 
 def finite(values) -> bool:
     return all(math.isfinite(v) for v in values)
+
+
+class AxisNode(Node):
+    """A node of the loop (plant, trajectory, controller): its parameters, declared from its
+    table (which starts with P.COMMON), and what that common part fixes for the whole run."""
+
+    def __init__(self, name: str, table, build):
+        super().__init__(name)
+        self.params = ParameterGate(self, table, build)
+        v = self.params.values
+        self.joint, self.frame, self.lockstep = v["joint_name"], v["frame_id"], v["lockstep"]
+        self.period_ns = period_ns(v["rate"])
+        self.period = self.period_ns / 1e9
 
 
 class Health:

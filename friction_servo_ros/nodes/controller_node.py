@@ -22,28 +22,23 @@ import sys
 import time
 
 import numpy as np
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import parameters as P
 from ..core.controller import OUTPUTS, U, AdaptiveController
-from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, Health, ParameterGate, finite, period_ns, run, stamp_ns,
+from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, finite, run, stamp_ns,
                      time_msg)
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
 PENDING_STATES = 1000       # states waiting for their reference; older ones are discarded
 
 
-class ControllerNode(Node):
+class ControllerNode(AxisNode):
     def __init__(self):
-        super().__init__("controller")
-        self.params = ParameterGate(self, P.CONTROLLER, P.controller)
+        super().__init__("controller", P.CONTROLLER, P.controller)
         v = self.params.values
-        self.joint, self.frame = v["joint_name"], v["frame_id"]
-        self.period = period_ns(v["rate"]) / 1e9
-        self.lockstep = v["lockstep"]
         self.law = AdaptiveController(*self.params.built)
         self.states: dict[int, tuple[float, float]] = {}
         self.references: dict[int, tuple[float, float, float]] = {}

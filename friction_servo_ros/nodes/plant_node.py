@@ -16,13 +16,12 @@ import sys
 import time
 
 from rclpy.duration import Duration
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .. import parameters as P
 from ..core.plant import ServoPlant
-from .common import LATEST_QOS, LOCKSTEP_QOS, Health, ParameterGate, finite, period_ns, run, stamp_ns, time_msg
+from .common import LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, finite, run, stamp_ns, time_msg
 
 FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
 MAX_WALL_STEP = 10      # periods: the longest step a late wall-clock tick takes
@@ -31,15 +30,10 @@ MAX_WALL_STEP = 10      # periods: the longest step a late wall-clock tick takes
 MISSES = ("missed_commands", "dropped_nan", "dropped_wrong_joint", "dropped_empty", "stale_commands")
 
 
-class PlantNode(Node):
+class PlantNode(AxisNode):
     def __init__(self):
-        super().__init__("plant")
-        self.params = ParameterGate(self, P.PLANT, P.plant_config)
+        super().__init__("plant", P.PLANT, P.plant_config)
         v = self.params.values
-        self.joint, self.frame = v["joint_name"], v["frame_id"]
-        self.period_ns = period_ns(v["rate"])
-        self.period = self.period_ns / 1e9
-        self.lockstep = v["lockstep"]
         self.plant = ServoPlant(self.params.built)
         self.k = 0
         self.u = 0.0                 # command held over the current period

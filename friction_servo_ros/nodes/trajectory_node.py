@@ -14,31 +14,27 @@ from __future__ import annotations
 import sys
 
 from builtin_interfaces.msg import Duration
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .. import parameters as P
-from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, Health, ParameterGate, period_ns, run, stamp_ns,
+from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, run, stamp_ns,
                      time_msg, use_sim_time)
 
 # Larger messages (some 600 points, 30 kB) were seen never to arrive over this transport.
 POINTS_PER_MESSAGE = 100
 
 
-class TrajectoryNode(Node):
+class TrajectoryNode(AxisNode):
     def __init__(self):
-        super().__init__("trajectory")
-        self.params = ParameterGate(self, P.TRAJECTORY, P.trajectory)
+        super().__init__("trajectory", P.TRAJECTORY, P.trajectory)
         v = self.params.values
-        self.joint, self.frame = v["joint_name"], v["frame_id"]
-        self.period_ns = period_ns(v["rate"])
         self.next_ns = 0              # first stamp not yet published
         self.health = Health(self)
         self.publisher = self.create_publisher(JointTrajectory, v["topics.reference"],
-                                               REFERENCE_QOS if v["lockstep"] else LATEST_QOS)
-        if v["lockstep"]:
+                                               REFERENCE_QOS if self.lockstep else LATEST_QOS)
+        if self.lockstep:
             use_sim_time(self)
             self.create_subscription(Clock, "/clock", self.on_clock, LOCKSTEP_QOS)
             self.keep_ahead(0)
