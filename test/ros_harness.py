@@ -75,7 +75,10 @@ class Observer:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.lock = threading.Lock()
-        self.messages: dict[str, list] = {}
+        self.messages: dict[str, list] = {}     # raw CDR, as taken
+        self.parsed: dict[str, list] = {}       # the messages, as far as received() got
+        self.types: dict[str, type] = {}
+        self.subscriptions: dict[str, object] = {}
         self._spinning = True
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
@@ -85,25 +88,40 @@ class Observer:
             self.executor.spin_once(timeout_sec=0.05)
 
     def record(self, msg_type, topic: str):
+        """Keep every message on ``topic``. The spinning thread only stores the raw CDR, so it
+        keeps up with a fast loop (a publisher drops what a reader is too far behind for);
+        ``received`` deserialises."""
         from rclpy.qos import QoSProfile, ReliabilityPolicy
-        # Deep enough that nothing is dropped while this thread is behind.
         qos = QoSProfile(depth=100000, reliability=ReliabilityPolicy.RELIABLE)
-        self.messages[topic] = []
+        self.messages[topic], self.parsed[topic], self.types[topic] = [], [], msg_type
 
-        def keep(msg):
+        def keep(data):
             with self.lock:
-                self.messages[topic].append(msg)
-        self.subscriptions = getattr(self, "subscriptions", {})
-        self.subscriptions[topic] = self.node.create_subscription(msg_type, topic, keep, qos)
+                self.messages[topic].append(data)
+        self.subscriptions[topic] = self.node.create_subscription(msg_type, topic, keep, qos,
+                                                                  raw=True)
 
     def wait_matched(self, topic: str, timeout: float = 30.0) -> None:
         """Until the recording of ``topic`` is matched with a publisher (discovery is done)."""
         self.wait_for(lambda: self.subscriptions[topic].get_publisher_count() > 0, timeout,
                       f"a publisher on {topic}")
 
-    def received(self, topic: str) -> list:
+    def count(self, topic: str) -> int:
         with self.lock:
-            return list(self.messages[topic])
+            return len(self.messages[topic])
+
+    def received(self, topic: str) -> list:
+        from rclpy.serialization import deserialize_message
+        parsed = self.parsed[topic]
+        with self.lock:
+            new = self.messages[topic][len(parsed):]
+        parsed.extend(deserialize_message(data, self.types[topic]) for data in new)
+        return list(parsed)
+
+    def forget(self, topic: str) -> None:
+        with self.lock:
+            self.messages[topic].clear()
+            self.parsed[topic].clear()
 
     def wait_for(self, condition, timeout: float, what: str):
         deadline = time.monotonic() + timeout

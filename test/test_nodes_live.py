@@ -125,8 +125,8 @@ def test_a_killed_controller_leaves_the_plant_safe_and_a_new_one_resumes(observe
                           10, "missed commands on /diagnostics")
         restarted = NodeProcess("controller_node", "--params-file", str(CONFIG / "case1.yaml"),
                                 log_dir=tmp_path)
-        resumed_from = len(observer.received("controller_state"))
-        observer.wait_for(lambda: len(observer.received("controller_state")) > resumed_from + 2000,
+        resumed_from = observer.count("controller_state")
+        observer.wait_for(lambda: observer.count("controller_state") > resumed_from + 2000,
                           120, "2000 cycles of the restarted controller")
         recent = observer.received("controller_state")[-500:]
         e = np.array([m.position[list(m.name).index("e")] for m in recent])
@@ -174,7 +174,7 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
     loop = start(observer, tmp_path, CONFIG / "pid.yaml", 0.0, plant=wall,
                  controller=(*wall, "-p", "k1:=50.0"), trajectory=wall)
     try:
-        observer.wait_for(lambda: len(observer.received("controller_state")) > 3000, 60,
+        observer.wait_for(lambda: observer.count("controller_state") > 3000, 60,
                           "3 s of wall-clock control")
     finally:
         codes = loop.stop()

@@ -38,7 +38,7 @@ def run_loop(observer, tmp_path, params_file, duration, controller=(), plant=(),
         # The last cycle's messages may still be on their way.
         count = int(round(duration * rate_of(params_file)))
         # The observer's Python thread may lag the loop by many messages: allow it to catch up.
-        observer.wait_for(lambda: len(observer.received("controller_state")) >= count,
+        observer.wait_for(lambda: observer.count("controller_state") >= count,
                           10 + count / 100, f"{count} controller states")
     finally:
         codes = loop.stop()
@@ -75,7 +75,7 @@ def test_lockstep_run_of_each_paper_case_equals_the_offline_core(case, k1, obser
 def test_two_runs_of_one_configuration_are_identical_with_either_executor(observer, tmp_path):
     first, loop = run_loop(observer, tmp_path, CONFIG / "case2.yaml", 0.5)
     assert "no EventsExecutor" not in loop.plant.output()     # the default really is events
-    observer.messages["controller_state"].clear()
+    observer.forget("controller_state")
     single = ("-p", "executor:=single")
     second, _ = run_loop(observer, tmp_path, CONFIG / "case2.yaml", 0.5, controller=single,
                          plant=single, trajectory=single)
