@@ -136,7 +136,10 @@ class AdaptiveController:
     def update(self, x, v, xd: float, vd: float, ad: float, period: float) -> np.ndarray:
         """One sample for every axis: returns (B, len(OUTPUTS)), column U being the command."""
         c, s = self.config, self.regressor
-        x, v = np.broadcast_to(x, (self.batch,)), np.broadcast_to(v, (self.batch,))
+        x, v = np.asarray(x, dtype=float), np.asarray(v, dtype=float)
+        if x.shape != (self.batch,) or v.shape != (self.batch,):
+            # one value for every axis; broadcast_to alone cost a node 6 % of its CPU
+            x, v = np.broadcast_to(x, (self.batch,)), np.broadcast_to(v, (self.batch,))
         out = np.empty((self.batch, len(OUTPUTS)))
         for b in range(self.batch):
             self.integral[b] = law_step(

@@ -148,7 +148,9 @@ class ServoPlant:
 
     def step(self, u, period: float) -> None:
         """Advance by ``period`` seconds with the force ``u`` held (zero-order hold)."""
-        u = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=float), self.x.shape))
+        u = np.asarray(u, dtype=float)
+        if u.shape != self.x.shape:      # one force for every axis (what a node passes)
+            u = np.broadcast_to(u, self.x.shape)
         d = self.disturbance_samples(self.t, period)
         for b in range(self.x.size):
             self.x[b], self.v[b], self.z[b], self.friction[b] = advance_axis(

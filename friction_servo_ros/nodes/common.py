@@ -176,6 +176,7 @@ class AxisNode(Node):
         self.joint, self.frame, self.lockstep = v["joint_name"], v["frame_id"], v["lockstep"]
         self.period_ns = period_ns(v["rate"])
         self.period = self.period_ns / 1e9
+        self.exit_status = None       # set to end the run (see run())
 
 
 class Health:
@@ -288,7 +289,7 @@ def run(node_class, args=None, drain: float = 0.0) -> int:
 
 
 def _status(node):
-    return getattr(node, "exit_status", None)
+    return getattr(node, "exit_status", None)    # nodes that never end their run need not say
 
 
 def _drain(executor, node, idle: float) -> None:

@@ -39,7 +39,7 @@ class ControllerNode(AxisNode):
     def __init__(self):
         super().__init__("controller", P.CONTROLLER, P.controller)
         v = self.params.values
-        self.law = AdaptiveController(*self.params.built)
+        self.use(AdaptiveController(*self.params.built))
         self.states: dict[int, tuple[float, float]] = {}
         self.references: dict[int, tuple[float, float, float]] = {}
         self.last_cycle = -1
@@ -128,10 +128,9 @@ class ControllerNode(AxisNode):
         command.header.stamp, command.header.frame_id = time_msg(stamp), self.frame
         self.command_pub.publish(command)
         self.health.time("compute", time.perf_counter() - started)   # state in to command out
-        labels = ["xd", "xd_dot", "xd_ddot", "x", "x_dot", *OUTPUTS,
-                  *(f"theta.{label}" for label in self.law.labels)]
-        values = [*reference, *state, *(float(o) for o in out), *(float(t) for t in self.law.theta[0])]
-        self.state_pub.publish(JointState(header=command.header, name=labels, position=values))
+        values = [*reference, *state, *out.tolist(), *self.law.theta[0].tolist()]
+        self.state_pub.publish(JointState(header=command.header, name=self.state_labels,
+                                          position=values))
         self.health.counts["cycles"] += 1
 
     def elapsed(self, stamp: int) -> float:
@@ -141,13 +140,19 @@ class ControllerNode(AxisNode):
             return self.period
         return min(max((stamp - self.last_cycle) / 1e9, 0.0), 10 * self.period)
 
+    def use(self, law: AdaptiveController) -> None:
+        """Make ``law`` the one that runs, and label the controller state for it."""
+        self.law = law
+        self.state_labels = ["xd", "xd_dot", "xd_ddot", "x", "x_dot", *OUTPUTS,
+                             *(f"theta.{label}" for label in law.labels)]
+
     def apply_parameter_changes(self) -> None:
         taken = self.params.take()
         if taken is None:
             return
         changed, _, (config, regressor) = taken
         old = self.law
-        self.law = AdaptiveController(config, regressor)
+        self.use(AdaptiveController(config, regressor))
         self.law.integral = old.integral.copy()
         same_network = (np.array_equal(old.regressor.centres, regressor.centres)
                         and old.regressor.width_sq == regressor.width_sq)

@@ -50,6 +50,7 @@ class ReplayNode(Node):
         self.next = 0
         self.first_log = self.schedule[0][2]
         self.start = None
+        self.exit_status = None
         self.create_timer(TICK, self.tick, clock=Clock())
         self.get_logger().info(f"replaying {len(self.schedule)} messages on "
                                f"{', '.join(self.publishers_by_topic)} at {v['speed']:g}x" + (
