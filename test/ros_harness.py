@@ -31,13 +31,20 @@ def executable(name: str) -> Path:
 
 
 class NodeProcess:
-    def __init__(self, name: str, *ros_args: str, log_dir: Path):
+    def __init__(self, name: str, *ros_args: str, log_dir: Path, file_size_limit: int = 0):
+        """``file_size_limit`` > 0: no file the process writes may grow beyond it (bytes), which
+        to the process is a full disk (writes fail with EFBIG; Python ignores SIGXFSZ)."""
         self.name = name
         self.log = log_dir / f"{name}-{time.monotonic_ns()}.log"
         self._file = open(self.log, "w")
+
+        def limit():
+            import resource
+            resource.setrlimit(resource.RLIMIT_FSIZE, (file_size_limit, file_size_limit))
         self.process = subprocess.Popen([str(executable(name)), "--ros-args", *ros_args],
                                         stdout=self._file, stderr=subprocess.STDOUT, env=ENV,
-                                        start_new_session=True)
+                                        start_new_session=True,
+                                        preexec_fn=limit if file_size_limit else None)
 
     def wait(self, timeout: float) -> int:
         return self.process.wait(timeout=timeout)

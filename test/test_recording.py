@@ -22,10 +22,11 @@ def command(name, *args, timeout=600):
                           text=True, env=ENV, timeout=timeout)
 
 
-def record(tmp_path, duration, params="case3.yaml", kill_recorder=False):
+def record(tmp_path, duration, params="case3.yaml", kill_recorder=False, recorder_file_limit=0):
     bag = tmp_path / "bag"
     common = ["--params-file", str(CONFIG / params)]
-    recorder = NodeProcess("recorder_node", "-p", f"output:={bag}", log_dir=tmp_path)
+    recorder = NodeProcess("recorder_node", "-p", f"output:={bag}", log_dir=tmp_path,
+                           file_size_limit=recorder_file_limit)
     controller = NodeProcess("controller_node", *common, log_dir=tmp_path)
     trajectory = NodeProcess("trajectory_node", *common, log_dir=tmp_path)
     wait_until_matched(recorder, MATCH_BEFORE_PLANT)
@@ -40,11 +41,11 @@ def record(tmp_path, duration, params="case3.yaml", kill_recorder=False):
         assert plant.wait(timeout=600) == 0, plant.output()
     finally:
         codes = [p.stop() for p in (plant, controller, trajectory, recorder)]
-    return bag, codes, controller
+    return bag, codes, controller, recorder
 
 
 def test_a_recorded_run_holds_every_message_and_two_readers_agree(tmp_path):
-    bag, codes, controller = record(tmp_path, 2.0)
+    bag, codes, controller, _ = record(tmp_path, 2.0)
     assert codes[:3] == [0, 0, 0] and codes[3] == 0
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
@@ -73,7 +74,7 @@ def test_a_recorded_run_holds_every_message_and_two_readers_agree(tmp_path):
 
 
 def test_a_minute_at_1khz_loses_nothing(tmp_path):
-    bag, codes, controller = record(tmp_path, 60.0, params="case4.yaml")
+    bag, codes, controller, _ = record(tmp_path, 60.0, params="case4.yaml")
     assert codes == [0, 0, 0, 0]
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
@@ -83,13 +84,26 @@ def test_a_minute_at_1khz_loses_nothing(tmp_path):
 
 
 def test_a_killed_recorder_leaves_a_readable_file(tmp_path):
-    bag, codes, _ = record(tmp_path, 3.0, kill_recorder=5.5)
+    bag, codes, _, _ = record(tmp_path, 3.0, kill_recorder=5.5)
     assert not (bag / "metadata.yaml").exists()
     messages = list(read_messages(bag))
     assert len(messages) > 1000                # everything up to the last flushed chunk
     done = command("analyze", bag)
     assert done.returncode == 0 and "was not closed by its recorder" in done.stderr
     assert {topic for topic, _, _ in messages} >= {"/joint_states", "/command"}
+
+
+def test_a_full_disk_ends_the_recorder_with_the_reason_and_keeps_what_was_written(tmp_path):
+    limit = 256 * 1024        # bytes the recorder may write to a file: then its disk is full
+    bag, codes, _, recorder = record(tmp_path, 3.0, recorder_file_limit=limit)
+    assert codes == [0, 0, 0, 2]                # the loop carries on without its recorder
+    assert "cannot write to" in recorder.output() and "File too large" in recorder.output()
+    assert not (bag / "metadata.yaml").exists()
+    messages = list(read_messages(bag))         # everything up to the last complete chunk
+    assert len(messages) > 1000
+    assert (bag / "bag_0.mcap").stat().st_size <= limit
+    done = command("analyze", bag)
+    assert done.returncode == 0 and "was not closed by its recorder" in done.stderr
 
 
 def test_analysis_of_bad_files_gives_clear_errors(tmp_path):

@@ -73,7 +73,7 @@ class RecorderNode(Node):
         self.pending = [t if t.startswith("/") else f"/{t}" for t in v["topics"]]
         self.subscriptions_by_topic, self.types, self.matched = {}, {}, set()
         self.timers_to_stop = [self.create_timer(DISCOVERY_PERIOD, self.discover, clock=self.wall),
-                               self.create_timer(v["flush_period"], self.bag.flush, clock=self.wall)]
+                               self.create_timer(v["flush_period"], self.flush, clock=self.wall)]
         self.discover()
         self.get_logger().info(f"recording to {v['output']}: {', '.join(self.subscriptions_by_topic)}"
                                + (f"; waiting for {', '.join(self.pending)}" if self.pending else ""))
@@ -112,8 +112,19 @@ class RecorderNode(Node):
                                    qos_yaml(self.get_publishers_info_by_topic(topic)))
             self.bag.write(topic, data, self.wall.now().nanoseconds)
         except BagError as error:
-            self.get_logger().fatal(str(error))
-            self.exit_status = 2
+            self.fail(error)
+
+    def flush(self) -> None:
+        if self.exit_status is None:
+            try:
+                self.bag.flush()
+            except BagError as error:
+                self.fail(error)
+
+    def fail(self, error: BagError) -> None:
+        """The bag cannot be written: say why, keep what is on disk, end with status 2."""
+        self.get_logger().fatal(f"{error}; the bag holds what was written up to its last chunk")
+        self.exit_status = 2
 
     def stop_timers(self) -> None:
         for timer in self.timers_to_stop:
@@ -122,7 +133,11 @@ class RecorderNode(Node):
     def destroy_node(self):
         bag = getattr(self, "bag", None)      # None when the output could not be opened
         if bag is not None and not bag.closed:
-            bag.close()
+            try:
+                bag.close()
+            except BagError as error:
+                if self.exit_status is None:      # else fail() has said why already
+                    self.fail(error)
             for topic, entry in bag.topics.items():
                 self.get_logger().info(f"{topic}: {entry.count} messages")
         return super().destroy_node()

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import re
 import sys
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -107,41 +108,64 @@ class BagWriter:
         self.start_ns = self.end_ns = None
         self.closed = False
 
+    @contextmanager
+    def _disk(self):
+        """A failed write (a full disk, a quota, a vanished mount) as a BagError with the reason;
+        the file stays readable up to its last complete chunk."""
+        try:
+            yield
+        except OSError as error:
+            raise BagError(f"cannot write to {self.directory}: {error.strerror}") from error
+
     def add_topic(self, topic: str, type_name: str, offered_qos_profiles: str = "") -> None:
         if topic in self.topics:
             return
-        if type_name not in self._schemas:
-            self._schemas[type_name] = self._writer.register_schema(
-                type_name, SchemaEncoding.ROS2,
-                message_definition(type_name).encode())
-        channel = self._writer.register_channel(
-            topic, MessageEncoding.CDR, self._schemas[type_name],
-            {"offered_qos_profiles": offered_qos_profiles})
+        with self._disk():
+            if type_name not in self._schemas:
+                self._schemas[type_name] = self._writer.register_schema(
+                    type_name, SchemaEncoding.ROS2,
+                    message_definition(type_name).encode())
+            channel = self._writer.register_channel(
+                topic, MessageEncoding.CDR, self._schemas[type_name],
+                {"offered_qos_profiles": offered_qos_profiles})
         self.topics[topic] = _Topic(type_name, channel, qos=offered_qos_profiles)
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None):
         entry = self.topics[topic]
-        try:
+        with self._disk():
             self._writer.add_message(entry.channel, log_time=log_time_ns, data=data,
                                      publish_time=publish_time_ns or log_time_ns,
                                      sequence=entry.count)
-        except OSError as error:
-            raise BagError(f"cannot write to {self.directory}: {error.strerror}") from error
         entry.count += 1
         self.start_ns = log_time_ns if self.start_ns is None else min(self.start_ns, log_time_ns)
         self.end_ns = log_time_ns if self.end_ns is None else max(self.end_ns, log_time_ns)
 
     def flush(self) -> None:
-        self._stream.flush()
-        os.fsync(self._stream.fileno())
+        with self._disk():
+            self._stream.flush()
+            os.fsync(self._stream.fileno())
 
     def close(self) -> None:
+        """Finish the MCAP and write metadata.yaml. When the disk fails here, the bag is left
+        as a killed recorder leaves it (no metadata.yaml) and BagError says why."""
         if self.closed:
             return
         self.closed = True
-        self._writer.finish()
-        self._stream.close()
-        (self.directory / "metadata.yaml").write_text(yaml.safe_dump(self.metadata(), sort_keys=False))
+        try:
+            with self._disk():
+                self._writer.finish()
+                self._stream.close()
+                (self.directory / "metadata.yaml").write_text(
+                    yaml.safe_dump(self.metadata(), sort_keys=False))
+        finally:
+            if not self._stream.closed:
+                self._close_quietly()
+
+    def _close_quietly(self) -> None:
+        try:
+            self._stream.close()        # flushes what is buffered, which fails again on a full disk
+        except OSError:
+            pass
 
     def metadata(self) -> dict:
         start, end = self.start_ns or 0, self.end_ns or 0
