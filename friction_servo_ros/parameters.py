@@ -82,7 +82,7 @@ _POS = {"low": 0.0, "positive": True}
 
 # Every node: which rclpy executor spins it (run() in nodes/common.py reads it).
 EXECUTOR = _p("executor", STRING, "events", "rclpy executor: events (the C++ "
-              "rclpy.experimental.EventsExecutor of Kilted, 1.7x the lockstep throughput here) or "
+              "rclpy.experimental.EventsExecutor of Kilted, 1.6x the lockstep throughput here) or "
               "single (SingleThreadedExecutor; used anyway where rclpy has no EventsExecutor).",
               choices=("events", "single"), read_only=True)
 

@@ -245,10 +245,11 @@ def run(node_class, args=None, drain: float = 0.0) -> int:
 
     The signals only set a flag that the spin loop checks between callbacks: rclpy's own
     handler raises KeyboardInterrupt wherever the process is, which inside a take of a message
-    surfaces as a RuntimeError and a failed exit. For the same reason a node ends its run by
-    setting ``exit_status`` in a callback, never by raising there. The loop calls
-    ``spin_once``, never ``spin``: EventsExecutor.spin() of this rclpy spun at 100 % CPU and
-    ran no callback (measured), spin_once works with both executors. Bad arguments, a bad
+    surfaces as a RuntimeError and a failed exit. A node ends its run by setting its
+    ``exit_status`` (None until then) in a callback, not by raising there: EventsExecutor logs
+    an exception escaping a callback as FATAL. The loop calls ``spin_once``, never ``spin``:
+    EventsExecutor.spin() of this rclpy ran no callback at all (measured here); spin_once works
+    with both executors. Bad arguments, a bad
     --params-file or a parameter value out of its range end the process with status 2 and the
     reason on stderr. With ``drain`` > 0 the node, once told to stop, goes on taking messages
     until none came for ``drain`` seconds, so that what is queued for it is not lost (the
@@ -272,9 +273,9 @@ def run(node_class, args=None, drain: float = 0.0) -> int:
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, lambda *_: stop.append(True))
     try:
-        while not stop and _status(node) is None:
+        while not stop and node.exit_status is None:
             executor.spin_once(timeout_sec=0.1)
-        if drain and _status(node) is None:
+        if drain and node.exit_status is None:
             _drain(executor, node, drain)
     except ExternalShutdownException:
         pass
@@ -285,18 +286,14 @@ def run(node_class, args=None, drain: float = 0.0) -> int:
                   flush=True)
         node.destroy_node()
         rclpy.try_shutdown()
-    return _status(node) or 0
-
-
-def _status(node):
-    return getattr(node, "exit_status", None)    # nodes that never end their run need not say
+    return node.exit_status or 0
 
 
 def _drain(executor, node, idle: float) -> None:
     node.stop_timers()
     deadline = time.monotonic() + DRAIN_LIMIT     # others may go on publishing: stop anyway
     seen, quiet_since = node.received, time.monotonic()
-    while _status(node) is None and time.monotonic() < deadline:
+    while node.exit_status is None and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=idle / 10)
         if node.received != seen:
             seen, quiet_since = node.received, time.monotonic()
