@@ -61,8 +61,11 @@ class Parameter:
                 raise ValueError(f"{self.name} = {item!r} is not one of {', '.join(self.choices)}")
 
     def range_text(self) -> str:
+        """The limits in words; empty when there are none (a bool, a free string, any number)."""
         if self.choices:
             return "one of " + ", ".join(self.choices)
+        if self.type not in (DOUBLE, INTEGER, DOUBLES) or (self.low == -INF and self.high == INF):
+            return ""
         low = "(" if self.positive else "["
         return f"{low}{self.low:g}, {self.high:g}]"
 
@@ -379,10 +382,8 @@ def markdown(node: str) -> str:
         return str(value)
     rows = ["| parameter | type | default | range | description |", "|---|---|---|---|---|"]
     for p in TABLES[node]:
-        bounded = p.choices or p.low > -INF or p.high < INF
-        limits = p.range_text() if p.type != BOOL and bounded else ""
         flags = " (read-only)" if p.read_only else ""
-        rows.append(f"| `{p.name}` | {p.type} | `{shown(p.default)}` | {limits} | "
+        rows.append(f"| `{p.name}` | {p.type} | `{shown(p.default)}` | {p.range_text()} | "
                     f"{p.description}{flags} |")
     return "\n".join(rows)
 

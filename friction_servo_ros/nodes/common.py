@@ -62,8 +62,7 @@ _INT_LIMIT = 2 ** 62
 def descriptor(p: P.Parameter) -> ParameterDescriptor:
     """The rcl_interfaces descriptor ``ros2 param describe`` shows for a table entry."""
     d = ParameterDescriptor(name=p.name, type=_TYPES[p.type], description=p.description,
-                            read_only=p.read_only, additional_constraints=p.range_text()
-                            if p.type not in (P.BOOL,) else "")
+                            read_only=p.read_only, additional_constraints=p.range_text())
     if p.type == P.DOUBLE:
         d.floating_point_range = [FloatingPointRange(from_value=float(p.low), to_value=float(p.high),
                                                      step=0.0)]
