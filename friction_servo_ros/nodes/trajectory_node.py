@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
 from builtin_interfaces.msg import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -68,13 +69,14 @@ class TrajectoryNode(AxisNode):
         if taken is not None:
             self.get_logger().info(f"reference changed from t = {stamps[0] / 1e9:.6f} s: "
                                    f"{', '.join(sorted(taken[0]))}")
-        profile = self.params.built
+        # One vectorised evaluation per message, on t = stamp / 1e9 as the offline loop has it.
+        xd, vd, ad = (np.broadcast_to(a, len(stamps)).tolist()
+                      for a in self.params.built(np.array(stamps, dtype=np.int64) / 1e9))
         points = []
-        for t_ns in stamps:
-            xd, vd, ad = (float(a) for a in profile(t_ns / 1e9))
+        for t_ns, x, v, a in zip(stamps, xd, vd, ad):
             offset = t_ns - stamps[0]
             points.append(JointTrajectoryPoint(
-                positions=[xd], velocities=[vd], accelerations=[ad],
+                positions=[x], velocities=[v], accelerations=[a],
                 time_from_start=Duration(sec=offset // 1_000_000_000, nanosec=offset % 1_000_000_000)))
         msg = JointTrajectory(joint_names=[self.joint], points=points)
         msg.header.stamp, msg.header.frame_id = time_msg(stamps[0]), self.frame
