@@ -58,6 +58,8 @@ def qos_yaml(infos) -> str:
 
 
 class RecorderNode(Node):
+    DRAIN = DRAIN_IDLE        # see run()
+
     def __init__(self):
         super().__init__("recorder")
         self.params = ParameterGate(self, P.RECORDER, lambda values: values)
@@ -144,7 +146,7 @@ class RecorderNode(Node):
 
 
 def main(args=None) -> int:
-    return run(RecorderNode, args, drain=DRAIN_IDLE)
+    return run(RecorderNode, args)
 
 
 if __name__ == "__main__":
