@@ -18,6 +18,7 @@ EXECUTABLES = {
     "controller_node": "friction_servo_ros.nodes.controller_node:main",
     "recorder_node": "friction_servo_ros.nodes.recorder_node:main",
     "replay_node": "friction_servo_ros.nodes.replay_node:main",
+    "servo_loop": "friction_servo_ros.nodes.servo_loop:main",
     "experiment": "friction_servo_ros.commands.experiment:main",
     "analyze": "friction_servo_ros.commands.analyze:main",
     "study": "friction_servo_ros.commands.study:main",

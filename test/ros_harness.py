@@ -31,9 +31,11 @@ def executable(name: str) -> Path:
 
 
 class NodeProcess:
-    def __init__(self, name: str, *ros_args: str, log_dir: Path, file_size_limit: int = 0):
-        """``file_size_limit`` > 0: no file the process writes may grow beyond it (bytes), which
-        to the process is a full disk (writes fail with EFBIG; Python ignores SIGXFSZ)."""
+    def __init__(self, name: str, *ros_args: str, log_dir: Path, file_size_limit: int = 0,
+                 args=()):
+        """``args`` come before ``--ros-args``. ``file_size_limit`` > 0: no file the process
+        writes may grow beyond it (bytes), which to the process is a full disk (writes fail
+        with EFBIG; Python ignores SIGXFSZ)."""
         self.name = name
         self.log = log_dir / f"{name}-{time.monotonic_ns()}.log"
         self._file = open(self.log, "w")
@@ -41,7 +43,7 @@ class NodeProcess:
         def limit():
             import resource
             resource.setrlimit(resource.RLIMIT_FSIZE, (file_size_limit, file_size_limit))
-        self.process = subprocess.Popen([str(executable(name)), "--ros-args", *ros_args],
+        self.process = subprocess.Popen([str(executable(name)), *args, "--ros-args", *ros_args],
                                         stdout=self._file, stderr=subprocess.STDOUT, env=ENV,
                                         start_new_session=True,
                                         preexec_fn=limit if file_size_limit else None)

@@ -10,8 +10,8 @@ from ament_index_python.packages import get_package_prefix, get_package_share_di
 
 PREFIX = Path(sys.prefix)
 PACKAGE = "friction_servo_ros"
-EXECUTABLES = ["study"]
-NODES = ["plant_node", "trajectory_node", "controller_node"]
+EXECUTABLES = ["study", "servo_loop"]
+NODES = ["plant_node", "trajectory_node", "controller_node", "servo_loop"]
 ENV = {**os.environ, "AMENT_PREFIX_PATH": str(PREFIX)}
 
 

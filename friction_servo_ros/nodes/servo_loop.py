@@ -1,0 +1,51 @@
+"""``servo_loop``: the plant, trajectory and controller nodes in one process (ROS 2 manual
+composition), optionally with the recorder.
+
+    servo_loop [--record BAG_DIR] [--ros-args ...]
+
+The nodes are those of plant_node, trajectory_node and controller_node, with their names,
+parameters, services and topics, here in one context and on one executor. Their messages to
+one another stay in the process (Fast DDS delivers between the endpoints of one participant
+without a transport, and matches them as they are created), so no cycle waits for a thread of
+another process to wake up: lockstep runs about four times as fast as with three processes
+(test/benchmark_lockstep.py). Other processes still see every topic, but each message then
+also goes out over the transport, which costs most of that gain: ``--record`` records in the
+process instead (the recorder node, ``output`` = BAG_DIR), and the bag is complete when the
+plant ends the run.
+
+``--params-file`` works as for the single executables (a section applies to the node it names,
+``/**`` to all); ``-p NAME:=VALUE`` sets NAME on every node of the process that declares it,
+which for the common parameters (rate, lockstep, executor, joint_name, ...) keeps the nodes
+consistent. The nodes share one executor, so an ``executor`` that differs between them is
+refused.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from rclpy.utilities import remove_ros_args
+
+from .common import run
+from .controller_node import ControllerNode
+from .plant_node import PlantNode
+from .recorder_node import RecorderNode
+from .trajectory_node import TrajectoryNode
+
+# Subscribers first: the plant's first state then finds every one of them matched.
+NODES = (ControllerNode, TrajectoryNode, PlantNode)
+
+
+def main(args=None) -> int:
+    args = list(sys.argv if args is None else args)
+    parser = argparse.ArgumentParser(prog="servo_loop", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--record", metavar="BAG_DIR",
+                        help="record the run into this bag directory (it must not exist)")
+    options = parser.parse_args(remove_ros_args(args)[1:])
+    if options.record is None:
+        return run(NODES, args)
+    return run((RecorderNode, *NODES), [*args, "--ros-args", "-p", f"output:={options.record}"])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,99 @@
+"""``servo_loop``: the plant, trajectory and controller composed in one process, recording in it."""
+import numpy as np
+import pytest
+import yaml
+from sensor_msgs.msg import JointState
+
+from friction_servo_ros.recording.bag import read_messages
+from ros_harness import CONFIG, NodeProcess, Observer, figures
+from test_nodes_lockstep import controller_series, offline
+
+
+def counts(bag) -> dict:
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    return {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+
+
+def servo_loop(tmp_path, *ros_args, bag=None) -> NodeProcess:
+    return NodeProcess("servo_loop", *ros_args, log_dir=tmp_path,
+                       args=("--record", str(bag)) if bag else ())
+
+
+@pytest.mark.parametrize("params", ["case3.yaml", "nn.yaml"])
+def test_a_composed_run_records_every_message_and_equals_the_offline_core(params, tmp_path):
+    duration, bag = 1.0, tmp_path / "bag"
+    loop = servo_loop(tmp_path, "--params-file", str(CONFIG / params), "-p", f"duration:={duration}",
+                      bag=bag)
+    assert loop.wait(timeout=300) == 0, loop.output()
+    recorded = counts(bag)
+    plant, controller = figures(loop.output(), "plant"), figures(loop.output(), "controller")
+    assert recorded["/command"] == recorded["/controller_state"] == int(controller["cycles"])
+    assert recorded["/joint_states"] == recorded["/friction"] == int(plant["cycles"]) + 1
+    ros = controller_series([m for _, _, m in read_messages(bag, ["/controller_state"])])
+    core = offline(CONFIG / params, duration)
+    steps = core.t.size
+    assert int(plant["cycles"]) == steps
+    assert np.array_equal(ros["t_ns"][:steps] / 1e9, core.t)
+    for key, series in (("x", core.x), ("u", core.u), ("e", core.e)):
+        np.testing.assert_array_equal(ros[key][:steps], series[:, 0])
+    theta = np.stack([ros[f"theta.{label}"] for label in core.labels], axis=1)[:steps]
+    np.testing.assert_array_equal(theta, core.theta[:, 0])
+
+
+def test_composed_nodes_take_live_changes_and_sigint_closes_the_bag(tmp_path):
+    """Each node keeps its own parameter services in the shared process; a run stopped by
+    SIGINT leaves a closed bag whose counts agree with what the controller published."""
+    observer = Observer()
+    observer.record(JointState, "controller_state")
+    bag = tmp_path / "bag"
+    # Without a duration the run goes on until stopped.
+    loop = servo_loop(tmp_path, "--params-file", str(CONFIG / "case1.yaml"), bag=bag)
+    try:
+        observer.wait_for(lambda: observer.count("controller_state") > 1000, 60, "1000 cycles")
+        rejected = observer.set_parameters("controller", k1=-5.0)[0]
+        assert not rejected.successful and "k1 out of range" in rejected.reason
+        assert observer.set_parameters("controller", k1=80.0)[0].successful
+        model = observer.describe_parameters("plant", "friction.model")[0]
+        assert "lugre" in model.additional_constraints
+        seen = observer.count("controller_state")
+        observer.wait_for(lambda: observer.count("controller_state") > seen + 1000, 60, "1000 more")
+    finally:
+        code = loop.stop()
+        observer.close()
+    assert code == 0, loop.output()
+    run = controller_series([m for _, _, m in read_messages(bag, ["/controller_state"])])
+    gain = np.divide(run["u_feedback"], run["r"], out=np.full_like(run["r"], np.nan),
+                     where=run["r"] != 0)
+    changed = np.flatnonzero(~np.isclose(gain, 10.0) & (run["r"] != 0))
+    assert changed.size and np.allclose(gain[changed[0]:][run["r"][changed[0]:] != 0], 80.0)
+    recorded = counts(bag)
+    assert recorded["/command"] == recorded["/controller_state"] == int(
+        figures(loop.output(), "controller")["cycles"])
+
+
+@pytest.mark.parametrize("ros_args,message", [
+    (("-p", "executor:=bogus"), "executor"),
+    (("-p", "k1:=-1.0"), "k1 out of range"),
+])
+def test_bad_parameters_end_the_composed_process_with_the_reason(ros_args, message, tmp_path):
+    loop = servo_loop(tmp_path, *ros_args)
+    assert loop.wait(timeout=60) == 2
+    assert message in loop.output()
+
+
+def test_nodes_of_one_process_must_share_the_executor(tmp_path):
+    params = tmp_path / "mixed.yaml"
+    params.write_text("controller:\n  ros__parameters:\n    executor: single\n")
+    loop = servo_loop(tmp_path, "--params-file", str(params))
+    assert loop.wait(timeout=60) == 2
+    assert "the nodes of one process share one" in loop.output()
+
+
+def test_recording_into_an_existing_bag_is_refused_and_it_is_left_alone(tmp_path):
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "keep.txt").write_text("mine")
+    loop = servo_loop(tmp_path, "-p", "duration:=0.1", bag=bag)
+    assert loop.wait(timeout=60) == 2
+    assert "exists and is not empty" in loop.output()
+    assert (bag / "keep.txt").read_text() == "mine"
