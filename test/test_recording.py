@@ -1,4 +1,5 @@
 """Recording a lockstep run to MCAP and reading it with two independent readers; analysis."""
+import json
 import os
 import signal
 import subprocess
@@ -124,16 +125,17 @@ def test_an_unwritable_output_is_a_clear_error(tmp_path):
     assert done.returncode == 2 and "cannot write a bag" in done.stderr
 
 
-def test_experiment_runs_records_and_analyses(tmp_path):
+@pytest.mark.parametrize("composed", [(), ("--composed",)], ids=["processes", "composed"])
+def test_experiment_runs_records_and_analyses(composed, tmp_path):
     out = tmp_path / "run"
-    done = command("experiment", "--params-file", "case2.yaml", "--duration", "0.5", "--output", out)
+    done = command("experiment", "--params-file", "case2.yaml", "--duration", "0.5", "--output", out,
+                   *composed)
     assert done.returncode == 0, done.stdout + done.stderr
     assert f"bag: {out / 'bag'}" in done.stdout
     pngs = {p.name for p in (out / "figures").glob("*.png")}
     assert pngs == {"tracking.png", "error.png", "control.png", "estimates.png", "friction.png",
                     "friction_velocity.png"}
     analysed = command("analyze", out / "bag", "--json")
-    import json
     record = json.loads(analysed.stdout)[0]
     assert (record["k1"], record["gamma"], record["regressors"]) == (10.0, 0.1, "case2")
     assert not record["diverged"] and record["rms_e"] < 0.05
@@ -184,7 +186,6 @@ def test_the_study_through_the_nodes_writes_a_report_beside_the_offline_table(tm
     done = command("study", "--cases", "case1", "case3", "--duration", "0.5", "--output", out,
                    "--json", timeout=900)
     assert done.returncode == 0, done.stderr
-    import json
     records = json.loads(done.stdout)
     assert [r["case"] for r in records] == ["case1", "case3"]
     assert (records[0]["k1"], records[1]["k1"]) == (10.0, 80.0)
@@ -192,3 +193,13 @@ def test_the_study_through_the_nodes_writes_a_report_beside_the_offline_table(tm
     assert "## Through the nodes" in report and "## The offline core, same cases" in report
     assert (out / "figures" / "cases" / "tracking.png").is_file()
     assert (out / "case1" / "bag" / "metadata.yaml").is_file()
+
+
+def test_the_composed_study_gives_the_records_of_the_study_through_processes(tmp_path):
+    study = ("--cases", "case3", "nn", "--duration", "0.5", "--json")
+    composed = command("study", *study, "--composed", "--output", tmp_path / "one", timeout=900)
+    assert composed.returncode == 0, composed.stderr
+    processes = command("study", *study, "--output", tmp_path / "four", timeout=900)
+    assert processes.returncode == 0, processes.stderr
+    assert json.loads(composed.stdout) == json.loads(processes.stdout)
+    assert "in one process (servo_loop)" in (tmp_path / "one" / "report.md").read_text()

@@ -1,11 +1,12 @@
 """``experiment``: one recorded closed-loop run of the ROS nodes, then its analysis.
 
-    experiment [--params-file FILE] [--duration S] [--output DIR]
+    experiment [--params-file FILE] [--duration S] [--output DIR] [--composed]
 
 Starts recorder_node, controller_node, trajectory_node and plant_node as separate processes in
 sim-time lockstep (default: the paper's RBF case, config/nn.yaml, for 5 s), waits for the plant
 to end the run, stops the others with SIGINT (SIGKILL after a grace period), then prints the
-metrics and writes the figures. Prints where the bag directory and the figures are.
+metrics and writes the figures. Prints where the bag directory and the figures are. With
+--composed the same four nodes run in one process (servo_loop --record), which is faster.
 """
 from __future__ import annotations
 
@@ -33,11 +34,12 @@ MATCH_BEFORE_PLANT = ("/controller_state", "/command", "/reference")
 
 
 class Process:
-    def __init__(self, module: str, args: list[str], log: Path):
+    def __init__(self, module: str, args: list[str], log: Path, options=()):
+        """``options`` come before ``--ros-args``."""
         self.log = log
         self._file = open(log, "w")
         self.process = subprocess.Popen([sys.executable, "-m", f"friction_servo_ros.nodes.{module}",
-                                         "--ros-args", *args], stdout=self._file,
+                                         *options, "--ros-args", *args], stdout=self._file,
                                         stderr=subprocess.STDOUT, start_new_session=True)
 
     def stop(self) -> int:
@@ -68,10 +70,11 @@ def wait_until_matched(recorder: Process, topics, timeout: float = MATCH_TIMEOUT
 
 
 def run_experiment(params_file: Path, duration: float, output: Path, log=print,
-                   controller_args=()) -> Path:
+                   controller_args=(), composed: bool = False) -> Path:
     """Run and record; returns the bag directory. Raises RuntimeError if a node failed.
 
-    ``controller_args`` are extra --ros-args for the controller (``-p k1:=30.0``)."""
+    ``controller_args`` are extra --ros-args for the controller (``-p k1:=30.0``); composed,
+    they reach every node, and only the controller declares its own parameters."""
     bag = output / "bag"
     logs = output / "logs"
     logs.mkdir(parents=True, exist_ok=True)
@@ -82,15 +85,31 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
         (output / OVERRIDES_COPY).write_text(yaml.safe_dump(
             {k: yaml.safe_load(v) for k, v in overrides.items()}))
     common = ["--params-file", str(params_file)]
+    length = ["-p", f"duration:={float(duration)}"]
+    started = time.monotonic()
+    if composed:
+        loop = Process("servo_loop", [*common, *controller_args, *length], logs / "servo_loop.log",
+                       options=["--record", str(bag)])
+        try:
+            loop.process.wait(timeout=RUN_TIMEOUT)
+        finally:
+            code = loop.stop()
+        if code != 0:
+            raise RuntimeError(f"servo_loop failed (exit code {code}); log in {logs}")
+    else:
+        run_processes(common, controller_args, length, bag, logs)
+    log(f"run of {duration:g} s recorded in {time.monotonic() - started:.1f} s wall")
+    return bag
+
+
+def run_processes(common, controller_args, length, bag: Path, logs: Path) -> None:
     recorder = Process("recorder_node", ["-p", f"output:={bag}"], logs / "recorder.log")
     nodes = [Process("controller_node", [*common, *controller_args], logs / "controller.log"),
              Process("trajectory_node", common, logs / "trajectory.log"),
              recorder]          # stopped last: it takes what is still queued for it
     wait_until_matched(recorder, MATCH_BEFORE_PLANT)
-    plant = Process("plant_node", [*common, "-p", f"duration:={float(duration)}",
-                                   "-p", "wait_for_subscribers:=2",
+    plant = Process("plant_node", [*common, *length, "-p", "wait_for_subscribers:=2",
                                    "-p", "wait_for_clock_subscribers:=2"], logs / "plant.log")
-    started = time.monotonic()
     try:
         plant.process.wait(timeout=RUN_TIMEOUT)
     finally:
@@ -98,8 +117,6 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
     if codes != [0] * len(codes):
         raise RuntimeError(f"a node failed (exit codes plant, controller, trajectory, recorder: "
                            f"{codes}); logs in {logs}")
-    log(f"run of {duration:g} s recorded in {time.monotonic() - started:.1f} s wall")
-    return bag
 
 
 def main(argv=None) -> int:
@@ -110,6 +127,8 @@ def main(argv=None) -> int:
     parser.add_argument("--duration", type=float, default=5.0, help="sim seconds to run")
     parser.add_argument("--output", default=None,
                         help="directory for the bag, logs and figures (default: runs/<case>-<time>)")
+    parser.add_argument("--composed", action="store_true",
+                        help="run the nodes in one process (servo_loop --record)")
     args = parser.parse_args(argv)
     params_file = config_file(args.params_file)
     if not params_file.is_file():
@@ -118,7 +137,7 @@ def main(argv=None) -> int:
     if (output / "bag").exists():
         parser.error(f"{output / 'bag'} exists already")
     try:
-        bag = run_experiment(params_file, args.duration, output)
+        bag = run_experiment(params_file, args.duration, output, composed=args.composed)
         run = load_run(bag)
     except (RuntimeError, BagError) as error:
         print(f"experiment: {error}", file=sys.stderr)

@@ -28,6 +28,8 @@ def main(argv=None) -> int:
     parser.add_argument("--rate", type=float, default=None, help="override every case's control rate, Hz")
     parser.add_argument("--output", default=None,
                         help="directory of the ROS study (default: runs/study-<time>)")
+    parser.add_argument("--composed", action="store_true",
+                        help="run each case's nodes in one process (servo_loop), faster")
     args = parser.parse_args(argv)
     try:
         duration, cases = load_study(args.study)
@@ -41,8 +43,8 @@ def main(argv=None) -> int:
         offline = [record for case in cases for record in run_offline(case, duration, args.rate)]
         if not args.offline:
             output = Path(args.output or Path("runs") / f"study-{time.strftime('%Y%m%d-%H%M%S')}")
-            ros = run_through_nodes(cases, duration, output)
-            write_report(output, ros, offline)
+            ros = run_through_nodes(cases, duration, output, args.composed)
+            write_report(output, ros, offline, args.composed)
             print(f"report: {output / 'report.md'}", file=sys.stderr)
     except (ValueError, FileNotFoundError, RuntimeError) as error:
         print(f"study: {error}", file=sys.stderr)
@@ -52,7 +54,7 @@ def main(argv=None) -> int:
     return 0
 
 
-def run_through_nodes(cases, duration: float, output: Path) -> list[dict]:
+def run_through_nodes(cases, duration: float, output: Path, composed: bool = False) -> list[dict]:
     """Each run as a recorded experiment, with a progress bar on stderr; their records."""
     from ..recording.analysis import load_run
     from .analyze import records
@@ -66,7 +68,7 @@ def run_through_nodes(cases, duration: float, output: Path) -> list[dict]:
               file=sys.stderr, flush=True)
         extra = ("-p", f"k1:={float(k1)}") if k1 else ()
         bag = run_experiment(Path(case.params_file), duration, output / name, log=lambda _: None,
-                             controller_args=extra)
+                             controller_args=extra, composed=composed)
         run = load_run(bag)
         results.append((case.case, run, records([run])[0]))
     print(f"\r[{'#' * 30}] {len(runs)}/{len(runs)} done{' ' * 14}", file=sys.stderr)
@@ -87,10 +89,11 @@ def write_figures(output: Path, results) -> None:
             figures(chosen, output / "figures" / group)
 
 
-def write_report(output: Path, ros: list[dict], offline: list[dict]) -> None:
+def write_report(output: Path, ros: list[dict], offline: list[dict], composed: bool = False) -> None:
+    where = "in one process (servo_loop)" if composed else "as four processes"
     lines = ["# The section-4 study through the ROS nodes", "",
-             "Each run: the plant, trajectory, controller and recorder nodes in sim-time lockstep, "
-             "recorded to its own bag directory beside this report.", "",
+             f"Each run: the plant, trajectory, controller and recorder nodes {where} in sim-time "
+             "lockstep, recorded to its own bag directory beside this report.", "",
              "## Through the nodes", "", format_table(ros, markdown=True), "",
              "## The offline core, same cases", "", format_table(offline, markdown=True), ""]
     for group in FIGURE_GROUPS:
