@@ -10,7 +10,7 @@ BIN := $(VENV)/bin
 SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
 	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' \) 2>/dev/null)
 
-.PHONY: venv run test bench clean
+.PHONY: venv run test bench bench-ros clean
 
 venv: $(VENV)/.installed
 
@@ -34,6 +34,9 @@ test: venv
 
 bench: venv
 	$(BIN)/python test/benchmark_core.py
+
+bench-ros: venv
+	$(BIN)/python test/benchmark_lockstep.py --seconds 10
 
 clean:
 	rm -rf $(VENV) build *.egg-info

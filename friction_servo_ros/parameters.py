@@ -85,8 +85,9 @@ _POS = {"low": 0.0, "positive": True}
 
 # Every node: which rclpy executor spins it (run() in nodes/common.py reads it).
 EXECUTOR = _p("executor", STRING, "events", "rclpy executor: events (the C++ "
-              "rclpy.experimental.EventsExecutor of Kilted, 1.6x the lockstep throughput here) or "
-              "single (SingleThreadedExecutor; used anyway where rclpy has no EventsExecutor).",
+              "rclpy.experimental.EventsExecutor of Kilted, 1.4 to 1.6x the lockstep throughput "
+              "of three processes here) or single (SingleThreadedExecutor; used anyway where "
+              "rclpy has no EventsExecutor).",
               choices=("events", "single"), read_only=True)
 
 COMMON = [

@@ -5,7 +5,9 @@
 1. Lockstep at 1 kHz (case 3), with each rclpy executor the nodes can use (the ``executor``
    parameter): control cycles per wall second, the real-time factor, and the controller's
    per-cycle compute time (state in to command out) p50 / p99.
-2. Wall-clock mode at 1 kHz (PID-type law): the plant's tick period p50 / p99 and the ticks
+2. The same run with the three nodes composed in one process (servo_loop), alone and recording
+   in the process (--record), against the three-process loop with the default executor.
+3. Wall-clock mode at 1 kHz (PID-type law): the plant's tick period p50 / p99 and the ticks
    later than 1.5 periods (missed cycles), over --wall-seconds.
 Baseline, measured in the same run: two bare rclpy processes ping-ponging a JointState, with
 each executor. One lockstep cycle is one such round trip plus the plant and the law, so cycles/s
@@ -21,7 +23,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ros_harness import CONFIG, ENV, Loop, figures  # noqa: E402
+from ros_harness import CONFIG, ENV, Loop, NodeProcess, figures  # noqa: E402
 
 EXECUTORS = ("single", "events")
 
@@ -79,15 +81,33 @@ def ping_pong(executor: str, round_trips: int = 5000) -> float:
     return float(out.strip().splitlines()[-1])
 
 
+DONE = re.compile(r"(\d+) cycles in ([\d.]+) s wall \((\d+) cycles/s, ([\d.]+)x real time\); "
+                  r"missed commands: (\d+)")
+
+
 def lockstep(executor: str, seconds: float, log_dir: Path):
     chosen = ("-p", f"executor:={executor}")
     loop = Loop(log_dir, CONFIG / "case3.yaml", seconds, plant=chosen, controller=chosen,
                 trajectory=chosen)
     assert loop.wait(timeout=600) == 0, loop.plant.output()
     loop.stop()
-    done = re.search(r"(\d+) cycles in ([\d.]+) s wall \((\d+) cycles/s, ([\d.]+)x real time\); "
-                     r"missed commands: (\d+)", loop.plant.output())
-    return done, figures(loop.controller.output(), "controller")
+    return DONE.search(loop.plant.output()), figures(loop.controller.output(), "controller")
+
+
+def composed(seconds: float, log_dir: Path, record: bool):
+    bag = ("--record", str(log_dir / f"bag-{time.monotonic_ns()}")) if record else ()
+    loop = NodeProcess("servo_loop", "--params-file", str(CONFIG / "case3.yaml"),
+                       "-p", f"duration:={seconds}", log_dir=log_dir, args=bag)
+    assert loop.wait(timeout=600) == 0, loop.output()
+    return DONE.search(loop.output()), figures(loop.output(), "controller")
+
+
+def report(label: str, done, controller) -> int:
+    cycles, wall_s, rate, factor, missed = done.groups()
+    print(f"{label}: {cycles} cycles in {wall_s} s wall = {rate} cycles/s = {factor}x real time "
+          f"(target 2x); {missed} missed commands; controller compute per cycle: "
+          f"p50 {controller['compute_p50_us']} us, p99 {controller['compute_p99_us']} us")
+    return int(rate)
 
 
 def wall_clock(seconds: float, log_dir: Path):
@@ -109,15 +129,18 @@ def main():
     rates = {}
     for executor in EXECUTORS:
         baseline = ping_pong(executor)
-        done, controller = lockstep(executor, args.seconds, log_dir)
-        cycles, wall_s, rate, factor, missed = done.groups()
-        print(f"{executor}: bare rclpy ping-pong {baseline:.0f} round trips/s; lockstep 1 kHz, "
-              f"case 3, {args.seconds:g} s: {cycles} cycles in {wall_s} s wall = {rate} cycles/s "
-              f"= {factor}x real time (target 2x); {missed} missed commands; cycles / ping-pong "
-              f"round trips = {int(rate) / baseline:.2f}; controller compute per cycle: "
-              f"p50 {controller['compute_p50_us']} us, p99 {controller['compute_p99_us']} us")
-        rates[executor] = int(rate)
-    print(f"lockstep cycles/s, events over single: {rates['events'] / rates['single']:.2f}")
+        print(f"{executor}: bare rclpy ping-pong between two processes {baseline:.0f} round trips/s")
+        rates[executor] = report(f"{executor}: three processes, lockstep 1 kHz, case 3, "
+                                 f"{args.seconds:g} s", *lockstep(executor, args.seconds, log_dir))
+        print(f"{executor}: lockstep cycles / ping-pong round trips = "
+              f"{rates[executor] / baseline:.2f}")
+    print(f"three processes, lockstep cycles/s, events over single: "
+          f"{rates['events'] / rates['single']:.2f}")
+    for record in (False, True):
+        label = "servo_loop" + (" --record" if record else "")
+        rate = report(f"{label} (one process, events), lockstep 1 kHz, case 3, {args.seconds:g} s",
+                      *composed(args.seconds, log_dir, record))
+        print(f"{label}: cycles/s over the three processes' (events): {rate / rates['events']:.2f}")
     plant = wall_clock(args.wall_seconds, log_dir)
     ticks = int(plant.get("cycles", 0)) or None
     print(f"wall clock 1 kHz, {args.wall_seconds:g} s: period p50 {plant['period_p50_us']} us, "
