@@ -40,6 +40,21 @@ def test_a_composed_run_records_every_message_and_equals_the_offline_core(params
     np.testing.assert_array_equal(theta, core.theta[:, 0])
 
 
+def test_a_recorder_in_another_process_gets_the_whole_composed_run(tmp_path):
+    """Slower than recording in the process, but complete."""
+    bag = tmp_path / "bag"
+    recorder = NodeProcess("recorder_node", "-p", f"output:={bag}", log_dir=tmp_path)
+    loop = servo_loop(tmp_path, "--params-file", str(CONFIG / "case3.yaml"), "-p", "duration:=2.0",
+                      "-p", "wait_for_subscribers:=2", "-p", "wait_for_clock_subscribers:=2")
+    try:
+        assert loop.wait(timeout=300) == 0, loop.output()
+    finally:
+        assert [loop.stop(), recorder.stop()] == [0, 0], recorder.output()
+    recorded = counts(bag)
+    # Every command, the last ones too, although the process that published them has exited.
+    assert recorded["/command"] == int(figures(loop.output(), "controller")["cycles"]) >= 2000
+
+
 def test_composed_nodes_take_live_changes_and_sigint_closes_the_bag(tmp_path):
     """Each node keeps its own parameter services in the shared process; a run stopped by
     SIGINT leaves a closed bag whose counts agree with what the controller published."""
