@@ -17,6 +17,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.duration import Duration
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterUninitializedException)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -160,6 +161,13 @@ def period_ns(rate: float) -> int:
     return round(1e9 / rate)
 
 
+def acknowledged(publishers, seconds: float) -> bool:
+    """Wait up to ``seconds`` for each publisher's reliable subscribers to acknowledge all it
+    sent (an exiting process takes its writers' history with it); whether all of them did."""
+    timeout = Duration(seconds=seconds)
+    return all([publisher.wait_for_all_acked(timeout) for publisher in publishers])
+
+
 def finite(values) -> bool:
     return all(math.isfinite(v) for v in values)
 
@@ -238,7 +246,7 @@ def make_executor(kind: str, node):
     return SingleThreadedExecutor()
 
 
-def run(node_classes, args=None) -> int:
+def run(*node_classes, args=None) -> int:
     """Create the node (or the nodes, for one process hosting several), spin until SIGINT or
     SIGTERM or until a node sets ``exit_status``, shut down cleanly; the exit status.
 
@@ -256,8 +264,6 @@ def run(node_classes, args=None) -> int:
     taking messages until none came for ``DRAIN`` seconds, so that what is queued for it is
     not lost; it then has ``stop_timers()`` and a ``received`` count of messages.
     """
-    if isinstance(node_classes, type):
-        node_classes = (node_classes,)
     try:
         rclpy.init(args=args if args is not None else sys.argv,
                    signal_handler_options=SignalHandlerOptions.NO)

@@ -163,7 +163,7 @@ class ControllerNode(AxisNode):
 
 
 def main(args=None) -> int:
-    return run(ControllerNode, args)
+    return run(ControllerNode, args=args)
 
 
 if __name__ == "__main__":

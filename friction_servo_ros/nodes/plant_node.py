@@ -15,13 +15,13 @@ import math
 import sys
 import time
 
-from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .. import parameters as P
 from ..core.plant import ServoPlant
-from .common import LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, finite, run, stamp_ns, time_msg
+from .common import (LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, acknowledged, finite, run, stamp_ns,
+                     time_msg)
 
 FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
 MAX_WALL_STEP = 10      # periods: the longest step a late wall-clock tick takes
@@ -122,8 +122,7 @@ class PlantNode(AxisNode):
                                    f"wall ({self.k / wall:.0f} cycles/s, {duration / wall:.2f}x real "
                                    f"time); missed commands: {self.health.counts['missed_commands']}")
             self.health.publish()
-            for publisher in (self.state_pub, self.friction_pub, self.clock_pub):
-                publisher.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
+            acknowledged((self.state_pub, self.friction_pub, self.clock_pub), FINAL_ACK_TIMEOUT)
             self.exit_status = 0
             return
         self.waiting_since = time.monotonic()
@@ -183,7 +182,7 @@ class PlantNode(AxisNode):
 
 
 def main(args=None) -> int:
-    return run(PlantNode, args)
+    return run(PlantNode, args=args)
 
 
 if __name__ == "__main__":

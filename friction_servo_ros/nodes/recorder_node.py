@@ -146,7 +146,7 @@ class RecorderNode(Node):
 
 
 def main(args=None) -> int:
-    return run(RecorderNode, args)
+    return run(RecorderNode, args=args)
 
 
 if __name__ == "__main__":

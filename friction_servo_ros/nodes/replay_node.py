@@ -17,12 +17,11 @@ import sys
 import time
 
 from rclpy.clock import Clock
-from rclpy.duration import Duration
 from rclpy.node import Node
 
 from .. import parameters as P
 from ..recording.bag import BagError, read_raw
-from .common import LOCKSTEP_QOS, REFERENCE_QOS, ParameterGate, run
+from .common import LOCKSTEP_QOS, REFERENCE_QOS, ParameterGate, acknowledged, run
 from .recorder_node import message_class
 
 TICK = 0.001    # s of wall time between looks at the schedule
@@ -71,15 +70,14 @@ class ReplayNode(Node):
             self.publishers_by_topic[topic].publish(data)
             self.next += 1
         if self.next == len(self.schedule):
-            timeout = Duration(seconds=v["final_ack_timeout"])
-            acked = all([p.wait_for_all_acked(timeout) for p in self.publishers_by_topic.values()])
+            acked = acknowledged(self.publishers_by_topic.values(), v["final_ack_timeout"])
             self.get_logger().info(f"replayed {self.next} messages" + (
                 "" if acked else f"; not all acknowledged within {v['final_ack_timeout']:g} s"))
             self.exit_status = 0
 
 
 def main(args=None) -> int:
-    return run(ReplayNode, args)
+    return run(ReplayNode, args=args)
 
 
 if __name__ == "__main__":

@@ -43,8 +43,8 @@ def main(args=None) -> int:
                         help="record the run into this bag directory (it must not exist)")
     options = parser.parse_args(remove_ros_args(args)[1:])
     if options.record is None:
-        return run(NODES, args)
-    return run((RecorderNode, *NODES), [*args, "--ros-args", "-p", f"output:={options.record}"])
+        return run(*NODES, args=args)
+    return run(RecorderNode, *NODES, args=[*args, "--ros-args", "-p", f"output:={options.record}"])
 
 
 if __name__ == "__main__":

@@ -85,7 +85,7 @@ class TrajectoryNode(AxisNode):
 
 
 def main(args=None) -> int:
-    return run(TrajectoryNode, args)
+    return run(TrajectoryNode, args=args)
 
 
 if __name__ == "__main__":
