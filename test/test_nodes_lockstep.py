@@ -58,11 +58,8 @@ def offline(params_file, duration, k1=None):
                     P.trajectory(values["trajectory"]), duration, rate_of(params_file))
 
 
-@pytest.mark.parametrize("case,k1", RUNS, ids=[f"{c.case}-{k or ''}" for c, k in RUNS])
-def test_lockstep_run_of_each_paper_case_equals_the_offline_core(case, k1, observer, tmp_path):
-    extra = ("-p", f"k1:={k1}") if k1 else ()
-    ros, _ = run_loop(observer, tmp_path, case.params_file, DURATION, controller=extra)
-    core = offline(case.params_file, DURATION, k1)
+def assert_equals_core(ros: dict, core) -> None:
+    """The run's controller states are the offline core's, bit for bit, for all its steps."""
     steps = core.t.size
     assert np.array_equal(ros["t_ns"][:steps] / 1e9, core.t)
     np.testing.assert_array_equal(ros["x"][:steps], core.x[:, 0])
@@ -70,6 +67,13 @@ def test_lockstep_run_of_each_paper_case_equals_the_offline_core(case, k1, obser
     np.testing.assert_array_equal(ros["e"][:steps], core.e[:, 0])
     theta = np.stack([ros[f"theta.{label}"] for label in core.labels], axis=1)[:steps]
     np.testing.assert_array_equal(theta, core.theta[:, 0])
+
+
+@pytest.mark.parametrize("case,k1", RUNS, ids=[f"{c.case}-{k or ''}" for c, k in RUNS])
+def test_lockstep_run_of_each_paper_case_equals_the_offline_core(case, k1, observer, tmp_path):
+    extra = ("-p", f"k1:={k1}") if k1 else ()
+    ros, _ = run_loop(observer, tmp_path, case.params_file, DURATION, controller=extra)
+    assert_equals_core(ros, offline(case.params_file, DURATION, k1))
 
 
 def test_two_runs_of_one_configuration_are_identical_with_either_executor(observer, tmp_path):

@@ -23,6 +23,16 @@ def command(name, *args, timeout=600):
                           text=True, env=ENV, timeout=timeout)
 
 
+def bag_metadata(bag) -> dict:
+    return yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+
+
+def recorded_counts(bag) -> dict:
+    """Messages per topic, as the recorder wrote them into metadata.yaml."""
+    return {t["topic_metadata"]["name"]: t["message_count"]
+            for t in bag_metadata(bag)["topics_with_message_count"]}
+
+
 def record(tmp_path, duration, params="case3.yaml", kill_recorder=False, recorder_file_limit=0):
     bag = tmp_path / "bag"
     common = ["--params-file", str(CONFIG / params)]
@@ -48,8 +58,8 @@ def record(tmp_path, duration, params="case3.yaml", kill_recorder=False, recorde
 def test_a_recorded_run_holds_every_message_and_two_readers_agree(tmp_path):
     bag, codes, controller, _ = record(tmp_path, 2.0)
     assert codes[:3] == [0, 0, 0] and codes[3] == 0
-    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    meta = bag_metadata(bag)
+    counts = recorded_counts(bag)
     # Recorded counts equal published counts: the controller published one command and one
     # controller state per cycle it ran (the plant's 2000 and the final state's).
     published = int(figures(controller.output(), "controller")["cycles"])
@@ -77,8 +87,7 @@ def test_a_recorded_run_holds_every_message_and_two_readers_agree(tmp_path):
 def test_a_minute_at_1khz_loses_nothing(tmp_path):
     bag, codes, controller, _ = record(tmp_path, 60.0, params="case4.yaml")
     assert codes == [0, 0, 0, 0]
-    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    counts = recorded_counts(bag)
     published = int(figures(controller.output(), "controller")["cycles"])
     assert counts["/command"] == counts["/controller_state"] == published >= 60000
     assert counts["/joint_states"] == counts["/friction"] >= 60001

@@ -1,17 +1,12 @@
 """``servo_loop``: the plant, trajectory and controller composed in one process, recording in it."""
 import numpy as np
 import pytest
-import yaml
 from sensor_msgs.msg import JointState
 
 from friction_servo_ros.recording.bag import read_messages
 from ros_harness import CONFIG, NodeProcess, Observer, figures
-from test_nodes_lockstep import controller_series, offline
-
-
-def counts(bag) -> dict:
-    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    return {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+from test_nodes_lockstep import assert_equals_core, controller_series, offline
+from test_recording import recorded_counts
 
 
 def servo_loop(tmp_path, *ros_args, bag=None) -> NodeProcess:
@@ -25,19 +20,14 @@ def test_a_composed_run_records_every_message_and_equals_the_offline_core(params
     loop = servo_loop(tmp_path, "--params-file", str(CONFIG / params), "-p", f"duration:={duration}",
                       bag=bag)
     assert loop.wait(timeout=300) == 0, loop.output()
-    recorded = counts(bag)
+    recorded = recorded_counts(bag)
     plant, controller = figures(loop.output(), "plant"), figures(loop.output(), "controller")
     assert recorded["/command"] == recorded["/controller_state"] == int(controller["cycles"])
     assert recorded["/joint_states"] == recorded["/friction"] == int(plant["cycles"]) + 1
     ros = controller_series([m for _, _, m in read_messages(bag, ["/controller_state"])])
     core = offline(CONFIG / params, duration)
-    steps = core.t.size
-    assert int(plant["cycles"]) == steps
-    assert np.array_equal(ros["t_ns"][:steps] / 1e9, core.t)
-    for key, series in (("x", core.x), ("u", core.u), ("e", core.e)):
-        np.testing.assert_array_equal(ros[key][:steps], series[:, 0])
-    theta = np.stack([ros[f"theta.{label}"] for label in core.labels], axis=1)[:steps]
-    np.testing.assert_array_equal(theta, core.theta[:, 0])
+    assert int(plant["cycles"]) == core.t.size
+    assert_equals_core(ros, core)
 
 
 def test_a_recorder_in_another_process_gets_the_whole_composed_run(tmp_path):
@@ -50,7 +40,7 @@ def test_a_recorder_in_another_process_gets_the_whole_composed_run(tmp_path):
         assert loop.wait(timeout=300) == 0, loop.output()
     finally:
         assert [loop.stop(), recorder.stop()] == [0, 0], recorder.output()
-    recorded = counts(bag)
+    recorded = recorded_counts(bag)
     # Every command, the last ones too, although the process that published them has exited.
     assert recorded["/command"] == int(figures(loop.output(), "controller")["cycles"]) >= 2000
 
@@ -81,7 +71,7 @@ def test_composed_nodes_take_live_changes_and_sigint_closes_the_bag(tmp_path):
                      where=run["r"] != 0)
     changed = np.flatnonzero(~np.isclose(gain, 10.0) & (run["r"] != 0))
     assert changed.size and np.allclose(gain[changed[0]:][run["r"][changed[0]:] != 0], 80.0)
-    recorded = counts(bag)
+    recorded = recorded_counts(bag)
     assert recorded["/command"] == recorded["/controller_state"] == int(
         figures(loop.output(), "controller")["cycles"])
 
