@@ -1,10 +1,17 @@
 """Start the package's nodes as separate processes, as ``ros2 run`` would, and talk to them.
 
+The package is found the ROS way, through the ament index on AMENT_PREFIX_PATH, and its
+executables are run from ``<prefix>/lib/friction_servo_ros/``, where ``ros2 run`` looks. In a
+colcon workspace the install's setup script has put the package's prefix in front of the ROS
+install on AMENT_PREFIX_PATH; in the pip ``.venv`` the package is in this Python's prefix,
+which is put in front of whatever AMENT_PREFIX_PATH holds. Nothing is replaced.
+
 Every test run gets its own ROS_DOMAIN_ID and discovery stays on localhost. Each node runs in
 its own process group and is stopped through it: SIGINT, then SIGKILL after a grace period.
 """
 from __future__ import annotations
 
+import atexit
 import os
 import signal
 import subprocess
@@ -13,21 +20,42 @@ import threading
 import time
 from pathlib import Path
 
-PREFIX = Path(sys.prefix)
+from ament_index_python.packages import get_package_prefix
+
 PACKAGE = "friction_servo_ros"
+
+
+def ament_prefix_path(environ=os.environ, python_prefix: str = sys.prefix) -> str:
+    """AMENT_PREFIX_PATH with ``python_prefix`` in front where the package is installed there
+    and the path does not name it yet; the entries it had are kept, in their order."""
+    entries = [p for p in environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    marker = Path(python_prefix) / "share" / "ament_index" / "resource_index" / "packages" / PACKAGE
+    if marker.is_file() and python_prefix not in entries:
+        entries.insert(0, python_prefix)
+    return os.pathsep.join(entries)
+
+
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 DOMAIN_ID = str(10 + (os.getpid() + int(time.time())) % 90)
-ENV = {**os.environ, "ROS_DOMAIN_ID": DOMAIN_ID, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-       "AMENT_PREFIX_PATH": str(PREFIX), "PYTHONUNBUFFERED": "1"}
-os.environ.update({k: ENV[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+os.environ.update({"ROS_DOMAIN_ID": DOMAIN_ID, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                   "AMENT_PREFIX_PATH": ament_prefix_path()})
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+PREFIX = Path(get_package_prefix(PACKAGE))
 GRACE = 10.0
 
 
 def executable(name: str) -> Path:
     """The file ``ros2 run friction_servo_ros <name>`` executes."""
-    from ament_index_python.packages import get_package_prefix
-    os.environ["AMENT_PREFIX_PATH"] = str(PREFIX)
-    return Path(get_package_prefix(PACKAGE)) / "lib" / PACKAGE / name
+    path = PREFIX / "lib" / PACKAGE / name
+    if not os.access(path, os.X_OK):
+        raise FileNotFoundError(f"no executable {path}: is the package installed?")
+    return path
+
+
+def command(name: str, *args, timeout: float = 600) -> subprocess.CompletedProcess:
+    """Run one of the package's executables to its end, as ``ros2 run`` would."""
+    return subprocess.run([str(executable(name)), *map(str, args)], capture_output=True,
+                          text=True, env=ENV, timeout=timeout)
 
 
 class NodeProcess:
@@ -72,7 +100,13 @@ class NodeProcess:
 
 
 class Observer:
-    """A test-side rclpy node: records topics, calls parameter services, publishes bad input."""
+    """A test-side rclpy node: records topics, calls parameter services, publishes bad input.
+
+    Use it as a context manager (or a fixture that closes it). Its spinning thread is inside
+    rclpy's C++ most of the time: an observer left open when the interpreter exits aborts the
+    whole test process ("terminate called without an active exception"), so whatever is still
+    open then is closed at exit.
+    """
 
     def __init__(self):
         import rclpy
@@ -91,6 +125,13 @@ class Observer:
         self._spinning = True
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
+        atexit.register(self.close)
+
+    def __enter__(self) -> "Observer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def _spin(self):
         while self._spinning:
@@ -157,6 +198,12 @@ class Observer:
                                                     for k, v in values.items()])
         return self.call(SetParameters, f"/{node}/set_parameters", request).results
 
+    def get_parameters(self, node: str, *names: str):
+        """The ParameterValue messages ``ros2 param get`` shows."""
+        from rcl_interfaces.srv import GetParameters
+        return self.call(GetParameters, f"/{node}/get_parameters",
+                         GetParameters.Request(names=list(names))).values
+
     def describe_parameters(self, node: str, *names: str):
         from rcl_interfaces.srv import DescribeParameters
         return self.call(DescribeParameters, f"/{node}/describe_parameters",
@@ -171,6 +218,9 @@ class Observer:
         return {}
 
     def close(self):
+        if not self._spinning:
+            return
+        atexit.unregister(self.close)
         self._spinning = False
         self._thread.join()
         self.executor.shutdown()

@@ -1,4 +1,8 @@
-"""The installed package as ``ros2 run`` sees it, and the ``study`` executable it finds there."""
+"""The installed package as ``ros2 run`` sees it, and the ``study`` executable it finds there.
+
+Both installs count: the pip ``.venv`` (a ROS-style prefix that is also this Python's) and a
+colcon workspace's ``install/friction_servo_ros`` on top of a ROS install.
+"""
 import json
 import os
 import subprocess
@@ -8,55 +12,68 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-PREFIX = Path(sys.prefix)
-PACKAGE = "friction_servo_ros"
+from ros_harness import ENV, PACKAGE, PREFIX, ament_prefix_path, command, executable
+
 EXECUTABLES = ["study", "servo_loop"]
-NODES = ["plant_node", "trajectory_node", "controller_node", "servo_loop"]
-ENV = {**os.environ, "AMENT_PREFIX_PATH": str(PREFIX)}
+NODES = ["plant_node", "trajectory_node", "controller_node", "recorder_node", "replay_node",
+         "servo_loop"]
+# pip puts entry points in <prefix>/bin (and the wheel adds the lib/ launchers); colcon puts
+# them in lib/friction_servo_ros/ only.
+PIP_PREFIX = PREFIX == Path(sys.prefix)
 
 
-def ros2_run_path(executable):
-    """Where ``ros2 run friction_servo_ros <executable>`` looks: <prefix>/lib/<package>/."""
-    path = Path(get_package_prefix(PACKAGE)) / "lib" / PACKAGE / executable
-    assert path.is_file() and os.access(path, os.X_OK), path
-    return path
-
-
-def test_ament_index_finds_the_package_and_its_share_files(monkeypatch):
-    monkeypatch.setenv("AMENT_PREFIX_PATH", str(PREFIX))
-    assert Path(get_package_prefix(PACKAGE)) == PREFIX
+def test_ament_index_finds_the_package_its_share_files_and_the_ros_underlay():
     share = Path(get_package_share_directory(PACKAGE))
+    assert share == PREFIX / "share" / PACKAGE
     assert (share / "package.xml").is_file()
     assert {p.name for p in (share / "config").glob("*.yaml")} >= {"study.yaml", "nn.yaml", "pid.yaml"}
+    assert (share / "launch" / "closed_loop.launch.py").is_file()
+    # The ROS install the package runs on stays on the path.
+    assert (Path(get_package_prefix("rclpy")) / "share" / "rclpy" / "package.xml").is_file()
 
 
-@pytest.mark.parametrize("executable", EXECUTABLES)
-def test_executables_are_where_ros2_run_looks_and_in_bin(executable, monkeypatch):
-    monkeypatch.setenv("AMENT_PREFIX_PATH", str(PREFIX))
-    for path in (ros2_run_path(executable), PREFIX / "bin" / executable):
+def test_the_ament_prefix_path_is_prepended_to_never_replaced(tmp_path):
+    venv, workspace = tmp_path / "venv", tmp_path / "install"
+    marker = venv / "share" / "ament_index" / "resource_index" / "packages" / PACKAGE
+    marker.parent.mkdir(parents=True)
+    marker.touch()
+    underlay = os.pathsep.join(["/opt/ros/kilted", "/ws/install/other"])
+    # a pip prefix that holds the package goes in front, once
+    assert ament_prefix_path({"AMENT_PREFIX_PATH": underlay}, str(venv)) == f"{venv}{os.pathsep}{underlay}"
+    assert ament_prefix_path({}, str(venv)) == str(venv)
+    twice = ament_prefix_path({"AMENT_PREFIX_PATH": f"{venv}{os.pathsep}{underlay}"}, str(venv))
+    assert twice == f"{venv}{os.pathsep}{underlay}"
+    # colcon's Python prefix holds no package: the workspace's path stays as it is
+    workspace.mkdir()
+    assert ament_prefix_path({"AMENT_PREFIX_PATH": underlay}, str(workspace)) == underlay
+
+
+@pytest.mark.parametrize("name", EXECUTABLES)
+def test_executables_run_from_where_ros2_run_looks(name):
+    paths = [executable(name)] + ([PREFIX / "bin" / name] if PIP_PREFIX else [])
+    for path in paths:
         done = subprocess.run([str(path), "--help"], capture_output=True, text=True, env=ENV,
                               cwd="/", timeout=120)
         assert done.returncode == 0 and "usage" in done.stdout, done.stderr
 
 
 @pytest.mark.parametrize("node", NODES)
-def test_node_executables_are_where_ros2_run_looks(node, monkeypatch):
-    monkeypatch.setenv("AMENT_PREFIX_PATH", str(PREFIX))
-    ros2_run_path(node)
-    assert os.access(PREFIX / "bin" / node, os.X_OK)
+def test_node_executables_are_where_ros2_run_looks(node):
+    assert executable(node).parent == PREFIX / "lib" / PACKAGE
+    if PIP_PREFIX:
+        assert os.access(PREFIX / "bin" / node, os.X_OK)
 
 
-def test_the_launch_file_is_installed_and_names_the_executables(monkeypatch):
-    monkeypatch.setenv("AMENT_PREFIX_PATH", str(PREFIX))
+def test_the_launch_file_is_installed_and_names_the_executables():
     launch = Path(get_package_share_directory(PACKAGE)) / "launch" / "closed_loop.launch.py"
     text = launch.read_text()
     compile(text, str(launch), "exec")
-    assert all(f'executable="{node}"' in text for node in NODES)
+    assert all(f'executable="{node}"' in text for node in ("plant_node", "trajectory_node",
+                                                           "controller_node", "servo_loop"))
 
 
-def test_study_offline_json_from_the_ros2_run_path(monkeypatch):
-    monkeypatch.setenv("AMENT_PREFIX_PATH", str(PREFIX))
-    done = subprocess.run([str(ros2_run_path("study")), "--offline", "--json"], capture_output=True,
+def test_study_offline_json_from_the_ros2_run_path():
+    done = subprocess.run([str(executable("study")), "--offline", "--json"], capture_output=True,
                           text=True, env=ENV, cwd="/", timeout=600)
     assert done.returncode == 0, done.stderr
     records = json.loads(done.stdout)
@@ -73,9 +90,7 @@ def test_study_offline_json_from_the_ros2_run_path(monkeypatch):
 
 
 def test_study_table_and_clear_errors():
-    table = subprocess.run([str(PREFIX / "bin" / "study"), "--offline", "--cases", "case1",
-                            "--duration", "1"], capture_output=True, text=True, timeout=120)
+    table = command("study", "--offline", "--cases", "case1", "--duration", "1", timeout=120)
     assert table.returncode == 0 and "RMS e last 1 s" in table.stdout and "case1" in table.stdout
-    unknown = subprocess.run([str(PREFIX / "bin" / "study"), "--offline", "--cases", "case7"],
-                             capture_output=True, text=True, timeout=120)
+    unknown = command("study", "--offline", "--cases", "case7", timeout=120)
     assert unknown.returncode == 2 and "unknown cases ['case7']" in unknown.stderr

@@ -2,7 +2,6 @@
 import json
 import os
 import signal
-import subprocess
 import time
 
 import numpy as np
@@ -12,15 +11,9 @@ import yaml
 from friction_servo_ros.commands.experiment import MATCH_BEFORE_PLANT, wait_until_matched
 from friction_servo_ros.recording.analysis import load_run
 from friction_servo_ros.recording.bag import BagError, read_messages
-from ros_harness import CONFIG, ENV, NodeProcess, PREFIX, figures
+from ros_harness import CONFIG, NodeProcess, Observer, command, figures
 
 RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controller_state", "/clock"]
-
-
-def command(name, *args, timeout=600):
-    """Run one of the package's executables from bin/, as a user would."""
-    return subprocess.run([str(PREFIX / "bin" / name), *map(str, args)], capture_output=True,
-                          text=True, env=ENV, timeout=timeout)
 
 
 def bag_metadata(bag) -> dict:
@@ -154,29 +147,27 @@ def test_replay_republishes_with_recorded_timing_and_drives_a_live_controller(tm
     out = tmp_path / "recorded"
     done = command("experiment", "--params-file", "case2.yaml", "--duration", "1.0", "--output", out)
     assert done.returncode == 0, done.stderr
-    from ros_harness import Observer
     from sensor_msgs.msg import JointState
-    observer = Observer()
-    observer.record(JointState, "controller_state")
     nodes = []
-    try:
-        # a live plant and controller, and the recorded reference in place of the trajectory node
-        common = ["--params-file", str(CONFIG / "case2.yaml")]
-        nodes += [NodeProcess("controller_node", *common, log_dir=tmp_path),
-                  NodeProcess("replay_node", "-p", f"bag:={out / 'bag'}", "-p",
-                              "topics:=[/reference]", "-p", "speed:=5.0",
+    with Observer() as observer:
+        observer.record(JointState, "controller_state")
+        try:
+            # a live plant and controller, and the recorded reference in place of the trajectory node
+            common = ["--params-file", str(CONFIG / "case2.yaml")]
+            nodes += [NodeProcess("controller_node", *common, log_dir=tmp_path),
+                      NodeProcess("replay_node", "-p", f"bag:={out / 'bag'}", "-p",
+                                  "topics:=[/reference]", "-p", "speed:=5.0",
                                   "-p", "wait_for_subscribers:=1", log_dir=tmp_path)]
-        observer.wait_matched("controller_state")
-        nodes.append(NodeProcess("plant_node", *common, "-p", "duration:=0.8",
-                                 "-p", "wait_for_clock_subscribers:=0", log_dir=tmp_path))
-        assert nodes[2].wait(timeout=120) == 0, nodes[2].output()
-        assert nodes[1].wait(timeout=60) == 0, nodes[1].output()
-        assert [p.stop() for p in nodes] == [0, 0, 0]
-        states = observer.received("controller_state")
-    finally:
-        for node in nodes:
-            node.stop()
-        observer.close()
+            observer.wait_matched("controller_state")
+            nodes.append(NodeProcess("plant_node", *common, "-p", "duration:=0.8",
+                                     "-p", "wait_for_clock_subscribers:=0", log_dir=tmp_path))
+            assert nodes[2].wait(timeout=120) == 0, nodes[2].output()
+            assert nodes[1].wait(timeout=60) == 0, nodes[1].output()
+            assert [p.stop() for p in nodes] == [0, 0, 0]
+            states = observer.received("controller_state")
+        finally:
+            for node in nodes:
+                node.stop()
     e = np.array([m.position[list(m.name).index("e")] for m in states])
     # the recorded reference is the trajectory node's, bit for bit: the run is the offline one
     from test_nodes_lockstep import offline

@@ -48,23 +48,22 @@ def test_a_recorder_in_another_process_gets_the_whole_composed_run(tmp_path):
 def test_composed_nodes_take_live_changes_and_sigint_closes_the_bag(tmp_path):
     """Each node keeps its own parameter services in the shared process; a run stopped by
     SIGINT leaves a closed bag whose counts agree with what the controller published."""
-    observer = Observer()
-    observer.record(JointState, "controller_state")
     bag = tmp_path / "bag"
-    # Without a duration the run goes on until stopped.
-    loop = servo_loop(tmp_path, "--params-file", str(CONFIG / "case1.yaml"), bag=bag)
-    try:
-        observer.wait_for(lambda: observer.count("controller_state") > 1000, 60, "1000 cycles")
-        rejected = observer.set_parameters("controller", k1=-5.0)[0]
-        assert not rejected.successful and "k1 out of range" in rejected.reason
-        assert observer.set_parameters("controller", k1=80.0)[0].successful
-        model = observer.describe_parameters("plant", "friction.model")[0]
-        assert "lugre" in model.additional_constraints
-        seen = observer.count("controller_state")
-        observer.wait_for(lambda: observer.count("controller_state") > seen + 1000, 60, "1000 more")
-    finally:
-        code = loop.stop()
-        observer.close()
+    with Observer() as observer:
+        observer.record(JointState, "controller_state")
+        # Without a duration the run goes on until stopped.
+        loop = servo_loop(tmp_path, "--params-file", str(CONFIG / "case1.yaml"), bag=bag)
+        try:
+            observer.wait_for(lambda: observer.count("controller_state") > 1000, 60, "1000 cycles")
+            rejected = observer.set_parameters("controller", k1=-5.0)[0]
+            assert not rejected.successful and "k1 out of range" in rejected.reason
+            assert observer.set_parameters("controller", k1=80.0)[0].successful
+            model = observer.describe_parameters("plant", "friction.model")[0]
+            assert "lugre" in model.additional_constraints
+            seen = observer.count("controller_state")
+            observer.wait_for(lambda: observer.count("controller_state") > seen + 1000, 60, "1000 more")
+        finally:
+            code = loop.stop()
     assert code == 0, loop.output()
     run = controller_series([m for _, _, m in read_messages(bag, ["/controller_state"])])
     gain = np.divide(run["u_feedback"], run["r"], out=np.full_like(run["r"], np.nan),
