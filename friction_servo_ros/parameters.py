@@ -37,18 +37,30 @@ class Parameter:
     read_only: bool = False        # fixed at start-up: a live change makes no sense
     positive: bool = False         # strictly > low
 
+    def coerce(self, value):
+        """``value`` as this parameter's type where that loses nothing: an integer given for a
+        double (``k1:=10``, ``ros2 param set /controller k1 80``, ``k1: 10`` in a YAML file) is
+        that number as a double, and so is each integer of a double array. Anything else,
+        booleans and strings included, is returned as it is for ``check`` to refuse."""
+        def number(item):
+            return float(item) if isinstance(item, int) and not isinstance(item, bool) else item
+        if self.type == DOUBLE:
+            return number(value)
+        if self.type == DOUBLES and isinstance(value, (list, tuple)):
+            return [number(item) for item in value]
+        return value
+
     def check(self, value) -> None:
-        """Raise ValueError naming the limit when ``value`` is not allowed."""
+        """Raise ValueError naming the limit when ``value`` is not allowed (after ``coerce``)."""
         items = value if self.type in (DOUBLES, STRINGS) else [value]
         if self.type in (DOUBLES, STRINGS) and not isinstance(value, (list, tuple)):
             raise ValueError(f"{self.name} must be a list, got {value!r}")
         for item in items:
             if self.type in (DOUBLE, INTEGER, DOUBLES):
-                # As strict as rclpy: a double is written 10.0, an integer 10.
                 wanted = int if self.type == INTEGER else float
                 if isinstance(item, bool) or not isinstance(item, wanted):
-                    raise ValueError(f"{self.name} must be {'an integer' if wanted is int else 'a double'}"
-                                     f" (write {'10' if wanted is int else '10.0'}), got {item!r}")
+                    raise ValueError(f"{self.name} must be {'an integer' if wanted is int else 'a number'}"
+                                     f", got {item!r}")
                 if not math.isfinite(item):
                     raise ValueError(f"{self.name} must be finite, got {item}")
                 if item < self.low or item > self.high or (self.positive and item <= self.low):
@@ -277,6 +289,13 @@ def defaults(table) -> dict:
     return {p.name: p.default for p in table}
 
 
+def coerce(table, values: dict) -> dict:
+    """``values`` with each one given to its parameter's ``coerce``; unknown names kept."""
+    known = {p.name: p for p in table}
+    return {name: known[name].coerce(value) if name in known else value
+            for name, value in values.items()}
+
+
 def validate(table, values: dict) -> None:
     """Check names, types and ranges; raise ValueError naming the parameter and its limit."""
     known = {p.name: p for p in table}
@@ -356,8 +375,8 @@ def load_params_file(path) -> dict[str, dict]:
         by_node[str(key).strip("/")] = _flatten(section["ros__parameters"])
     shared = by_node.pop("**", {})
     # As in ROS, a wildcard value reaches only the nodes that declare that parameter.
-    return {node: {**{k: v for k, v in shared.items() if k in {p.name for p in table}},
-                   **by_node.get(node, {})} for node, table in TABLES.items()}
+    return {node: coerce(table, {**{k: v for k, v in shared.items() if k in {p.name for p in table}},
+                                 **by_node.get(node, {})}) for node, table in TABLES.items()}
 
 
 def _flatten(tree: dict, prefix: str = "") -> dict:

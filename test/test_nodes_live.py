@@ -11,7 +11,7 @@ from rcl_interfaces.msg import ParameterType
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ros_harness import CONFIG, ENV, Loop, NodeProcess, Observer, executable
+from ros_harness import CONFIG, ENV, Loop, NodeProcess, Observer, executable, figures
 from test_nodes_lockstep import controller_series
 
 
@@ -189,7 +189,9 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
 
 @pytest.mark.parametrize("args,message", [
     (["-p", "k1:=-3.0"], "k1 out of range Min: 0.0, Max: inf, value: -3.0"),
-    (["-p", "k1:=10"], "k1"),                      # an integer where a double is declared
+    (["-p", "k1:=fast"], "k1' to 'fast' of type 'STRING', expecting type 'DOUBLE'"),
+    (["-p", "k1:=true"], "k1' to 'True' of type 'BOOL', expecting type 'DOUBLE'"),
+    (["-p", "gamma:=[1.0, true]"], "gamma"),
     (["-p", "regressor:=magic"], "regressor = 'magic' is not one of pid, case1"),
     (["-p", "regressor:=case4", "-p", "gamma:=[1.0, 2.0]"], "gamma has 2 entries"),
     (["-p", "executor:=multi"], "executor = 'multi' is not one of events, single"),
@@ -205,4 +207,39 @@ def test_a_corrupt_params_file_is_refused(tmp_path):
     bad.write_text("controller:\n  ros__parameters:\n    k1: [unclosed\n")
     done = subprocess.run([str(executable("controller_node")), "--ros-args", "--params-file",
                            str(bad)], capture_output=True, text=True, env=ENV, timeout=60)
-    assert done.returncode != 0 and "bad.yaml" in done.stderr + done.stdout
+    assert done.returncode == 2 and "bad.yaml" in done.stderr, done.stderr
+
+
+def test_integers_for_doubles_are_those_numbers_at_start_from_a_file_and_live(observer, tmp_path):
+    """People type k1:=10 and `ros2 param set /controller k1 80`; both are the double."""
+    params = tmp_path / "integers.yaml"
+    params.write_text("controller:\n  ros__parameters:\n    k1: 30\n    lambda: 40\n"
+                      "    regressor: case2\n    gamma: [1, 2, 3]\n")
+    controller = NodeProcess("controller_node", "--params-file", str(params), "-p", "u_max:=7",
+                             log_dir=tmp_path)
+    try:
+        values = observer.get_parameters("controller", "k1", "lambda", "u_max", "gamma")
+        assert [v.type for v in values] == [ParameterType.PARAMETER_DOUBLE] * 3 + [
+            ParameterType.PARAMETER_DOUBLE_ARRAY]
+        assert [values[0].double_value, values[1].double_value, values[2].double_value] == [30.0, 40.0, 7.0]
+        assert list(values[3].double_array_value) == [1.0, 2.0, 3.0]
+        assert observer.set_parameters("controller", k1=80)[0].successful
+        assert observer.set_parameters("controller", theta0=[0, 1, 2])[0].successful
+        k1, theta0 = observer.get_parameters("controller", "k1", "theta0")
+        assert (k1.type, k1.double_value) == (ParameterType.PARAMETER_DOUBLE, 80.0)
+        assert list(theta0.double_array_value) == [0.0, 1.0, 2.0]
+        for refused in ("80", True):
+            result = observer.set_parameters("controller", k1=refused)[0]
+            assert not result.successful and "Wrong parameter type" in result.reason
+        assert observer.get_parameters("controller", "k1")[0].double_value == 80.0
+    finally:
+        assert controller.stop() == 0, controller.output()
+
+
+def test_an_integer_duration_ends_the_run_after_that_many_seconds(tmp_path):
+    loop = Loop(tmp_path, CONFIG / "pid.yaml", duration=1)        # duration:=1, an integer
+    try:
+        assert loop.wait(timeout=120) == 0, loop.plant.output()
+    finally:
+        loop.stop()
+    assert figures(loop.plant.output(), "plant")["cycles"] == "1000"

@@ -41,7 +41,8 @@ def test_paper_numbers_reach_the_objects():
 
 @pytest.mark.parametrize("name,value,reason", [
     ("k1", -1.0, r"k1 = -1.0 is outside \[0, inf\]"),
-    ("k1", 10, "k1 must be a double"),
+    ("k1", "10", "k1 must be a number, got '10'"),
+    ("k1", True, "k1 must be a number, got True"),
     ("lambda", 0.0, r"lambda = 0.0 is outside \(0, inf\]"),
     ("gamma", [1.0, math.nan], "gamma must be finite"),
     ("regressor", "case9", "regressor = 'case9' is not one of pid, case1"),
@@ -89,3 +90,21 @@ def test_the_readme_shows_every_parameter_table_as_declared():
     readme = (CONFIG.parent / "README.md").read_text()
     for node in P.TABLES:
         assert P.markdown(node) in readme, f"README's {node} table is out of date"
+
+
+def test_integers_for_doubles_are_those_numbers_and_nothing_else_is_widened(tmp_path):
+    path = tmp_path / "integers.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    rate: 500\n"
+                    "controller:\n  ros__parameters:\n    k1: 80\n    gamma: [10, 1.5]\n"
+                    "    nn:\n      nodes_position: 4\n"
+                    "plant:\n  ros__parameters:\n    duration: 2\n    friction:\n      fc: 1\n")
+    values = P.load_params_file(path)
+    assert [(v, type(v)) for v in (values["controller"]["k1"], values["plant"]["duration"],
+                                   values["plant"]["friction.fc"], values["trajectory"]["rate"])] \
+        == [(80.0, float), (2.0, float), (1.0, float), (500.0, float)]
+    assert values["controller"]["gamma"] == [10.0, 1.5]
+    assert all(type(g) is float for g in values["controller"]["gamma"])
+    assert type(values["controller"]["nn.nodes_position"]) is int     # an integer stays one
+    P.validate(P.CONTROLLER, values["controller"])
+    k1 = next(p for p in P.CONTROLLER if p.name == "k1")
+    assert k1.coerce(True) is True and k1.coerce("80") == "80"         # left for check() to refuse

@@ -57,6 +57,11 @@ _TYPES = {P.DOUBLE: ParameterType.PARAMETER_DOUBLE, P.INTEGER: ParameterType.PAR
           P.DOUBLES: ParameterType.PARAMETER_DOUBLE_ARRAY,
           P.STRINGS: ParameterType.PARAMETER_STRING_ARRAY}
 _RCLPY_TYPES = {P.DOUBLES: Parameter.Type.DOUBLE_ARRAY, P.STRINGS: Parameter.Type.STRING_ARRAY}
+# An integer given for a double is that number: people type k1:=10 and `ros2 param set
+# /controller k1 80`, and the CLI sends those as INTEGER. rclpy refuses a value of another type
+# than a statically typed parameter's, so the nodes widen it first.
+_WIDENED = {(P.DOUBLE, Parameter.Type.INTEGER): Parameter.Type.DOUBLE,
+            (P.DOUBLES, Parameter.Type.INTEGER_ARRAY): Parameter.Type.DOUBLE_ARRAY}
 _INT_LIMIT = 2 ** 62
 
 
@@ -73,19 +78,42 @@ def descriptor(p: P.Parameter) -> ParameterDescriptor:
     return d
 
 
+def widened(p: P.Parameter, given: Parameter) -> Parameter:
+    """``given`` as a value of ``p``'s declared type where it is an integer (array) for a
+    double (array); otherwise unchanged, for rclpy and the table to accept or refuse."""
+    kind = _WIDENED.get((p.type, given.type_))
+    return given if kind is None else Parameter(given.name, kind, p.coerce(plain(given.value)))
+
+
 def declare(node, table) -> dict:
     """Declare every parameter of ``table`` on ``node``; return the values in force."""
     for p in table:
-        if p.type in _RCLPY_TYPES and not p.default:
-            # An empty list says nothing of its type: declare by type, then give the default.
-            node.declare_parameter(p.name, _RCLPY_TYPES[p.type], descriptor(p))
-            try:
-                node.get_parameter(p.name)      # given by --params-file or -p
-            except ParameterUninitializedException:
-                node.set_parameters([Parameter(p.name, _RCLPY_TYPES[p.type], [])])
-        else:
-            node.declare_parameter(p.name, p.default, descriptor(p))
+        try:
+            _declare(node, p)
+        except InvalidParameterTypeException:
+            # rclpy refused the override's type. rclpy runs no pre-set callback at declaration
+            # and has no public view of the overrides, so read it through a dynamically typed
+            # declaration, and declare again with it widened where an integer stands for a double.
+            node.declare_parameter(p.name, None, ParameterDescriptor(dynamic_typing=True))
+            given = node.get_parameter(p.name)
+            node.undeclare_parameter(p.name)
+            value = widened(p, given)
+            if value is given:
+                raise
+            node.declare_parameter(p.name, value.value, descriptor(p), ignore_override=True)
     return current_values(node, table)
+
+
+def _declare(node, p: P.Parameter) -> None:
+    if p.type in _RCLPY_TYPES and not p.default:
+        # An empty list says nothing of its type: declare by type, then give the default.
+        node.declare_parameter(p.name, _RCLPY_TYPES[p.type], descriptor(p))
+        try:
+            node.get_parameter(p.name)      # given by --params-file or -p
+        except ParameterUninitializedException:
+            node.set_parameters([Parameter(p.name, _RCLPY_TYPES[p.type], [])])
+    else:
+        node.declare_parameter(p.name, p.default, descriptor(p))
 
 
 def plain(value):
@@ -111,7 +139,12 @@ class ParameterGate:
         self.values = declare(node, table)
         self.pending: dict = {}
         self.built = self._build(self.values)     # raises on a bad --params-file
+        node.add_pre_set_parameters_callback(self._widen)
         node.add_on_set_parameters_callback(self._on_set)
+
+    def _widen(self, changes):
+        known = {p.name: p for p in self._table}
+        return [widened(known[c.name], c) if c.name in known else c for c in changes]
 
     def _build(self, values):
         P.validate(self._table, values)
