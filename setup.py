@@ -65,12 +65,14 @@ setup(
               f"{PACKAGE}.commands"],
     data_files=data_files,
     python_requires=">=3.10",
-    # What a ROS 2 install provides through rosdep; ROS packages themselves come from the install.
-    install_requires=["numpy", "scipy", "PyYAML"],
+    # The third-party modules the package imports (test/test_dependencies.py keeps this true);
+    # ROS packages themselves come from the ROS install, as package.xml says. rosdep installs
+    # numpy, scipy, PyYAML and matplotlib; mcap and mcap-ros2-support have no rosdep key.
+    install_requires=["numpy", "scipy", "PyYAML", "matplotlib", "mcap", "mcap-ros2-support"],
     extras_require={
         # pip-only: compiled kernels; without numba the same code runs as Python, slower.
         "fast": ["numba"],
-        "test": ["pytest"],
+        "test": ["pytest", "rosbags"],
     },
     zip_safe=False,
     maintainer="friction_servo_ros maintainers",
