@@ -13,7 +13,7 @@ parameter: status 2) ends the launch as a failure, with that status in the log: 
 status is then 1, the only failure status it has.
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
+from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, RegisterEventHandler
 from launch.conditions import IfCondition, UnlessCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
@@ -28,10 +28,14 @@ def end_the_launch(ends_the_run: bool):
     """What a node's exit means for the launch: a failure for any node, the end for the one
     that owns the run."""
     def on_exit(event, context):
+        if context.is_shutdown:            # stopped by the launch itself: no verdict
+            return None
         reason = f"{event.process_name} exited with status {event.returncode}"
         if event.returncode:
             raise RuntimeError(reason)     # launch shuts down and exits 1
-        return EmitEvent(event=Shutdown(reason=reason)) if ends_the_run else None
+        if ends_the_run:
+            return [LogInfo(msg=f"the run is over: {reason}"), EmitEvent(event=Shutdown(reason=reason))]
+        return None
     return on_exit
 
 

@@ -60,19 +60,20 @@ def command(name: str, *args, timeout: float = 600) -> subprocess.CompletedProce
 
 class NodeProcess:
     def __init__(self, name: str, *ros_args: str, log_dir: Path, file_size_limit: int = 0,
-                 args=()):
+                 args=(), command=None):
         """``args`` come before ``--ros-args``. ``file_size_limit`` > 0: no file the process
         writes may grow beyond it (bytes), which to the process is a full disk (writes fail
-        with EFBIG; Python ignores SIGXFSZ)."""
+        with EFBIG; Python ignores SIGXFSZ). ``command`` runs instead of the executable
+        ``name`` (the launch test's launch process)."""
         self.name = name
+        command = command or [str(executable(name)), *args, "--ros-args", *ros_args]
         self.log = log_dir / f"{name}-{time.monotonic_ns()}.log"
         self._file = open(self.log, "w")
 
         def limit():
             import resource
             resource.setrlimit(resource.RLIMIT_FSIZE, (file_size_limit, file_size_limit))
-        self.process = subprocess.Popen([str(executable(name)), *args, "--ros-args", *ros_args],
-                                        stdout=self._file, stderr=subprocess.STDOUT, env=ENV,
+        self.process = subprocess.Popen(command, stdout=self._file, stderr=subprocess.STDOUT, env=ENV,
                                         start_new_session=True,
                                         preexec_fn=limit if file_size_limit else None)
 
