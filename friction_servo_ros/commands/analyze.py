@@ -10,9 +10,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 
 from ..recording.analysis import figures, load_run
-from ..recording.bag import BagError, is_closed
+from ..recording.bag import BagCutShort, BagError, is_closed
 from ..study import format_table
 
 
@@ -38,7 +39,14 @@ def main(argv=None) -> int:
     parser.add_argument("--figures", default=None, help="write PNG figures into this directory")
     args = parser.parse_args(argv)
     try:
-        runs = [load_run(bag) for bag in args.bags]
+        with warnings.catch_warnings(record=True) as cut_short:
+            warnings.simplefilter("always", BagCutShort)     # one line per bag, not per call site
+            runs = [load_run(bag) for bag in args.bags]
+        for w in cut_short:
+            if issubclass(w.category, BagCutShort):
+                print(f"analyze: {w.message}", file=sys.stderr)
+            else:
+                warnings.showwarning(w.message, w.category, w.filename, w.lineno)
         for bag, run in zip(args.bags, runs):
             if not is_closed(bag):
                 print(f"analyze: {bag} was not closed by its recorder (killed?); analysing the "

@@ -11,17 +11,19 @@ from __future__ import annotations
 import os
 import re
 import sys
+import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
-from mcap.exceptions import EndOfFile, InvalidMagic, McapError
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import NonSeekingReader
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 CHUNK_SIZE = 64 * 1024          # bytes: what a SIGKILL can lose at most
+MAGIC = b"\x89MCAP0\r\n"
 SEPARATOR = "=" * 80
 _BUILTIN = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
             "int32", "uint32", "int64", "uint64", "string", "wstring"}
@@ -29,6 +31,11 @@ _BUILTIN = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int1
 
 class BagError(ValueError):
     """A bag that cannot be written or read, with the reason."""
+
+
+class BagCutShort(UserWarning):
+    """A bag file that ends before its footer (a killed recorder, a full disk, a partial copy):
+    what was read is every message of its whole chunks."""
 
 
 def _msg_file(type_name: str) -> Path:
@@ -209,18 +216,43 @@ def is_closed(path) -> bool:
     return (file.parent / "metadata.yaml").is_file()
 
 
+class _WholeReads:
+    """A bag file for mcap's stream reader, whose every read is whole or the end of the file.
+
+    The reader takes a short read for data and fails on it in ways that depend on the byte the
+    file was cut at (struct.error inside a MessageIndex, a failed decompression inside a chunk);
+    here a read that would run past the end is the end of the file, wherever it falls.
+    """
+
+    def __init__(self, stream, size: int):
+        self._stream, self.size, self.position = stream, size, 0
+
+    def read(self, length: int = -1) -> bytes:
+        if length < 0:
+            length = self.size - self.position
+        if length > self.size - self.position:
+            raise EndOfFile()
+        data = self._stream.read(length)
+        self.position += len(data)
+        return data
+
+
 def _records(path, topics=None, decoder_factories=()):
-    """(schema, channel, message) in file order; a file cut short ends at its last whole chunk."""
+    """(schema, channel, message) in file order. A file cut short, at any byte, ends at its last
+    whole chunk with a BagCutShort warning; a file that is not MCAP raises BagError."""
     file = mcap_file(path)
     with open(file, "rb") as stream:
-        reader = NonSeekingReader(stream, record_size_limit=None,
+        if not MAGIC.startswith(stream.read(len(MAGIC))):
+            raise BagError(f"{file} is not an MCAP file")
+        stream.seek(0)
+        whole = _WholeReads(stream, file.stat().st_size)
+        reader = NonSeekingReader(whole, record_size_limit=None,
                                   decoder_factories=list(decoder_factories))
         try:
             yield from reader.iter_messages(topics=topics, log_time_order=False)
-        except InvalidMagic as error:
-            raise BagError(f"{file} is not an MCAP file") from error
-        except (EndOfFile, EOFError):
-            return   # cut short: what was read stands
+        except EndOfFile:
+            warnings.warn(BagCutShort(f"{file} is cut short: it ends inside a record, at byte "
+                                      f"{whole.size}; read up to its last whole chunk"), stacklevel=2)
         except McapError as error:
             raise BagError(f"{file} is damaged: {error}") from error
 
@@ -229,7 +261,7 @@ def read_messages(path, topics=None):
     """Decoded messages ``(topic, log_time_ns, message)`` in file order.
 
     Reads sequentially, so a file cut short (a killed recorder) yields everything up to its last
-    complete chunk and then stops; a file that is not MCAP raises BagError.
+    complete chunk, warns with BagCutShort and stops; a file that is not MCAP raises BagError.
     """
     from mcap_ros2.decoder import DecoderFactory
     decoders = DecoderFactory()
