@@ -1,6 +1,7 @@
 """Recording a lockstep run to MCAP and reading it with two independent readers; analysis."""
 import json
 import os
+import re
 import signal
 import time
 
@@ -134,6 +135,10 @@ def test_experiment_runs_records_and_analyses(composed, tmp_path):
                    *composed)
     assert done.returncode == 0, done.stdout + done.stderr
     assert f"bag: {out / 'bag'}" in done.stdout
+    # progress from the plant's /diagnostics while the nodes ran: off a terminal, plain lines
+    last = done.stderr.strip().splitlines()[-1]
+    assert re.fullmatch(r"\[#{30}\] sim 0\.50 / 0\.5 s, wall [\d.]+ s, [\d.]+x real time, 500 cycles",
+                        last), done.stderr
     pngs = {p.name for p in (out / "figures").glob("*.png")}
     assert pngs == {"tracking.png", "error.png", "control.png", "estimates.png", "friction.png",
                     "friction_velocity.png"}

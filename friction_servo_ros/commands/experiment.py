@@ -21,11 +21,13 @@ from pathlib import Path
 
 import yaml
 
+from .. import parameters as P
 from ..recording.analysis import OVERRIDES_COPY, PARAMS_COPY, figures, load_run
 from ..recording.bag import BagError
 from ..resources import config_file
 from ..study import format_table
 from .analyze import records
+from .progress import Progress, RunWatch
 
 GRACE = 10.0                # s a node gets to exit after SIGINT
 RUN_TIMEOUT = 3600.0        # s of wall time a run may take at most
@@ -69,12 +71,34 @@ def wait_until_matched(recorder: Process, topics, timeout: float = MATCH_TIMEOUT
     raise RuntimeError(f"the recorder did not see {', '.join(topics)} within {timeout:g} s")
 
 
+def wait_for_the_run(run: Process, duration: float, rate: float, watch: RunWatch | None) -> None:
+    """Until ``run`` (the plant, or servo_loop) exits; with ``watch``, report its progress."""
+    started = time.monotonic()
+    bar = Progress(duration) if watch else None
+    while run.process.poll() is None:
+        wall = time.monotonic() - started
+        if wall > RUN_TIMEOUT:
+            raise RuntimeError(f"the run did not end within {RUN_TIMEOUT:g} s of wall time")
+        if bar:
+            report(bar, watch.cycles, rate, wall)
+        time.sleep(0.2)
+    if bar:
+        report(bar, watch.cycles, rate, time.monotonic() - started, final=True)
+
+
+def report(bar: Progress, cycles: int, rate: float, wall: float, final: bool = False) -> None:
+    sim = cycles / rate
+    bar.update(sim, f"sim {sim:.2f} / {bar.total:g} s, wall {wall:.1f} s, "
+                    f"{sim / wall if wall > 0 else 0:.2f}x real time, {cycles} cycles", final=final)
+
+
 def run_experiment(params_file: Path, duration: float, output: Path, log=print,
-                   controller_args=(), composed: bool = False) -> Path:
+                   controller_args=(), composed: bool = False, progress: bool = False) -> Path:
     """Run and record; returns the bag directory. Raises RuntimeError if a node failed.
 
     ``controller_args`` are extra --ros-args for the controller (``-p k1:=30.0``); composed,
-    they reach every node, and only the controller declares its own parameters."""
+    they reach every node, and only the controller declares its own parameters. ``progress``
+    reports sim time, wall time and cycles on stderr while the nodes run."""
     bag = output / "bag"
     logs = output / "logs"
     logs.mkdir(parents=True, exist_ok=True)
@@ -86,23 +110,30 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
             {k: yaml.safe_load(v) for k, v in overrides.items()}))
     common = ["--params-file", str(params_file)]
     length = ["-p", f"duration:={float(duration)}"]
+    rate = P.load_params_file(params_file)["plant"].get("rate", P.defaults(P.PLANT)["rate"])
+    watch = RunWatch() if progress else None
     started = time.monotonic()
-    if composed:
-        loop = Process("servo_loop", [*common, *controller_args, *length], logs / "servo_loop.log",
-                       options=["--record", str(bag)])
-        try:
-            loop.process.wait(timeout=RUN_TIMEOUT)
-        finally:
-            code = loop.stop()
-        if code != 0:
-            raise RuntimeError(f"servo_loop failed (exit code {code}); log in {logs}")
-    else:
-        run_processes(common, controller_args, length, bag, logs)
+    try:
+        if composed:
+            loop = Process("servo_loop", [*common, *controller_args, *length],
+                           logs / "servo_loop.log", options=["--record", str(bag)])
+            try:
+                wait_for_the_run(loop, duration, rate, watch)
+            finally:
+                code = loop.stop()
+            if code != 0:
+                raise RuntimeError(f"servo_loop failed (exit code {code}); log in {logs}")
+        else:
+            run_processes(common, controller_args, length, bag, logs,
+                          lambda plant: wait_for_the_run(plant, duration, rate, watch))
+    finally:
+        if watch:
+            watch.close()
     log(f"run of {duration:g} s recorded in {time.monotonic() - started:.1f} s wall")
     return bag
 
 
-def run_processes(common, controller_args, length, bag: Path, logs: Path) -> None:
+def run_processes(common, controller_args, length, bag: Path, logs: Path, wait) -> None:
     recorder = Process("recorder_node", ["-p", f"output:={bag}"], logs / "recorder.log")
     nodes = [Process("controller_node", [*common, *controller_args], logs / "controller.log"),
              Process("trajectory_node", common, logs / "trajectory.log"),
@@ -111,7 +142,7 @@ def run_processes(common, controller_args, length, bag: Path, logs: Path) -> Non
     plant = Process("plant_node", [*common, *length, "-p", "wait_for_subscribers:=2",
                                    "-p", "wait_for_clock_subscribers:=2"], logs / "plant.log")
     try:
-        plant.process.wait(timeout=RUN_TIMEOUT)
+        wait(plant)
     finally:
         codes = [plant.stop()] + [node.stop() for node in nodes]
     if codes != [0] * len(codes):
@@ -137,7 +168,8 @@ def main(argv=None) -> int:
     if (output / "bag").exists():
         parser.error(f"{output / 'bag'} exists already")
     try:
-        bag = run_experiment(params_file, args.duration, output, composed=args.composed)
+        bag = run_experiment(params_file, args.duration, output, composed=args.composed,
+                             progress=True)
         run = load_run(bag)
     except (RuntimeError, BagError) as error:
         print(f"experiment: {error}", file=sys.stderr)

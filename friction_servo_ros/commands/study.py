@@ -59,19 +59,19 @@ def run_through_nodes(cases, duration: float, output: Path, composed: bool = Fal
     from ..recording.analysis import load_run
     from .analyze import records
     from .experiment import run_experiment
+    from .progress import Progress
     runs = [(case, k1) for case in cases for k1 in case.runs()]
     results = []
+    bar = Progress(len(runs), interval=0.0)       # a plain line per run off a terminal
     for i, (case, k1) in enumerate(runs):
         name = f"{case.case}" + (f"-k1-{k1:g}" if k1 else "")
-        done = int(30 * i / len(runs))
-        print(f"\r[{'#' * done}{'.' * (30 - done)}] {i}/{len(runs)} {name:<14}", end="",
-              file=sys.stderr, flush=True)
+        bar.update(i, f"{i}/{len(runs)} {name}")
         extra = ("-p", f"k1:={float(k1)}") if k1 else ()
         bag = run_experiment(Path(case.params_file), duration, output / name, log=lambda _: None,
                              controller_args=extra, composed=composed)
         run = load_run(bag)
         results.append((case.case, run, records([run])[0]))
-    print(f"\r[{'#' * 30}] {len(runs)}/{len(runs)} done{' ' * 14}", file=sys.stderr)
+    bar.update(len(runs), f"{len(runs)}/{len(runs)} done", final=True)
     for case, _, record in results:
         record["case"] = case
     write_figures(output, results)
