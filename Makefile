@@ -10,7 +10,7 @@ BIN := $(VENV)/bin
 SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
 	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' \) 2>/dev/null)
 
-.PHONY: venv run test bench bench-ros clean
+.PHONY: venv run test colcon bench bench-ros clean
 
 venv: $(VENV)/.installed
 
@@ -32,6 +32,19 @@ run: venv
 test: venv
 	$(BIN)/pytest -q test
 
+# The package built and tested as a ROS 2 workspace does (colcon from PyPI, no numba): .ci/colcon-check.
+COLCON_VENV := .colcon/venv
+
+$(COLCON_VENV)/.installed: requirements.txt .ci/colcon-requirements.txt
+	test -x $(COLCON_VENV)/bin/python || $(PYTHON) -m venv $(COLCON_VENV)
+	grep -vE '^(setuptools|numba|llvmlite)==' requirements.txt > .colcon/ros-requirements.txt
+	$(COLCON_VENV)/bin/python -m pip install --quiet --disable-pip-version-check \
+		-r .ci/colcon-requirements.txt -r .colcon/ros-requirements.txt
+	touch $@
+
+colcon: $(COLCON_VENV)/.installed
+	bash .ci/colcon-check
+
 bench: venv
 	$(BIN)/python test/benchmark_core.py
 
@@ -39,4 +52,4 @@ bench-ros: venv
 	$(BIN)/python test/benchmark_lockstep.py --seconds 10
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) .colcon build *.egg-info
