@@ -2,7 +2,6 @@
 the wall-clock mode, and clear errors for bad parameter files."""
 import math
 import subprocess
-import time
 
 import numpy as np
 import pytest
@@ -113,16 +112,16 @@ def test_a_killed_controller_leaves_the_plant_safe_and_a_new_one_resumes(observe
     try:
         observer.wait_for(lambda: sim_time(observer) >= 1.0, 60, "1 s of sim time")
         assert loop.controller.stop() == 0                 # SIGINT: a clean exit
-        killed_at = sim_time(observer)
-        time.sleep(3.0)                                     # ~60 missed cycles at 50 ms each
+        # The plant goes on, one period per command_timeout (50 ms), holding the last command.
+        # How fast depends on the machine, so wait for what it promises, not for a time.
+        observer.wait_for(lambda: int(observer.diagnostics("/plant").get("missed_commands", 0)) > 40,
+                          60, "40 missed commands on /diagnostics")
         assert loop.plant.process.poll() is None, loop.plant.output()
-        efforts = [m.effort[0] for m in observer.received("joint_states")
-                   if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > killed_at]
-        assert len(efforts) > 20
-        # the held command fades with command_decay (5 ms): gone after some 50 missed periods
-        assert abs(efforts[-1]) < 1e-3 * max(abs(e) for e in efforts)
-        observer.wait_for(lambda: int(observer.diagnostics("/plant").get("missed_commands", 0)) > 20,
-                          10, "missed commands on /diagnostics")
+        last_command = sim_time(observer)                  # the controller's last state
+        faded = observer.wait_for(lambda: efforts_after(observer, last_command, 40), 60,
+                                  "40 periods of the plant without commands")
+        # the held command fades with command_decay (5 ms): after 40 periods exp(-8) of it is left
+        assert abs(faded[-1]) < 1e-3 * max(abs(e) for e in faded)
         restarted = NodeProcess("controller_node", "--params-file", str(CONFIG / "case1.yaml"),
                                 log_dir=tmp_path)
         resumed_from = observer.count("controller_state")
@@ -136,6 +135,13 @@ def test_a_killed_controller_leaves_the_plant_safe_and_a_new_one_resumes(observe
         if restarted is not None:
             restarted.stop()
         loop.stop()
+
+
+def efforts_after(observer, t: float, count: int) -> list:
+    """The plant's applied force in its states stamped after ``t``, once there are ``count``."""
+    efforts = [m.effort[0] for m in observer.received("joint_states")
+               if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > t]
+    return efforts if len(efforts) >= count else []
 
 
 def test_bad_messages_are_counted_and_ignored(observer, tmp_path):

@@ -11,7 +11,7 @@ import yaml
 
 from friction_servo_ros.commands.experiment import MATCH_BEFORE_PLANT, wait_until_matched
 from friction_servo_ros.recording.analysis import load_run
-from friction_servo_ros.recording.bag import BagError, read_messages
+from friction_servo_ros.recording.bag import BagCutShort, BagError, read_messages
 from ros_harness import CONFIG, NodeProcess, Observer, command, figures
 
 RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controller_state", "/clock"]
@@ -90,10 +90,12 @@ def test_a_minute_at_1khz_loses_nothing(tmp_path):
 def test_a_killed_recorder_leaves_a_readable_file(tmp_path):
     bag, codes, _, _ = record(tmp_path, 3.0, kill_recorder=5.5)
     assert not (bag / "metadata.yaml").exists()
-    messages = list(read_messages(bag))
+    with pytest.warns(BagCutShort, match="cut short"):
+        messages = list(read_messages(bag))
     assert len(messages) > 1000                # everything up to the last flushed chunk
     done = command("analyze", bag)
     assert done.returncode == 0 and "was not closed by its recorder" in done.stderr
+    assert "is cut short" in done.stderr
     assert {topic for topic, _, _ in messages} >= {"/joint_states", "/command"}
 
 
@@ -103,7 +105,8 @@ def test_a_full_disk_ends_the_recorder_with_the_reason_and_keeps_what_was_writte
     assert codes == [0, 0, 0, 2]                # the loop carries on without its recorder
     assert "cannot write to" in recorder.output() and "File too large" in recorder.output()
     assert not (bag / "metadata.yaml").exists()
-    messages = list(read_messages(bag))         # everything up to the last complete chunk
+    with pytest.warns(BagCutShort, match="cut short"):
+        messages = list(read_messages(bag))     # everything up to the last complete chunk
     assert len(messages) > 1000
     assert (bag / "bag_0.mcap").stat().st_size <= limit
     done = command("analyze", bag)
