@@ -135,6 +135,7 @@ class ParameterGate:
 
     def __init__(self, node, table, builder):
         self._table = table
+        self._by_name = {p.name: p for p in table}
         self._builder = builder
         self.values = declare(node, table)
         self.pending: dict = {}
@@ -143,8 +144,7 @@ class ParameterGate:
         node.add_on_set_parameters_callback(self._on_set)
 
     def _widen(self, changes):
-        known = {p.name: p for p in self._table}
-        return [widened(known[c.name], c) if c.name in known else c for c in changes]
+        return [widened(self._by_name[c.name], c) if c.name in self._by_name else c for c in changes]
 
     def _build(self, values):
         P.validate(self._table, values)
@@ -152,8 +152,7 @@ class ParameterGate:
 
     def _on_set(self, changes) -> SetParametersResult:
         # Parameters outside the table (use_sim_time, qos overrides...) belong to rclpy.
-        names = {p.name for p in self._table}
-        update = {c.name: plain(c.value) for c in changes if c.name in names}
+        update = {c.name: plain(c.value) for c in changes if c.name in self._by_name}
         if not update:
             return SetParametersResult(successful=True, reason="")
         try:
@@ -231,7 +230,7 @@ class Health:
         self.timings: dict[str, deque] = {}
         self._warned: dict[str, float] = {}
         self._level_keys = set(level_keys)   # counters that turn the status to WARN
-        self._publisher = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.publisher = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
         node.create_timer(DIAGNOSTICS_PERIOD, self.publish, clock=rclpy.clock.Clock())
 
     def count(self, key: str, warning: str | None = None) -> None:
@@ -263,7 +262,7 @@ class Health:
             values=[KeyValue(key=k, value=v) for k, v in self.figures().items()])
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = rclpy.clock.Clock().now().to_msg()
-        self._publisher.publish(msg)
+        self.publisher.publish(msg)
 
 
 def make_executor(kind: str, node):

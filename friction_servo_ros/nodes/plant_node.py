@@ -121,8 +121,9 @@ class PlantNode(AxisNode):
             self.get_logger().info(f"run of {duration:g} s complete: {self.k} cycles in {wall:.3f} s "
                                    f"wall ({self.k / wall:.0f} cycles/s, {duration / wall:.2f}x real "
                                    f"time); missed commands: {self.health.counts['missed_commands']}")
-            self.health.publish()
-            acknowledged((self.state_pub, self.friction_pub, self.clock_pub), FINAL_ACK_TIMEOUT)
+            self.health.publish()       # the run's final counts: wait for them to arrive too
+            acknowledged((self.state_pub, self.friction_pub, self.clock_pub, self.health.publisher),
+                         FINAL_ACK_TIMEOUT)
             self.exit_status = 0
             return
         self.waiting_since = time.monotonic()
