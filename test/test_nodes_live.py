@@ -147,11 +147,18 @@ def efforts_after(observer, t: float, count: int) -> list:
 def test_bad_messages_are_counted_and_ignored(observer, tmp_path):
     intruder = observer.node.create_publisher(JointState, "command", 10)
     bad_state = observer.node.create_publisher(JointState, "joint_states", 10)
-    loop = start(observer, tmp_path, CONFIG / "case3.yaml", 3.0)
+    loop = start(observer, tmp_path, CONFIG / "case3.yaml", 0.0)       # runs until stopped
     try:
         observer.wait_for(lambda: sim_time(observer) >= 0.5, 60, "0.5 s of sim time")
-        observer.wait_for(lambda: intruder.get_subscription_count() and
-                          bad_state.get_subscription_count(), 30, "the intruders to be matched")
+        # A publisher that has matched a subscription may still be unknown to that subscriber,
+        # which then skips what it sends (volatile): probe until both nodes have counted a
+        # probe, with counters the test does not check (a stale command, another joint's state).
+        def probes_counted():
+            intruder.publish(JointState(name=["axis"], effort=[0.0]))        # stamp 0: stale
+            bad_state.publish(JointState(name=["other_axis"], position=[0.0], velocity=[0.0]))
+            return (observer.diagnostics("/plant").get("stale_commands")
+                    and observer.diagnostics("/controller").get("dropped_wrong_joint"))
+        observer.wait_for(probes_counted, 60, "both nodes to count a probe")
         for msg in (JointState(name=["axis"], effort=[math.nan]),
                     JointState(name=["other_axis"], effort=[1.0]),
                     JointState(name=["axis"], effort=[]),
@@ -160,14 +167,18 @@ def test_bad_messages_are_counted_and_ignored(observer, tmp_path):
         for msg in (JointState(name=["axis"], position=[math.nan], velocity=[0.0]),
                     JointState(name=["axis"], position=[], velocity=[])):
             bad_state.publish(msg)
-        assert loop.wait(timeout=120) == 0
-        observer.wait_for(lambda: observer.diagnostics("/controller").get("dropped_empty"), 5,
-                          "controller diagnostics")
+        bad_at = sim_time(observer)
+
+        def drops(node, *keys):
+            return tuple(observer.diagnostics(node).get(k) for k in keys)
+        observer.wait_for(lambda: drops("/plant", "dropped_nan", "dropped_wrong_joint",
+                                        "dropped_empty") == ("2", "1", "1"), 30, "the plant's drops")
+        observer.wait_for(lambda: drops("/controller", "dropped_nan", "dropped_empty") == ("1", "1"),
+                          30, "the controller's drops")
+        observer.wait_for(lambda: sim_time(observer) >= bad_at + 1.5, 60, "1.5 s more of sim time")
     finally:
-        loop.stop()
-    plant, controller = observer.diagnostics("/plant"), observer.diagnostics("/controller")
-    assert (plant["dropped_nan"], plant["dropped_wrong_joint"], plant["dropped_empty"]) == ("2", "1", "1")
-    assert (controller["dropped_nan"], controller["dropped_empty"]) == ("1", "1")
+        codes = loop.stop()
+    assert codes == [0, 0, 0]
     run = controller_series(observer.received("controller_state"))
     assert np.all(np.isfinite(run["u"])) and np.sqrt(np.mean(run["e"][-1000:] ** 2)) < 1e-3
 
