@@ -15,8 +15,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from oracle import oracle_run  # noqa: E402
-from test_oracle_agreement import DURATION, RUNS, setup  # noqa: E402
+from test_oracle_agreement import DURATION, RUNS, full_values  # noqa: E402
 
+from friction_servo_ros import parameters as P  # noqa: E402
 from friction_servo_ros.core.closed_loop import simulate  # noqa: E402
 from friction_servo_ros.core.metrics import run_metrics, tracking_metrics  # noqa: E402
 from friction_servo_ros.core.sweep import sweep  # noqa: E402
@@ -37,12 +38,14 @@ def main():
     totals = np.zeros(2)
     case3 = None
     for case, k1 in RUNS:
-        plant, control, regressor, reference, rate = setup(case, k1)
+        values = full_values(case.node_parameters(), **({"k1": float(k1)} if k1 else {}))
+        control, regressor = P.controller(values["controller"])
+        plant, reference = P.plant_config(values["plant"]), P.trajectory(values["trajectory"])
+        rate = values["controller"]["rate"]
         simulate(plant, control, regressor, reference, 0.01, rate)    # compile outside the timing
         core_s, run = timed(lambda: simulate(plant, control, regressor, reference, DURATION, rate), 3)
-        oracle_s, (t, e, u, _) = timed(lambda: oracle_run(plant, control, regressor, reference,
-                                                          DURATION, 1000.0))
-        core, oracle = run_metrics(run), tracking_metrics(t, e, u, np.zeros((t.size, 0)))
+        oracle_s, o = timed(lambda: oracle_run(values, DURATION, 1000.0))
+        core, oracle = run_metrics(run), tracking_metrics(o.t, o.e, o.u, o.theta)
         totals += core_s, oracle_s
         if case.case == "case3":
             case3 = (plant, control, regressor, reference, rate, oracle_s)

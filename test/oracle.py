@@ -1,54 +1,128 @@
 """Test oracle: the closed loop of the paper as one continuous-time ODE, solved by scipy.
 
-Plant (1) with LuGre (23)-(25), the law (30) evaluated continuously, adaptation (33)/(42) and the
-integral of r as states. No sampling, no hold, no sub-steps: what the sampled core must approach
-as its rate rises. Only for the LuGre plant without disturbance, which is what section 4 runs.
+Independent of the package on purpose: it shares nothing with it but parameter values (plain
+numbers and names, as in the YAML files). Its LuGre friction (23)-(25), basis terms (18), RBF
+network (20), reference profiles, disturbance and law (30) with (33)/(42) are written here again
+from the paper, so that a slip in the package's friction, regressor, trajectory or parameter
+code does not cancel out. The law is evaluated continuously, the adaptation and the integral of
+r are states: no sampling, no hold, no sub-steps. It is what the sampled core must approach as
+its rate rises. The LuGre plant only, which is what section 4 runs; no random signals.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from friction_servo_ros.core.controller import ControllerConfig
-from friction_servo_ros.core.plant import PlantConfig
+# The section-4 regressor sets, as the paper lists them (section 4.2), and the complete model.
+NAMED_SETS = {"pid": [], "case1": ["coulomb"], "case2": ["coulomb", "viscous"],
+              "case3": ["coulomb", "viscous", "drag"],
+              "case4": ["coulomb", "viscous", "drag", "lip"],
+              "complete": ["stiction", "coulomb", "viscous", "drag", "lip"]}
 
 
-def oracle_run(plant: PlantConfig, control: ControllerConfig, regressor, reference, duration: float,
-               sample_rate: float, method: str = "LSODA", rtol: float = 1e-8, atol: float = 1e-10):
-    """Solve the loop; return (t, e, u, r) sampled at ``sample_rate`` like the core's Run."""
-    if plant.friction_model != "lugre" or not plant.disturbance.is_zero:
-        raise ValueError("the oracle covers the undisturbed LuGre plant only")
-    c, m = plant.friction, plant.mass
-    lam, ki = control.lambda_, control.ki
-    n = regressor.size + 1
-    k1, gamma, theta0 = (a[0] for a in control.batch_arrays(n, 1))
+@dataclass
+class OracleRun:
+    t: np.ndarray          # (K,) sample times
+    e: np.ndarray          # (K,) tracking error
+    u: np.ndarray          # (K,) command
+    theta: np.ndarray      # (K, n) estimates [m^; P^]
+
+
+def regressor(c: dict):
+    """S(x, x') of the controller values ``c``: a function of scalars returning an array."""
+    name = c["regressor"]
+    terms = list(c["terms"]) if name == "custom" else NAMED_SETS.get(name, [])
+    band = c["zero_velocity_band"]
+    basis = {"stiction": lambda x, v: x if abs(v) < band else 0.0,
+             "coulomb": lambda x, v: np.sign(v), "viscous": lambda x, v: v,
+             "drag": lambda x, v: abs(v) * v, "lip": lambda x, v: np.sqrt(abs(v)) * np.sign(v)}
+    centres = np.empty((0, 2))
+    if name == "nn":
+        if c["nn.centres"]:
+            centres = np.reshape(c["nn.centres"], (-1, 2))
+        else:   # position-major grid: all velocities of the first position first
+            xs = np.linspace(*c["nn.position_range"], c["nn.nodes_position"])
+            vs = np.linspace(*c["nn.velocity_range"], c["nn.nodes_velocity"])
+            centres = np.array([(x, v) for x in xs for v in vs])
+    width_sq = c["nn.width_sq"]
+
+    def S(x, v):
+        rbf = np.exp(-((x - centres[:, 0]) ** 2 + (v - centres[:, 1]) ** 2) / width_sq)
+        return np.concatenate(([basis[t](x, v) for t in terms], rbf))
+    return S, len(terms) + len(centres)
+
+
+def reference(tr: dict):
+    """(xd, xd', xd'') of the trajectory values ``tr`` at a time t (a float)."""
+    if tr["profile"] == "sinusoid":
+        a, w = tr["sinusoid.amplitude"], 2 * np.pi * tr["sinusoid.frequency"]
+        o, p = tr["sinusoid.offset"], tr["sinusoid.phase"]
+        return lambda t: (o + a * np.sin(w * t + p), a * w * np.cos(w * t + p),
+                          -a * w * w * np.sin(w * t + p))
+    if tr["profile"] == "quintic":
+        x0, x1, t0, T = (tr[f"quintic.{k}"] for k in ("start", "end", "t0", "duration"))
+
+        def quintic(t):
+            s = min(max((t - t0) / T, 0.0), 1.0)
+            return (x0 + (x1 - x0) * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5),
+                    (x1 - x0) / T * (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4),
+                    (x1 - x0) / T ** 2 * (60 * s - 180 * s ** 2 + 120 * s ** 3))
+        return quintic
+    raise ValueError(f"the oracle has no {tr['profile']} profile")
+
+
+def oracle_run(values: dict, duration: float, sample_rate: float, rtol: float = 1e-8,
+               atol: float = 1e-10) -> OracleRun:
+    """Solve the loop of ``values`` ({node: {parameter: value}}, every parameter given)."""
+    p, c = values["plant"], values["controller"]
+    if p["friction.model"] != "lugre" or p["disturbance.noise_std"] or p["noise.position_std"] \
+            or p["noise.velocity_std"]:
+        raise ValueError("the oracle covers the LuGre plant without random signals only")
+    m, fc, fs, vs = p["mass"], p["friction.fc"], p["friction.fs"], p["friction.vs"]
+    sigma0, sigma1, fv = p["friction.sigma0"], p["friction.sigma1"], p["friction.fv"]
+    d0, da, w_d = (p["disturbance.constant"], p["disturbance.amplitude"],
+                   2 * np.pi * p["disturbance.frequency"])
+    bound = p["disturbance.bound"]
+    S, size = regressor(c)
+    n = size + 1
+    ref = reference(values["trajectory"])
+    lam, k1, ki, k2, eps = c["lambda"], c["k1"], c["ki"], c["k2"], c["eps_r"]
+    gamma = np.broadcast_to(np.asarray(c["gamma"], dtype=float), (n,))
+    theta0 = np.broadcast_to(np.asarray(c["theta0"], dtype=float), (n,))
+
+    def disturbance(t):
+        d = d0 + da * np.sin(w_d * t)
+        return min(max(d, -bound), bound) if bound > 0 else d
 
     def law(t, y):
         x, v, theta, integral = y[0], y[1], y[3:3 + n], y[3 + n]
-        xd, vd, ad = reference(t)
+        xd, vd, ad = ref(t)
         e, e_dot = xd - x, vd - v
         r = e_dot + lam * e
-        phi = np.concatenate(([ad + lam * e_dot], regressor(x, v)))
-        robust = {"none": 0.0, "sgn": np.sign(r), "tanh": np.tanh(r / control.eps_r),
-                  "saturation": np.clip(r / control.eps_r, -1, 1)}[control.robust]
-        u = phi @ theta + k1 * r + control.k2 * robust + ki * integral
-        if control.u_max > 0:
-            u = np.clip(u, -control.u_max, control.u_max)
-        return u, r, phi
+        phi = np.concatenate(([ad + lam * e_dot], S(x, v)))
+        robust = {"none": 0.0, "sgn": np.sign(r), "tanh": np.tanh(r / eps),
+                  "saturation": min(max(r / eps, -1.0), 1.0)}[c["robust"]]
+        u = phi @ theta + k1 * r + k2 * robust + ki * integral
+        if c["u_max"] > 0:
+            u = min(max(u, -c["u_max"]), c["u_max"])
+        return u, r, phi, e
 
     def rhs(t, y):
         v, z, theta = y[1], y[2], y[3:3 + n]
-        u, r, phi = law(t, y)
-        g = c.fc + (c.fs - c.fc) * np.exp(-(v / c.vs) ** 2)
-        z_dot = v - abs(v) * c.sigma0 * z / g
-        f = c.sigma0 * z + c.sigma1 * z_dot + c.fv * v
-        return np.concatenate(([v, (u - f) / m, z_dot], gamma * phi * r - control.sigma * theta, [r]))
+        u, r, phi, _ = law(t, y)
+        g = fc + (fs - fc) * np.exp(-(v / vs) ** 2)          # sigma0 g(x') of (25)
+        z_dot = v - abs(v) * sigma0 * z / g                   # (23)
+        f = sigma0 * z + sigma1 * z_dot + fv * v              # (24)
+        return np.concatenate(([v, (u - f - disturbance(t)) / m, z_dot],
+                               gamma * phi * r - c["sigma"] * theta, [r]))
 
     steps = int(round(duration * sample_rate))
     t_eval = np.arange(steps) / sample_rate
     y0 = np.concatenate(([0.0, 0.0, 0.0], theta0, [0.0]))
-    sol = solve_ivp(rhs, (0.0, t_eval[-1]), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol)
+    sol = solve_ivp(rhs, (0.0, t_eval[-1]), y0, method="LSODA", t_eval=t_eval, rtol=rtol, atol=atol)
     if not sol.success:
         raise RuntimeError(f"oracle failed: {sol.message}")
-    u, r = np.array([law(t, y)[:2] for t, y in zip(sol.t, sol.y.T)]).T
-    return sol.t, reference(sol.t)[0] - sol.y[0], u, r
+    u, e = np.array([[law(t, y)[0], law(t, y)[3]] for t, y in zip(sol.t, sol.y.T)]).T
+    return OracleRun(t=sol.t, e=e, u=u, theta=sol.y[3:3 + n].T)

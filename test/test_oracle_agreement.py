@@ -1,46 +1,82 @@
-"""The sampled core against the continuous-time loop (scipy LSODA) for every section-4 case."""
+"""The sampled core against the continuous-time loop (scipy LSODA) for every section-4 case.
+
+The oracle (test/oracle.py) owns its friction, regressor, reference and law and gets only the
+parameter values, so a slip in the package's code shows as a gap here rather than cancelling
+out. Compared: e and u by their RMS values, and theta^ sample by sample (the relative RMS of the
+difference), each over the whole run and over the last second.
+"""
 import numpy as np
 import pytest
 
-from friction_servo_ros import parameters
+from friction_servo_ros import parameters as P
 from friction_servo_ros.core.closed_loop import simulate
-from friction_servo_ros.core.metrics import run_metrics, tracking_metrics
 from friction_servo_ros.study import load_study
 from oracle import oracle_run
 
 DURATION, CASES = load_study()
 RUNS = [(case, k1) for case in CASES for k1 in case.runs()]
+NODES = ("plant", "controller", "trajectory")
+AGREEMENT = 0.20        # the sampled law at its default rate, against the continuous one
 
 
-def setup(case, k1):
-    values = case.node_parameters()
-    control, regressor = parameters.controller({**values["controller"], **({"k1": k1} if k1 else {})})
-    rate = values["controller"].get("rate", parameters.defaults(parameters.CONTROLLER)["rate"])
-    return (parameters.plant_config(values["plant"]), control, regressor,
-            parameters.trajectory(values["trajectory"]), rate)
+def full_values(file_values: dict, **controller) -> dict:
+    """Every parameter's value per node: the table's defaults, then the file, then overrides."""
+    return {n: {**P.defaults(P.TABLES[n]), **file_values.get(n, {}),
+                **(controller if n == "controller" else {})} for n in NODES}
 
 
-def gap(core, oracle):
-    """Largest relative difference of the two RMS figures."""
-    return max(abs(core[k] - oracle[k]) / oracle[k] for k in ("rms_e", "rms_e_last1s"))
+def core_run(values: dict, duration: float, rate: float):
+    control, regressor = P.controller(values["controller"])
+    return simulate(P.plant_config(values["plant"]), control, regressor,
+                    P.trajectory(values["trajectory"]), duration, rate)
+
+
+def rms(a) -> float:
+    return float(np.sqrt(np.mean(np.square(a))))
+
+
+def gaps(run, oracle, every: int = 1) -> dict:
+    """Relative gaps of e, u (RMS values) and theta^ (sample by sample), over the run and the
+    last second; ``every`` picks the core's samples at the oracle's times."""
+    e, u, theta = run.e[::every, 0], run.u[::every, 0], run.theta[::every, 0]
+    last = oracle.t >= oracle.t[-1] + (oracle.t[1] - oracle.t[0]) - 1.0
+    out = {}
+    for window, pick in (("run", slice(None)), ("last 1 s", last)):
+        out[f"e {window}"] = abs(rms(e[pick]) - rms(oracle.e[pick])) / rms(oracle.e[pick])
+        out[f"u {window}"] = abs(rms(u[pick]) - rms(oracle.u[pick])) / rms(oracle.u[pick])
+        if theta.shape[1] > 1 or np.any(oracle.theta):
+            out[f"theta {window}"] = rms(theta[pick] - oracle.theta[pick]) / rms(oracle.theta[pick])
+    return out
+
+
+def compare(values: dict, duration: float, rate: float):
+    """(gaps at the default rate, gaps at four times the rate) against the oracle at ``rate``."""
+    oracle = oracle_run(values, duration, sample_rate=rate)
+    at_default = core_run(values, duration, rate)
+    assert not at_default.diverged[0]
+    return gaps(at_default, oracle), gaps(core_run(values, duration, 4 * rate), oracle, every=4)
+
+
+def assert_agrees_and_converges(at_default: dict, faster: dict) -> None:
+    assert max(at_default.values()) < AGREEMENT, at_default
+    # Closer at four times the rate; a gap already below 1 % may only stay below it.
+    worse = {k: (at_default[k], faster[k]) for k in faster if faster[k] >= max(at_default[k], 0.01)}
+    assert not worse, worse
 
 
 @pytest.mark.parametrize("case,k1", RUNS, ids=[f"{c.case}-{k or ''}" for c, k in RUNS])
 def test_core_agrees_with_the_continuous_loop_and_converges_with_rate(case, k1):
-    plant, control, regressor, reference, rate = setup(case, k1)
-    t, e, u, _ = oracle_run(plant, control, regressor, reference, DURATION, sample_rate=1000.0)
-    oracle = tracking_metrics(t, e, u, np.zeros((t.size, 0)))
-    at_default = run_metrics(simulate(plant, control, regressor, reference, DURATION, rate))
-    faster = run_metrics(simulate(plant, control, regressor, reference, DURATION, 4 * rate))
-    assert not at_default["diverged"]
-    assert gap(at_default, oracle) < 0.20, (at_default, oracle)
-    # Closer at four times the rate; a gap already below 1 % may only stay below it.
-    assert gap(faster, oracle) < max(gap(at_default, oracle), 0.01), (faster, at_default, oracle)
+    values = full_values(case.node_parameters(), **({"k1": float(k1)} if k1 else {}))
+    at_default, faster = compare(values, DURATION, values["controller"]["rate"])
+    assert_agrees_and_converges(at_default, faster)
+    if values["controller"]["regressor"] != "pid":
+        assert {"theta run", "theta last 1 s"} <= set(at_default)
 
 
 def test_the_paper_rbf_gains_diverge_at_1khz_which_is_why_nn_runs_faster():
     nn = next(c for c in CASES if c.case == "nn")
-    plant, control, regressor, reference, rate = setup(nn, None)
+    values = full_values(nn.node_parameters())
+    rate = values["controller"]["rate"]
     assert rate > 1000.0
-    assert simulate(plant, control, regressor, reference, 0.05, 1000.0).diverged[0]
-    assert not simulate(plant, control, regressor, reference, 0.05, rate).diverged[0]
+    assert core_run(values, 0.05, 1000.0).diverged[0]
+    assert not core_run(values, 0.05, rate).diverged[0]
