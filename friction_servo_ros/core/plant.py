@@ -146,11 +146,18 @@ class ServoPlant:
         noise = self._noise(self.x.shape)
         return self.x + noise[:, 0], self.v + noise[:, 1]
 
-    def step(self, u, period: float) -> None:
-        """Advance by ``period`` seconds with the force ``u`` held (zero-order hold)."""
+    def step(self, u, period: float, t: float | None = None) -> None:
+        """Advance by ``period`` seconds with the force ``u`` held (zero-order hold).
+
+        ``t`` is when the period starts, for a caller that counts time exactly (the lockstep
+        plant, from its stamps: t_k = k T as the offline loop has it); by default the plant's
+        own clock, the sum of the periods so far, which drifts from k T in the last bits and
+        would sample d(t) at other times than the offline loop."""
         u = np.asarray(u, dtype=float)
         if u.shape != self.x.shape:      # one force for every axis (what a node passes)
             u = np.broadcast_to(u, self.x.shape)
+        if t is not None:
+            self.t = t
         d = self.disturbance_samples(self.t, period)
         for b in range(self.x.size):
             self.x[b], self.v[b], self.z[b], self.friction[b] = advance_axis(

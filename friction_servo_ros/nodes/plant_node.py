@@ -110,7 +110,7 @@ class PlantNode(AxisNode):
 
     def advance(self) -> None:
         self.apply_parameter_changes()
-        self.plant.step(self.u, self.period)
+        self.plant.step(self.u, self.period, self.t_ns / 1e9)
         self.applied = self.u
         self.k += 1
         self.health.counts["cycles"] += 1
