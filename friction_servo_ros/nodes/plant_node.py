@@ -39,6 +39,7 @@ class PlantNode(AxisNode):
         self.u = 0.0                 # command held over the current period
         self.applied = 0.0           # command held over the period that ended at t_k
         self.started = False         # a first command has arrived
+        self.measured = None         # (k, measured x, measured v) of the lockstep sample k
         self.health = Health(self, MISSES)
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
         self.state_pub = self.create_publisher(JointState, v["topics.state"], qos)
@@ -60,15 +61,20 @@ class PlantNode(AxisNode):
         return self.k * self.period_ns
 
     def publish_state(self) -> None:
-        """Lockstep: the state stamped t_k first (the controller waits for it), then /clock."""
+        """Lockstep: the state stamped t_k first (the controller waits for it), then /clock.
+
+        Sample k is measured once: a state offered again (while the plant waits for its first
+        command) is the same measurement, so the noise of sample k is the offline loop's."""
+        if self.measured is None or self.measured[0] != self.k:
+            self.measured = (self.k, *self.plant.measure())
         stamp = time_msg(self.t_ns)
-        self.publish_measurement(stamp)
+        self.publish_measurement(stamp, self.measured[1:])
         if self.t_ns >= self.next_clock_ns:
             self.clock_pub.publish(Clock(clock=stamp))
             self.next_clock_ns = self.t_ns + round(self.params.values["clock_period"] * 1e9)
 
-    def publish_measurement(self, stamp) -> None:
-        x, v = self.plant.measure()
+    def publish_measurement(self, stamp, measurement) -> None:
+        x, v = measurement
         state = JointState(name=[self.joint], position=[float(x[0])], velocity=[float(v[0])],
                            effort=[self.applied])
         state.header.stamp, state.header.frame_id = stamp, self.frame
@@ -170,7 +176,7 @@ class PlantNode(AxisNode):
         self.applied = self.u
         self.k += 1
         self.health.counts["cycles"] += 1
-        self.publish_measurement(self.get_clock().now().to_msg())
+        self.publish_measurement(self.get_clock().now().to_msg(), self.plant.measure())
 
     # --- live parameters ---------------------------------------------------------------------
     def apply_parameter_changes(self) -> None:
