@@ -2,12 +2,15 @@
 
 import numpy as np
 import pytest
+import yaml
 from sensor_msgs.msg import JointState
 
 from friction_servo_ros import parameters as P
 from friction_servo_ros.core.closed_loop import simulate
 from friction_servo_ros.study import load_study
+from oracle import reference
 from ros_harness import CONFIG, Loop, Observer
+from test_oracle_agreement import FEATURE_DURATION, FEATURES, feature_file_values, full_values
 
 DURATION, CASES = load_study()
 RUNS = [(case, k1) for case in CASES for k1 in case.runs()]
@@ -85,3 +88,43 @@ def test_two_runs_of_one_configuration_are_identical_with_either_executor(observ
                          plant=single, trajectory=single)
     for key in ("t_ns", "x", "x_dot", "u", "theta.m", "theta.coulomb", "theta.viscous"):
         np.testing.assert_array_equal(first[key][:500], second[key][:500])
+
+
+# Every feature the oracle checks on the core, and measurement noise (which it cannot take).
+NODE_FEATURES = {**FEATURES, "noise": {"plant": {"noise.position_std": 1e-5, "noise.velocity_std": 1e-3,
+                                                 "noise.seed": 7}}}
+
+
+def write_params_file(path, values: dict):
+    """A --params-file holding ``values`` ({node: {dotted name: value}}), nested as ROS writes it."""
+    document = {}
+    for node, flat in values.items():
+        section = document.setdefault(node, {}).setdefault("ros__parameters", {})
+        for name, value in flat.items():
+            *groups, leaf = name.split(".")
+            target = section
+            for group in groups:
+                target = target.setdefault(group, {})
+            target[leaf] = value
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+@pytest.mark.parametrize("feature", NODE_FEATURES)
+def test_each_feature_through_the_nodes_equals_the_offline_core(feature, observer, tmp_path):
+    values = {n: {**feature_file_values("ki" if feature == "noise" else feature).get(n, {}),
+                  **NODE_FEATURES[feature].get(n, {})} for n in ("plant", "controller", "trajectory")}
+    if feature == "noise":
+        values["controller"]["ki"] = 0.0
+    params = write_params_file(tmp_path / f"{feature}.yaml", values)
+    ros, _ = run_loop(observer, tmp_path, params, FEATURE_DURATION)
+    core = offline(params, FEATURE_DURATION)
+    assert_equals_core(ros, core)
+    # the reference the nodes followed is the profile's, by the oracle's own formula
+    xd = reference(full_values(values)["trajectory"])
+    steps = core.t.size
+    by_hand = np.array([xd(t) for t in core.t])
+    for i, label in enumerate(("xd", "xd_dot", "xd_ddot")):
+        # the two ways of writing the polynomials cancel differently near the move's ends
+        np.testing.assert_allclose(ros[label][:steps], by_hand[:, i], rtol=1e-12,
+                                   atol=1e-12 * np.abs(by_hand[:, i]).max())

@@ -80,3 +80,38 @@ def test_the_paper_rbf_gains_diverge_at_1khz_which_is_why_nn_runs_faster():
     assert rate > 1000.0
     assert core_run(values, 0.05, 1000.0).diverged[0]
     assert not core_run(values, 0.05, rate).diverged[0]
+
+
+# Features off the section-4 path, each on case 3 (the node tests run the same configurations).
+FEATURE_BASE = "case3.yaml"
+FEATURES = {
+    "ki": {"controller": {"ki": 200.0}},
+    "k2": {"controller": {"k2": 2.0, "robust": "tanh"}},
+    "sigma": {"controller": {"sigma": 0.5}},
+    "u_max": {"controller": {"u_max": 400.0}},       # clips the start's 1026 N
+    "disturbance": {"plant": {"disturbance.constant": 0.3, "disturbance.amplitude": 0.5,
+                              "disturbance.frequency": 2.0}},
+    # moving in the last second, so that its error there is not all but zero
+    "quintic": {"trajectory": {"profile": "quintic", "quintic.start": -0.1, "quintic.end": 0.3,
+                               "quintic.t0": 3.7, "quintic.duration": 1.2}},
+}
+FEATURE_DURATION = 5.0      # as section 4: the last second is past the adaptation transient
+
+
+def feature_file_values(feature: str) -> dict:
+    """The base case's parameter file with the feature's values over it, per node."""
+    from ros_harness import CONFIG
+    values = P.load_params_file(CONFIG / FEATURE_BASE)
+    return {n: {**values.get(n, {}), **FEATURES[feature].get(n, {})} for n in NODES}
+
+
+@pytest.mark.parametrize("feature", FEATURES)
+def test_each_feature_off_the_section_4_path_agrees_with_the_oracle(feature):
+    values = full_values(feature_file_values(feature))
+    at_default, faster = compare(values, FEATURE_DURATION, values["controller"]["rate"])
+    assert_agrees_and_converges(at_default, faster)
+    # and the feature changes the run: it is not a parameter the core ignores
+    base = full_values(feature_file_values("ki"), ki=0.0)
+    plain = core_run(base, FEATURE_DURATION, values["controller"]["rate"])
+    featured = core_run(values, FEATURE_DURATION, values["controller"]["rate"])
+    assert not np.array_equal(plain.e, featured.e)

@@ -45,3 +45,36 @@ def test_bad_profiles_are_refused():
         ConstantVelocitySweep(())
     with pytest.raises(ValueError):
         ConstantVelocitySweep((0.1,), segment=1.0, ramp=2.0)
+
+
+def test_every_sinusoid_parameter_sets_the_absolute_values():
+    amplitude, frequency, offset, phase = 0.2, 3.0, 0.1, 0.7
+    t = np.array([0.0, 0.05, 0.3])
+    w = 2 * np.pi * frequency
+    x, v, a = Sinusoid(amplitude, frequency, offset, phase)(t)
+    np.testing.assert_allclose(x, offset + amplitude * np.sin(w * t + phase), rtol=1e-14)
+    np.testing.assert_allclose(v, amplitude * w * np.cos(w * t + phase), rtol=1e-14)
+    np.testing.assert_allclose(a, -amplitude * w * w * np.sin(w * t + phase), rtol=1e-14)
+
+
+def test_every_quintic_parameter_sets_the_absolute_values():
+    start, end, t0, duration = -0.2, 0.4, 0.5, 1.5
+    x, v, a = Quintic(start, end, t0, duration)(np.array([0.2, t0, t0 + duration / 2, t0 + duration, 3.0]))
+    np.testing.assert_allclose(x, [start, start, (start + end) / 2, end, end], rtol=1e-14)
+    # at mid-move the quintic's speed is 15/8 of the mean speed and its acceleration zero
+    np.testing.assert_allclose(v, [0, 0, 15 / 8 * (end - start) / duration, 0, 0], atol=1e-14)
+    np.testing.assert_allclose(a[2], 0.0, atol=1e-12)
+
+
+def test_every_sweep_parameter_sets_the_absolute_values():
+    """Each segment covers its previous level over the segment and the step over all but half
+    the ramp (the smoothstep covers half the step over the ramp)."""
+    levels, segment, ramp, start = (0.01, 0.1, -0.05), 1.0, 0.2, 0.3
+    x, v, _ = ConstantVelocitySweep(levels, segment=segment, ramp=ramp, start=start)(
+        np.array([0.0, 1.0, 2.0, 3.0, 3.5]))
+    covered = [0.01 * (segment - ramp / 2),
+               0.01 * segment + 0.09 * (segment - ramp / 2),
+               0.1 * segment - 0.15 * (segment - ramp / 2)]
+    np.testing.assert_allclose(x[:4], start + np.concatenate(([0.0], np.cumsum(covered))), rtol=1e-12)
+    np.testing.assert_allclose(x[4], x[3] - 0.05 * 0.5, rtol=1e-12)   # after the last segment: held
+    np.testing.assert_allclose(v[[1, 2, 3]], [0.01, 0.1, -0.05], rtol=1e-12)
