@@ -80,6 +80,11 @@ class NodeProcess:
     def wait(self, timeout: float) -> int:
         return self.process.wait(timeout=timeout)
 
+    def kill(self) -> int:
+        """SIGKILL to the process group, as a crash would end it; the exit status."""
+        os.killpg(self.process.pid, signal.SIGKILL)
+        return self.process.wait()
+
     def stop(self) -> int | None:
         """SIGINT to the process group, SIGKILL after the grace period; the exit status."""
         if self.process.poll() is None:

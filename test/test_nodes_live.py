@@ -1,7 +1,9 @@
 """Live behaviour of the nodes: parameter services, a controller killed and restarted, bad input,
 the wall-clock mode, and clear errors for bad parameter files."""
 import math
+import signal
 import subprocess
+import time
 
 import numpy as np
 import pytest
@@ -10,6 +12,7 @@ from rcl_interfaces.msg import ParameterType
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from friction_servo_ros import parameters as P
 from ros_harness import CONFIG, ENV, Loop, NodeProcess, Observer, executable, figures
 from test_nodes_lockstep import controller_series
 
@@ -103,33 +106,54 @@ def test_switching_the_regressor_live_keeps_the_surviving_estimates(observer, tm
     assert any(abs(value(m, "theta.m")) < 0.05 for m in states[first_new:])    # the reset
 
 
-def test_a_killed_controller_leaves_the_plant_safe_and_a_new_one_resumes(observer, tmp_path):
-    # Case 1's gains: a restart meets the axis at rest far from the reference, a transient the
-    # fast mass adaptation of case 3 (Gamma = 10) does not survive at 1 kHz.
-    loop = start(observer, tmp_path, CONFIG / "case1.yaml", 60.0,
-                 plant=("-p", "command_timeout:=0.05", "-p", "command_decay:=0.005"))
+def coast_bound(v0: float, u0: float, m: float, fc: float, tau: float) -> tuple[float, float]:
+    """(distance, sim time) within which an axis moving at v0 under a held force u0 that fades
+    with time constant tau comes to rest, stopped by Coulomb friction fc (LuGre's sliding
+    friction is at least fc). The fading force gives at most the impulse |u0| tau, so the speed
+    stays below V = |v0| + |u0| tau / m. After t1 = tau ln(max(|u0|, fc) / (0.05 fc)) the force is
+    below 0.05 fc, and friction decelerates the axis by at least 0.95 fc / m until it stops:
+    distance <= V t1 + m V^2 / (1.9 fc), time <= t1 + m V / (0.95 fc)."""
+    speed = abs(v0) + abs(u0) * tau / m
+    t1 = tau * math.log(max(abs(u0), fc) / (0.05 * fc))
+    return speed * t1 + m * speed ** 2 / (1.9 * fc), t1 + m * speed / (0.95 * fc)
+
+
+def test_a_killed_controller_leaves_the_axis_at_rest_and_a_new_one_resumes(observer, tmp_path):
+    """SIGKILL, with the default command_timeout (0.5 s) and command_decay (0.02 s): the plant
+    coasts in real time with the held command fading, and friction brings the axis to rest
+    within the bound derived from the decay and the friction. The PID-type law takes the axis
+    over again from wherever it stopped (the adaptive laws' mass estimate does not survive a
+    restart metres away from the reference at 1 kHz)."""
+    loop = start(observer, tmp_path, CONFIG / "pid.yaml", 0.0)
     restarted = None
     try:
         observer.wait_for(lambda: sim_time(observer) >= 1.0, 60, "1 s of sim time")
-        assert loop.controller.stop() == 0                 # SIGINT: a clean exit
-        # The plant goes on, one period per command_timeout (50 ms), holding the last command.
-        # How fast depends on the machine, so wait for what it promises, not for a time.
-        observer.wait_for(lambda: int(observer.diagnostics("/plant").get("missed_commands", 0)) > 40,
-                          60, "40 missed commands on /diagnostics")
+        assert loop.controller.kill() == -signal.SIGKILL
+        # the controller's last word: the state it saw and the command it sent
+        last = observer.wait_for(lambda: last_if_quiet(observer), 30, "the last controller state")
+        d = dict(zip(last.name, last.position))
+        defaults = P.defaults(P.PLANT)
+        plant = P.plant_config(defaults)
+        distance, rest_time = coast_bound(d["x_dot"], d["u"], plant.mass, plant.friction.fc,
+                                          defaults["command_decay"])
+        killed_at = sim_time(observer)
+        # coasting in real time: wait until the plant has run past the time bound
+        observer.wait_for(lambda: states_after(observer, killed_at + rest_time + 0.2), 60,
+                          f"the plant {rest_time:.1f} s of sim time past the kill")
         assert loop.plant.process.poll() is None, loop.plant.output()
-        last_command = sim_time(observer)                  # the controller's last state
-        faded = observer.wait_for(lambda: efforts_after(observer, last_command, 40), 60,
-                                  "40 periods of the plant without commands")
-        # the held command fades with command_decay (5 ms): after 40 periods exp(-8) of it is left
-        assert abs(faded[-1]) < 1e-3 * max(abs(e) for e in faded)
-        restarted = NodeProcess("controller_node", "--params-file", str(CONFIG / "case1.yaml"),
+        rest = states_after(observer, killed_at + rest_time + 0.2)[-1]
+        assert abs(rest.velocity[0]) < 1e-3, rest
+        assert abs(rest.position[0] - d["x"]) <= distance, (rest.position[0], d["x"], distance)
+        assert abs(rest.effort[0]) < 1e-3 * max(abs(d["u"]), 1.0)      # the command has faded
+        assert int(observer.diagnostics("/plant").get("missed_commands", 0)) > 1000
+        restarted = NodeProcess("controller_node", "--params-file", str(CONFIG / "pid.yaml"),
                                 log_dir=tmp_path)
         resumed_from = observer.count("controller_state")
         observer.wait_for(lambda: observer.count("controller_state") > resumed_from + 2000,
                           120, "2000 cycles of the restarted controller")
         recent = observer.received("controller_state")[-500:]
         e = np.array([m.position[list(m.name).index("e")] for m in recent])
-        assert np.sqrt(np.mean(e ** 2)) < 2e-2            # tracking again
+        assert np.sqrt(np.mean(e ** 2)) < 0.06            # tracking again (k1 = 10: 0.03 RMS)
         assert restarted.stop() == 0
     finally:
         if restarted is not None:
@@ -137,11 +161,16 @@ def test_a_killed_controller_leaves_the_plant_safe_and_a_new_one_resumes(observe
         loop.stop()
 
 
-def efforts_after(observer, t: float, count: int) -> list:
-    """The plant's applied force in its states stamped after ``t``, once there are ``count``."""
-    efforts = [m.effort[0] for m in observer.received("joint_states")
-               if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > t]
-    return efforts if len(efforts) >= count else []
+def last_if_quiet(observer):
+    """The last controller state once no new one came for a second (the controller is gone)."""
+    count = observer.count("controller_state")
+    time.sleep(1.0)
+    return observer.received("controller_state")[-1] if observer.count("controller_state") == count else None
+
+
+def states_after(observer, t: float) -> list:
+    return [m for m in observer.received("joint_states")
+            if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > t]
 
 
 def test_bad_messages_are_counted_and_ignored(observer, tmp_path):

@@ -6,8 +6,13 @@ effort the force applied over the period that ended at t_k) and the true frictio
 when the command stamped t_k arrives. Until the first command arrives it repeats state t_0 (the
 other nodes may still be starting); afterwards a command missing for ``command_timeout`` wall
 seconds is counted, warned about, and replaced by the held command, fading with
-``command_decay``. Without lockstep a wall timer advances the plant at ``rate`` with the last
-command held.
+``command_decay``, and the plant coasts: it advances one period per period of wall time (each
+period a missed command), so an axis whose controller died comes to rest in real time rather
+than one period per timeout. While coasting it offers its current state once per
+``command_timeout``, as at the start: a controller that comes up meets no backlog of states it
+cannot command (adapting on those winds its estimates up). Any valid command, also a stale one,
+ends the coasting: the plant offers its current state and lockstep resumes with the command for
+it. Without lockstep a wall timer advances the plant at ``rate`` with the last command held.
 """
 from __future__ import annotations
 
@@ -25,6 +30,7 @@ from .common import (LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, acknowledged, f
 
 FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
 MAX_WALL_STEP = 10      # periods: the longest step a late wall-clock tick takes
+MAX_COAST_STEPS = 100   # periods a coasting plant catches up in one timer callback at most
 
 # Counters that mean the loop did not run as configured.
 MISSES = ("missed_commands", "dropped_nan", "dropped_wrong_joint", "dropped_empty", "stale_commands")
@@ -40,6 +46,9 @@ class PlantNode(AxisNode):
         self.applied = 0.0           # command held over the period that ended at t_k
         self.started = False         # a first command has arrived
         self.measured = None         # (k, measured x, measured v) of the lockstep sample k
+        self.coasting_since = None   # wall time the lockstep plant began to coast, the
+        self.coasted = 0             # periods it has coasted since, and when it last
+        self.offered = None          # offered its state
         self.health = Health(self, MISSES)
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
         self.state_pub = self.create_publisher(JointState, v["topics.state"], qos)
@@ -90,6 +99,11 @@ class PlantNode(AxisNode):
         if not self.lockstep:
             self.u, self.last_command, self.started = u, time.monotonic(), True
             return
+        if self.coasting_since is not None:      # a controller is up: offer it the present
+            self.coasting_since = None
+            self.waiting_since = time.monotonic()
+            if stamp_ns(msg.header.stamp) != self.t_ns:
+                self.publish_state()
         stamp = stamp_ns(msg.header.stamp)
         if stamp != self.t_ns:
             self.health.count("stale_commands",
@@ -114,7 +128,8 @@ class PlantNode(AxisNode):
             return None
         return float(msg.effort[i])
 
-    def advance(self) -> None:
+    def advance(self, publish: bool = True) -> None:
+        """One period with the command held; then the state of the next sample, if ``publish``."""
         self.apply_parameter_changes()
         self.plant.step(self.u, self.period, self.t_ns / 1e9)
         self.applied = self.u
@@ -133,9 +148,13 @@ class PlantNode(AxisNode):
             self.exit_status = 0
             return
         self.waiting_since = time.monotonic()
-        self.publish_state()
+        if publish:
+            self.publish_state()
 
     def watch_command(self) -> None:
+        if self.coasting_since is not None:
+            self.coast()
+            return
         waited = time.monotonic() - self.waiting_since
         if waited < self.params.values["command_timeout"]:
             return
@@ -147,9 +166,30 @@ class PlantNode(AxisNode):
                 self.publish_state()
             return
         self.health.count("missed_commands", f"no command for t = {self.t_ns / 1e9:.6f} s within "
-                          f"{self.params.values['command_timeout']:g} s: holding {self.u:.4g} N")
+                          f"{self.params.values['command_timeout']:g} s: coasting in real time, "
+                          f"the held {self.u:.4g} N fading")
+        self.coasting_since, self.coasted = time.monotonic(), 0
+        self.offered = self.coasting_since
+        self.advance_without_command(publish=True)
+
+    def coast(self) -> None:
+        """The periods that wall time has run through since the coasting began, each a miss;
+        the current state offered once per command_timeout."""
+        due = int((time.monotonic() - self.coasting_since) / self.period) - self.coasted
+        for _ in range(min(due, MAX_COAST_STEPS)):
+            self.health.count("missed_commands", "no command: coasting in real time, the held "
+                              "command fading")
+            self.advance_without_command(publish=False)
+            if self.exit_status is not None:
+                return
+        if time.monotonic() - self.offered >= self.params.values["command_timeout"]:
+            self.offered = time.monotonic()
+            self.publish_state()
+
+    def advance_without_command(self, publish: bool) -> None:
+        self.coasted += 1
         self.u *= self.decay_factor()
-        self.advance()
+        self.advance(publish)
 
     def decay_factor(self) -> float:
         tau = self.params.values["command_decay"]
