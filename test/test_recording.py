@@ -1,6 +1,5 @@
 """Recording a lockstep run to MCAP and reading it with two independent readers; analysis."""
 import json
-import os
 import re
 import signal
 import time
@@ -8,10 +7,12 @@ import time
 import numpy as np
 import pytest
 import yaml
+from sensor_msgs.msg import JointState
 
+from friction_servo_ros import parameters as P
 from friction_servo_ros.commands.experiment import MATCH_BEFORE_PLANT, wait_until_matched
 from friction_servo_ros.recording.analysis import load_run
-from friction_servo_ros.recording.bag import BagCutShort, BagError, read_messages
+from friction_servo_ros.recording.bag import CHUNK_SIZE, BagCutShort, BagError, read_messages
 from ros_harness import CONFIG, NodeProcess, Observer, command, figures
 
 RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controller_state", "/clock"]
@@ -27,7 +28,8 @@ def recorded_counts(bag) -> dict:
             for t in bag_metadata(bag)["topics_with_message_count"]}
 
 
-def record(tmp_path, duration, params="case3.yaml", kill_recorder=False, recorder_file_limit=0):
+def record(tmp_path, duration, params="case3.yaml", kill_recorder=None, recorder_file_limit=0):
+    """One recorded run. ``kill_recorder(recorder)``, if given, runs once the plant has started."""
     bag = tmp_path / "bag"
     common = ["--params-file", str(CONFIG / params)]
     recorder = NodeProcess("recorder_node", "-p", f"output:={bag}", log_dir=tmp_path,
@@ -40,9 +42,7 @@ def record(tmp_path, duration, params="case3.yaml", kill_recorder=False, recorde
                         log_dir=tmp_path)
     try:
         if kill_recorder:
-            time.sleep(kill_recorder)
-            os.killpg(recorder.process.pid, signal.SIGKILL)
-            recorder.process.wait()
+            kill_recorder(recorder)
         assert plant.wait(timeout=600) == 0, plant.output()
     finally:
         codes = [p.stop() for p in (plant, controller, trajectory, recorder)]
@@ -87,16 +87,40 @@ def test_a_minute_at_1khz_loses_nothing(tmp_path):
     assert counts["/joint_states"] == counts["/friction"] >= 60001
 
 
-def test_a_killed_recorder_leaves_a_readable_file(tmp_path):
-    bag, codes, _, _ = record(tmp_path, 3.0, kill_recorder=5.5)
+def test_a_recorder_killed_inside_the_run_leaves_everything_it_flushed_readable(tmp_path):
+    """SIGKILL two flush periods after the run reached 2 s of its 10: the file must hold the run
+    from its start without a gap, up to at least what was recorded before those flushes, less
+    the chunk still being filled (the writer keeps it in memory until it is full)."""
+    duration, flush = 10.0, P.defaults(P.RECORDER)["flush_period"]
+    seen = {}
+    with Observer() as observer:
+        observer.record(JointState, "joint_states")
+
+        def kill(recorder):
+            observer.wait_for(lambda: observer.count("joint_states") >= 2000, 60, "2 s of the run")
+            seen["before_flushes"] = stamp_s(observer.received("joint_states")[-1])
+            time.sleep(2 * flush + 0.5)
+            seen["at_kill"] = stamp_s(observer.received("joint_states")[-1])
+            assert recorder.kill() == -signal.SIGKILL
+        bag, codes, _, _ = record(tmp_path, duration, kill_recorder=kill)
+    assert codes[:3] == [0, 0, 0]                       # the loop runs on without its recorder
+    assert seen["at_kill"] < duration - 1.0, seen       # well inside the run
     assert not (bag / "metadata.yaml").exists()
     with pytest.warns(BagCutShort, match="cut short"):
         messages = list(read_messages(bag))
-    assert len(messages) > 1000                # everything up to the last flushed chunk
+    states = [stamp_s(m) for topic, _, m in messages if topic == "/joint_states"]
+    period = 1.0 / P.defaults(P.PLANT)["rate"]
+    np.testing.assert_allclose(states, np.arange(len(states)) * period, atol=1e-9)   # no gap
+    bytes_per_sim_s = (bag / "bag_0.mcap").stat().st_size / states[-1]
+    assert states[-1] >= seen["before_flushes"] - CHUNK_SIZE / bytes_per_sim_s, (states[-1], seen)
     done = command("analyze", bag)
     assert done.returncode == 0 and "was not closed by its recorder" in done.stderr
     assert "is cut short" in done.stderr
-    assert {topic for topic, _, _ in messages} >= {"/joint_states", "/command"}
+    assert {topic for topic, _, _ in messages} >= {"/joint_states", "/command", "/controller_state"}
+
+
+def stamp_s(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
 def test_a_full_disk_ends_the_recorder_with_the_reason_and_keeps_what_was_written(tmp_path):
@@ -155,7 +179,6 @@ def test_replay_republishes_with_recorded_timing_and_drives_a_live_controller(tm
     out = tmp_path / "recorded"
     done = command("experiment", "--params-file", "case2.yaml", "--duration", "1.0", "--output", out)
     assert done.returncode == 0, done.stderr
-    from sensor_msgs.msg import JointState
     nodes = []
     with Observer() as observer:
         observer.record(JointState, "controller_state")
