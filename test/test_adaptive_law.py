@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from friction_servo_ros.core.controller import OUTPUTS, AdaptiveController, ControllerConfig
+from friction_servo_ros.core.controller import OUTPUTS, AdaptiveController, ControllerConfig, carry_over
 from friction_servo_ros.core.regressors import Regressor
 
 T = 1e-3
@@ -65,3 +65,48 @@ def test_bad_gains_are_refused_with_the_rule():
         ControllerConfig(robust="smc")
     with pytest.raises(ValueError, match="gamma has 3 entries.*has 5"):
         AdaptiveController(ControllerConfig(gamma=[1.0, 2.0, 3.0]), Regressor.named("case4"))
+
+
+def adapted(regressor: Regressor, seed: int = 0) -> AdaptiveController:
+    """A law whose estimates and integral have values no rule would make up."""
+    law = AdaptiveController(ControllerConfig(gamma=1.0), regressor)
+    law.theta[:] = np.random.default_rng(seed).uniform(1.0, 2.0, law.theta.shape)
+    law.integral[:] = 0.37
+    return law
+
+
+THETA0 = -5.0       # what a term that is not kept starts from: far from every adapted value
+
+
+def switched(old: AdaptiveController, regressor: Regressor) -> AdaptiveController:
+    new = AdaptiveController(ControllerConfig(gamma=1.0, theta0=THETA0), regressor)
+    carry_over(old, new)
+    return new
+
+
+def test_a_switch_keeps_the_mass_the_integral_and_each_basis_term_by_name():
+    old = adapted(Regressor(terms=("coulomb", "viscous")))
+    new = switched(old, Regressor(terms=("drag", "viscous", "coulomb")))    # reordered, plus one
+    value = dict(zip(old.labels, old.theta[0]))
+    assert new.labels == ("m", "drag", "viscous", "coulomb")
+    np.testing.assert_array_equal(new.theta[0], [value["m"], THETA0, value["viscous"], value["coulomb"]])
+    np.testing.assert_array_equal(new.integral, old.integral)
+
+
+def test_rbf_weights_are_kept_for_the_same_network_only():
+    grid = Regressor.rbf_grid(3, 4, (-0.5, 0.5), (-3.0, 3.0))
+    old = adapted(grid)
+    same = switched(old, Regressor.rbf_grid(3, 4, (-0.5, 0.5), (-3.0, 3.0)))
+    np.testing.assert_array_equal(same.theta, old.theta)
+    for other in (Regressor.rbf_grid(3, 4, (-0.5, 0.5), (-3.0, 3.0), width_sq=5.0),     # width
+                  Regressor.rbf_grid(3, 4, (-0.6, 0.5), (-3.0, 3.0)),                    # centres
+                  Regressor.rbf_grid(4, 3, (-0.5, 0.5), (-3.0, 3.0))):                   # grid
+        new = switched(old, other)
+        assert new.theta[0, 0] == old.theta[0, 0]                                       # m^ still
+        np.testing.assert_array_equal(new.theta[0, 1:], THETA0)
+
+
+def test_basis_terms_survive_beside_a_changed_network():
+    old = adapted(Regressor(terms=("coulomb",), centres=[(0.0, 0.0), (0.1, 1.0)]))
+    new = switched(old, Regressor(terms=("coulomb",), centres=[(0.0, 0.0)]))
+    np.testing.assert_array_equal(new.theta[0], [old.theta[0, 0], old.theta[0, 1], THETA0])

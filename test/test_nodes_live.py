@@ -82,10 +82,14 @@ def test_describe_parameters_gives_descriptions_ranges_and_read_only(observer, t
 
 
 def test_switching_the_regressor_live_keeps_the_surviving_estimates(observer, tmp_path):
-    loop = start(observer, tmp_path, CONFIG / "case1.yaml", 3.0)
+    """case2 [coulomb, viscous] to [drag, viscous, coulomb]: the terms change places, so a rule
+    that kept estimates by position would give drag the Coulomb estimate. The first cycle after
+    the switch must be, to rounding, the kept estimates plus one update of the law by hand."""
+    loop = start(observer, tmp_path, CONFIG / "case2.yaml", 3.0)
     try:
         observer.wait_for(lambda: sim_time(observer) >= 1.0, 60, "1 s of sim time")
-        result = observer.set_parameters("controller", regressor="case3", k1=80.0, gamma=[10.0])
+        result = observer.set_parameters("controller", regressor="custom",
+                                         terms=["drag", "viscous", "coulomb"])
         assert all(r.successful for r in result)
         observer.wait_for(lambda: any("theta.drag" in m.name for m in
                                       observer.received("controller_state")), 60, "the switch")
@@ -96,14 +100,17 @@ def test_switching_the_regressor_live_keeps_the_surviving_estimates(observer, tm
         loop.stop()
     states = observer.received("controller_state")
     first_new = next(i for i, m in enumerate(states) if "theta.drag" in m.name)
-    old, new = states[first_new - 1], states[first_new]
-    value = lambda m, label: m.position[list(m.name).index(label)]   # noqa: E731
-    # m^ and the Coulomb estimate carry over (then move by one update); the new terms start at 0
-    for label in ("theta.m", "theta.coulomb"):
-        assert value(new, label) == pytest.approx(value(old, label), abs=0.05)
-    assert abs(value(new, "theta.drag")) < 0.05
-    assert value(old, "theta.m") > 0.2
-    assert any(abs(value(m, "theta.m")) < 0.05 for m in states[first_new:])    # the reset
+    old, new = (dict(zip(m.name, m.position)) for m in states[first_new - 1:first_new + 1])
+    assert min(abs(old["theta.m"]), abs(old["theta.coulomb"]), abs(old["theta.viscous"])) > 0.05
+    v, gamma, period = new["x_dot"], 0.1, 1e-3            # case2: Gamma = 0.1, 1 kHz
+    phi = {"m": new["xr_ddot"], "drag": abs(v) * v, "viscous": v, "coulomb": np.sign(v)}
+    kept = {"m": old["theta.m"], "drag": 0.0, "viscous": old["theta.viscous"],
+            "coulomb": old["theta.coulomb"]}
+    for label, before in kept.items():
+        assert new[f"theta.{label}"] == pytest.approx(before + period * gamma * phi[label] * new["r"],
+                                                      rel=1e-12, abs=1e-15), label
+    after_reset = [dict(zip(m.name, m.position)) for m in states[first_new:]]
+    assert any(abs(s["theta.m"]) < 1e-3 and abs(s["theta.coulomb"]) < 1e-3 for s in after_reset)
 
 
 def coast_bound(v0: float, u0: float, m: float, fc: float, tau: float) -> tuple[float, float]:

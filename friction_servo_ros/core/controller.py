@@ -148,3 +148,16 @@ class AdaptiveController:
                 self.integral[b], s.codes, s.centres, s.width_sq, s.zero_velocity_band, self._phi,
                 out[b])
         return out
+
+
+def carry_over(old: AdaptiveController, new: AdaptiveController) -> None:
+    """What a live change of the law keeps from ``old`` in ``new``: the integral of r, m^, the
+    estimate of each basis term present before and after (by name, wherever it stands), and the
+    RBF weights only when the network is the same (centres and width). Everything else starts
+    from theta^(0)."""
+    new.integral = old.integral.copy()
+    same_network = (np.array_equal(old.regressor.centres, new.regressor.centres)
+                    and old.regressor.width_sq == new.regressor.width_sq)
+    for j, label in enumerate(new.labels):
+        if label in old.labels and (not label.startswith("rbf") or same_network):
+            new.theta[:, j] = old.theta[:, old.labels.index(label)]

@@ -27,7 +27,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import parameters as P
-from ..core.controller import OUTPUTS, U, AdaptiveController
+from ..core.controller import OUTPUTS, U, AdaptiveController, carry_over
 from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, finite, run, stamp_ns,
                      time_msg)
 
@@ -151,14 +151,9 @@ class ControllerNode(AxisNode):
         if taken is None:
             return
         changed, _, (config, regressor) = taken
-        old = self.law
-        self.use(AdaptiveController(config, regressor))
-        self.law.integral = old.integral.copy()
-        same_network = (np.array_equal(old.regressor.centres, regressor.centres)
-                        and old.regressor.width_sq == regressor.width_sq)
-        for j, label in enumerate(self.law.labels):
-            if label in old.labels and (not label.startswith("rbf") or same_network):
-                self.law.theta[0, j] = old.theta[0, old.labels.index(label)]
+        law = AdaptiveController(config, regressor)
+        carry_over(self.law, law)
+        self.use(law)
         self.get_logger().info(f"applied: {', '.join(sorted(changed))}")
 
 
