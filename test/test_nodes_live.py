@@ -244,7 +244,7 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
     (["-p", "k1:=-3.0"], "k1 out of range Min: 0.0, Max: inf, value: -3.0"),
     (["-p", "k1:=fast"], "k1' to 'fast' of type 'STRING', expecting type 'DOUBLE'"),
     (["-p", "k1:=true"], "k1' to 'True' of type 'BOOL', expecting type 'DOUBLE'"),
-    (["-p", "gamma:=[1.0, true]"], "gamma"),
+    (["-p", "gamma:=[1.0, true]"], "Couldn't parse parameter override rule: '-p gamma:=[1.0, true]'"),
     (["-p", "regressor:=magic"], "regressor = 'magic' is not one of pid, case1"),
     (["-p", "regressor:=case4", "-p", "gamma:=[1.0, 2.0]"], "gamma has 2 entries"),
     (["-p", "executor:=multi"], "executor = 'multi' is not one of events, single"),

@@ -146,6 +146,8 @@ def test_analysis_of_bad_files_gives_clear_errors(tmp_path):
         list(read_messages(tmp_path / "missing"))
     done = command("analyze", not_mcap)
     assert done.returncode == 2 and "not an MCAP file" in done.stderr
+    missing = command("analyze", tmp_path / "missing")
+    assert missing.returncode == 2 and f"no bag at {tmp_path / 'missing'}" in missing.stderr
 
 
 def test_an_unwritable_output_is_a_clear_error(tmp_path):
