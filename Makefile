@@ -10,7 +10,7 @@ BIN := $(VENV)/bin
 SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
 	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' \) 2>/dev/null)
 
-.PHONY: venv run test colcon bench bench-ros clean
+.PHONY: venv run test colcon mutants bench bench-ros clean
 
 venv: $(VENV)/.installed
 
@@ -44,6 +44,10 @@ $(COLCON_VENV)/.installed: requirements.txt .ci/colcon-requirements.txt
 
 colcon: $(COLCON_VENV)/.installed
 	bash .ci/colcon-check
+
+# Small bugs planted one at a time in a scratch copy of the package; the ROS-free tests must catch each.
+mutants: venv
+	$(BIN)/python test/mutants.py
 
 bench: venv
 	$(BIN)/python test/benchmark_core.py

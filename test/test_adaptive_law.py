@@ -52,8 +52,9 @@ def test_sigma_modification_pulls_the_estimate_to_zero_without_error():
 
 def test_output_limit_and_batch_entries_are_independent():
     config = ControllerConfig(k1=np.array([10.0, 1000.0]), u_max=50.0)
-    out = AdaptiveController(config, Regressor.named("pid"), batch=2).update(0.0, 0.0, 0.1, 0.0, 0.0, T)
-    np.testing.assert_allclose(out[:, col("u")], [10.0 * 5.0, 50.0])
+    law = AdaptiveController(config, Regressor.named("pid"), batch=2)
+    np.testing.assert_allclose(law.update(0.0, 0.0, 0.1, 0.0, 0.0, T)[:, col("u")], [10.0 * 5.0, 50.0])
+    np.testing.assert_allclose(law.update(0.0, 0.0, -0.1, 0.0, 0.0, T)[:, col("u")], [-10.0 * 5.0, -50.0])
 
 
 def test_bad_gains_are_refused_with_the_rule():

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from friction_servo_ros.core.closed_loop import simulate
-from friction_servo_ros.core.controller import ControllerConfig
+from friction_servo_ros.core.controller import OUTPUTS, AdaptiveController, ControllerConfig
 from friction_servo_ros.core.disturbance import Disturbance, MeasurementNoise
 from friction_servo_ros.core.metrics import run_metrics
-from friction_servo_ros.core.plant import PlantConfig
+from friction_servo_ros.core.plant import PlantConfig, ServoPlant
 from friction_servo_ros.core.regressors import Regressor
 from friction_servo_ros.core.sweep import sweep
 from friction_servo_ros.core.trajectory import Sinusoid
@@ -82,3 +82,26 @@ def test_the_kernels_give_the_same_numbers_as_plain_python():
                                          ).stdout) for flag in ("0", "1")]
     np.testing.assert_allclose(results[0][0], results[1][0], rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(results[0][1], results[1][1], rtol=1e-12)
+
+
+def test_the_nodes_path_one_sample_at_a_time_is_the_offline_loop():
+    """What the lockstep nodes do, without ROS: the law object updated once per sample
+    (AdaptiveController.update, keeping its integral and estimates between calls), the plant
+    measured once per sample and stepped from t_k = k T. Every feature on, bit for bit."""
+    plant_config = PlantConfig(disturbance=Disturbance(constant=0.2, amplitude=0.4, frequency=3.0),
+                               noise=MeasurementNoise(position_std=1e-5, velocity_std=1e-3, seed=5))
+    control = ControllerConfig(k1=80.0, gamma=10.0, ki=100.0, k2=1.0, sigma=0.2, u_max=500.0)
+    reference, duration, period_ns = Sinusoid(), 1.0, 1_000_000
+    offline = simulate(plant_config, control, S3, reference, duration)
+    law, plant = AdaptiveController(control, S3), ServoPlant(plant_config)
+    u, theta = [], []
+    for k in range(offline.t.size):
+        t = k * period_ns / 1e9
+        x, v = plant.measure()
+        out = law.update(x, v, *reference(t), period_ns / 1e9)[0]
+        plant.step(out[OUTPUTS.index("u")], period_ns / 1e9, t)
+        u.append(out[OUTPUTS.index("u")])
+        theta.append(law.theta[0].copy())
+    np.testing.assert_array_equal(u, offline.u[:, 0])
+    np.testing.assert_array_equal(theta, offline.theta[:, 0])
+    assert np.any(offline.u_integral != 0) and np.any(np.abs(offline.u) == 500.0)

@@ -10,6 +10,7 @@ import pytest
 
 from friction_servo_ros import parameters as P
 from friction_servo_ros.core.closed_loop import simulate
+from friction_servo_ros.resources import config_file
 from friction_servo_ros.study import load_study
 from oracle import oracle_run
 
@@ -100,8 +101,7 @@ FEATURE_DURATION = 5.0      # as section 4: the last second is past the adaptati
 
 def feature_file_values(feature: str) -> dict:
     """The base case's parameter file with the feature's values over it, per node."""
-    from ros_harness import CONFIG
-    values = P.load_params_file(CONFIG / FEATURE_BASE)
+    values = P.load_params_file(config_file(FEATURE_BASE))
     return {n: {**values.get(n, {}), **FEATURES[feature].get(n, {})} for n in NODES}
 
 

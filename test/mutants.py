@@ -1,0 +1,171 @@
+"""Plant small bugs in a scratch copy of the package, one at a time, and run the ROS-free tests.
+
+    .venv/bin/python test/mutants.py [--jobs 2] [--only NAME ...]        (or: make mutants)
+
+Each mutant below is one deliberate slip of the kind a person makes (a sign, a dropped term, an
+index, a parameter ignored), written as exact text replacements: a replacement that no longer
+matches exactly once fails the run, so the list cannot go stale unnoticed. The copy gets its
+own numba cache, so every mutant is compiled afresh. Prints, per mutant, the first test that
+caught it or SURVIVED; exits 1 if any survived (or the unmutated copy fails).
+
+Why a fixed list and not mutmut: mutmut 3 turns every function into a trampoline that picks a
+mutant at run time, which numba cannot compile, so the kernels would have to run with the JIT
+off. There the ROS-free suite took 47 s here (23 s compiled, compilation included), and nearly
+every test runs the shared kernels, so each of the several hundred mutants mutmut would make of
+core/ costs most of that: hours for a run. mutmut was not run here for that reason.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ROS_FREE_TESTS = ["test_adaptive_law.py", "test_closed_loop.py", "test_friction_models.py",
+                  "test_plant_physics.py", "test_plant_inputs.py", "test_regressors.py",
+                  "test_trajectories.py", "test_parameters.py", "test_oracle_agreement.py"]
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    file: str                             # under friction_servo_ros/
+    replacements: tuple[tuple[str, str], ...]
+    what: str
+
+
+MUTANTS = [
+    Mutant("disturbance-sign", "core/plant.py", (("force = u - disturbance[i]", "force = u + disturbance[i]"),),
+           "d enters as m x'' = u + d instead of u - d"),
+    Mutant("disturbance-at-substep-start", "core/plant.py",
+           (("np.arange(1, n + 1) * (period / n)", "np.arange(0, n) * (period / n)"),),
+           "d sampled where each sub-step starts, not where backward Euler evaluates it"),
+    Mutant("noise-channels-swapped", "core/closed_loop.py",
+           (("xm = x + noise[k, b, 0]", "xm = x + noise[k, b, 1]"), ("vm = v + noise[k, b, 1]", "vm = v + noise[k, b, 0]")),
+           "position noise on the velocity and the other way round"),
+    Mutant("run-friction-unwritten", "core/closed_loop.py",
+           (("x_out[b, k], v_out[b, k], friction_out[b, k] = xm, vm, friction", "x_out[b, k], v_out[b, k] = xm, vm"),),
+           "Run.friction never written"),
+    Mutant("sweep-start-ignored", "core/trajectory.py",
+           (("position = self.start + before[k]", "position = before[k]"),), "the sweep's start ignored"),
+    Mutant("sinusoid-offset-ignored", "core/trajectory.py",
+           (("return (self.offset + self.amplitude * s,", "return (self.amplitude * s,"),), "the sinusoid's offset ignored"),
+    Mutant("quintic-start-ignored", "core/trajectory.py",
+           (("position = self.start + span * s ** 3", "position = span * s ** 3"),), "the quintic's start ignored"),
+    Mutant("integral-dropped-between-calls", "core/controller.py",
+           (("self.integral[b] = law_step(", "law_step("),),
+           "AdaptiveController.update (the nodes' path) forgets the integral of r"),
+    Mutant("integral-not-accumulated", "core/controller.py",
+           (("integral += period * r", "integral = period * r"),), "ki sees only the last sample of r"),
+    Mutant("viscous-sign", "core/plant.py",
+           (("- force + sigma0 * z1 + sigma1 * (z1 - z) * inv_h + fv * v1",
+             "- force + sigma0 * z1 + sigma1 * (z1 - z) * inv_h - fv * v1"),), "LuGre's viscous term with the wrong sign"),
+    Mutant("sigma1-dropped", "core/plant.py",
+           (("residual = m * (v1 - v) * inv_h - force + sigma0 * z1 + sigma1 * (z1 - z) * inv_h",
+             "residual = m * (v1 - v) * inv_h - force + sigma0 * z1"),), "LuGre's bristle damping lost"),
+    Mutant("mass-5-percent", "core/plant.py",
+           (("self.kernel_parameters = (model_code(config.friction_model), config.mass,",
+             "self.kernel_parameters = (model_code(config.friction_model), 1.05 * config.mass,"),),
+           "the plant moves 5 % more mass than configured"),
+    Mutant("substeps-ignore-max-substep", "core/plant.py",
+           (("return max(1, math.ceil(period / self.max_substep - 1e-9))", "return 10"),),
+           "max_substep not respected"),
+    Mutant("plant-clock-drifts", "core/plant.py",
+           (("        if t is not None:\n            self.t = t\n", ""),),
+           "the plant steps from the sum of its periods, not from the t_k it is given"),
+    Mutant("stribeck-exponent", "core/friction.py",
+           (("math.exp(-(speed / c[VS]) ** beta)", "math.exp(-(speed / c[VS]) ** (beta + 1.0))"),),
+           "the static models' Stribeck exponent off by one"),
+    Mutant("theta-one-sample-late", "core/controller.py",
+           (("    for j in range(theta.size):\n        theta[j] +=", "    late = theta.copy()\n    for j in range(theta.size):\n        theta[j] +="),
+            ("u_friction += phi[j] * theta[j]", "u_friction += phi[j] * late[j]"),
+            ("theta[0] * xr_ddot, u_friction", "late[0] * xr_ddot, u_friction")),
+           "u from the previous sample's estimate"),
+    Mutant("wrong-r", "core/controller.py", (("r = e_dot + lam * e", "r = e_dot - lam * e"),), "r = e' - lambda e"),
+    Mutant("rbf-width", "core/regressors.py",
+           (("/ width_sq)", "/ (2.0 * width_sq))"),), "RBF nodes twice as wide as sigma^2 says"),
+    Mutant("sigma-modification-flipped", "core/controller.py",
+           (("- sigma * theta[j])", "+ sigma * theta[j])"),), "sigma-modification pushes theta^ away from 0"),
+    Mutant("robust-term", "core/controller.py",
+           (("k2 * math.tanh(r / eps_r)", "k2 * math.tanh(r * eps_r)"),), "the tanh boundary layer inverted"),
+    Mutant("output-limit-one-sided", "core/controller.py",
+           (("u = min(u_max, max(-u_max, u))", "u = min(u_max, u)"),), "u_max limits only positive forces"),
+]
+
+
+def prepare(folder: Path, mutant: Mutant | None) -> None:
+    """A copy of the package and its config/ in ``folder``, with ``mutant`` applied."""
+    shutil.copytree(ROOT / "friction_servo_ros", folder / "friction_servo_ros",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "config", folder / "config")
+    if mutant is None:
+        return
+    path = folder / "friction_servo_ros" / mutant.file
+    text = path.read_text()
+    for old, new in mutant.replacements:
+        if text.count(old) != 1:
+            raise RuntimeError(f"mutant {mutant.name}: {old!r} occurs {text.count(old)} times in "
+                               f"{mutant.file}, not once: update the mutant")
+        text = text.replace(old, new)
+    path.write_text(text)
+
+
+def run(mutant: Mutant | None, scratch: Path) -> tuple[str, float]:
+    """('caught by <test>' | 'SURVIVED' | 'ERROR ...', seconds)."""
+    folder = scratch / (mutant.name if mutant else "unmutated")
+    try:
+        prepare(folder, mutant)
+    except RuntimeError as error:
+        return f"ERROR: {error}", 0.0
+    # The copy first on the path (pytest runs from it); the repository's test helpers after it.
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(folder), str(ROOT / "test")]),
+           "NUMBA_CACHE_DIR": str(folder / "numba-cache")}
+    env.pop("NUMBA_DISABLE_JIT", None)
+    started = time.monotonic()
+    done = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+                           *(str(ROOT / "test" / t) for t in ROS_FREE_TESTS)],
+                          cwd=folder, env=env, capture_output=True, text=True, timeout=1800)
+    seconds = time.monotonic() - started
+    if done.returncode == 0:
+        return "SURVIVED", seconds
+    failed = re.search(r"^FAILED (\S+)", done.stdout, re.MULTILINE)
+    if done.returncode == 1 and failed:
+        return f"caught by {failed.group(1).split('::', 1)[-1]}", seconds
+    return f"ERROR (pytest exit {done.returncode}): {done.stdout[-400:]}{done.stderr[-400:]}", seconds
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="mutants run at once")
+    parser.add_argument("--only", nargs="+", metavar="NAME", help="run only these mutants")
+    args = parser.parse_args(argv)
+    chosen = [m for m in MUTANTS if not args.only or m.name in args.only]
+    unknown = set(args.only or ()) - {m.name for m in MUTANTS}
+    if unknown:
+        parser.error(f"unknown mutants {sorted(unknown)}")
+    with tempfile.TemporaryDirectory(prefix="mutants-") as scratch:
+        baseline, seconds = run(None, Path(scratch))
+        print(f"unmutated copy: {'passes' if baseline == 'SURVIVED' else baseline} ({seconds:.0f} s)", flush=True)
+        if baseline != "SURVIVED":
+            return 1
+        with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+            results = list(pool.map(lambda m: (m, *run(m, Path(scratch))), chosen))
+    width = max(len(m.name) for m in chosen)
+    for mutant, verdict, seconds in results:
+        print(f"{mutant.name:<{width}}  {verdict:<75} {seconds:5.0f} s  ({mutant.what})")
+    survived = [m.name for m, verdict, _ in results if not verdict.startswith("caught")]
+    print(f"{len(results) - len(survived)} caught, {len(survived)} not caught"
+          + (f": {', '.join(survived)}" if survived else ""))
+    return 1 if survived else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
