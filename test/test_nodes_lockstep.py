@@ -90,9 +90,15 @@ def test_two_runs_of_one_configuration_are_identical_with_either_executor(observ
         np.testing.assert_array_equal(first[key][:500], second[key][:500])
 
 
-# Every feature the oracle checks on the core, and measurement noise (which it cannot take).
+# Every feature the oracle checks on the core, and what it cannot take: measurement noise and
+# the constant-velocity sweep.
+# A start the axis (at x = 0) is near: case 3's sampled mass adaptation does not survive a large
+# initial error.
+SWEEP = {"profile": "sweep", "sweep.velocities": [0.05, -0.1], "sweep.segment": 2.0,
+         "sweep.ramp": 0.5, "sweep.start": 0.002}
 NODE_FEATURES = {**FEATURES, "noise": {"plant": {"noise.position_std": 1e-5, "noise.velocity_std": 1e-3,
-                                                 "noise.seed": 7}}}
+                                                 "noise.seed": 7}},
+                 "sweep": {"trajectory": SWEEP}}
 
 
 def write_params_file(path, values: dict):
@@ -112,17 +118,23 @@ def write_params_file(path, values: dict):
 
 @pytest.mark.parametrize("feature", NODE_FEATURES)
 def test_each_feature_through_the_nodes_equals_the_offline_core(feature, observer, tmp_path):
-    values = {n: {**feature_file_values("ki" if feature == "noise" else feature).get(n, {}),
-                  **NODE_FEATURES[feature].get(n, {})} for n in ("plant", "controller", "trajectory")}
-    if feature == "noise":
-        values["controller"]["ki"] = 0.0
+    base = feature_file_values("ki")
+    base["controller"]["ki"] = 0.0
+    values = {n: {**base.get(n, {}), **NODE_FEATURES[feature].get(n, {})}
+              for n in ("plant", "controller", "trajectory")}
     params = write_params_file(tmp_path / f"{feature}.yaml", values)
     ros, _ = run_loop(observer, tmp_path, params, FEATURE_DURATION)
     core = offline(params, FEATURE_DURATION)
     assert_equals_core(ros, core)
+    steps = core.t.size
+    if feature == "sweep":       # the oracle has no sweep: its levels and start by hand
+        t = core.t
+        assert ros["xd"][0] == SWEEP["sweep.start"]
+        for level, at in zip(SWEEP["sweep.velocities"], (1.5, 3.5)):
+            assert ros["xd_dot"][np.searchsorted(t, at)] == pytest.approx(level, rel=1e-12)
+        return
     # the reference the nodes followed is the profile's, by the oracle's own formula
     xd = reference(full_values(values)["trajectory"])
-    steps = core.t.size
     by_hand = np.array([xd(t) for t in core.t])
     for i, label in enumerate(("xd", "xd_dot", "xd_ddot")):
         # the two ways of writing the polynomials cancel differently near the move's ends

@@ -92,6 +92,11 @@ FEATURES = {
     "u_max": {"controller": {"u_max": 400.0}},       # clips the start's 1026 N
     "disturbance": {"plant": {"disturbance.constant": 0.3, "disturbance.amplitude": 0.5,
                               "disturbance.frequency": 2.0}},
+    # starting near x = 0: case 3's sampled mass adaptation does not survive a large initial error
+    "sinusoid": {"trajectory": {"sinusoid.amplitude": 0.3, "sinusoid.frequency": 0.8,
+                                "sinusoid.offset": 0.06, "sinusoid.phase": -0.2}},
+    # finer than the default: a coarser sub-step's own error would not shrink with the rate
+    "max_substep": {"plant": {"max_substep": 5e-5}},
     # moving in the last second, so that its error there is not all but zero
     "quintic": {"trajectory": {"profile": "quintic", "quintic.start": -0.1, "quintic.end": 0.3,
                                "quintic.t0": 3.7, "quintic.duration": 1.2}},

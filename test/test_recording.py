@@ -28,8 +28,11 @@ def recorded_counts(bag) -> dict:
             for t in bag_metadata(bag)["topics_with_message_count"]}
 
 
-def record(tmp_path, duration, params="case3.yaml", kill_recorder=None, recorder_file_limit=0):
-    """One recorded run. ``kill_recorder(recorder)``, if given, runs once the plant has started."""
+def record(tmp_path, duration, params="case3.yaml", kill_recorder=None, recorder_file_limit=0,
+           observers=0):
+    """One recorded run. ``kill_recorder(recorder)``, if given, runs once the plant has started.
+    ``observers``: test subscribers of the state topic besides the controller and the recorder
+    (the plant waits for all of them, or it might start before the recorder subscribed)."""
     bag = tmp_path / "bag"
     common = ["--params-file", str(CONFIG / params)]
     recorder = NodeProcess("recorder_node", "-p", f"output:={bag}", log_dir=tmp_path,
@@ -38,7 +41,7 @@ def record(tmp_path, duration, params="case3.yaml", kill_recorder=None, recorder
     trajectory = NodeProcess("trajectory_node", *common, log_dir=tmp_path)
     wait_until_matched(recorder, MATCH_BEFORE_PLANT)
     plant = NodeProcess("plant_node", *common, "-p", f"duration:={duration}",
-                        "-p", "wait_for_subscribers:=2", "-p", "wait_for_clock_subscribers:=2",
+                        "-p", f"wait_for_subscribers:={2 + observers}", "-p", "wait_for_clock_subscribers:=2",
                         log_dir=tmp_path)
     try:
         if kill_recorder:
@@ -102,7 +105,7 @@ def test_a_recorder_killed_inside_the_run_leaves_everything_it_flushed_readable(
             time.sleep(2 * flush + 0.5)
             seen["at_kill"] = stamp_s(observer.received("joint_states")[-1])
             assert recorder.kill() == -signal.SIGKILL
-        bag, codes, _, _ = record(tmp_path, duration, kill_recorder=kill)
+        bag, codes, _, _ = record(tmp_path, duration, kill_recorder=kill, observers=1)
     assert codes[:3] == [0, 0, 0]                       # the loop runs on without its recorder
     assert seen["at_kill"] < duration - 1.0, seen       # well inside the run
     assert not (bag / "metadata.yaml").exists()

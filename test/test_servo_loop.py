@@ -28,6 +28,10 @@ def test_a_composed_run_records_every_message_and_equals_the_offline_core(params
     core = offline(CONFIG / params, duration)
     assert int(plant["cycles"]) == core.t.size
     assert_equals_core(ros, core)
+    # the true friction the plant published at t_k is the core's Run.friction, bit for bit
+    friction = [m.effort[0] for _, _, m in read_messages(bag, ["/friction"])]
+    np.testing.assert_array_equal(friction[:core.t.size], core.friction[:, 0])
+    assert np.any(core.friction != 0)
 
 
 def test_a_recorder_in_another_process_gets_the_whole_composed_run(tmp_path):
