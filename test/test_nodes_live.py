@@ -296,3 +296,39 @@ def test_an_integer_duration_ends_the_run_after_that_many_seconds(tmp_path):
     finally:
         loop.stop()
     assert figures(loop.plant.output(), "plant")["cycles"] == "1000"
+
+
+def test_a_state_offered_again_gets_the_same_command_again(observer, tmp_path):
+    """The plant offers t_0 again until a command for it arrives; a command the controller sent
+    before the plant's subscription had matched it is lost. The controller must then send that
+    command again, or both wait for ever (seen once in colcon test). This test plays the plant."""
+    from builtin_interfaces.msg import Duration
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    observer.record(JointState, "command")
+    controller = NodeProcess("controller_node", "--params-file", str(CONFIG / "case1.yaml"),
+                             log_dir=tmp_path)
+    try:
+        reference = observer.node.create_publisher(
+            JointTrajectory, "reference", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                                     durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        state = observer.node.create_publisher(JointState, "joint_states", 10)
+        observer.wait_for(lambda: reference.get_subscription_count() and state.get_subscription_count(),
+                          30, "the controller's subscriptions")
+        point = JointTrajectoryPoint(positions=[0.1], velocities=[0.0], accelerations=[0.0],
+                                     time_from_start=Duration())
+        reference.publish(JointTrajectory(joint_names=["axis"], points=[point]))
+        offer = JointState(name=["axis"], position=[0.0], velocity=[0.0], effort=[0.0])
+
+        def answered_twice():
+            state.publish(offer)                     # stamp 0, as the plant offers t_0
+            time.sleep(0.05)
+            return observer.count("command") >= 2
+        observer.wait_for(answered_twice, 30, "two answers to the offers of t_0")
+    finally:
+        assert controller.stop() == 0
+    commands = observer.received("command")
+    assert all(m.header.stamp.sec == m.header.stamp.nanosec == 0 for m in commands)
+    assert len({m.effort[0] for m in commands}) == 1 and commands[0].effort[0] != 0.0
+    figures_ = figures(controller.output(), "controller")
+    assert figures_["cycles"] == "1" and int(figures_["repeated_commands"]) >= 1

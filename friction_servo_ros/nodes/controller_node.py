@@ -43,6 +43,7 @@ class ControllerNode(AxisNode):
         self.states: dict[int, tuple[float, float]] = {}
         self.references: dict[int, tuple[float, float, float]] = {}
         self.last_cycle = -1
+        self.last_command = None        # the command sent for last_cycle
         self.reset_requested = False
         self.health = Health(self, DROPS)
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
@@ -66,7 +67,14 @@ class ControllerNode(AxisNode):
         if not finite([x, v]):
             return self.health.count("dropped_nan", "state with NaN or Inf dropped")
         stamp = stamp_ns(msg.header.stamp)
-        if self.lockstep:
+        if self.lockstep and stamp == self.last_cycle:
+            # The plant offers a state again when the command for it did not arrive (one sent
+            # before the plant's subscription had matched this publisher is lost): the same
+            # command again; the law does not run twice for one sample.
+            self.health.count("repeated_commands", f"state for t = {stamp / 1e9:.6f} s offered "
+                              "again: its command sent again")
+            self.command_pub.publish(self.last_command)
+        elif self.lockstep:
             self.states[stamp] = (x, v)
             self.try_cycle(stamp)
         elif self.references:
@@ -127,6 +135,7 @@ class ControllerNode(AxisNode):
         command = JointState(name=[self.joint], effort=[float(out[U])])
         command.header.stamp, command.header.frame_id = time_msg(stamp), self.frame
         self.command_pub.publish(command)
+        self.last_command = command
         self.health.time("compute", time.perf_counter() - started)   # state in to command out
         values = [*reference, *state, *out.tolist(), *self.law.theta[0].tolist()]
         self.state_pub.publish(JointState(header=command.header, name=self.state_labels,
