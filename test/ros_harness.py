@@ -240,6 +240,12 @@ def figures(text: str, node: str) -> dict:
     return dict(item.split("=") for item in line[len(node) + 2:].split(", "))
 
 
+def commands_sent(controller: dict) -> int:
+    """Commands a controller published, from its figures: one per cycle, and one per state the
+    plant offered again (the same command again, no cycle)."""
+    return int(controller["cycles"]) + int(controller.get("repeated_commands", 0))
+
+
 def loop_args(params_file: Path | None = None, *extra: str) -> list[str]:
     return (["--params-file", str(params_file)] if params_file else []) + list(extra)
 

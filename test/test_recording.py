@@ -13,7 +13,7 @@ from friction_servo_ros import parameters as P
 from friction_servo_ros.commands.experiment import MATCH_BEFORE_PLANT, wait_until_matched
 from friction_servo_ros.recording.analysis import load_run
 from friction_servo_ros.recording.bag import CHUNK_SIZE, BagCutShort, BagError, read_messages
-from ros_harness import CONFIG, NodeProcess, Observer, command, figures
+from ros_harness import CONFIG, NodeProcess, Observer, command, commands_sent, figures
 
 RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controller_state", "/clock"]
 
@@ -59,8 +59,9 @@ def test_a_recorded_run_holds_every_message_and_two_readers_agree(tmp_path):
     counts = recorded_counts(bag)
     # Recorded counts equal published counts: the controller published one command and one
     # controller state per cycle it ran (the plant's 2000 and the final state's).
-    published = int(figures(controller.output(), "controller")["cycles"])
-    assert counts["/command"] == counts["/controller_state"] == published >= 2000
+    sent = figures(controller.output(), "controller")
+    assert counts["/controller_state"] == int(sent["cycles"]) >= 2000
+    assert counts["/command"] == commands_sent(sent)
     assert counts["/joint_states"] == counts["/friction"] >= 2001
     assert meta["storage_identifier"] == "mcap" and meta["message_count"] == sum(counts.values())
     decoded = {}
@@ -85,8 +86,9 @@ def test_a_minute_at_1khz_loses_nothing(tmp_path):
     bag, codes, controller, _ = record(tmp_path, 60.0, params="case4.yaml")
     assert codes == [0, 0, 0, 0]
     counts = recorded_counts(bag)
-    published = int(figures(controller.output(), "controller")["cycles"])
-    assert counts["/command"] == counts["/controller_state"] == published >= 60000
+    sent = figures(controller.output(), "controller")
+    assert counts["/controller_state"] == int(sent["cycles"]) >= 60000
+    assert counts["/command"] == commands_sent(sent)
     assert counts["/joint_states"] == counts["/friction"] >= 60001
 
 

@@ -4,7 +4,7 @@ import pytest
 from sensor_msgs.msg import JointState
 
 from friction_servo_ros.recording.bag import read_messages
-from ros_harness import CONFIG, NodeProcess, Observer, figures
+from ros_harness import CONFIG, NodeProcess, Observer, commands_sent, figures
 from test_nodes_lockstep import assert_equals_core, controller_series, offline
 from test_recording import recorded_counts
 
@@ -22,7 +22,8 @@ def test_a_composed_run_records_every_message_and_equals_the_offline_core(params
     assert loop.wait(timeout=300) == 0, loop.output()
     recorded = recorded_counts(bag)
     plant, controller = figures(loop.output(), "plant"), figures(loop.output(), "controller")
-    assert recorded["/command"] == recorded["/controller_state"] == int(controller["cycles"])
+    assert recorded["/controller_state"] == int(controller["cycles"])
+    assert recorded["/command"] == commands_sent(controller)
     assert recorded["/joint_states"] == recorded["/friction"] == int(plant["cycles"]) + 1
     ros = controller_series([m for _, _, m in read_messages(bag, ["/controller_state"])])
     core = offline(CONFIG / params, duration)
@@ -46,7 +47,8 @@ def test_a_recorder_in_another_process_gets_the_whole_composed_run(tmp_path):
         assert [loop.stop(), recorder.stop()] == [0, 0], recorder.output()
     recorded = recorded_counts(bag)
     # Every command, the last ones too, although the process that published them has exited.
-    assert recorded["/command"] == int(figures(loop.output(), "controller")["cycles"]) >= 2000
+    assert int(figures(loop.output(), "controller")["cycles"]) >= 2000
+    assert recorded["/command"] == commands_sent(figures(loop.output(), "controller"))
 
 
 def test_composed_nodes_take_live_changes_and_sigint_closes_the_bag(tmp_path):
@@ -75,8 +77,8 @@ def test_composed_nodes_take_live_changes_and_sigint_closes_the_bag(tmp_path):
     changed = np.flatnonzero(~np.isclose(gain, 10.0) & (run["r"] != 0))
     assert changed.size and np.allclose(gain[changed[0]:][run["r"][changed[0]:] != 0], 80.0)
     recorded = recorded_counts(bag)
-    assert recorded["/command"] == recorded["/controller_state"] == int(
-        figures(loop.output(), "controller")["cycles"])
+    assert recorded["/controller_state"] == int(figures(loop.output(), "controller")["cycles"])
+    assert recorded["/command"] == commands_sent(figures(loop.output(), "controller"))
 
 
 @pytest.mark.parametrize("ros_args,message", [
