@@ -16,6 +16,7 @@ import yaml
 from .core.controller import ROBUST_TERMS, ControllerConfig
 from .core.disturbance import Disturbance, MeasurementNoise
 from .core.friction import MODEL_NAMES, FrictionCoefficients
+from .core.model_compensation import FEEDFORWARD_VELOCITIES, LAWS, ModelCompensation
 from .core.plant import PlantConfig
 from .core.regressors import BASIS_TERMS, NAMED_SETS, RBF_WIDTH_SQ, Regressor
 from .core.trajectory import PROFILES, ConstantVelocitySweep, Quintic, Sinusoid
@@ -91,6 +92,7 @@ _D = Disturbance()
 _N = MeasurementNoise()
 _PLANT = PlantConfig()
 _C = ControllerConfig()
+_MC = ModelCompensation()
 _SIN, _QUINTIC, _SWEEP = Sinusoid(), Quintic(), ConstantVelocitySweep()
 _NONNEG = {"low": 0.0}
 _POS = {"low": 0.0, "positive": True}
@@ -139,6 +141,16 @@ _FRICTION_TEXT = {
 }
 _POSITIVE_FRICTION = {"vs", "vs2", "beta", "sigma0"}
 
+
+def _axis_model(mass_text: str, model_text: str) -> list[Parameter]:
+    """``mass``, ``friction.model`` and every ``friction.*`` coefficient: the plant simulates
+    them, the model-based laws compensate with them, so an identified.yaml sets either."""
+    return [_p("mass", DOUBLE, _PLANT.mass, mass_text, **_POS),
+            _p("friction.model", STRING, _PLANT.friction_model, model_text, choices=MODEL_NAMES)] + [
+        _p(f"friction.{f.name}", DOUBLE, getattr(_F, f.name), _FRICTION_TEXT[f.name] + ".",
+           **(_POS if f.name in _POSITIVE_FRICTION else (_NONNEG if f.name not in ("v10", "v20") else {})))
+        for f in fields(FrictionCoefficients)]
+
 PLANT = COMMON + [
     STATE_TOPIC, COMMAND_TOPIC,
     _topic("friction", "friction", "the true friction force (sensor_msgs/JointState effort)"),
@@ -159,14 +171,7 @@ PLANT = COMMON + [
        "a replayed reference drives the run).", low=0, high=100, read_only=True),
     _p("duration", DOUBLE, 0.0, "Sim time after which the plant ends the run and exits, s; "
        "0 runs until stopped.", **_NONNEG),
-    _p("mass", DOUBLE, _PLANT.mass, "Moving mass m of (1), kg.", **_POS),
-    _p("friction.model", STRING, _PLANT.friction_model, "Plant friction model (section 2.2).",
-       choices=MODEL_NAMES),
-] + [
-    _p(f"friction.{f.name}", DOUBLE, getattr(_F, f.name), _FRICTION_TEXT[f.name] + ".",
-       **(_POS if f.name in _POSITIVE_FRICTION else (_NONNEG if f.name not in ("v10", "v20") else {})))
-    for f in fields(FrictionCoefficients)
-] + [
+] + _axis_model("Moving mass m of (1), kg.", "Plant friction model (section 2.2).") + [
     _p("zero_velocity_band", DOUBLE, _PLANT.zero_velocity_band,
        "Velocity below which a static-model axis counts as at rest (Karnopp band), m/s.", **_POS),
     _p("max_substep", DOUBLE, _PLANT.max_substep,
@@ -250,7 +255,17 @@ CONTROLLER = COMMON + [
     _p("theta0", DOUBLES, [float(_C.theta0)],
        "theta^(0) over [m^; P^]: one value for all entries, or one per entry; used at start and reset."),
     _p("u_max", DOUBLE, _C.u_max, "Output limit |u| <= u_max, N; 0 = none.", **_NONNEG),
-]
+    _p("law", STRING, _MC.law, "Friction compensation: adaptive (the paper's S^T P^ with the "
+       "regressor, Gamma, sigma, theta0), static_feedforward (the fixed map of friction.model at "
+       "feedforward_velocity) or lugre_observer (Canudas de Wit et al. 1995). The model-based "
+       "laws use mass and friction.* (an identified.yaml) and no adaptation.", choices=LAWS),
+    _p("feedforward_velocity", STRING, _MC.velocity, "Velocity the static feedforward is "
+       "evaluated at: desired (xd') or measured (x').", choices=FEEDFORWARD_VELOCITIES),
+    _p("observer.gain", DOUBLE, _MC.observer_gain, "Gain k_o of the LuGre observer's "
+       "correction z^' = ... + k_o r.", **_POS),
+] + _axis_model("Model mass of the model-based laws' feedforward m x''r, kg.",
+                "Friction model of the model-based laws (lugre for the observer; for the static "
+                "feedforward any model, lugre meaning its steady-state curve).")
 
 RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controller_state", "/clock",
               "/parameter_events", "/rosout", "/diagnostics"]
@@ -308,10 +323,14 @@ def validate(table, values: dict) -> None:
 
 # --- from parameter values to core objects; these also catch inconsistent combinations -------
 
+def _friction(v: dict) -> FrictionCoefficients:
+    return FrictionCoefficients(**{f.name: float(v[f"friction.{f.name}"])
+                                   for f in fields(FrictionCoefficients)})
+
+
 def plant_config(values: dict) -> PlantConfig:
     v = {**defaults(PLANT), **values}
-    friction = FrictionCoefficients(**{f.name: float(v[f"friction.{f.name}"])
-                                       for f in fields(FrictionCoefficients)})
+    friction = _friction(v)
     disturbance = Disturbance(**{f.name: v[f"disturbance.{f.name}"] for f in fields(Disturbance)})
     noise = MeasurementNoise(**{f.name: v[f"noise.{f.name}"] for f in fields(MeasurementNoise)})
     return PlantConfig(mass=v["mass"], friction_model=v["friction.model"], friction=friction,
@@ -348,11 +367,20 @@ def regressor(values: dict) -> Regressor:
 
 
 def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
+    """The law of the controller's values. A model-based law keeps the mass feedforward as
+    theta^ = [m] fixed at ``mass``, with no regressor and no adaptation."""
     v = {**defaults(CONTROLLER), **values}
-    s = regressor(v)
+    compensation = ModelCompensation(law=v["law"], model=v["friction.model"], friction=_friction(v),
+                                     velocity=v["feedforward_velocity"],
+                                     observer_gain=v["observer.gain"],
+                                     zero_velocity_band=v["zero_velocity_band"])
+    adaptive = v["law"] == "adaptive"
+    s = regressor(v) if adaptive else Regressor()
     config = ControllerConfig(lambda_=v["lambda"], k1=v["k1"], ki=v["ki"], k2=v["k2"],
-                              robust=v["robust"], eps_r=v["eps_r"], gamma=list(v["gamma"]),
-                              sigma=v["sigma"], theta0=list(v["theta0"]), u_max=v["u_max"])
+                              robust=v["robust"], eps_r=v["eps_r"],
+                              gamma=list(v["gamma"]) if adaptive else 0.0, sigma=v["sigma"],
+                              theta0=list(v["theta0"]) if adaptive else v["mass"],
+                              u_max=v["u_max"], compensation=compensation)
     config.batch_arrays(s.size + 1, 1)   # raises if gamma or theta0 do not fit the regressor
     return config, s
 

@@ -43,10 +43,14 @@ def load_study(path=None) -> tuple[float, list[StudyCase]]:
         raise ValueError(f"bad study definition {path}: {error!r}") from error
 
 
+MODEL_BASED = {"static_feedforward": "static feedforward", "lugre_observer": "LuGre observer"}
+
+
 def describe(case: str, config, regressor) -> dict:
     """The law and regressor columns of a record."""
     adaptive = np.any(np.asarray(config.gamma) > 0)
-    return {"law": "adaptive" if adaptive else "PID-type",
+    law = MODEL_BASED.get(config.compensation.law, "adaptive" if adaptive else "PID-type")
+    return {"law": law,
             "regressors": f"RBF x{regressor.size}" if case == "nn" and regressor.centres.size
             else ("none" if regressor.size == 0 else "[" + ", ".join(regressor.terms) + "]")}
 

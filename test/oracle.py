@@ -5,7 +5,7 @@ numbers and names, as in the YAML files). Its LuGre friction (23)-(25), basis te
 network (20), reference profiles, disturbance and law (30) with (33)/(42) are written here again
 from the paper, so that a slip in the package's friction, regressor, trajectory or parameter
 code does not cancel out. The law is evaluated continuously, the adaptation and the integral of
-r are states: no sampling, no hold, no sub-steps. It is what the sampled core must approach as
+r are states (and so is z^ of the LuGre observer): no sampling, no hold, no sub-steps. It is what the sampled core must approach as
 its rate rises. The LuGre plant only, which is what section 4 runs; no random signals.
 """
 from __future__ import annotations
@@ -73,6 +73,38 @@ def reference(tr: dict):
     raise ValueError(f"the oracle has no {tr['profile']} profile")
 
 
+def lugre(v, z, coefficients):
+    """(z', F) of LuGre (23)-(25) at velocity v and bristle state z."""
+    fc, fs, vs, sigma0, sigma1, fv = coefficients
+    g = fc + (fs - fc) * np.exp(-(v / vs) ** 2)          # sigma0 g(x') of (25)
+    z_dot = v - abs(v) * sigma0 * z / g                   # (23)
+    return z_dot, sigma0 * z + sigma1 * z_dot + fv * v    # (24)
+
+
+def model_friction(c: dict):
+    """F^ and z^' of the controller's fixed-model law, as a function of (x, v, vd, r, z^).
+
+    The static feedforward of LuGre's steady-state map g(v) sgn(v) + fv v (the oracle knows no
+    other model), and the observer of Canudas de Wit et al. (1995) driven by +k_o r."""
+    if c["law"] == "adaptive":
+        return lambda x, v, vd, r, z_hat: (0.0, 0.0)
+    if c["friction.model"] != "lugre":
+        raise ValueError("the oracle's model-based laws use a LuGre model only")
+    coefficients = tuple(c[f"friction.{k}"] for k in ("fc", "fs", "vs", "sigma0", "sigma1", "fv"))
+    if c["law"] == "static_feedforward":
+        def static(x, v, vd, r, z_hat):
+            speed = vd if c["feedforward_velocity"] == "desired" else v
+            fc, fs, vs, _, _, fv = coefficients
+            return (fc + (fs - fc) * np.exp(-(speed / vs) ** 2)) * np.sign(speed) + fv * speed, 0.0
+        return static
+
+    def observer(x, v, vd, r, z_hat):
+        _, _, _, sigma0, sigma1, fv = coefficients
+        z_hat_dot = lugre(v, z_hat, coefficients)[0] + c["observer.gain"] * r
+        return sigma0 * z_hat + sigma1 * z_hat_dot + fv * v, z_hat_dot
+    return observer
+
+
 def oracle_run(values: dict, duration: float, sample_rate: float, rtol: float = 1e-8,
                atol: float = 1e-10) -> OracleRun:
     """Solve the loop of ``values`` ({node: {parameter: value}}, every parameter given)."""
@@ -85,44 +117,46 @@ def oracle_run(values: dict, duration: float, sample_rate: float, rtol: float = 
     d0, da, w_d = (p["disturbance.constant"], p["disturbance.amplitude"],
                    2 * np.pi * p["disturbance.frequency"])
     bound = p["disturbance.bound"]
-    S, size = regressor(c)
+    adaptive = c["law"] == "adaptive"
+    S, size = regressor(c) if adaptive else (lambda x, v: np.empty(0), 0)
     n = size + 1
     ref = reference(values["trajectory"])
     lam, k1, ki, k2, eps = c["lambda"], c["k1"], c["ki"], c["k2"], c["eps_r"]
-    gamma = np.broadcast_to(np.asarray(c["gamma"], dtype=float), (n,))
-    theta0 = np.broadcast_to(np.asarray(c["theta0"], dtype=float), (n,))
+    # a model-based law: the mass feedforward fixed at the model's mass, no adaptation
+    gamma = np.broadcast_to(np.asarray(c["gamma"] if adaptive else 0.0, dtype=float), (n,))
+    theta0 = np.broadcast_to(np.asarray(c["theta0"] if adaptive else c["mass"], dtype=float), (n,))
+    model = model_friction(c)
 
     def disturbance(t):
         d = d0 + da * np.sin(w_d * t)
         return min(max(d, -bound), bound) if bound > 0 else d
 
     def law(t, y):
-        x, v, theta, integral = y[0], y[1], y[3:3 + n], y[3 + n]
+        x, v, theta, integral, z_hat = y[0], y[1], y[3:3 + n], y[3 + n], y[4 + n]
         xd, vd, ad = ref(t)
         e, e_dot = xd - x, vd - v
         r = e_dot + lam * e
         phi = np.concatenate(([ad + lam * e_dot], S(x, v)))
         robust = {"none": 0.0, "sgn": np.sign(r), "tanh": np.tanh(r / eps),
                   "saturation": min(max(r / eps, -1.0), 1.0)}[c["robust"]]
-        u = phi @ theta + k1 * r + k2 * robust + ki * integral
+        f_hat, z_hat_dot = model(x, v, vd, r, z_hat)
+        u = phi @ theta + f_hat + k1 * r + k2 * robust + ki * integral
         if c["u_max"] > 0:
             u = min(max(u, -c["u_max"]), c["u_max"])
-        return u, r, phi, e
+        return u, r, phi, e, z_hat_dot
 
     def rhs(t, y):
         v, z, theta = y[1], y[2], y[3:3 + n]
-        u, r, phi, _ = law(t, y)
-        g = fc + (fs - fc) * np.exp(-(v / vs) ** 2)          # sigma0 g(x') of (25)
-        z_dot = v - abs(v) * sigma0 * z / g                   # (23)
-        f = sigma0 * z + sigma1 * z_dot + fv * v              # (24)
+        u, r, phi, _, z_hat_dot = law(t, y)
+        z_dot, f = lugre(v, z, (fc, fs, vs, sigma0, sigma1, fv))
         return np.concatenate(([v, (u - f - disturbance(t)) / m, z_dot],
-                               gamma * phi * r - c["sigma"] * theta, [r]))
+                               gamma * phi * r - c["sigma"] * theta, [r, z_hat_dot]))
 
     steps = int(round(duration * sample_rate))
     t_eval = np.arange(steps) / sample_rate
-    y0 = np.concatenate(([0.0, 0.0, 0.0], theta0, [0.0]))
+    y0 = np.concatenate(([0.0, 0.0, 0.0], theta0, [0.0, 0.0]))
     sol = solve_ivp(rhs, (0.0, t_eval[-1]), y0, method="LSODA", t_eval=t_eval, rtol=rtol, atol=atol)
     if not sol.success:
         raise RuntimeError(f"oracle failed: {sol.message}")
-    u, e = np.array([[law(t, y)[0], law(t, y)[3]] for t, y in zip(sol.t, sol.y.T)]).T
+    u, e = np.array([law(t, y)[0:4:3] for t, y in zip(sol.t, sol.y.T)]).T
     return OracleRun(t=sol.t, e=e, u=u, theta=sol.y[3:3 + n].T)

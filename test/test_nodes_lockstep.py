@@ -98,7 +98,11 @@ SWEEP = {"profile": "sweep", "sweep.velocities": [0.05, -0.1], "sweep.segment": 
          "sweep.ramp": 0.5, "sweep.start": 0.002}
 NODE_FEATURES = {**FEATURES, "noise": {"plant": {"noise.position_std": 1e-5, "noise.velocity_std": 1e-3,
                                                  "noise.seed": 7}},
-                 "sweep": {"trajectory": SWEEP}}
+                 "sweep": {"trajectory": SWEEP},
+                 # a static map other than LuGre's, at the measured velocity (the oracle has neither)
+                 "static_measured": {"controller": {"law": "static_feedforward",
+                                                    "feedforward_velocity": "measured",
+                                                    "friction.model": "tustin"}}}
 
 
 def write_params_file(path, values: dict):

@@ -85,6 +85,8 @@ def test_the_paper_rbf_gains_diverge_at_1khz_which_is_why_nn_runs_faster():
 
 # Features off the section-4 path, each on case 3 (the node tests run the same configurations).
 FEATURE_BASE = "case3.yaml"
+MODEL_OFF = {"mass": 0.8, "friction.fc": 0.7, "friction.fs": 1.05, "friction.fv": 0.3,
+             "friction.sigma0": 2e5}
 FEATURES = {
     "ki": {"controller": {"ki": 200.0}},
     "k2": {"controller": {"k2": 2.0, "robust": "tanh"}},
@@ -100,6 +102,11 @@ FEATURES = {
     # moving in the last second, so that its error there is not all but zero
     "quintic": {"trajectory": {"profile": "quintic", "quintic.start": -0.1, "quintic.end": 0.3,
                                "quintic.t0": 3.7, "quintic.duration": 1.2}},
+    # The model-based laws (k1 = 80 of case 3) with a model that is off, as after a change of
+    # the axis: with the true model the continuous loop's error vanishes, so there is no error
+    # for the sampled one to agree with in relative terms.
+    "lugre_observer": {"controller": {"law": "lugre_observer", **MODEL_OFF}},
+    "static_feedforward": {"controller": {"law": "static_feedforward", **MODEL_OFF}},
 }
 FEATURE_DURATION = 5.0      # as section 4: the last second is past the adaptation transient
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .jit import kernel
+from .model_compensation import ModelCompensation, estimate
 from .regressors import Regressor, evaluate
 
 ROBUST_TERMS = ("none", "sgn", "tanh", "saturation")   # ur of (30), (38)-(41)
@@ -51,6 +52,8 @@ class ControllerConfig:
     sigma: float = 0.0              # sigma-modification of (42); 0 gives (33)
     theta0: float | np.ndarray = 0.0  # theta^(0); section 4 starts from 0
     u_max: float = 0.0              # output limit |u| <= u_max; 0 means none
+    # a fixed-model friction estimate added to S^T P^ (none for the paper's laws)
+    compensation: ModelCompensation = ModelCompensation()
 
     def __post_init__(self):
         if self.robust not in ROBUST_TERMS:
@@ -77,8 +80,10 @@ class ControllerConfig:
 
 @kernel
 def law_step(x, v, xd, vd, ad, period, lam, k1, ki, k2, robust, eps_r, sigma, u_max, gamma, theta,
-             integral, terms, centres, width_sq, band, phi, out):
-    """One sample of (30) with (33)/(42) for one axis; updates theta in place, returns the integral."""
+             integral, terms, centres, width_sq, band, law, model, mc, model_band, measured, ko,
+             observer, phi, out):
+    """One sample of (30) with (33)/(42) for one axis, plus the fixed-model estimate of ``law``
+    (model_compensation.py); updates theta and the observer in place, returns the integral."""
     e = xd - x
     e_dot = vd - v
     r = e_dot + lam * e
@@ -88,7 +93,7 @@ def law_step(x, v, xd, vd, ad, period, lam, k1, ki, k2, robust, eps_r, sigma, u_
     for j in range(theta.size):
         theta[j] += period * (gamma[j] * phi[j] * r - sigma * theta[j])
     integral += period * r
-    u_friction = 0.0
+    u_friction = estimate(law, model, mc, model_band, measured, ko, x, v, vd, r, period, observer)
     for j in range(1, theta.size):
         u_friction += phi[j] * theta[j]
     if k2 == 0.0:
@@ -129,9 +134,10 @@ class AdaptiveController:
         return ("m",) + self.regressor.labels
 
     def reset(self) -> None:
-        """Estimates back to theta^(0), integral of r to zero."""
+        """Estimates back to theta^(0), integral of r and the observer's z^ to zero."""
         self.theta = self._theta0.copy()
         self.integral = np.zeros(self.batch)
+        self.observer = np.zeros((self.batch, 1))
 
     def update(self, x, v, xd: float, vd: float, ad: float, period: float) -> np.ndarray:
         """One sample for every axis: returns (B, len(OUTPUTS)), column U being the command."""
@@ -145,17 +151,18 @@ class AdaptiveController:
             self.integral[b] = law_step(
                 float(x[b]), float(v[b]), xd, vd, ad, period, c.lambda_, self.k1[b], c.ki, c.k2,
                 self._robust, c.eps_r, c.sigma, c.u_max, self.gamma[b], self.theta[b],
-                self.integral[b], s.codes, s.centres, s.width_sq, s.zero_velocity_band, self._phi,
-                out[b])
+                self.integral[b], s.codes, s.centres, s.width_sq, s.zero_velocity_band,
+                *c.compensation.kernel_arguments, self.observer[b], self._phi, out[b])
         return out
 
 
 def carry_over(old: AdaptiveController, new: AdaptiveController) -> None:
     """What a live change of the law keeps from ``old`` in ``new``: the integral of r, m^, the
-    estimate of each basis term present before and after (by name, wherever it stands), and the
-    RBF weights only when the network is the same (centres and width). Everything else starts
-    from theta^(0)."""
+    estimate of each basis term present before and after (by name, wherever it stands), the
+    RBF weights only when the network is the same (centres and width), and the observer's z^
+    (the bristles do not jump). Everything else starts from theta^(0)."""
     new.integral = old.integral.copy()
+    new.observer = old.observer.copy()
     same_network = (np.array_equal(old.regressor.centres, new.regressor.centres)
                     and old.regressor.width_sq == new.regressor.width_sq)
     for j, label in enumerate(new.labels):

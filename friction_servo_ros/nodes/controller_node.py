@@ -1,4 +1,5 @@
-"""``controller_node``: the adaptive law (30) with (33)/(42) on the axis.
+"""``controller_node``: the adaptive law (30) with (33)/(42) on the axis, or a model-based law
+(``law``: static feedforward or the LuGre observer, core/model_compensation.py).
 
 In lockstep the controller runs a cycle when the state and the reference for the same stamp
 have both arrived: it applies accepted parameter changes (and a requested reset), evaluates the
@@ -53,8 +54,9 @@ class ControllerNode(AxisNode):
         self.create_subscription(JointTrajectory, v["topics.reference"], self.on_reference,
                                  REFERENCE_QOS if self.lockstep else LATEST_QOS)
         self.create_service(Trigger, "~/reset", self.on_reset)
-        self.get_logger().info(f"controller: regressor {v['regressor']} ({self.law.regressor.size} "
-                               f"terms), k1 {v['k1']:g}, {v['rate']:g} Hz")
+        law = (f"regressor {v['regressor']} ({self.law.regressor.size} terms)"
+               if v["law"] == "adaptive" else f"{v['law']} on a {v['friction.model']} model")
+        self.get_logger().info(f"controller: {law}, k1 {v['k1']:g}, {v['rate']:g} Hz")
 
     # --- inputs ------------------------------------------------------------------------------
     def on_state(self, msg: JointState) -> None:
