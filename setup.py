@@ -19,9 +19,11 @@ EXECUTABLES = {
     "recorder_node": "friction_servo_ros.nodes.recorder_node:main",
     "replay_node": "friction_servo_ros.nodes.replay_node:main",
     "servo_loop": "friction_servo_ros.nodes.servo_loop:main",
+    "force_source_node": "friction_servo_ros.nodes.force_source_node:main",
     "experiment": "friction_servo_ros.commands.experiment:main",
     "analyze": "friction_servo_ros.commands.analyze:main",
     "study": "friction_servo_ros.commands.study:main",
+    "identify": "friction_servo_ros.commands.identify:main",
 }
 
 data_files = [

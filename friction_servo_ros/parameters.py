@@ -15,6 +15,7 @@ import yaml
 
 from .core.controller import ROBUST_TERMS, ControllerConfig
 from .core.disturbance import Disturbance, MeasurementNoise
+from .core.force_profile import ForceProfile
 from .core.friction import MODEL_NAMES, FrictionCoefficients
 from .core.model_compensation import FEEDFORWARD_VELOCITIES, LAWS, ModelCompensation
 from .core.plant import PlantConfig
@@ -267,6 +268,14 @@ CONTROLLER = COMMON + [
                 "Friction model of the model-based laws (lugre for the observer; for the static "
                 "feedforward any model, lugre meaning its steady-state curve).")
 
+FORCE_SOURCE = COMMON + [
+    STATE_TOPIC, COMMAND_TOPIC,
+    _p("profile.times", DOUBLES, [0.0], "Knot times of the piecewise-linear force u(t), s; a "
+       "time given twice is a step. The force is held after the last knot.", **_NONNEG,
+       read_only=True),
+    _p("profile.forces", DOUBLES, [0.0], "Force at each knot, N.", read_only=True),
+]
+
 RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controller_state", "/clock",
               "/parameter_events", "/rosout", "/diagnostics"]
 
@@ -297,8 +306,8 @@ REPLAY = [
        read_only=True),
 ]
 
-TABLES = {"plant": PLANT, "trajectory": TRAJECTORY, "controller": CONTROLLER, "recorder": RECORDER,
-          "replay": REPLAY}
+TABLES = {"plant": PLANT, "trajectory": TRAJECTORY, "controller": CONTROLLER,
+          "force_source": FORCE_SOURCE, "recorder": RECORDER, "replay": REPLAY}
 
 
 def defaults(table) -> dict:
@@ -385,6 +394,11 @@ def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
     return config, s
 
 
+def force_profile(values: dict) -> ForceProfile:
+    v = {**defaults(FORCE_SOURCE), **values}
+    return ForceProfile(tuple(v["profile.times"]), tuple(v["profile.forces"]))
+
+
 # --- ROS 2 parameter files, read without ROS -----------------------------------------------
 
 def load_params_file(path) -> dict[str, dict]:
@@ -406,6 +420,24 @@ def load_params_file(path) -> dict[str, dict]:
     # As in ROS, a wildcard value reaches only the nodes that declare that parameter.
     return {node: coerce(table, {**{k: v for k, v in shared.items() if k in {p.name for p in table}},
                                  **by_node.get(node, {})}) for node, table in TABLES.items()}
+
+
+def write_params_file(path, values: dict, comment: str = "") -> Path:
+    """A --params-file of ``values`` ({node: {dotted name: value}}), nested as ROS writes it;
+    a node named ``/**`` reaches every node."""
+    document = {}
+    for node, flat in values.items():
+        section = document.setdefault(node, {}).setdefault("ros__parameters", {})
+        for name, value in flat.items():
+            *groups, leaf = name.split(".")
+            target = section
+            for group in groups:
+                target = target.setdefault(group, {})
+            target[leaf] = value
+    path = Path(path)
+    header = "".join(f"# {line}\n" if line else "#\n" for line in comment.splitlines())
+    path.write_text(header + yaml.safe_dump(document, sort_keys=False))
+    return path
 
 
 def _flatten(tree: dict, prefix: str = "") -> dict:

@@ -14,9 +14,9 @@ from ament_index_python.packages import get_package_prefix, get_package_share_di
 
 from ros_harness import ENV, PACKAGE, PREFIX, ament_prefix_path, command, executable
 
-EXECUTABLES = ["study", "servo_loop"]
+EXECUTABLES = ["study", "servo_loop", "identify"]
 NODES = ["plant_node", "trajectory_node", "controller_node", "recorder_node", "replay_node",
-         "servo_loop"]
+         "servo_loop", "force_source_node"]
 # pip puts entry points in <prefix>/bin (and the wheel adds the lib/ launchers); colcon puts
 # them in lib/friction_servo_ros/ only.
 PIP_PREFIX = PREFIX == Path(sys.prefix)

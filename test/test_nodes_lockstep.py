@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-import yaml
 from sensor_msgs.msg import JointState
 
 from friction_servo_ros import parameters as P
@@ -105,28 +104,13 @@ NODE_FEATURES = {**FEATURES, "noise": {"plant": {"noise.position_std": 1e-5, "no
                                                     "friction.model": "tustin"}}}
 
 
-def write_params_file(path, values: dict):
-    """A --params-file holding ``values`` ({node: {dotted name: value}}), nested as ROS writes it."""
-    document = {}
-    for node, flat in values.items():
-        section = document.setdefault(node, {}).setdefault("ros__parameters", {})
-        for name, value in flat.items():
-            *groups, leaf = name.split(".")
-            target = section
-            for group in groups:
-                target = target.setdefault(group, {})
-            target[leaf] = value
-    path.write_text(yaml.safe_dump(document))
-    return path
-
-
 @pytest.mark.parametrize("feature", NODE_FEATURES)
 def test_each_feature_through_the_nodes_equals_the_offline_core(feature, observer, tmp_path):
     base = feature_file_values("ki")
     base["controller"]["ki"] = 0.0
     values = {n: {**base.get(n, {}), **NODE_FEATURES[feature].get(n, {})}
               for n in ("plant", "controller", "trajectory")}
-    params = write_params_file(tmp_path / f"{feature}.yaml", values)
+    params = P.write_params_file(tmp_path / f"{feature}.yaml", values)
     ros, _ = run_loop(observer, tmp_path, params, FEATURE_DURATION)
     core = offline(params, FEATURE_DURATION)
     assert_equals_core(ros, core)

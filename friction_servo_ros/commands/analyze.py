@@ -14,7 +14,7 @@ import warnings
 
 from ..recording.analysis import figures, load_run
 from ..recording.bag import BagCutShort, BagError, is_closed
-from ..study import format_table
+from ..study import MODEL_BASED, format_table
 
 
 def records(runs) -> list[dict]:
@@ -24,7 +24,8 @@ def records(runs) -> list[dict]:
         declared = run.controller_parameters
         gamma = declared.get("gamma") or [float("nan")]
         adaptive = any(g > 0 for g in gamma)
-        out.append({"case": run.name, "law": "adaptive" if adaptive else "PID-type",
+        law = MODEL_BASED.get(declared.get("law"), "adaptive" if adaptive else "PID-type")
+        out.append({"case": run.name, "law": law,
                     "regressors": declared.get("regressor", ", ".join(run.theta_labels[1:]) or "none"),
                     "k1": float(declared.get("k1", float("nan"))),
                     "gamma": gamma[0] if len(gamma) == 1 else gamma, **run.metrics()})

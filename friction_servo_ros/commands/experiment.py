@@ -93,12 +93,17 @@ def report(bar: Progress, cycles: int, rate: float, wall: float, final: bool = F
 
 
 def run_experiment(params_file: Path, duration: float, output: Path, log=print,
-                   controller_args=(), composed: bool = False, progress: bool = False) -> Path:
+                   controller_args=(), composed: bool = False, progress: bool = False,
+                   force_source: bool = False) -> Path:
     """Run and record; returns the bag directory. Raises RuntimeError if a node failed.
 
     ``controller_args`` are extra --ros-args for the controller (``-p k1:=30.0``); composed,
     they reach every node, and only the controller declares its own parameters. ``progress``
-    reports sim time, wall time and cycles on stderr while the nodes run."""
+    reports sim time, wall time and cycles on stderr while the nodes run. ``force_source``
+    drives the plant with force_source_node (its section of the file) in place of the
+    controller and the trajectory: an open-loop force experiment."""
+    if force_source and (composed or controller_args):
+        raise ValueError("a force experiment runs as separate processes, without a controller")
     bag = output / "bag"
     logs = output / "logs"
     logs.mkdir(parents=True, exist_ok=True)
@@ -124,8 +129,14 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
             if code != 0:
                 raise RuntimeError(f"servo_loop failed (exit code {code}); log in {logs}")
         else:
-            run_processes(common, controller_args, length, bag, logs,
-                          lambda plant: wait_for_the_run(plant, duration, rate, watch))
+            def wait(plant):
+                wait_for_the_run(plant, duration, rate, watch)
+            if force_source:
+                run_recorded([("force_source_node", common)], ("/command",),
+                             [*common, *length, "-p", "wait_for_subscribers:=2",
+                              "-p", "wait_for_clock_subscribers:=0"], bag, logs, wait)
+            else:
+                run_processes(common, controller_args, length, bag, logs, wait)
     finally:
         if watch:
             watch.close()
@@ -134,20 +145,27 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
 
 
 def run_processes(common, controller_args, length, bag: Path, logs: Path, wait) -> None:
+    run_recorded([("controller_node", [*common, *controller_args]), ("trajectory_node", common)],
+                 MATCH_BEFORE_PLANT, [*common, *length, "-p", "wait_for_subscribers:=2",
+                                      "-p", "wait_for_clock_subscribers:=2"], bag, logs, wait)
+
+
+def run_recorded(nodes, match, plant_args, bag: Path, logs: Path, wait) -> None:
+    """The recorder and ``nodes`` ((module, --ros-args) pairs), then, once the recorder has
+    matched the ``match`` topics, the plant; ``wait(plant)`` until the run is over."""
     recorder = Process("recorder_node", ["-p", f"output:={bag}"], logs / "recorder.log")
-    nodes = [Process("controller_node", [*common, *controller_args], logs / "controller.log"),
-             Process("trajectory_node", common, logs / "trajectory.log"),
-             recorder]          # stopped last: it takes what is still queued for it
-    wait_until_matched(recorder, MATCH_BEFORE_PLANT)
-    plant = Process("plant_node", [*common, *length, "-p", "wait_for_subscribers:=2",
-                                   "-p", "wait_for_clock_subscribers:=2"], logs / "plant.log")
+    names = [module.removesuffix("_node") for module, _ in nodes]
+    started = [Process(module, args, logs / f"{name}.log") for (module, args), name in zip(nodes, names)]
+    started.append(recorder)        # stopped last: it takes what is still queued for it
+    wait_until_matched(recorder, match)
+    plant = Process("plant_node", plant_args, logs / "plant.log")
     try:
         wait(plant)
     finally:
-        codes = [plant.stop()] + [node.stop() for node in nodes]
+        codes = [plant.stop()] + [node.stop() for node in started]
     if codes != [0] * len(codes):
-        raise RuntimeError(f"a node failed (exit codes plant, controller, trajectory, recorder: "
-                           f"{codes}); logs in {logs}")
+        status = ", ".join(f"{n} {c}" for n, c in zip(["plant", *names, "recorder"], codes))
+        raise RuntimeError(f"a node failed (exit codes: {status}); logs in {logs}")
 
 
 def main(argv=None) -> int:

@@ -204,6 +204,20 @@ def finite(values) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
+def axis_state(node, msg) -> tuple[float, float] | None:
+    """(x, x') of ``node.joint`` in a JointState, or None after ``node.health`` counted why the
+    message was dropped (no such joint, no position or velocity, NaN or Inf)."""
+    if node.joint not in msg.name:
+        return node.health.count("dropped_wrong_joint", f"state without joint '{node.joint}' dropped")
+    i = msg.name.index(node.joint)
+    if len(msg.position) <= i or len(msg.velocity) <= i:
+        return node.health.count("dropped_empty", "state without position or velocity dropped")
+    x, v = msg.position[i], msg.velocity[i]
+    if not finite([x, v]):
+        return node.health.count("dropped_nan", "state with NaN or Inf dropped")
+    return x, v
+
+
 class AxisNode(Node):
     """A node of the loop (plant, trajectory, controller): its parameters, declared from its
     table (which starts with P.COMMON), and what that common part fixes for the whole run."""

@@ -29,8 +29,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .. import parameters as P
 from ..core.controller import OUTPUTS, U, AdaptiveController, carry_over
-from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, finite, run, stamp_ns,
-                     time_msg)
+from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, axis_state, finite, run,
+                     stamp_ns, time_msg)
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
 PENDING_STATES = 1000       # states waiting for their reference; older ones are discarded
@@ -60,14 +60,10 @@ class ControllerNode(AxisNode):
 
     # --- inputs ------------------------------------------------------------------------------
     def on_state(self, msg: JointState) -> None:
-        if self.joint not in msg.name:
-            return self.health.count("dropped_wrong_joint", f"state without joint '{self.joint}' dropped")
-        i = msg.name.index(self.joint)
-        if len(msg.position) <= i or len(msg.velocity) <= i:
-            return self.health.count("dropped_empty", "state without position or velocity dropped")
-        x, v = msg.position[i], msg.velocity[i]
-        if not finite([x, v]):
-            return self.health.count("dropped_nan", "state with NaN or Inf dropped")
+        state = axis_state(self, msg)
+        if state is None:
+            return
+        x, v = state
         stamp = stamp_ns(msg.header.stamp)
         if self.lockstep and stamp == self.last_cycle:
             # The plant offers a state again when the command for it did not arrive (one sent

@@ -1,0 +1,536 @@
+"""Friction identification from sampled signals alone: stamps, measured state and command.
+
+Nothing here knows the plant's parameters, so the same fits work on a recording of any axis
+that publishes its state and the effort it was commanded. Two experiments, as on a real axis
+(Olsson 1996; Armstrong-Helouvry 1991; ../shared/friction_compensation.md):
+
+static   constant-velocity plateaus in both directions, log-spaced from well below the
+         Stribeck velocity to the top of the working range, held by a stiff PID loop. Once a
+         plateau has settled, friction = command - m * acceleration there. The plateaus are
+         found in the measured position; velocity and acceleration on each come from a
+         quadratic fit of the position (at 1e-6 m of noise far better than the velocity).
+         Every section-2.2 model is fitted to F(x') by nonlinear least squares and ranked by
+         BIC.
+dynamic  the force as input (no controller): a slow ramp gives the pre-sliding stiffness
+         sigma0 and the breakaway force; small force steps give the decay rate of the bristle
+         ring, m x'' + (sigma1 + sigma2) x' + sigma0 x = u, hence sigma1; large pulses and the
+         coasting after them give the mass.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import stats
+from scipy.optimize import least_squares
+
+from .force_profile import ForceProfile, ProfileBuilder
+from .friction import MODEL_NAMES, FrictionCoefficients, friction_curve
+
+# --- the experiments -------------------------------------------------------------------------
+
+STATIC_LOWEST, STATIC_HIGHEST = 2e-4, 1.0   # m/s: vs / 5 of the default axis, to the working range
+STATIC_LEVELS = 17                          # log-spaced, each run in both directions
+STATIC_SEGMENT = 1.0                        # s per plateau; the lowest take half of it to settle
+STATIC_RAMP = 0.1                           # s between plateaus
+# A PID loop stiff enough to hold a plateau in the Stribeck region, where friction falls with
+# velocity (negative damping up to 500 N s/m on the default axis) and a soft loop sticks and slips.
+STATIC_CONTROLLER = {"law": "adaptive", "regressor": "pid", "gamma": [0.0], "theta0": [0.0],
+                     "k1": 500.0, "lambda": 50.0, "ki": 20000.0}
+
+RAMP_TIME = 3.0         # s of the breakaway ramp, from 0 to RAMP_TOP x the breakaway level
+RAMP_TOP = 1.2
+PULSE_LEVEL = 2.5       # x the breakaway level: the mass pulses, each followed by a coast to rest
+PULSE_TIME, COAST_TIME = 0.25, 1.0
+STEP_LEVEL = 0.05       # x the breakaway level: small enough for the bristles to act linearly
+STEP_TIME = 0.06        # s at the step, then as long at zero force
+STEP_REPEATS = 40       # steps of each sign, fitted together (noise averages out)
+
+
+def static_velocities(lowest: float = STATIC_LOWEST, highest: float = STATIC_HIGHEST,
+                      levels: int = STATIC_LEVELS) -> list[float]:
+    """The plateau velocities in the order run: each level forward, then back."""
+    return [s * float(v) for v in np.geomspace(lowest, highest, levels) for s in (1.0, -1.0)]
+
+
+def static_duration(velocities, segment: float = STATIC_SEGMENT) -> float:
+    return len(velocities) * segment
+
+
+def dynamic_profile(breakaway: float) -> ForceProfile:
+    """Ramp, mass pulses, small steps, scaled by the breakaway level the static map found."""
+    b = ProfileBuilder().hold(0.2).ramp_to(RAMP_TOP * breakaway, RAMP_TIME).step_to(0.0)
+    b.hold(COAST_TIME)
+    for sign in (1.0, -1.0):
+        b.step_to(sign * PULSE_LEVEL * breakaway).hold(PULSE_TIME).step_to(0.0).hold(COAST_TIME)
+    for _ in range(STEP_REPEATS):
+        for sign in (1.0, -1.0):
+            b.step_to(sign * STEP_LEVEL * breakaway).hold(STEP_TIME).step_to(0.0).hold(STEP_TIME)
+    return b.build()
+
+
+# --- signals -----------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Signals:
+    """One experiment: at each stamp t_k the measured x, x' and the command u held from t_k."""
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    u: np.ndarray
+
+    def __post_init__(self):
+        arrays = [np.asarray(a, dtype=float) for a in (self.t, self.x, self.v, self.u)]
+        if len({a.shape for a in arrays}) != 1 or arrays[0].ndim != 1 or arrays[0].size < 10:
+            raise ValueError("signals need t, x, x' and u of one length, at least 10 samples")
+        if not all(np.all(np.isfinite(a)) for a in arrays):
+            raise ValueError("signals hold NaN or Inf")
+        if np.any(np.diff(arrays[0]) <= 0):
+            raise ValueError("signal stamps must increase")
+        for name, a in zip(("t", "x", "v", "u"), arrays):
+            object.__setattr__(self, name, a)
+
+    @property
+    def period(self) -> float:
+        return float(np.median(np.diff(self.t)))
+
+    def samples(self, seconds: float) -> int:
+        return max(1, int(round(seconds / self.period)))
+
+    def position_noise(self) -> float:
+        """Std of the position noise, from the second differences (motion barely shows in them)."""
+        return _noise(self.x)
+
+    def velocity_noise(self) -> float:
+        return _noise(self.v)
+
+
+def _noise(a) -> float:
+    """White noise std of a smooth signal: robust spread of its second differences / sqrt(6)."""
+    d2 = a[2:] - 2 * a[1:-1] + a[:-2]
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0))
+
+
+# --- the static map ----------------------------------------------------------------------------
+
+FORCE_RESOLUTION = 1e-6    # relative: no force is known better than 1 ppm, a plateau's included
+
+
+@dataclass(frozen=True)
+class Plateau:
+    velocity: float         # m/s, from the position's quadratic fit at the window's centre
+    force: float            # N: mean command minus m times the fitted acceleration
+    acceleration: float
+    start: float            # s: the settled window the values come from
+    end: float
+    force_std: float        # N: standard uncertainty of ``force``, weights the fits
+
+
+def find_plateaus(s: Signals, mass: float, min_duration: float = 0.4, tolerance: float = 0.05,
+                  settle: float = 0.5) -> list[Plateau]:
+    """Constant-velocity stretches of at least ``min_duration``, each after its first ``settle``
+    fraction; the velocity of a stretch stays within ``tolerance`` of its start (plus noise)."""
+    w = s.samples(0.05)
+    if s.t.size <= 2 * w + 1:
+        return []
+    coarse = (s.x[2 * w:] - s.x[:-2 * w]) / (s.t[2 * w:] - s.t[:-2 * w])   # centred on k = w..
+    noise = 4.0 * math.sqrt(2.0) * s.position_noise() / (s.t[2 * w] - s.t[0]) + 1e-12
+    # Backwards from each plateau's end, where it has settled most: a stretch runs back until
+    # the velocity leaves the band about its settled value.
+    plateaus, k = [], coarse.size - 1
+    while k >= 0:
+        ref = coarse[k]
+        j = k - 1
+        if abs(ref) > 2 * noise:
+            while j >= 0 and abs(coarse[j] - ref) <= tolerance * abs(ref) + noise:
+                j -= 1
+        length = k - j
+        if length * s.period >= min_duration:
+            first, last = w + j + 1 + int(settle * length), w + k - s.samples(0.01)
+            plateaus.append(_plateau(s, first, last, mass))
+        k = j
+    return plateaus[::-1]
+
+
+def _plateau(s: Signals, first: int, last: int, mass: float) -> Plateau:
+    t, u = s.t[first:last], s.u[first:last]
+    centre = 0.5 * (t[0] + t[-1])
+    c2, c1, _ = np.polyfit(t - centre, s.x[first:last], 2)
+    # The uncertainty of the mean force: batch means (the loop's noise is correlated in time)
+    # and the drift of a plateau that has not quite settled.
+    batches = np.array([b.mean() for b in np.array_split(u, 10)])
+    drift = np.polyfit(t - centre, u, 1)[0] * (t[-1] - t[0]) / 2
+    std = math.sqrt(np.var(batches, ddof=1) / batches.size + drift ** 2)
+    force = float(np.mean(u) - mass * 2 * c2)
+    return Plateau(velocity=float(c1), force=force, acceleration=float(2 * c2), start=float(t[0]),
+                   end=float(t[-1]), force_std=max(std, FORCE_RESOLUTION * abs(force)))
+
+
+# The parameters each static model is fitted with (the others do not enter its map).
+STATIC_MODELS = {
+    "coulomb": ("fc",), "viscous": ("fv",), "drag": ("fd",), "stiction": ("fc", "fv"),
+    "gaussian": ("fc", "fs", "vs", "fv"), "tustin": ("fc", "fs", "vs", "fv"),
+    "lorentzian": ("fc", "fs", "vs", "fv"), "exponential": ("fc", "fs", "vs", "beta", "fv"),
+    "lip": ("fc", "fr", "fv"),
+    "two_breaks": ("fc", "fs", "vs", "fs2", "vs2", "v10", "v20", "fv"),
+}
+assert set(STATIC_MODELS) <= set(MODEL_NAMES)
+_POSITIVE = {"vs", "vs2", "beta"}
+_BOUNDS = {"beta": (0.2, 10.0)}
+
+
+@dataclass(frozen=True)
+class StaticFit:
+    model: str
+    values: dict                # parameter -> value
+    half_width: dict            # parameter -> half-width of the 95 % confidence interval
+    chi2: float                 # sum of squared residuals over their uncertainties
+    aic: float
+    bic: float
+    points: int
+
+    @property
+    def coefficients(self) -> FrictionCoefficients:
+        return FrictionCoefficients().replace(**self.values)
+
+    def __call__(self, v):
+        return friction_curve(self.model, v, self.coefficients)
+
+
+def fit_static_model(model: str, v, force, std=None) -> StaticFit:
+    """Weighted least squares of one model's map to the plateau points, each weighted by the
+    inverse of its uncertainty ``std`` (several starts where one could end in a local minimum)."""
+    v, force = np.asarray(v, dtype=float), np.asarray(force, dtype=float)
+    weight = 1.0 / np.asarray(std if std is not None else np.ones_like(v), dtype=float)
+    names = STATIC_MODELS[model]
+    best = None
+    for start in _starts(model, v, force, std):
+        x0 = np.array([start[p] for p in names])
+        low = np.array([_BOUNDS.get(p, (1e-12 if p in _POSITIVE else 0.0, np.inf))[0] for p in names])
+        high = np.array([_BOUNDS.get(p, (0.0, np.inf))[1] for p in names])
+        x0 = np.clip(x0, low + 1e-15, np.where(np.isfinite(high), high - 1e-12, np.inf))
+
+        def residual(p):
+            c = FrictionCoefficients().replace(**dict(zip(names, p)))
+            return (friction_curve(model, v, c) - force) * weight
+        result = least_squares(residual, x0, bounds=(low, high), x_scale="jac", xtol=1e-15,
+                               ftol=1e-15, gtol=1e-15, max_nfev=2000)
+        if best is None or result.cost < best.cost:
+            best = result
+    n, k = v.size, len(names)
+    chi2 = float(2 * best.cost)
+    dof = max(n - k, 1)
+    # The uncertainties are known, so the criteria are chi^2 + penalty; a model that does not
+    # fit within them (chi^2 / dof > 1) gets its intervals widened by that ratio.
+    covariance = np.linalg.pinv(best.jac.T @ best.jac) * max(1.0, chi2 / dof)
+    half = stats.t.ppf(0.975, dof) * np.sqrt(np.clip(np.diag(covariance), 0.0, None))
+    return StaticFit(model, dict(zip(names, best.x.tolist())), dict(zip(names, half.tolist())),
+                     chi2, chi2 + 2 * k, chi2 + k * math.log(n), n)
+
+
+def _starts(model: str, v, force, std):
+    """Starting points from the data: slope at the top, level in the middle and at the bottom."""
+    speed, level = np.abs(v), np.abs(force)
+    order = np.argsort(speed)
+    speed, level = speed[order], level[order]
+    fv = max((level[-1] - level[-2]) / (speed[-1] - speed[-2]), 0.0) if speed[-1] > speed[-2] else 0.0
+    sliding = level - fv * speed
+    fc = float(np.min(sliding))
+    fs = float(max(sliding[0], fc))
+    half = fc + 0.5 * (fs - fc)
+    vs = float(speed[np.argmax(sliding <= half)]) if fs > fc else float(np.median(speed))
+    base = {"fc": fc, "fs": fs, "vs": max(vs, 1e-9), "fv": fv, "fd": level[-1] / speed[-1] ** 2,
+            "fr": 0.0, "beta": 2.0, "fs2": 0.0, "vs2": vs, "v10": 0.0, "v20": 0.0}
+    # the Stribeck velocity tried at each measured speed: a poor one ends in a local minimum
+    stribeck = [{**base, "vs": float(v), "vs2": float(v)}
+                for v in np.geomspace(speed[0], speed[-1], 6)]
+    if model == "exponential":
+        return [{**start, "beta": b} for start in stribeck for b in (1.0, 2.0)]
+    if "vs" in STATIC_MODELS[model] and model != "two_breaks":
+        return stribeck
+    if model != "two_breaks":
+        return [base]
+    # the second break: a bump of the residual of the Gaussian fit, tried at each level
+    gaussian = fit_static_model("gaussian", v, force, std)
+    bump = level - np.abs(gaussian(speed))
+    at = np.unique(np.searchsorted(speed, np.geomspace(speed[0], speed[-1], 8)).clip(0, speed.size - 1))
+    return [{**base, **gaussian.values, "fs2": max(float(bump[i]), 1e-3), "v20": float(speed[i]),
+             "vs2": float(speed[i]) / 2} for i in at]
+
+
+# A model that is another with some parameters fixed: where the general one's fit holds those
+# values within its 95 % confidence interval, the data cannot tell the two apart, and the one
+# with fewer parameters is named.
+NESTED = {"exponential": (("gaussian", {"beta": 2.0}), ("tustin", {"beta": 1.0})),
+          "two_breaks": (("gaussian", {"fs2": 0.0, "v10": 0.0}),),
+          "lip": (("stiction", {"fr": 0.0}),)}
+
+
+def rank_static_models(v, force, std=None, models=tuple(STATIC_MODELS)) -> list[StaticFit]:
+    """Every model fitted, best first: lowest BIC, except that a model whose fit is a special
+    case of the best one (NESTED) goes before it."""
+    ranking = sorted((fit_static_model(m, v, force, std) for m in models), key=lambda f: f.bic)
+    by_name = {f.model: f for f in ranking}
+    best = ranking[0]
+    for special, fixed in NESTED.get(best.model, ()):
+        if special in by_name and all(abs(best.values[p] - value) <= best.half_width[p]
+                                      for p, value in fixed.items()):
+            ranking.remove(by_name[special])
+            return [by_name[special]] + ranking
+    return ranking
+
+
+# --- the dynamic experiment --------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Segment:
+    start: int      # first sample of a stretch of constant (or constantly rising) command
+    end: int        # one past its last
+    force: float    # the command there (at the start, for a ramp)
+
+
+def constant_runs(u, minimum: int = 2) -> list[Segment]:
+    """Stretches where the command holds one value, at least ``minimum`` samples long."""
+    jumps = np.flatnonzero(np.diff(u) != 0.0) + 1
+    bounds = np.concatenate(([0], jumps, [u.size]))
+    return [Segment(int(a), int(b), float(u[a])) for a, b in zip(bounds[:-1], bounds[1:])
+            if b - a >= minimum]
+
+
+def find_ramp(u) -> Segment:
+    """The longest stretch of a command rising by an even amount each sample."""
+    du = np.diff(u)
+    rising = du > 0
+    best, k = None, 0
+    while k < du.size:
+        if not rising[k]:
+            k += 1
+            continue
+        j = k
+        while j < du.size and rising[j] and abs(du[j] - du[k]) <= 1e-6 * abs(du[k]):
+            j += 1
+        if best is None or j - k > best.end - best.start:
+            best = Segment(k, j + 1, float(u[k]))
+        k = j
+    if best is None or best.end - best.start < 50:
+        raise ValueError("no force ramp in the command: is this the dynamic experiment?")
+    return best
+
+
+@dataclass(frozen=True)
+class Presliding:
+    sigma0: float | None        # N/m; None when the axis shows no pre-sliding motion
+    sigma0_half_width: float
+    breakaway: float            # N: the command where the axis broke away on the ramp
+    fit_window: tuple           # (first, end) samples of the ramp used for the fit
+
+
+def fit_presliding(s: Signals, level: float, stribeck_velocity: float) -> Presliding:
+    """sigma0 from the ramp: in pre-sliding LuGre gives F = G (1 - exp(-sigma0 dx / G)) with G the
+    friction level at rest, so dx = -(G / sigma0) ln(1 - u / G); fitted up to u = 0.7 G."""
+    ramp = find_ramp(s.u)
+    k0 = ramp.start
+    u = s.u[k0:ramp.end] - s.u[k0]
+    use = u < 0.7 * level
+    q = -level * np.log1p(-u[use] / level)
+    dx = s.x[k0:ramp.end][use]
+    design = np.stack([np.ones_like(q), q], axis=1)
+    coef, *_ = np.linalg.lstsq(design, dx, rcond=None)
+    resid = dx - design @ coef
+    dof = max(q.size - 2, 1)
+    cov = np.linalg.pinv(design.T @ design) * float(resid @ resid) / dof
+    compliance, se = float(coef[1]), float(math.sqrt(max(cov[1, 1], 0.0)))
+    moving = _smoothed(s.v, 5)[k0:ramp.end]
+    threshold = max(stribeck_velocity, 5.0 * float(np.std(s.v[max(k0 - s.samples(0.1), 0):k0] if k0 else s.v[:10])))
+    broke = np.flatnonzero(np.abs(moving) > threshold)
+    breakaway = float(s.u[k0 + broke[0]]) if broke.size else float("nan")
+    if not compliance > 5 * se:   # no displacement that the noise could not explain
+        return Presliding(None, float("nan"), breakaway, (k0, k0 + int(use.sum())))
+    sigma0 = 1.0 / compliance
+    return Presliding(sigma0, sigma0 * 1.96 * se / compliance, breakaway, (k0, k0 + int(use.sum())))
+
+
+def _smoothed(a, n: int):
+    return np.convolve(a, np.ones(n) / n, mode="same")
+
+
+@dataclass(frozen=True)
+class BristleRing:
+    omega: float            # rad/s: natural frequency of the pre-sliding ring
+    zeta: float             # its damping ratio
+    decay_rate: float       # zeta omega = (sigma1 + sigma2) / (2 m), 1/s
+    steps: int
+    window: int             # samples fitted after each step
+    responses: np.ndarray = field(repr=False)    # (steps, window + 1) x - x0, normalised by u
+    fitted: np.ndarray = field(repr=False)       # (window + 1,) the fitted response to 1 N
+
+
+def step_response(tau, omega, zeta):
+    """Unit step response of x'' + 2 zeta omega x' + omega^2 x = omega^2 (any damping), and its
+    derivative: (h, h')."""
+    zeta = zeta if abs(zeta - 1.0) > 1e-9 else 1.0 + 1e-9
+    root = omega * np.sqrt(complex(zeta * zeta - 1.0))
+    p1, p2 = -zeta * omega + root, -zeta * omega - root
+    e1, e2 = np.exp(p1 * tau), np.exp(p2 * tau)
+    return (np.real(1.0 - (p2 * e1 - p1 * e2) / (p2 - p1)),
+            np.real(p1 * p2 * (e2 - e1) / (p2 - p1)))
+
+
+def fit_bristle_ring(s: Signals, level: float, window_time: float = 0.04) -> BristleRing:
+    """The small steps from rest (|u| < 0.3 G after a stretch of zero command): the sampled
+    positions after each, fitted together to a second-order step response (one offset each)."""
+    n = s.samples(window_time)
+    runs = constant_runs(s.u)
+    steps = [r for prev, r in zip(runs, runs[1:])
+             if prev.force == 0.0 and 0.0 < abs(r.force) < 0.3 * level and prev.end == r.start
+             and r.end - r.start > n and r.start > 0]
+    if len(steps) < 2:
+        raise ValueError("no small force steps from rest in the command: is this the dynamic "
+                         "experiment?")
+    tau = np.arange(n + 1) * s.period
+    # the state at a step's stamp is measured before its command acts
+    x = np.array([s.x[r.start:r.start + n + 1] for r in steps])
+    v = np.array([s.v[r.start:r.start + n + 1] for r in steps])
+    forces = np.array([r.force for r in steps])
+    # position and velocity both carry the ring, each weighted by its noise
+    wx = 1.0 / max(s.position_noise(), 1e-15)
+    wv = 1.0 / max(s.velocity_noise(), 1e-12)
+
+    def residual(p):
+        omega, zeta, compliance = math.exp(p[0]), p[1], math.exp(p[2])
+        h, h_dot = step_response(tau, omega, zeta)
+        gain = compliance * forces[:, None]
+        return np.concatenate((((x - p[3:, None] - gain * h[None, :]) * wx).ravel(),
+                               ((v - gain * h_dot[None, :]) * wv).ravel()))
+    guess_stiffness = abs(forces[0]) / max(np.ptp(x[0]), 1e-12)
+    best = None
+    for omega0 in (100.0, 300.0, 1000.0):
+        p0 = np.concatenate(([math.log(omega0), 0.5, math.log(1.0 / guess_stiffness)], x[:, 0]))
+        r = least_squares(residual, p0, bounds=([-np.inf, 0.01, -np.inf] + [-np.inf] * len(steps),
+                                                [np.inf, 20.0, np.inf] + [np.inf] * len(steps)),
+                          x_scale="jac", max_nfev=5000)
+        if best is None or r.cost < best.cost:
+            best = r
+    omega, zeta, compliance = math.exp(best.x[0]), float(best.x[1]), math.exp(best.x[2])
+    responses = (x - best.x[3:, None]) / forces[:, None]
+    return BristleRing(omega, zeta, zeta * omega, len(steps), n, responses,
+                       compliance * step_response(tau, omega, zeta)[0])
+
+
+def fit_mass(s: Signals, static: StaticFit, stribeck_velocity: float, level: float) -> float:
+    """m from the pulses and the coasting after them: over each stretch of held command while
+    sliding, m (x'(b) - x'(a)) = sum (u - F(x')) T (velocities averaged over 5 samples)."""
+    skip = s.samples(0.02)
+    moving = np.abs(s.v) > 20.0 * stribeck_velocity
+    impulses, changes = [], []
+    for r in constant_runs(s.u):
+        if abs(r.force) < 1.5 * level and r.force != 0.0:
+            continue            # not a pulse, nor a coast
+        a, b = r.start + skip, r.end - 3
+        if b - a < skip:
+            continue
+        inside = moving[a:b]
+        if not inside.any():
+            continue
+        b = a + int(np.argmin(inside)) if not inside.all() else b    # until it stops
+        if b - a < skip:
+            continue
+        va, vb = np.mean(s.v[a - 2:a + 3]), np.mean(s.v[b - 2:b + 3])
+        impulses.append(float(np.sum((s.u[a:b] - static(s.v[a:b])) * np.diff(s.t[a:b + 1]))))
+        changes.append(float(vb - va))
+    if not changes:
+        raise ValueError("no sliding stretch of held command to weigh the axis with")
+    changes, impulses = np.array(changes), np.array(impulses)
+    return float(changes @ impulses / (changes @ changes))
+
+
+# --- the whole identification --------------------------------------------------------------------
+
+@dataclass
+class Identification:
+    mass: float
+    mass_given: bool
+    plateaus: list
+    ranking: list                   # StaticFit, best first
+    presliding: Presliding | None = None
+    ring: BristleRing | None = None
+
+    @property
+    def static(self) -> StaticFit:
+        return self.ranking[0]
+
+    @property
+    def model(self) -> str:
+        """LuGre where the axis shows pre-sliding motion (its steady state is the Gaussian
+        map), otherwise the best static model."""
+        dynamic = self.presliding is not None and self.presliding.sigma0 is not None
+        return "lugre" if dynamic else self.static.model
+
+    @property
+    def lugre_source(self) -> StaticFit:
+        return next(f for f in self.ranking if f.model == "gaussian")
+
+    @property
+    def sigma1(self) -> float | None:
+        if self.ring is None or self.model != "lugre":
+            return None
+        return 2.0 * self.mass * self.ring.decay_rate - self.lugre_source.values["fv"]
+
+    def parameters(self) -> dict:
+        """The plant's own parameter names: a --params-file for the plant or the compensators."""
+        out = {"mass": self.mass, "friction.model": self.model}
+        if self.model == "lugre":
+            g = self.lugre_source.values
+            out.update({f"friction.{k}": g[k] for k in ("fc", "fs", "vs", "fv")})
+            out["friction.sigma0"] = self.presliding.sigma0
+            if self.sigma1 is not None:
+                out["friction.sigma1"] = self.sigma1
+        else:
+            out.update({f"friction.{k}": v for k, v in self.static.values.items()})
+        return {k: float(v) if not isinstance(v, str) else v for k, v in out.items()}
+
+
+def identify_static(s: Signals, mass: float = 0.0) -> tuple[list, list]:
+    """(plateaus, ranking) of a static experiment; ``mass`` corrects F for the small residual
+    acceleration of the plateaus (0 before the mass is known)."""
+    plateaus = find_plateaus(s, mass)
+    if len(plateaus) < 6 or len({p.velocity > 0 for p in plateaus}) < 2:
+        raise ValueError(f"found {len(plateaus)} constant-velocity plateaus; a static map needs "
+                         "at least 6, in both directions: is this the static experiment?")
+    v = np.array([p.velocity for p in plateaus])
+    force = np.array([p.force for p in plateaus])
+    return plateaus, rank_static_models(v, force, [p.force_std for p in plateaus])
+
+
+def identify_static_map(static: Signals, mass: float | None = None) -> Identification:
+    """The static experiment's fits; the mass, where not given, is 0 until add_dynamic weighs
+    the axis (it only corrects for the plateaus' small residual acceleration)."""
+    plateaus, ranking = identify_static(static, mass or 0.0)
+    return Identification(mass=mass or 0.0, mass_given=mass is not None, plateaus=plateaus,
+                          ranking=ranking)
+
+
+def add_dynamic(result: Identification, static: Signals, dynamic: Signals) -> Identification:
+    """The force experiment's fits into ``result``: the mass (unless given; then the plateaus
+    again with m a taken off, where that is not lost in their noise), sigma0, the breakaway
+    force and sigma1."""
+    level = float(result.static(np.array([1e-9]))[0])       # the friction at rest, G(0)
+    vs = result.static.values.get("vs", STATIC_LOWEST)
+    if not result.mass_given:
+        result.mass = fit_mass(dynamic, result.static, vs, level)
+        if any(abs(result.mass * p.acceleration) > 0.1 * p.force_std for p in result.plateaus):
+            result.plateaus, result.ranking = identify_static(static, result.mass)
+    result.presliding = fit_presliding(dynamic, level, vs)
+    if result.presliding.sigma0 is not None:
+        result.ring = fit_bristle_ring(dynamic, level)
+    return result
+
+
+def identify(static: Signals, dynamic: Signals | None = None, mass: float | None = None) -> Identification:
+    """Everything from the recordings of both experiments (or of the static one, with the mass)."""
+    if dynamic is None and mass is None:
+        raise ValueError("without the dynamic experiment the mass must be given")
+    result = identify_static_map(static, mass)
+    return add_dynamic(result, static, dynamic) if dynamic is not None else result

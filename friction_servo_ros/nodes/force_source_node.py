@@ -1,0 +1,49 @@
+"""``force_source_node``: an open-loop force u(t) in place of the controller.
+
+Answers each state of the axis with the command u(t_k) of its piecewise-linear profile
+(``profile.times``, ``profile.forces``; core/force_profile.py), stamped t_k like the
+controller's, so the lockstep plant advances exactly as it does under control. This is the
+force input of the dynamic identification experiment (pre-sliding ramp, small steps, mass
+pulses): ``identify`` writes the profile into a parameter file for it. A state offered again
+gets the same command again, as u depends on the stamp alone.
+"""
+from __future__ import annotations
+
+import sys
+
+from sensor_msgs.msg import JointState
+
+from .. import parameters as P
+from .common import LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, axis_state, run, stamp_ns
+
+DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
+
+
+class ForceSourceNode(AxisNode):
+    def __init__(self):
+        super().__init__("force_source", P.FORCE_SOURCE, P.force_profile)
+        v = self.params.values
+        self.profile = self.params.built
+        self.health = Health(self, DROPS)
+        qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
+        self.command_pub = self.create_publisher(JointState, v["topics.command"], qos)
+        self.create_subscription(JointState, v["topics.state"], self.on_state, qos)
+        self.get_logger().info(f"force source: {len(self.profile.times)} knots over "
+                               f"{self.profile.end:g} s")
+
+    def on_state(self, msg: JointState) -> None:
+        if axis_state(self, msg) is None:
+            return
+        u = float(self.profile(stamp_ns(msg.header.stamp) / 1e9))
+        command = JointState(name=[self.joint], effort=[u])
+        command.header.stamp, command.header.frame_id = msg.header.stamp, self.frame
+        self.command_pub.publish(command)
+        self.health.counts["cycles"] += 1
+
+
+def main(args=None) -> int:
+    return run(ForceSourceNode, args=args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

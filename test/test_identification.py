@@ -1,0 +1,103 @@
+"""Friction identification from the sampled signals alone, on plants whose truth is known."""
+import numpy as np
+import pytest
+
+from friction_servo_ros import identify as I
+from friction_servo_ros import parameters as P
+from friction_servo_ros.core import identification as ID
+from friction_servo_ros.core.force_profile import ForceProfile, ProfileBuilder
+
+NOISE = {"noise.position_std": 1e-6, "noise.velocity_std": 1e-4, "noise.seed": 3}
+STATIC = ("fc", "fs", "vs", "fv")
+
+
+def relative_errors(plant: dict, mass=None):
+    result, _ = I.identify_offline(plant, mass)
+    found, true = result.parameters(), I.truth(plant)
+    # relative errors; absolute for a parameter that is zero (two_breaks' v10)
+    return result, {k: abs(v - true[k]) / (abs(true[k]) or 1.0) for k, v in found.items()
+                    if not isinstance(v, str)}
+
+
+@pytest.mark.parametrize("plant,static_bound,dynamic_bound", [
+    ({}, 0.02, 0.10),               # the issue's targets, noise-free
+    (NOISE, 0.10, 0.30),            # and with 1e-6 m, 1e-4 m/s of noise
+], ids=["noise-free", "noisy"])
+def test_the_default_lugre_axis_is_identified_within_the_targets(plant, static_bound, dynamic_bound):
+    result, errors = relative_errors(plant)
+    assert result.model == "lugre"
+    assert result.ranking[0].model == "gaussian"     # LuGre's steady state is the Gaussian map
+    assert max(errors[f"friction.{k}"] for k in STATIC) < static_bound, errors
+    assert max(errors["friction.sigma0"], errors["friction.sigma1"]) < dynamic_bound, errors
+    assert errors["mass"] < 0.01
+    assert 0.95 * 1.5 < result.presliding.breakaway <= 1.5 * I.ID.RAMP_TOP
+
+
+@pytest.mark.parametrize("plant", [
+    {"friction.model": "tustin"},
+    {"friction.model": "exponential", "friction.beta": 1.5},
+    {"friction.model": "two_breaks", "friction.fs2": 0.3, "friction.vs2": 0.05, "friction.v20": 0.1},
+    {**NOISE, "friction.model": "tustin"},
+], ids=["tustin", "exponential", "two_breaks", "tustin-noisy"])
+def test_on_a_static_model_the_ranking_names_the_true_model_first(plant):
+    result, errors = relative_errors(plant)
+    assert result.ranking[0].model == plant["friction.model"]
+    assert result.model == plant["friction.model"]      # and no pre-sliding: not LuGre
+    assert result.presliding.sigma0 is None and result.ring is None
+    assert max(errors.values()) < 0.02, errors
+
+
+def test_a_given_mass_is_used_and_the_fits_do_not_weigh_the_axis():
+    result, _ = relative_errors({"mass": 2.0}, mass=2.0)
+    assert result.mass == 2.0 and result.mass_given
+
+
+def test_identified_parameters_are_a_params_file_for_the_plant_and_the_model_based_laws(tmp_path):
+    result, _ = I.identify_offline({"friction.fc": 1.2, "mass": 1.5})
+    path = I.write_identified(tmp_path / I.IDENTIFIED, result, "a test")
+    values = P.load_params_file(path)
+    assert values["plant"]["friction.model"] == "lugre"
+    assert values["plant"]["friction.fc"] == pytest.approx(1.2, rel=0.01)
+    assert values["controller"]["mass"] == pytest.approx(1.5, rel=0.01)
+    P.validate(P.PLANT, values["plant"])
+    P.validate(P.CONTROLLER, values["controller"])
+    config, _ = P.controller({**values["controller"], "law": "lugre_observer"})
+    assert config.compensation.friction.sigma0 == values["controller"]["friction.sigma0"]
+
+
+def test_a_closed_loop_run_is_not_mistaken_for_either_experiment():
+    values, duration = I.static_experiment({})
+    sine = I.run_static_offline({**values, "trajectory": {}}, 3.0)   # the paper's sinusoid
+    with pytest.raises(ValueError, match="plateaus"):
+        ID.identify_static(sine)
+    with pytest.raises(ValueError, match="no force ramp"):
+        ID.fit_presliding(sine, 1.5, 1e-3)
+
+
+def test_signals_with_nan_or_unordered_stamps_are_refused():
+    t = np.arange(20) * 1e-3
+    with pytest.raises(ValueError, match="NaN"):
+        ID.Signals(t, np.where(t > 0.01, np.nan, 0.0), t, t)
+    with pytest.raises(ValueError, match="increase"):
+        ID.Signals(t[::-1], t, t, t)
+
+
+def test_a_force_profile_ramps_steps_and_holds():
+    profile = ProfileBuilder().hold(0.1).ramp_to(2.0, 1.0).step_to(-1.0).hold(0.5).build()
+    assert profile(np.array([0.0, 0.05, 0.6, 1.1, 1.3, 9.0])).tolist() == [0.0, 0.0, 1.0, -1.0,
+                                                                           -1.0, -1.0]
+    assert profile(1.0999999) == pytest.approx(2.0, rel=1e-6)
+    for times, forces, message in (((0.0, 1.0), (0.0,), "as many"), ((0.0, 0.5, 0.2), (0, 1, 2), "never"),
+                                   ((0.0, 1.0, 1.0, 1.0), (0, 1, 2, 3), "at most twice"),
+                                   ((0.0, 1.0), (0.0, float("nan")), "finite")):
+        with pytest.raises(ValueError, match=message):
+            ForceProfile(times, forces)
+
+
+def test_the_dynamic_profile_is_scaled_by_the_rest_level_and_ends_at_rest():
+    profile = ID.dynamic_profile(2.0)
+    forces = np.array(profile.forces)
+    assert forces.max() == pytest.approx(ID.PULSE_LEVEL * 2.0)
+    assert profile.forces[-1] == 0.0
+    small = forces[(forces != 0) & (np.abs(forces) < 0.5)]
+    assert set(np.round(small, 12)) == {0.1, -0.1} and small.size == 4 * ID.STEP_REPEATS
