@@ -173,6 +173,8 @@ PLANT = COMMON + [
     _p("duration", DOUBLE, 0.0, "Sim time after which the plant ends the run and exits, s; "
        "0 runs until stopped.", **_NONNEG),
 ] + _axis_model("Moving mass m of (1), kg.", "Plant friction model (section 2.2).") + [
+    _p("drift.fc", DOUBLE, _PLANT.fc_drift, "Rate at which the Coulomb level fC drifts over "
+       "the run, as temperature moves it: fC(t) = friction.fc + rate t, N/s."),
     _p("zero_velocity_band", DOUBLE, _PLANT.zero_velocity_band,
        "Velocity below which a static-model axis counts as at rest (Karnopp band), m/s.", **_POS),
     _p("max_substep", DOUBLE, _PLANT.max_substep,
@@ -344,7 +346,7 @@ def plant_config(values: dict) -> PlantConfig:
     noise = MeasurementNoise(**{f.name: v[f"noise.{f.name}"] for f in fields(MeasurementNoise)})
     return PlantConfig(mass=v["mass"], friction_model=v["friction.model"], friction=friction,
                        disturbance=disturbance, noise=noise, max_substep=v["max_substep"],
-                       zero_velocity_band=v["zero_velocity_band"])
+                       zero_velocity_band=v["zero_velocity_band"], fc_drift=v["drift.fc"])
 
 
 def trajectory(values: dict):

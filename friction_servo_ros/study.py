@@ -1,12 +1,19 @@
-"""The simulation study of section 4, case by case, through the offline core.
+"""Studies through the offline core: the simulation study of section 4, and comparisons of
+laws over several plants.
 
-The cases, their parameter files and the run length come from config/study.yaml; each case's
-values are read from the same --params-file the ROS nodes take, so the offline study and a
-run through the nodes use one set of numbers.
+A study file (config/study.yaml, config/comparison.yaml) names the cases, each with the same
+--params-file the ROS nodes take, so the offline study and a run through the nodes use one set
+of numbers. Optionally it names plant variants, each a change of the case file's plant
+(``scale`` multiplies a value, ``set`` replaces it); every case then runs on every variant.
+A case with ``model: identified`` gets the identified axis (identify's identified.yaml, the
+plant's own parameter names) for its controller: the model-based laws compensate with it.
+The ``identified`` key says where that comes from: ``identify`` (the nominal plant,
+identified first) or a path.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 import yaml
@@ -16,31 +23,94 @@ from .core.closed_loop import simulate
 from .core.metrics import run_metrics
 from .resources import config_file
 
+NOMINAL = "nominal"     # the plant variant that ``identified: identify`` identifies
+
 
 @dataclass(frozen=True)
 class StudyCase:
-    case: str                       # pid, case1..case4, nn
+    case: str                       # pid, case1..case4, nn, or any name the study gives
     params_file: str                # path of its --params-file
     k1: tuple[float, ...] = ()      # gains run one after another; empty: the file's k1
+    plant: str = ""                 # name of the plant variant; "" for the file's plant
+    plant_changes: dict = field(default_factory=dict, compare=False)   # {scale: {}, set: {}}
+    model: bool = False             # the controller takes the identified axis
 
-    def node_parameters(self) -> dict[str, dict]:
-        return parameters.load_params_file(self.params_file)
+    @property
+    def name(self) -> str:
+        return f"{self.case}-{self.plant}" if self.plant else self.case
+
+    def node_parameters(self, identified: dict | None = None) -> dict[str, dict]:
+        """The nodes' values: the case file, the plant variant over it, and for a case with
+        ``model`` the identified axis over the controller's."""
+        values = parameters.load_params_file(self.params_file)
+        values["plant"] = vary(values["plant"], self.plant_changes)
+        if self.model:
+            if identified is None:
+                raise ValueError(f"case {self.case} compensates with the identified model: the "
+                                 "study needs one (its 'identified' key)")
+            values["controller"] = {**values["controller"], **identified}
+        return values
 
     def runs(self):
         """(k1 override or None) for each run of this case."""
         return self.k1 or (None,)
 
 
+def vary(plant: dict, changes: dict) -> dict:
+    """``plant``'s values with a variant's changes: ``scale`` multiplies (the table's default
+    where the file gives none), ``set`` replaces; both checked against the plant's table."""
+    unknown = set(changes) - {"scale", "set"}
+    if unknown:
+        raise ValueError(f"a plant variant has scale and set, not {sorted(unknown)}")
+    full = {**parameters.defaults(parameters.PLANT), **plant}
+    out = dict(plant)
+    for name, factor in (changes.get("scale") or {}).items():
+        if name not in full or not isinstance(full[name], float):
+            raise ValueError(f"cannot scale {name!r}: not a number of the plant")
+        out[name] = full[name] * float(factor)
+    out.update(parameters.coerce(parameters.PLANT, changes.get("set") or {}))
+    parameters.validate(parameters.PLANT, out)
+    return out
+
+
 def load_study(path=None) -> tuple[float, list[StudyCase]]:
-    """(duration, cases) of a study definition; config/study.yaml by default."""
+    """(duration, cases) of a study definition; config/study.yaml by default. With plant
+    variants every case is there once per variant, variant by variant."""
     path = config_file(path or "study.yaml")
     try:
         document = yaml.safe_load(path.read_text())
-        cases = [StudyCase(c["case"], str(config_file(c["params"])), tuple(c.get("k1", ())))
-                 for c in document["cases"]]
+        plants = document.get("plants") or {"": {}}
+        cases = [StudyCase(c["case"], str(config_file(c["params"])), tuple(c.get("k1", ())),
+                           plant, changes or {}, c.get("model") == "identified")
+                 for plant, changes in plants.items() for c in document["cases"]]
+        for case in cases:
+            case.node_parameters({})        # a bad variant or file fails here, not mid-study
         return float(document["duration"]), cases
-    except (OSError, yaml.YAMLError, KeyError, TypeError) as error:
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError) as error:
         raise ValueError(f"bad study definition {path}: {error!r}") from error
+    except ValueError as error:
+        raise ValueError(f"bad study definition {path}: {error}") from error
+
+
+def identified_source(path=None) -> str | Path | None:
+    """Where the study's identified model comes from: "identify" (identify its nominal plant
+    first), the path of an identified.yaml, or None (no case uses one)."""
+    path = config_file(path or "study.yaml")
+    source = (yaml.safe_load(path.read_text()) or {}).get("identified")
+    if source is None or source == "identify":
+        return source
+    return config_file(str(source))
+
+
+def nominal_plant(cases: list[StudyCase]) -> dict:
+    """The plant values of the variant named nominal (the first case's if there is none)."""
+    case = next((c for c in cases if c.plant == NOMINAL), cases[0])
+    return case.node_parameters({})["plant"]
+
+
+def load_identified(path) -> dict:
+    """The controller's values of an identified.yaml."""
+    return parameters.load_params_file(path)["controller"]
 
 
 MODEL_BASED = {"static_feedforward": "static feedforward", "lugre_observer": "LuGre observer"}
@@ -50,14 +120,17 @@ def describe(case: str, config, regressor) -> dict:
     """The law and regressor columns of a record."""
     adaptive = np.any(np.asarray(config.gamma) > 0)
     law = MODEL_BASED.get(config.compensation.law, "adaptive" if adaptive else "PID-type")
+    if config.compensation.law != "adaptive":
+        return {"law": law, "regressors": f"fixed {config.compensation.model} model"}
     return {"law": law,
             "regressors": f"RBF x{regressor.size}" if case == "nn" and regressor.centres.size
             else ("none" if regressor.size == 0 else "[" + ", ".join(regressor.terms) + "]")}
 
 
-def run_offline(case: StudyCase, duration: float, rate: float | None = None) -> list[dict]:
+def run_offline(case: StudyCase, duration: float, rate: float | None = None,
+                identified: dict | None = None) -> list[dict]:
     """All runs of a case through the core (the PID gains as one batch): one record per run."""
-    values = case.node_parameters()
+    values = case.node_parameters(identified)
     plant = parameters.plant_config(values["plant"])
     reference = parameters.trajectory(values["trajectory"])
     controller, regressor = parameters.controller(values["controller"])
@@ -66,7 +139,8 @@ def run_offline(case: StudyCase, duration: float, rate: float | None = None) -> 
     run = simulate(plant, replace(controller, k1=np.array(gains)), regressor, reference, duration,
                    rate, batch=len(gains))
     gamma = list(values["controller"].get("gamma", parameters.defaults(parameters.CONTROLLER)["gamma"]))
-    return [{"case": case.case, **describe(case.case, controller, regressor), "k1": k1,
+    plant_column = {"plant": case.plant} if case.plant else {}
+    return [{"case": case.case, **plant_column, **describe(case.case, controller, regressor), "k1": k1,
              "gamma": gamma[0] if len(gamma) == 1 else gamma, "rate": float(rate),
              **run_metrics(run, b)} for b, k1 in enumerate(gains)]
 
@@ -78,8 +152,19 @@ COLUMNS = [("case", "case", "{}"), ("law", "law", "{}"), ("regressors", "regress
            ("theta_final", "final theta^", "{}"), ("diverged", "diverged", "{}")]
 
 
+# A comparison over plants: the plant, the errors over the whole run and the effort.
+COMPARISON_COLUMNS = [COLUMNS[0], ("plant", "plant", "{}"), *COLUMNS[1:4],
+                      ("rms_e", "RMS e", "{:.3e}"), ("max_abs_e", "max|e|", "{:.3e}"),
+                      ("rms_e_last1s", "RMS e last 1 s", "{:.3e}"),
+                      ("max_abs_e_last1s", "max|e| last 1 s", "{:.3e}"),
+                      ("rms_u", "RMS u", "{:.2f}"), ("max_abs_u", "max|u|", "{:.1f}"),
+                      ("diverged", "diverged", "{}")]
+
+
 def format_table(records: list[dict], markdown: bool = False) -> str:
-    """A plain-text (or Markdown) table of study records; long theta^ vectors are abbreviated."""
+    """A plain-text (or Markdown) table of study records; long theta^ vectors are abbreviated.
+    Records with a plant (a comparison) get the comparison's columns."""
+    columns = COMPARISON_COLUMNS if records and "plant" in records[0] else COLUMNS
     def cell(record, key, fmt):
         value = record[key]
         if key == "theta_final":
@@ -88,10 +173,10 @@ def format_table(records: list[dict], markdown: bool = False) -> str:
         if key == "gamma" and isinstance(value, list):
             return "[" + ", ".join(f"{g:g}" for g in value) + "]"
         return fmt.format(value) if key != "gamma" else f"{value:g}"
-    rows = [[title for _, title, _ in COLUMNS]] + [[cell(r, k, f) for k, _, f in COLUMNS] for r in records]
+    rows = [[title for _, title, _ in columns]] + [[cell(r, k, f) for k, _, f in columns] for r in records]
     if markdown:
         lines = ["| " + " | ".join(row) + " |" for row in rows]
-        lines.insert(1, "|" + "|".join("---" for _ in COLUMNS) + "|")
+        lines.insert(1, "|" + "|".join("---" for _ in columns) + "|")
         return "\n".join(lines)
-    widths = [max(len(row[i]) for row in rows) for i in range(len(COLUMNS))]
+    widths = [max(len(row[i]) for row in rows) for i in range(len(columns))]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows)

@@ -148,7 +148,9 @@ def oracle_run(values: dict, duration: float, sample_rate: float, rtol: float = 
     def rhs(t, y):
         v, z, theta = y[1], y[2], y[3:3 + n]
         u, r, phi, _, z_hat_dot = law(t, y)
-        z_dot, f = lugre(v, z, (fc, fs, vs, sigma0, sigma1, fv))
+        # the drift of fC, held over each control period as the sampled plant holds it
+        fc_t = fc + p["drift.fc"] * np.floor(t * sample_rate + 1e-9) / sample_rate
+        z_dot, f = lugre(v, z, (fc_t, fs, vs, sigma0, sigma1, fv))
         return np.concatenate(([v, (u - f - disturbance(t)) / m, z_dot],
                                gamma * phi * r - c["sigma"] * theta, [r, z_hat_dot]))
 

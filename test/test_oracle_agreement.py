@@ -102,6 +102,8 @@ FEATURES = {
     # moving in the last second, so that its error there is not all but zero
     "quintic": {"trajectory": {"profile": "quintic", "quintic.start": -0.1, "quintic.end": 0.3,
                                "quintic.t0": 3.7, "quintic.duration": 1.2}},
+    # fC rising by 30 % over the run, as a warming axis's does
+    "fc_drift": {"plant": {"drift.fc": 0.06}},
     # The model-based laws (k1 = 80 of case 3) with a model that is off, as after a change of
     # the axis: with the true model the continuous loop's error vanishes, so there is no error
     # for the sampled one to agree with in relative terms.

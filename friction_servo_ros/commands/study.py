@@ -4,6 +4,13 @@
     study --offline --json     the same as a JSON list of records
     study [--output DIR]       every case through the ROS nodes, one recorded bag per run, and
                                DIR/report.md: both tables and the paper's figures
+    study --study comparison.yaml [--offline]
+                               identify-and-compensate against adapt: the model-based laws with
+                               the identified axis and the paper's laws, on the nominal plant,
+                               the plant changed after identification, and a disturbed one
+
+A study that names an identified model (``identified: identify``) first identifies its nominal
+plant: through the nodes (DIR/identify/, as ``identify`` does) or, with --offline, in the core.
 """
 from __future__ import annotations
 
@@ -13,7 +20,9 @@ import sys
 import time
 from pathlib import Path
 
-from ..study import format_table, load_study, run_offline
+from ..recording.bag import BagError
+from ..study import (format_table, identified_source, load_identified, load_study, nominal_plant,
+                     run_offline)
 
 
 def main(argv=None) -> int:
@@ -40,13 +49,15 @@ def main(argv=None) -> int:
                              f"{', '.join(c.case for c in cases)}")
             cases = [c for c in cases if c.case in args.cases]
         duration = args.duration or duration
-        offline = [record for case in cases for record in run_offline(case, duration, args.rate)]
+        output = Path(args.output or Path("runs") / f"study-{time.strftime('%Y%m%d-%H%M%S')}")
+        identified = identification(args.study, cases, None if args.offline else output)
+        offline = [record for case in cases
+                   for record in run_offline(case, duration, args.rate, identified)]
         if not args.offline:
-            output = Path(args.output or Path("runs") / f"study-{time.strftime('%Y%m%d-%H%M%S')}")
-            ros = run_through_nodes(cases, duration, output, args.composed)
-            write_report(output, ros, offline, args.composed)
+            ros = run_through_nodes(cases, duration, output, args.composed, identified)
+            write_report(output, ros, offline, args.composed, identified)
             print(f"report: {output / 'report.md'}", file=sys.stderr)
-    except (ValueError, FileNotFoundError, RuntimeError) as error:
+    except (ValueError, FileNotFoundError, RuntimeError, BagError) as error:
         print(f"study: {error}", file=sys.stderr)
         return 2
     records = offline if args.offline else ros
@@ -54,8 +65,36 @@ def main(argv=None) -> int:
     return 0
 
 
-def run_through_nodes(cases, duration: float, output: Path, composed: bool = False) -> list[dict]:
+def identification(study, cases, output: Path | None) -> dict | None:
+    """The identified axis the study's model-based cases use (None if none does): from its
+    file, or identified now, through the nodes into output/identify/ (in the core without
+    ``output``)."""
+    if not any(case.model for case in cases):
+        return None
+    source = identified_source(study)
+    if source is None:
+        raise ValueError("the study's model-based cases need an identified model: give the "
+                         "study an 'identified' key (identify, or an identified.yaml)")
+    if source != "identify":
+        return load_identified(source)
+    from .. import identify as I
+    plant = nominal_plant(cases)
+    if output is None:
+        return I.identify_offline(plant)[0].parameters()
+    from .identify import through_nodes
+    folder = output / "identify"
+    folder.mkdir(parents=True, exist_ok=True)
+    result, _, costs = through_nodes(plant, folder, None)
+    I.write_identified(folder / I.IDENTIFIED, result, "the study's nominal plant")
+    (folder / I.REPORT).write_text(I.report(result, I.truth(plant), costs,
+                                            "the study's nominal plant"))
+    return result.parameters()
+
+
+def run_through_nodes(cases, duration: float, output: Path, composed: bool = False,
+                      identified: dict | None = None) -> list[dict]:
     """Each run as a recorded experiment, with a progress bar on stderr; their records."""
+    from .. import parameters as P
     from ..recording.analysis import load_run
     from .analyze import records
     from .experiment import run_experiment
@@ -64,40 +103,64 @@ def run_through_nodes(cases, duration: float, output: Path, composed: bool = Fal
     results = []
     bar = Progress(len(runs), interval=0.0)       # a plain line per run off a terminal
     for i, (case, k1) in enumerate(runs):
-        name = f"{case.case}" + (f"-k1-{k1:g}" if k1 else "")
+        name = case.name + (f"-k1-{k1:g}" if k1 else "")
         bar.update(i, f"{i}/{len(runs)} {name}")
         extra = ("-p", f"k1:={float(k1)}") if k1 else ()
-        bag = run_experiment(Path(case.params_file), duration, output / name, log=lambda _: None,
+        (output / name).mkdir(parents=True, exist_ok=True)
+        params = P.write_params_file(output / name / "params-in.yaml",
+                                     case.node_parameters(identified),
+                                     f"{case.params_file} with the study's changes: {name}")
+        bag = run_experiment(params, duration, output / name, log=lambda _: None,
                              controller_args=extra, composed=composed)
         run = load_run(bag)
-        results.append((case.case, run, records([run])[0]))
+        results.append((case, run, records([run])[0]))
     bar.update(len(runs), f"{len(runs)}/{len(runs)} done", final=True)
     for case, _, record in results:
-        record["case"] = case
+        record["case"] = case.case
+        if case.plant:
+            record["plant"] = case.plant
     write_figures(output, results)
     return [record for _, _, record in results]
 
 
+# The section-4 study's figures, by the paper's groups; a study over plants overlays every law
+# on each plant.
 FIGURE_GROUPS = {"pid": ("pid",), "cases": ("case1", "case2", "case3", "case4"), "nn": ("nn",)}
+
+
+def figure_groups(results) -> dict[str, list]:
+    plants = sorted({case.plant for case, _, _ in results if case.plant})
+    if plants:
+        return {p: [run for case, run, _ in results if case.plant == p] for p in plants}
+    return {group: [run for case, run, _ in results if case.case in members]
+            for group, members in FIGURE_GROUPS.items()}
 
 
 def write_figures(output: Path, results) -> None:
     from ..recording.analysis import figures
-    for group, members in FIGURE_GROUPS.items():
-        chosen = [run for case, run, _ in results if case in members]
-        if chosen:
-            figures(chosen, output / "figures" / group)
+    for group, runs in figure_groups(results).items():
+        if runs:
+            figures(runs, output / "figures" / group)
 
 
-def write_report(output: Path, ros: list[dict], offline: list[dict], composed: bool = False) -> None:
+def write_report(output: Path, ros: list[dict], offline: list[dict], composed: bool = False,
+                 identified: dict | None = None) -> None:
     where = "in one process (servo_loop)" if composed else "as four processes"
-    lines = ["# The section-4 study through the ROS nodes", "",
+    over_plants = bool(ros) and "plant" in ros[0]
+    title = ("A comparison of laws over plants" if over_plants else "The section-4 study") + \
+        " through the ROS nodes"
+    lines = [f"# {title}", "",
              f"Each run: the plant, trajectory, controller and recorder nodes {where} in sim-time "
-             "lockstep, recorded to its own bag directory beside this report.", "",
-             "## Through the nodes", "", format_table(ros, markdown=True), "",
-             "## The offline core, same cases", "", format_table(offline, markdown=True), ""]
-    for group in FIGURE_GROUPS:
-        folder = output / "figures" / group
+             "lockstep, recorded to its own bag directory beside this report.", ""]
+    if identified is not None:
+        shown = ", ".join(f"{k} {v:.5g}" if isinstance(v, float) else f"{k} {v}"
+                          for k, v in identified.items())
+        lines += ["The model-based laws compensate with the identified axis: " + shown +
+                  (" (identify/identification.md)." if (output / "identify").is_dir() else "."), ""]
+    lines += ["## Through the nodes", "", format_table(ros, markdown=True), "",
+              "## The offline core, same cases", "", format_table(offline, markdown=True), ""]
+    for folder in sorted((output / "figures").glob("*")) if (output / "figures").is_dir() else ():
+        group = folder.name
         if folder.is_dir():
             lines += [f"## Figures: {group}", ""]
             lines += [f"![{png.stem}](figures/{group}/{png.name})" for png in sorted(folder.glob("*.png"))]

@@ -13,7 +13,7 @@ import numpy as np
 
 from .controller import E, OUTPUTS, ROBUST_TERMS, U, ControllerConfig, law_step
 from .jit import kernel, prange
-from .plant import PlantConfig, ServoPlant, advance_axis
+from .plant import PlantConfig, ServoPlant, advance_axis, drifted
 from .regressors import Regressor
 
 DEFAULT_RATE = 1000.0       # Hz: control rate, one plant command per period
@@ -42,7 +42,7 @@ class Run:
 
 
 @kernel(parallel=True)
-def _loop(xd, vd, ad, period, noise, disturbance, code, m, coefficients, band, breakaway, lam, k1,
+def _loop(t, xd, vd, ad, period, noise, disturbance, code, m, coefficients, band, fc_drift, lam, k1,
           ki, k2, robust, eps_r, sigma, u_max, gamma, theta, terms, centres, width_sq, regressor_band,
           law, model, mc, model_band, measured, ko, x_out, v_out, friction_out, law_out, theta_out, diverged):
     batch, steps = x_out.shape
@@ -68,7 +68,7 @@ def _loop(xd, vd, ad, period, noise, disturbance, code, m, coefficients, band, b
                 law_out[b, k, U] = 0.0
                 continue
             x, v, z, friction = advance_axis(code, x, v, z, law_out[b, k, U], disturbance[k], h, m,
-                                             coefficients, band, breakaway)
+                                             drifted(coefficients, fc_drift, t[k]), band)
 
 
 def sample_times(duration: float, rate: float):
@@ -100,7 +100,8 @@ def simulate(plant_config: PlantConfig, controller_config: ControllerConfig, reg
     law_out = np.empty((batch, steps, len(OUTPUTS)))
     theta_out = np.empty((batch, steps, regressor.size + 1))
     diverged = np.zeros(batch, dtype=np.bool_)
-    _loop(xd, vd, ad, period, noise, disturbance, *plant.kernel_parameters, c.lambda_, k1, c.ki,
+    _loop(t, xd, vd, ad, period, noise, disturbance, *plant.kernel_parameters, plant_config.fc_drift,
+          c.lambda_, k1, c.ki,
           c.k2, ROBUST_TERMS.index(c.robust), c.eps_r, c.sigma, c.u_max, gamma, theta,
           regressor.codes, regressor.centres, regressor.width_sq, regressor.zero_velocity_band,
           *c.compensation.kernel_arguments, x_out, v_out, friction_out, law_out, theta_out, diverged)

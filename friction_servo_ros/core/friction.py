@@ -79,24 +79,25 @@ MODEL_NAMES = tuple(MODELS)
 (COULOMB, VISCOUS, DRAG, STICTION, EXPONENTIAL, GAUSSIAN, TUSTIN, TWO_BREAKS, LIP, LORENTZIAN,
  COMPLETE, LUGRE) = range(len(MODEL_NAMES))
 
-# Models that hold the axis at rest up to fs, above the Coulomb level.
-_BREAKAWAY_IS_FS = {"stiction", "exponential", "gaussian", "tustin", "two_breaks", "lorentzian", "lugre"}
-
-
 def model_code(model: str) -> int:
     if model not in MODELS:
         raise ValueError(f"unknown friction model {model!r}; choose one of {', '.join(MODEL_NAMES)}")
     return MODEL_NAMES.index(model)
 
 
-def breakaway_force(model: str, c: FrictionCoefficients) -> float:
-    """Largest force the friction holds at rest (the plant's Karnopp stiction level)."""
-    model_code(model)
-    if model in _BREAKAWAY_IS_FS:
-        return max(c.fs, c.fc)
-    if model in ("viscous", "drag"):
+@kernel
+def breakaway_level(code, c):
+    """Largest force the friction holds at rest (the plant's Karnopp stiction level): fs for
+    the models that stick above the Coulomb level, nothing for pure viscous and drag."""
+    if code == VISCOUS or code == DRAG:
         return 0.0
-    return c.fc
+    if code == COULOMB or code == LIP or code == COMPLETE:
+        return c[FC]
+    return max(c[FS], c[FC])
+
+
+def breakaway_force(model: str, c: FrictionCoefficients) -> float:
+    return float(breakaway_level(model_code(model), c.as_array()))
 
 
 @kernel

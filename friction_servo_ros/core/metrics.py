@@ -7,7 +7,8 @@ LAST_WINDOW = 1.0   # s: the "last second" of a run, where the transient is over
 
 
 def tracking_metrics(t, e, u, theta, diverged=False) -> dict:
-    """rms_e, rms_e_last1s, max_abs_e_last1s, max_abs_u, theta_final, diverged for one axis.
+    """rms_e, max_abs_e, rms_e_last1s, max_abs_e_last1s, max_abs_u, rms_u (the control
+    effort), theta_final, diverged for one axis.
 
     t (K,), e (K,), u (K,), theta (K, n). Non-finite samples count as divergence.
     """
@@ -18,9 +19,11 @@ def tracking_metrics(t, e, u, theta, diverged=False) -> dict:
     finite = bool(np.all(np.isfinite(e)) and np.all(np.isfinite(u)))
     return {
         "rms_e": float(np.sqrt(np.mean(e ** 2))),
+        "max_abs_e": float(np.max(np.abs(e))),
         "rms_e_last1s": float(np.sqrt(np.mean(e[last] ** 2))),
         "max_abs_e_last1s": float(np.max(np.abs(e[last]))),
         "max_abs_u": float(np.max(np.abs(u))),
+        "rms_u": float(np.sqrt(np.mean(u ** 2))),
         "theta_final": [float(x) for x in theta[-1]] if theta.size else [],
         "diverged": bool(diverged) or not finite,
     }

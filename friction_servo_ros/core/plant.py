@@ -17,7 +17,7 @@ import numpy as np
 
 from .disturbance import Disturbance, MeasurementNoise
 from .friction import (DEFAULT_ZERO_VELOCITY_BAND, FC, FS, FV, LUGRE, SIGMA0, SIGMA1, VS,
-                       FrictionCoefficients, breakaway_force, kinetic_friction, model_code)
+                       FrictionCoefficients, breakaway_level, kinetic_friction, model_code)
 from .jit import kernel
 
 NEWTON_TOLERANCE = 1e-13    # a velocity correction below this, relative to 1 m/s + |x'|, ends Newton
@@ -34,6 +34,7 @@ class PlantConfig:
     noise: MeasurementNoise = field(default_factory=MeasurementNoise)
     max_substep: float = DEFAULT_MAX_SUBSTEP
     zero_velocity_band: float = DEFAULT_ZERO_VELOCITY_BAND
+    fc_drift: float = 0.0   # N/s: fC changes by this much per second of the run (temperature)
 
     def __post_init__(self):
         model_code(self.friction_model)
@@ -45,6 +46,17 @@ class PlantConfig:
     def substeps(self, period: float) -> int:
         """Sub-steps per control period: as few as keep each one within max_substep."""
         return max(1, math.ceil(period / self.max_substep - 1e-9))
+
+
+@kernel
+def drifted(c, fc_drift, t):
+    """The coefficients over the period from t: fC drifted to fC + rate t (a copy), as
+    temperature moves it; the others as they are."""
+    if fc_drift == 0.0:
+        return c
+    out = c.copy()
+    out[FC] = c[FC] + fc_drift * t
+    return out
 
 
 @kernel
@@ -94,9 +106,10 @@ def static_substep(code, x, v, force, h, m, c, band, breakaway):
 
 
 @kernel
-def advance_axis(code, x, v, z, u, disturbance, h, m, c, band, breakaway):
+def advance_axis(code, x, v, z, u, disturbance, h, m, c, band):
     """One axis over len(disturbance) sub-steps of h with u held: returns x, x', z, friction."""
     friction = 0.0
+    breakaway = breakaway_level(code, c)
     for i in range(disturbance.size):
         force = u - disturbance[i]
         if code == LUGRE:
@@ -123,10 +136,9 @@ class ServoPlant:
     def reconfigure(self, config: PlantConfig) -> None:
         """Take a new configuration and keep the state; the seeded signals restart only if changed."""
         previous, self.config = self.config, config
-        # What the compiled kernels take: model code, mass, coefficients, band, breakaway force.
+        # What the compiled kernels take: model code, mass, coefficients, band.
         self.kernel_parameters = (model_code(config.friction_model), config.mass,
-                                  config.friction.as_array(), config.zero_velocity_band,
-                                  breakaway_force(config.friction_model, config.friction))
+                                  config.friction.as_array(), config.zero_velocity_band)
         if previous is None or previous.disturbance != config.disturbance:
             self._disturbance = config.disturbance.signal()
         if previous is None or previous.noise != config.noise:
@@ -159,8 +171,9 @@ class ServoPlant:
         if t is not None:
             self.t = t
         d = self.disturbance_samples(self.t, period)
+        code, m, c, band = self.kernel_parameters
+        c = drifted(c, self.config.fc_drift, self.t)
         for b in range(self.x.size):
             self.x[b], self.v[b], self.z[b], self.friction[b] = advance_axis(
-                self.kernel_parameters[0], self.x[b], self.v[b], self.z[b], u[b], d,
-                period / d.size, *self.kernel_parameters[1:])
+                code, self.x[b], self.v[b], self.z[b], u[b], d, period / d.size, m, c, band)
         self.t += period

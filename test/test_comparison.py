@@ -1,0 +1,88 @@
+"""Identify-and-compensate against adapt: the comparison study over plants (config/comparison.yaml)."""
+import json
+
+import pytest
+
+from friction_servo_ros import identify as I
+from friction_servo_ros import parameters as P
+from friction_servo_ros.resources import config_file
+from friction_servo_ros.study import identified_source, load_study, run_offline, vary
+from ros_harness import command
+
+STUDY = "comparison.yaml"
+
+
+@pytest.fixture(scope="module")
+def records():
+    duration, cases = load_study(STUDY)
+    identified = I.identify_offline({})[0].parameters()
+    out = {}
+    for case in cases:
+        for record in run_offline(case, duration, identified=identified):
+            out[(record["case"], record["plant"])] = record
+    return out
+
+
+def test_the_comparison_runs_every_law_on_every_plant_with_the_identified_model():
+    duration, cases = load_study(STUDY)
+    assert identified_source(STUDY) == "identify"
+    assert {c.plant for c in cases} == {"nominal", "changed", "disturbed"}
+    assert {c.case for c in cases if c.model} == {"static_feedforward", "lugre_observer"}
+    changed = next(c for c in cases if c.plant == "changed").node_parameters({})["plant"]
+    assert changed["friction.fc"] == pytest.approx(1.3) and changed["friction.sigma0"] == 5e4
+    assert changed["mass"] == pytest.approx(1.2) and changed["drift.fc"] == 0.06
+
+
+def test_what_the_comparison_finds(records):
+    """The finding the README states: with the model it was identified on, the fixed model
+    tracks best; once the axis has changed, the paper's adaptive laws are several times better
+    than either fixed-model law, as the paper argues."""
+    assert not any(r["diverged"] for r in records.values())
+    last = {key: r["rms_e_last1s"] for key, r in records.items()}
+    for model_law in ("static_feedforward", "lugre_observer"):
+        assert last[(model_law, "nominal")] < last[("case3", "nominal")]
+        assert last[(model_law, "changed")] > 5 * last[("case3", "changed")]
+        assert last[(model_law, "changed")] > 10 * last[(model_law, "nominal")]
+    for plant in ("nominal", "changed", "disturbed"):
+        assert last[("pid", plant)] > 10 * last[("case3", plant)]
+
+
+@pytest.mark.parametrize("changes,message", [
+    ({"scale": {"friction.fc": 1.3}, "add": {}}, "scale and set"),
+    ({"scale": {"friction.model": 2}}, "cannot scale"),
+    ({"set": {"mass": -1.0}}, "mass"),
+    ({"set": {"friction.fk": 1.0}}, "unknown parameter"),
+])
+def test_a_bad_plant_variant_is_refused_with_the_reason(changes, message):
+    with pytest.raises(ValueError, match=message):
+        vary({}, changes)
+
+
+def test_a_model_based_case_without_an_identified_model_is_refused(tmp_path):
+    study = tmp_path / "study.yaml"
+    study.write_text(f"duration: 1.0\ncases:\n  - {{case: obs, params: {config_file('lugre_observer.yaml')}, "
+                     "model: identified}\n")
+    done = command("study", "--study", study, "--offline", timeout=120)
+    assert done.returncode == 2 and "need an identified model" in done.stderr, done.stderr
+
+
+def test_the_comparison_through_the_nodes_identifies_then_equals_the_core(tmp_path):
+    out = tmp_path / "comparison"
+    done = command("study", "--study", STUDY, "--cases", "lugre_observer", "case3", "--duration",
+                   "0.5", "--output", out, "--json", timeout=1200)
+    assert done.returncode == 0, done.stderr
+    ros = json.loads(done.stdout)
+    assert [(r["case"], r["plant"]) for r in ros] == [
+        (c, p) for p in ("nominal", "changed", "disturbed") for c in ("lugre_observer", "case3")]
+    identified = P.load_params_file(out / "identify" / I.IDENTIFIED)["controller"]
+    assert identified["friction.model"] == "lugre"
+    duration, cases = load_study(STUDY)
+    for case, record in zip([c for c in cases if c.case in ("lugre_observer", "case3")], ros):
+        # the nodes' run has the cycle at t = 0.5 s too: one sample more than 0.5 s of the core
+        (core,) = run_offline(case, 0.501, identified=identified)
+        for key in ("rms_e", "max_abs_e", "rms_u", "max_abs_u", "rms_e_last1s"):
+            assert record[key] == core[key], (case.name, key)
+    report = (out / "report.md").read_text()
+    assert "A comparison of laws over plants" in report and "identified axis" in report
+    for plant in ("nominal", "changed", "disturbed"):
+        assert (out / "figures" / plant / "error.png").is_file()
