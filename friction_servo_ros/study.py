@@ -174,8 +174,8 @@ def format_table(records: list[dict], markdown: bool = False) -> str:
             return "[" + ", ".join(f"{g:g}" for g in value) + "]"
         return fmt.format(value) if key != "gamma" else f"{value:g}"
     rows = [[title for _, title, _ in columns]] + [[cell(r, k, f) for k, _, f in columns] for r in records]
-    if markdown:
-        lines = ["| " + " | ".join(row) + " |" for row in rows]
+    if markdown:    # a bar inside a cell (max|e|) would end it
+        lines = ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows]
         lines.insert(1, "|" + "|".join("---" for _ in columns) + "|")
         return "\n".join(lines)
     widths = [max(len(row[i]) for row in rows) for i in range(len(columns))]

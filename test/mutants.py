@@ -31,7 +31,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 ROS_FREE_TESTS = ["test_adaptive_law.py", "test_closed_loop.py", "test_friction_models.py",
                   "test_plant_physics.py", "test_plant_inputs.py", "test_regressors.py",
-                  "test_trajectories.py", "test_parameters.py", "test_oracle_agreement.py"]
+                  "test_trajectories.py", "test_parameters.py", "test_oracle_agreement.py",
+                  "test_model_compensation.py", "test_identification.py"]
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,20 @@ class Mutant:
 
 
 MUTANTS = [
+    Mutant("observer-correction-sign", "core/model_compensation.py",
+           (("a = v + ko * r", "a = v - ko * r"),), "the observer's correction pushes the wrong way"),
+    Mutant("feedforward-velocity-swapped", "core/model_compensation.py",
+           (("v if measured else vd", "vd if measured else v"),),
+           "the static feedforward at the other velocity than chosen"),
+    Mutant("drift-ignored", "core/plant.py", (("out[FC] = c[FC] + fc_drift * t", "out[FC] = c[FC]"),),
+           "the plant's fC drift ignored"),
+    Mutant("sigma1-keeps-sigma2", "core/identification.py",
+           (("return 2.0 * self.mass * self.ring.decay_rate - self.lugre_source.values[\"fv\"]",
+             "return 2.0 * self.mass * self.ring.decay_rate"),),
+           "sigma1 identified as the ring's whole damping, sigma2 included"),
+    Mutant("plateau-settling-kept", "core/identification.py",
+           (("first, last = w + j + 1 + int(settle * length)", "first, last = w + j + 1"),),
+           "the plateaus' settling transient averaged in"),
     Mutant("disturbance-sign", "core/plant.py", (("force = u - disturbance[i]", "force = u + disturbance[i]"),),
            "d enters as m x'' = u + d instead of u - d"),
     Mutant("disturbance-at-substep-start", "core/plant.py",

@@ -6,6 +6,7 @@ from friction_servo_ros import identify as I
 from friction_servo_ros import parameters as P
 from friction_servo_ros.core import identification as ID
 from friction_servo_ros.core.force_profile import ForceProfile, ProfileBuilder
+from friction_servo_ros.core.friction import friction_curve
 
 NOISE = {"noise.position_std": 1e-6, "noise.velocity_std": 1e-4, "noise.seed": 3}
 STATIC = ("fc", "fs", "vs", "fv")
@@ -31,6 +32,14 @@ def test_the_default_lugre_axis_is_identified_within_the_targets(plant, static_b
     assert max(errors["friction.sigma0"], errors["friction.sigma1"]) < dynamic_bound, errors
     assert errors["mass"] < 0.01
     assert 0.95 * 1.5 < result.presliding.breakaway <= 1.5 * I.ID.RAMP_TOP
+
+
+def test_each_settled_plateau_measures_the_steady_friction_at_its_velocity():
+    result, _ = I.identify_offline({})
+    true = P.plant_config({}).friction
+    for p in result.plateaus:
+        steady = friction_curve("lugre", p.velocity, true)
+        assert p.force == pytest.approx(steady, rel=2e-4), p
 
 
 @pytest.mark.parametrize("plant", [
@@ -101,3 +110,29 @@ def test_the_dynamic_profile_is_scaled_by_the_rest_level_and_ends_at_rest():
     assert profile.forces[-1] == 0.0
     small = forces[(forces != 0) & (np.abs(forces) < 0.5)]
     assert set(np.round(small, 12)) == {0.1, -0.1} and small.size == 4 * ID.STEP_REPEATS
+
+
+def test_the_ring_fit_recovers_an_exact_second_order_axis_and_sigma1_leaves_out_sigma2():
+    """m x'' + (sigma1 + sigma2) x' + sigma0 x = u under small steps, sampled with a zero-order
+    hold by scipy.signal: the fit must return its decay rate, and sigma1 what is not sigma2."""
+    from scipy import signal
+    m, sigma0, damping, fv, period = 1.3, 8e4, 180.0, 50.0, 1e-3
+    system = signal.cont2discrete((np.array([[0.0, 1.0], [-sigma0 / m, -damping / m]]),
+                                   np.array([[0.0], [1 / m]]), np.eye(2), np.zeros((2, 1))),
+                                  period, method="zoh")
+    profile = ProfileBuilder().hold(0.05)
+    for _ in range(5):
+        for sign in (1.0, -1.0):
+            # held until this slower ring has died out: the fit starts each step from rest
+            profile.step_to(sign * 0.1).hold(0.2).step_to(0.0).hold(0.2)
+    t = np.arange(int(round(profile.build().end / period))) * period
+    u = profile.build()(t)
+    _, _, state = signal.dlsim(system, u, t)
+    ring = ID.fit_bristle_ring(ID.Signals(t, state[:, 0], state[:, 1], u), level=1.0)
+    assert ring.steps == 10
+    assert 2 * m * ring.decay_rate == pytest.approx(damping, rel=1e-6)
+    assert m * ring.omega ** 2 == pytest.approx(sigma0, rel=1e-6)
+    static = ID.StaticFit("gaussian", {"fc": 1.0, "fs": 1.5, "vs": 1e-3, "fv": fv}, {}, 0.0, 0.0,
+                          0.0, 1)
+    result = ID.Identification(m, True, [], [static], ID.Presliding(sigma0, 0.0, 1.5, (0, 1)), ring)
+    assert result.sigma1 == pytest.approx(damping - fv, rel=1e-6)

@@ -7,7 +7,7 @@ from scipy.integrate import solve_ivp
 
 from friction_servo_ros import parameters as P
 from friction_servo_ros.core.closed_loop import sample_times, simulate
-from friction_servo_ros.core.controller import OUTPUTS, AdaptiveController
+from friction_servo_ros.core.controller import OUTPUTS, AdaptiveController, carry_over
 from friction_servo_ros.core.friction import FrictionCoefficients, friction_curve
 from friction_servo_ros.core.model_compensation import observer_step
 from friction_servo_ros.core.plant import PlantConfig, ServoPlant
@@ -109,3 +109,18 @@ def test_the_offline_loop_runs_the_model_based_laws_as_the_sample_by_sample_cont
         out = law.update(x, v, run.xd[k], run.vd[k], run.ad[k], run.t[1])[0]
         plant.step(out[OUTPUTS.index("u")], run.t[1], tk)
         assert out.tolist() == run.law[k, 0].tolist()
+
+
+def test_a_live_switch_to_a_model_based_law_takes_the_model_s_mass_and_keeps_the_bristles():
+    adaptive = AdaptiveController(*P.controller({"regressor": "case3", "gamma": [10.0]}))
+    for _ in range(20):
+        adaptive.update(0.0, 0.1, 0.01, 0.2, 3.0, 1e-3)
+    assert adaptive.theta[0, 0] != 0.0
+    adaptive.observer[:] = 4e-6
+    observer = AdaptiveController(*model_law("lugre_observer", mass=1.4))
+    carry_over(adaptive, observer)
+    assert observer.theta[0].tolist() == [1.4]
+    assert observer.observer.tolist() == [[4e-6]] and observer.integral == adaptive.integral
+    back = AdaptiveController(*P.controller({"regressor": "case1", "gamma": [0.1]}))
+    carry_over(observer, back)
+    assert back.theta[0, 0] == 1.4          # the model's mass: a good start for m^

@@ -25,8 +25,9 @@ def records(runs) -> list[dict]:
         gamma = declared.get("gamma") or [float("nan")]
         adaptive = any(g > 0 for g in gamma)
         law = MODEL_BASED.get(declared.get("law"), "adaptive" if adaptive else "PID-type")
-        out.append({"case": run.name, "law": law,
-                    "regressors": declared.get("regressor", ", ".join(run.theta_labels[1:]) or "none"),
+        regressors = (f"fixed {declared.get('friction.model')} model" if declared.get("law") in MODEL_BASED
+                      else declared.get("regressor", ", ".join(run.theta_labels[1:]) or "none"))
+        out.append({"case": run.name, "law": law, "regressors": regressors,
                     "k1": float(declared.get("k1", float("nan"))),
                     "gamma": gamma[0] if len(gamma) == 1 else gamma, **run.metrics()})
     return out

@@ -160,11 +160,15 @@ def carry_over(old: AdaptiveController, new: AdaptiveController) -> None:
     """What a live change of the law keeps from ``old`` in ``new``: the integral of r, m^, the
     estimate of each basis term present before and after (by name, wherever it stands), the
     RBF weights only when the network is the same (centres and width), and the observer's z^
-    (the bristles do not jump). Everything else starts from theta^(0)."""
+    (the bristles do not jump). Everything else starts from theta^(0); so does m^ of a
+    model-based law, which is the model's mass and not an estimate."""
     new.integral = old.integral.copy()
     new.observer = old.observer.copy()
     same_network = (np.array_equal(old.regressor.centres, new.regressor.centres)
                     and old.regressor.width_sq == new.regressor.width_sq)
+    fixed_mass = new.config.compensation.law != "adaptive"
     for j, label in enumerate(new.labels):
+        if label == "m" and fixed_mass:
+            continue
         if label in old.labels and (not label.startswith("rbf") or same_network):
             new.theta[:, j] = old.theta[:, old.labels.index(label)]
