@@ -13,6 +13,7 @@ from pathlib import Path
 
 import yaml
 
+from .core.closed_loop import DIVERGENCE_LIMIT
 from .core.controller import ROBUST_TERMS, ControllerConfig
 from .core.disturbance import Disturbance, MeasurementNoise
 from .core.force_profile import ForceProfile
@@ -258,6 +259,10 @@ CONTROLLER = COMMON + [
     _p("theta0", DOUBLES, [float(_C.theta0)],
        "theta^(0) over [m^; P^]: one value for all entries, or one per entry; used at start and reset."),
     _p("u_max", DOUBLE, _C.u_max, "Output limit |u| <= u_max, N; 0 = none.", **_NONNEG),
+    _p("following_error_limit", DOUBLE, DIVERGENCE_LIMIT, "Tracking error |e| at which the "
+       "controller stops commanding until ~/reset, as a drive's following-error fault (the "
+       "offline core's divergence limit); a command or estimate that is not finite always "
+       "stops it; 0 = no error limit, m.", **_NONNEG),
     _p("law", STRING, _MC.law, "Friction compensation: adaptive (the paper's S^T P^ with the "
        "regressor, Gamma, sigma, theta0), static_feedforward (the fixed map of friction.model at "
        "feedforward_velocity) or lugre_observer (Canudas de Wit et al. 1995). The model-based "

@@ -332,3 +332,44 @@ def test_a_state_offered_again_gets_the_same_command_again(observer, tmp_path):
     assert len({m.effort[0] for m in commands}) == 1 and commands[0].effort[0] != 0.0
     figures_ = figures(controller.output(), "controller")
     assert figures_["cycles"] == "1" and int(figures_["repeated_commands"]) >= 1
+
+
+def controller_status(observer):
+    """The latest /diagnostics status of the controller, or None."""
+    for msg in reversed(observer.received("/diagnostics")):
+        for status in msg.status:
+            if status.name == "/controller":
+                return status
+    return None
+
+
+def test_a_diverging_law_stops_commanding_says_why_and_resumes_after_reset(observer, tmp_path):
+    """The paper's RBF gains at 1 kHz diverge within milliseconds (see the oracle test): the
+    controller must never publish a non-finite command, must say why, and must command again
+    after ~/reset (here with the adaptation turned down first)."""
+    observer.record(JointState, "command")
+    rate = ("-p", "rate:=1000.0")
+    loop = start(observer, tmp_path, CONFIG / "nn.yaml", 0.0, plant=rate, controller=rate,
+                 trajectory=rate)
+    try:
+        halted = observer.wait_for(
+            lambda: (s := controller_status(observer)) is not None and s.level == s.ERROR and s,
+            60, "an ERROR from the controller")
+        assert "the law diverged at t = " in halted.message and "~/reset" in halted.message
+        sent = observer.count("command")
+        time.sleep(2.0)                 # the plant coasts, offering its state: nothing is answered
+        assert observer.count("command") == sent
+        assert int(observer.diagnostics("/controller")["halted_cycles"]) >= 2
+        # the axis has run away: the limit off, and no adaptation, for the PID-type law to bring it back
+        assert all(r.successful for r in observer.set_parameters("controller", gamma=[0.0],
+                                                                  following_error_limit=0.0))
+        answer = observer.call(Trigger, "/controller/reset", Trigger.Request())
+        assert answer.success and "commanding again" in answer.message
+        observer.wait_for(lambda: observer.count("command") > sent + 100, 60, "commands again")
+        observer.wait_for(lambda: controller_status(observer).level != halted.ERROR, 30,
+                          "the ERROR cleared")
+    finally:
+        loop.stop()
+    efforts = [m.effort[0] for m in observer.received("command")]
+    assert all(math.isfinite(u) for u in efforts)
+    assert "the law diverged" in loop.controller.output()

@@ -244,6 +244,7 @@ class Health:
         self.timings: dict[str, deque] = {}
         self._warned: dict[str, float] = {}
         self._level_keys = set(level_keys)   # counters that turn the status to WARN
+        self.error: str | None = None         # set: the status is ERROR with this message
         self.publisher = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
         node.create_timer(DIAGNOSTICS_PERIOD, self.publish, clock=rclpy.clock.Clock())
 
@@ -269,10 +270,12 @@ class Health:
 
     def publish(self) -> None:
         worst = any(self.counts[k] for k in self._level_keys)
+        level, message = ((DiagnosticStatus.ERROR, self.error) if self.error else
+                          (DiagnosticStatus.WARN, "dropped or missed messages") if worst else
+                          (DiagnosticStatus.OK, "ok"))
         status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if worst else DiagnosticStatus.OK,
-            name=self._node.get_fully_qualified_name(), hardware_id="friction_servo_ros",
-            message="dropped or missed messages" if worst else "ok",
+            level=level, name=self._node.get_fully_qualified_name(), hardware_id="friction_servo_ros",
+            message=message,
             values=[KeyValue(key=k, value=v) for k, v in self.figures().items()])
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = rclpy.clock.Clock().now().to_msg()

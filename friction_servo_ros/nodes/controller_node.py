@@ -16,6 +16,13 @@ Live changes are validated against the parameter table and against the regressor
 the entries whose label survives (m^ always; a basis term by name; RBF nodes only if the
 network is unchanged) and starts the others from theta0. ``~/reset`` puts theta^ back to
 theta0 and the integral of r to zero at the next cycle.
+
+A divergence guard: a command or estimate that is not finite, or a tracking error of
+``following_error_limit`` or more (the offline core's divergence limit, 10 m, by default),
+stops the controller. It publishes nothing from then on (no NaN or Inf ever leaves it; the
+plant's command timeout and decay take over, as for a controller that died), logs why and
+reports it as an ERROR on /diagnostics, until ``~/reset`` resumes it from theta0. As with a
+drive's following-error fault, a reset while the error is still beyond the limit trips again.
 """
 from __future__ import annotations
 
@@ -28,7 +35,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import parameters as P
-from ..core.controller import OUTPUTS, U, AdaptiveController, carry_over
+from ..core.controller import E, OUTPUTS, U, AdaptiveController, carry_over
 from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, axis_state, finite, run,
                      stamp_ns, time_msg)
 
@@ -65,7 +72,9 @@ class ControllerNode(AxisNode):
             return
         x, v = state
         stamp = stamp_ns(msg.header.stamp)
-        if self.lockstep and stamp == self.last_cycle:
+        if self.lockstep and stamp == self.last_cycle and self.health.error:
+            self.health.count("halted_cycles")    # halted: not even the last command again
+        elif self.lockstep and stamp == self.last_cycle:
             # The plant offers a state again when the command for it did not arrive (one sent
             # before the plant's subscription had matched this publisher is lost): the same
             # command again; the law does not run twice for one sample.
@@ -103,7 +112,8 @@ class ControllerNode(AxisNode):
 
     def on_reset(self, request, response):
         self.reset_requested = True
-        response.success, response.message = True, "theta^ and the integral reset at the next cycle"
+        response.success, response.message = True, "theta^ and the integral reset at the next cycle" + (
+            "; commanding again" if self.health.error else "")
         return response
 
     # --- the cycle -----------------------------------------------------------------------------
@@ -127,9 +137,15 @@ class ControllerNode(AxisNode):
         if self.reset_requested:
             self.law.reset()
             self.reset_requested = False
+            self.health.error = None
             self.get_logger().info(f"estimates reset at t = {stamp / 1e9:.6f} s")
+        if self.health.error:         # diverged: no command until ~/reset
+            return self.health.count("halted_cycles")
         out = self.law.update(np.array([state[0]]), np.array([state[1]]), *reference,
                               self.elapsed(stamp))[0]
+        limit = self.params.values["following_error_limit"]
+        if not (finite(out) and finite(self.law.theta[0])) or (limit > 0 and abs(out[E]) >= limit):
+            return self.halt(stamp, out)
         command = JointState(name=[self.joint], effort=[float(out[U])])
         command.header.stamp, command.header.frame_id = time_msg(stamp), self.frame
         self.command_pub.publish(command)
@@ -139,6 +155,15 @@ class ControllerNode(AxisNode):
         self.state_pub.publish(JointState(header=command.header, name=self.state_labels,
                                           position=values))
         self.health.counts["cycles"] += 1
+
+    def halt(self, stamp: int, out) -> None:
+        """The law diverged: command nothing from now on (the plant's timeout and decay take
+        over, as for a controller that died) and say why, until ~/reset."""
+        self.health.error = (f"the law diverged at t = {stamp / 1e9:.6f} s (u = {out[U]:.6g}, "
+                             f"e = {out[E]:.6g}, theta^ finite: {finite(self.law.theta[0])}): "
+                             "not commanding until ~/reset")
+        self.get_logger().error(self.health.error)
+        self.health.count("halted_cycles")
 
     def elapsed(self, stamp: int) -> float:
         """The period the law integrates over: fixed in lockstep; on the wall clock the time
