@@ -123,6 +123,16 @@ def _topic(name, default, what):
               read_only=True)
 
 
+COMMAND_FORMATS = ("joint_state", "float64_multi_array")
+COMMAND_FORMAT = _p("command_format", STRING, "joint_state", "Message of the effort command: "
+                    "joint_state (sensor_msgs/JointState, stamped: lockstep pairs it with its "
+                    "state) or float64_multi_array (std_msgs/Float64MultiArray, one value per "
+                    "joint of command_joints, as ros2_control's JointGroupEffortController "
+                    "takes; unstamped: lockstep pairs it with the state it follows).",
+                    choices=COMMAND_FORMATS, read_only=True)
+COMMAND_JOINTS = _p("command_joints", STRINGS, [], "Joints of a float64_multi_array command, "
+                    "in the effort controller's order; this joint's entry is the force, the "
+                    "others 0. Empty: this joint alone.", read_only=True)
 STATE_TOPIC = _topic("state", "joint_states", "the axis state (sensor_msgs/JointState)")
 COMMAND_TOPIC = _topic("command", "command", "the force command (sensor_msgs/JointState effort)")
 REFERENCE_TOPIC = _topic("reference", "reference",
@@ -154,7 +164,10 @@ def _axis_model(mass_text: str, model_text: str) -> list[Parameter]:
         for f in fields(FrictionCoefficients)]
 
 PLANT = COMMON + [
-    STATE_TOPIC, COMMAND_TOPIC,
+    STATE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS,
+    _p("state_joints", STRINGS, [], "Joints of the published joint_states, in this order, as "
+       "a robot's joint_state_broadcaster publishes them: the simulated joint and others at rest "
+       "(0). Empty: the simulated joint alone.", read_only=True),
     _topic("friction", "friction", "the true friction force (sensor_msgs/JointState effort)"),
     _p("command_timeout", DOUBLE, 0.5, "Wall time the lockstep plant waits for a command before "
        "it counts a miss and coasts in real time with the held command fading (offering its "
@@ -224,7 +237,7 @@ TRAJECTORY = COMMON + [
 REGRESSORS = tuple(NAMED_SETS) + ("nn", "custom")
 
 CONTROLLER = COMMON + [
-    STATE_TOPIC, REFERENCE_TOPIC, COMMAND_TOPIC,
+    STATE_TOPIC, REFERENCE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS,
     _topic("controller_state", "controller_state",
            "every term of the law (sensor_msgs/JointState: name[i] labels position[i])"),
     _p("regressor", STRING, "case1",
@@ -344,8 +357,18 @@ def _friction(v: dict) -> FrictionCoefficients:
                                    for f in fields(FrictionCoefficients)})
 
 
+def joint_order(v: dict, key: str) -> list[str]:
+    """The joints of ``key`` (command_joints, state_joints), checked to hold this joint; just
+    this joint where the list is empty."""
+    joints = list(v[key]) or [v["joint_name"]]
+    if v["joint_name"] not in joints or len(set(joints)) != len(joints):
+        raise ValueError(f"{key} {joints} must name joint_name {v['joint_name']!r}, each joint once")
+    return joints
+
+
 def plant_config(values: dict) -> PlantConfig:
     v = {**defaults(PLANT), **values}
+    joint_order(v, "command_joints"), joint_order(v, "state_joints")
     friction = _friction(v)
     disturbance = Disturbance(**{f.name: v[f"disturbance.{f.name}"] for f in fields(Disturbance)})
     noise = MeasurementNoise(**{f.name: v[f"noise.{f.name}"] for f in fields(MeasurementNoise)})
@@ -386,6 +409,7 @@ def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
     """The law of the controller's values. A model-based law keeps the mass feedforward as
     theta^ = [m] fixed at ``mass``, with no regressor and no adaptation."""
     v = {**defaults(CONTROLLER), **values}
+    joint_order(v, "command_joints")
     compensation = ModelCompensation(law=v["law"], model=v["friction.model"], friction=_friction(v),
                                      velocity=v["feedforward_velocity"],
                                      observer_gain=v["observer.gain"],

@@ -26,10 +26,9 @@ NOT_ROS = {
     "pytest": ("python3-pytest", "pytest"),
     "rosbags": (None, "rosbags"),
 }
-# Declared though no module imports them, and why.
-NOT_IMPORTED = {
-    "std_msgs": "the recorder reads its msg/Header.msg into the schemas of the messages it writes",
-}
+# Declared though no module imports them, and why (none today: std_msgs, whose Header.msg the
+# recorder reads, is imported for Float64MultiArray since the ros2_control command format).
+NOT_IMPORTED: dict[str, str] = {}
 
 
 def imported_modules(paths) -> dict[str, set[str]]:

@@ -128,3 +128,30 @@ def test_each_feature_through_the_nodes_equals_the_offline_core(feature, observe
         # the two ways of writing the polynomials cancel differently near the move's ends
         np.testing.assert_allclose(ros[label][:steps], by_hand[:, i], rtol=1e-12,
                                    atol=1e-12 * np.abs(by_hand[:, i]).max())
+
+
+def test_a_ros2_control_style_axis_group_effort_commands_and_many_joint_states(observer, tmp_path):
+    """The controller commanding a Float64MultiArray over a group's joints, as for ros2_control's
+    JointGroupEffortController, and picking its joint out of a joint_states of several joints in
+    another order; the plant taking that command: the run is the core's, bit for bit."""
+    from std_msgs.msg import Float64MultiArray
+    observer.record(Float64MultiArray, "command")
+    group = ("-p", "command_format:=float64_multi_array", "-p", "command_joints:=[shoulder, axis, wrist]")
+    ros, loop = run_loop(observer, tmp_path, CONFIG / "case3.yaml", 1.0, controller=group,
+                         plant=(*group, "-p", "state_joints:=[wrist, elbow, axis]"))
+    assert_equals_core(ros, offline(CONFIG / "case3.yaml", 1.0))
+    # what the observer saw of the commands (it may have matched after the first ones)
+    commands = observer.received("command")
+    assert len(commands) > 100
+    assert all(len(m.data) == 3 and m.data[0] == 0.0 and m.data[2] == 0.0 for m in commands)
+    assert {m.data[1] for m in commands} <= set(ros["u"])
+
+
+@pytest.mark.parametrize("node,args,message", [
+    ("controller_node", ("-p", "command_joints:=[shoulder, wrist]"), "must name joint_name 'axis'"),
+    ("plant_node", ("-p", "state_joints:=[axis, axis]"), "each joint once"),
+])
+def test_a_joint_list_without_this_joint_is_refused_with_the_reason(node, args, message):
+    from ros_harness import command
+    done = command(node, "--ros-args", *args, timeout=120)
+    assert done.returncode == 2 and message in done.stderr, done.stderr

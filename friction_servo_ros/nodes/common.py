@@ -25,6 +25,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from .. import parameters as P
 
@@ -106,12 +108,16 @@ def declare(node, table) -> dict:
 
 def _declare(node, p: P.Parameter) -> None:
     if p.type in _RCLPY_TYPES and not p.default:
-        # An empty list says nothing of its type: declare by type, then give the default.
-        node.declare_parameter(p.name, _RCLPY_TYPES[p.type], descriptor(p))
+        # An empty list says nothing of its type: declare by type, then give the default
+        # (before the descriptor turns read-only, which would refuse it).
+        writable = descriptor(p)
+        writable.read_only = False
+        node.declare_parameter(p.name, _RCLPY_TYPES[p.type], writable)
         try:
             node.get_parameter(p.name)      # given by --params-file or -p
         except ParameterUninitializedException:
             node.set_parameters([Parameter(p.name, _RCLPY_TYPES[p.type], [])])
+        node.set_descriptor(p.name, descriptor(p))
     else:
         node.declare_parameter(p.name, p.default, descriptor(p))
 
@@ -202,6 +208,32 @@ def acknowledged(publishers, seconds: float) -> bool:
 
 def finite(values) -> bool:
     return all(math.isfinite(v) for v in values)
+
+
+class CommandPublisher:
+    """The effort command in the node's ``command_format``: a stamped JointState of this joint,
+    or a Float64MultiArray over ``command_joints`` (ros2_control's group effort controller)
+    with the force at this joint's entry and 0 at the others."""
+
+    def __init__(self, node, values: dict, qos):
+        self.joints = P.joint_order(values, "command_joints")
+        self.multi_array = values["command_format"] == "float64_multi_array"
+        self.joint, self.frame = values["joint_name"], values["frame_id"]
+        self.publisher = node.create_publisher(Float64MultiArray if self.multi_array else JointState,
+                                               values["topics.command"], qos)
+
+    def message(self, u: float, stamp):
+        if self.multi_array:
+            return Float64MultiArray(data=[u if j == self.joint else 0.0 for j in self.joints])
+        command = JointState(name=[self.joint], effort=[u])
+        command.header.stamp, command.header.frame_id = stamp, self.frame
+        return command
+
+    def publish(self, message) -> None:
+        self.publisher.publish(message)
+
+    def get_subscription_count(self) -> int:
+        return self.publisher.get_subscription_count()
 
 
 def axis_state(node, msg) -> tuple[float, float] | None:

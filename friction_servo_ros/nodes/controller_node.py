@@ -36,11 +36,12 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .. import parameters as P
 from ..core.controller import E, OUTPUTS, U, AdaptiveController, carry_over
-from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, axis_state, finite, run,
-                     stamp_ns, time_msg)
+from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, axis_state,
+                     CommandPublisher, finite, run, stamp_ns, time_msg)
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
 PENDING_STATES = 1000       # states waiting for their reference; older ones are discarded
+REPEAT_HOLDOFF = 0.25       # s after a command in which an unstamped one is not sent again
 
 
 class ControllerNode(AxisNode):
@@ -51,11 +52,12 @@ class ControllerNode(AxisNode):
         self.states: dict[int, tuple[float, float]] = {}
         self.references: dict[int, tuple[float, float, float]] = {}
         self.last_cycle = -1
-        self.last_command = None        # the command sent for last_cycle
+        self.last_command = None        # the command sent for last_cycle, and when
+        self.last_command_time = -float("inf")
         self.reset_requested = False
         self.health = Health(self, DROPS)
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
-        self.command_pub = self.create_publisher(JointState, v["topics.command"], qos)
+        self.command_pub = CommandPublisher(self, v, qos)
         self.state_pub = self.create_publisher(JointState, v["topics.controller_state"], LOCKSTEP_QOS)
         self.create_subscription(JointState, v["topics.state"], self.on_state, qos)
         self.create_subscription(JointTrajectory, v["topics.reference"], self.on_reference,
@@ -74,6 +76,12 @@ class ControllerNode(AxisNode):
         stamp = stamp_ns(msg.header.stamp)
         if self.lockstep and stamp == self.last_cycle and self.health.error:
             self.health.count("halted_cycles")    # halted: not even the last command again
+        elif self.lockstep and stamp == self.last_cycle and self.command_pub.multi_array and \
+                time.monotonic() - self.last_command_time < REPEAT_HOLDOFF:
+            # Unstamped, a second command would be taken for the next state: a state offered
+            # again while the first answer was still being computed (the first cycle compiles)
+            # is not answered twice. One offered again later means the answer was lost.
+            self.health.count("held_off_repeats")
         elif self.lockstep and stamp == self.last_cycle:
             # The plant offers a state again when the command for it did not arrive (one sent
             # before the plant's subscription had matched this publisher is lost): the same
@@ -146,14 +154,14 @@ class ControllerNode(AxisNode):
         limit = self.params.values["following_error_limit"]
         if not (finite(out) and finite(self.law.theta[0])) or (limit > 0 and abs(out[E]) >= limit):
             return self.halt(stamp, out)
-        command = JointState(name=[self.joint], effort=[float(out[U])])
-        command.header.stamp, command.header.frame_id = time_msg(stamp), self.frame
+        command = self.command_pub.message(float(out[U]), time_msg(stamp))
         self.command_pub.publish(command)
-        self.last_command = command
+        self.last_command, self.last_command_time = command, time.monotonic()
         self.health.time("compute", time.perf_counter() - started)   # state in to command out
         values = [*reference, *state, *out.tolist(), *self.law.theta[0].tolist()]
-        self.state_pub.publish(JointState(header=command.header, name=self.state_labels,
-                                          position=values))
+        controller_state = JointState(name=self.state_labels, position=values)
+        controller_state.header.stamp, controller_state.header.frame_id = time_msg(stamp), self.frame
+        self.state_pub.publish(controller_state)
         self.health.counts["cycles"] += 1
 
     def halt(self, stamp: int, out) -> None:

@@ -14,7 +14,7 @@ import sys
 from sensor_msgs.msg import JointState
 
 from .. import parameters as P
-from .common import LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, axis_state, run, stamp_ns
+from .common import LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, axis_state, CommandPublisher, run, stamp_ns
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
 
@@ -26,7 +26,7 @@ class ForceSourceNode(AxisNode):
         self.profile = self.params.built
         self.health = Health(self, DROPS)
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
-        self.command_pub = self.create_publisher(JointState, v["topics.command"], qos)
+        self.command_pub = CommandPublisher(self, v, qos)
         self.create_subscription(JointState, v["topics.state"], self.on_state, qos)
         self.get_logger().info(f"force source: {len(self.profile.times)} knots over "
                                f"{self.profile.end:g} s")
@@ -35,9 +35,7 @@ class ForceSourceNode(AxisNode):
         if axis_state(self, msg) is None:
             return
         u = float(self.profile(stamp_ns(msg.header.stamp) / 1e9))
-        command = JointState(name=[self.joint], effort=[u])
-        command.header.stamp, command.header.frame_id = msg.header.stamp, self.frame
-        self.command_pub.publish(command)
+        self.command_pub.publish(self.command_pub.message(u, msg.header.stamp))
         self.health.counts["cycles"] += 1
 
 

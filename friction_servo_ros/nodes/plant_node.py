@@ -22,6 +22,7 @@ import time
 
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from .. import parameters as P
 from ..core.plant import ServoPlant
@@ -53,7 +54,11 @@ class PlantNode(AxisNode):
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
         self.state_pub = self.create_publisher(JointState, v["topics.state"], qos)
         self.friction_pub = self.create_publisher(JointState, v["topics.friction"], LOCKSTEP_QOS)
-        self.create_subscription(JointState, v["topics.command"], self.on_command, qos)
+        self.multi_array = v["command_format"] == "float64_multi_array"
+        self.command_joints = P.joint_order(v, "command_joints")
+        self.state_joints = P.joint_order(v, "state_joints")
+        self.create_subscription(Float64MultiArray if self.multi_array else JointState,
+                                 v["topics.command"], self.on_command, qos)
         if self.lockstep:
             self.clock_pub = self.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
             self.waiting_since = -math.inf     # offer t_0 at the first look
@@ -84,27 +89,34 @@ class PlantNode(AxisNode):
 
     def publish_measurement(self, stamp, measurement) -> None:
         x, v = measurement
-        state = JointState(name=[self.joint], position=[float(x[0])], velocity=[float(v[0])],
-                           effort=[self.applied])
+        ours = [j == self.joint for j in self.state_joints]
+        state = JointState(name=self.state_joints,
+                           position=[float(x[0]) if o else 0.0 for o in ours],
+                           velocity=[float(v[0]) if o else 0.0 for o in ours],
+                           effort=[self.applied if o else 0.0 for o in ours])
         state.header.stamp, state.header.frame_id = stamp, self.frame
         self.state_pub.publish(state)
         friction = JointState(name=[self.joint], effort=[float(self.plant.friction[0])])
         friction.header = state.header
         self.friction_pub.publish(friction)
 
-    def on_command(self, msg: JointState) -> None:
+    def on_command(self, msg) -> None:
         u = self.command_value(msg)
         if u is None:
             return
         if not self.lockstep:
             self.u, self.last_command, self.started = u, time.monotonic(), True
             return
+        # An unstamped command (Float64MultiArray) is for the state it follows.
+        stamp = self.t_ns if self.multi_array else stamp_ns(msg.header.stamp)
         if self.coasting_since is not None:      # a controller is up: offer it the present
             self.coasting_since = None
             self.waiting_since = time.monotonic()
-            if stamp_ns(msg.header.stamp) != self.t_ns:
+            if self.multi_array or stamp != self.t_ns:
                 self.publish_state()
-        stamp = stamp_ns(msg.header.stamp)
+            if self.multi_array:        # unstamped: it answered some earlier state
+                return self.health.count("stale_commands", "command while coasting: the "
+                                         "present state offered for the next one")
         if stamp != self.t_ns:
             self.health.count("stale_commands",
                               f"command for t = {stamp / 1e9:.6f} s ignored at t = {self.t_ns / 1e9:.6f} s")
@@ -114,19 +126,26 @@ class PlantNode(AxisNode):
         self.u = u
         self.advance()
 
-    def command_value(self, msg: JointState):
+    def command_value(self, msg):
         """The force for our joint, or None (counted) for a message that must not be applied."""
-        if self.joint not in msg.name:
-            self.health.count("dropped_wrong_joint", f"command without joint '{self.joint}' dropped")
-            return None
-        i = msg.name.index(self.joint)
-        if len(msg.effort) <= i:
-            self.health.count("dropped_empty", "command without an effort for our joint dropped")
-            return None
-        if not finite([msg.effort[i]]):
+        if self.multi_array:
+            values, i = msg.data, self.command_joints.index(self.joint)
+            if len(values) != len(self.command_joints):
+                self.health.count("dropped_empty", f"command with {len(values)} values for the "
+                                  f"{len(self.command_joints)} command_joints dropped")
+                return None
+        else:
+            if self.joint not in msg.name:
+                self.health.count("dropped_wrong_joint", f"command without joint '{self.joint}' dropped")
+                return None
+            values, i = msg.effort, msg.name.index(self.joint)
+            if len(values) <= i:
+                self.health.count("dropped_empty", "command without an effort for our joint dropped")
+                return None
+        if not finite([values[i]]):
             self.health.count("dropped_nan", "command with NaN or Inf dropped")
             return None
-        return float(msg.effort[i])
+        return float(values[i])
 
     def advance(self, publish: bool = True) -> None:
         """One period with the command held; then the state of the next sample, if ``publish``."""
