@@ -9,3 +9,5 @@ cases:
   - {case: case3, params: case3.yaml}
   - {case: case4, params: case4.yaml}
   - {case: nn, params: nn.yaml}
+  # not the paper's: its RBF case at 1 kHz with the normalised step (see nn_normalized.yaml)
+  - {case: nn_normalized, params: nn_normalized.yaml}

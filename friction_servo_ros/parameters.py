@@ -14,7 +14,7 @@ from pathlib import Path
 import yaml
 
 from .core.closed_loop import DIVERGENCE_LIMIT
-from .core.controller import ROBUST_TERMS, ControllerConfig
+from .core.controller import ADAPTATIONS, ROBUST_TERMS, ControllerConfig
 from .core.disturbance import Disturbance, MeasurementNoise
 from .core.force_profile import ForceProfile
 from .core.friction import MODEL_NAMES, FrictionCoefficients
@@ -272,6 +272,10 @@ CONTROLLER = COMMON + [
     _p("theta0", DOUBLES, [float(_C.theta0)],
        "theta^(0) over [m^; P^]: one value for all entries, or one per entry; used at start and reset."),
     _p("u_max", DOUBLE, _C.u_max, "Output limit |u| <= u_max, N; 0 = none.", **_NONNEG),
+    _p("adaptation", STRING, _C.adaptation, "The theta^ step per sample: gradient (the paper's "
+       "(33)/(42)) or normalized, theta^ += T Gamma phi r / (1 + T^2 phi^T Gamma phi), a "
+       "different discretisation that bounds the step at any rate (not the paper's law).",
+       choices=ADAPTATIONS),
     _p("following_error_limit", DOUBLE, DIVERGENCE_LIMIT, "Tracking error |e| at which the "
        "controller stops commanding until ~/reset, as a drive's following-error fault (the "
        "offline core's divergence limit); a command or estimate that is not finite always "
@@ -420,7 +424,8 @@ def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
                               robust=v["robust"], eps_r=v["eps_r"],
                               gamma=list(v["gamma"]) if adaptive else 0.0, sigma=v["sigma"],
                               theta0=list(v["theta0"]) if adaptive else v["mass"],
-                              u_max=v["u_max"], compensation=compensation)
+                              u_max=v["u_max"], adaptation=v["adaptation"],
+                              compensation=compensation)
     config.batch_arrays(s.size + 1, 1)   # raises if gamma or theta0 do not fit the regressor
     return config, s
 

@@ -116,14 +116,14 @@ def load_identified(path) -> dict:
 MODEL_BASED = {"static_feedforward": "static feedforward", "lugre_observer": "LuGre observer"}
 
 
-def describe(case: str, config, regressor) -> dict:
+def describe(config, regressor) -> dict:
     """The law and regressor columns of a record."""
     adaptive = np.any(np.asarray(config.gamma) > 0)
     law = MODEL_BASED.get(config.compensation.law, "adaptive" if adaptive else "PID-type")
     if config.compensation.law != "adaptive":
         return {"law": law, "regressors": f"fixed {config.compensation.model} model"}
     return {"law": law,
-            "regressors": f"RBF x{regressor.size}" if case == "nn" and regressor.centres.size
+            "regressors": f"RBF x{regressor.size}" if regressor.centres.size
             else ("none" if regressor.size == 0 else "[" + ", ".join(regressor.terms) + "]")}
 
 
@@ -140,7 +140,7 @@ def run_offline(case: StudyCase, duration: float, rate: float | None = None,
                    rate, batch=len(gains))
     gamma = list(values["controller"].get("gamma", parameters.defaults(parameters.CONTROLLER)["gamma"]))
     plant_column = {"plant": case.plant} if case.plant else {}
-    return [{"case": case.case, **plant_column, **describe(case.case, controller, regressor), "k1": k1,
+    return [{"case": case.case, **plant_column, **describe(controller, regressor), "k1": k1,
              "gamma": gamma[0] if len(gamma) == 1 else gamma, "rate": float(rate),
              **run_metrics(run, b)} for b, k1 in enumerate(gains)]
 

@@ -80,7 +80,8 @@ def test_study_offline_json_from_the_ros2_run_path():
     keys = {"case", "k1", "gamma", "rms_e", "rms_e_last1s", "max_abs_e_last1s", "max_abs_u",
             "theta_final", "diverged"}
     assert all(keys <= set(r) for r in records)
-    assert [r["case"] for r in records] == ["pid"] * 6 + ["case1", "case2", "case3", "case4", "nn"]
+    assert [r["case"] for r in records] == ["pid"] * 6 + ["case1", "case2", "case3", "case4", "nn",
+                                                          "nn_normalized"]
     assert not any(r["diverged"] for r in records)
     pid = [r["rms_e"] for r in records if r["case"] == "pid"]
     assert pid == sorted(pid, reverse=True)         # section 4.1: higher k1, smaller error

@@ -15,7 +15,14 @@ from friction_servo_ros.study import load_study
 from oracle import oracle_run
 
 DURATION, CASES = load_study()
-RUNS = [(case, k1) for case in CASES for k1 in case.runs()]
+
+
+def paper_law(case) -> bool:
+    """The paper's gradient step; the normalised one is another discretisation (tested below)."""
+    return case.node_parameters()["controller"].get("adaptation", "gradient") == "gradient"
+
+
+RUNS = [(case, k1) for case in CASES if paper_law(case) for k1 in case.runs()]
 NODES = ("plant", "controller", "trajectory")
 AGREEMENT = 0.20        # the sampled law at its default rate, against the continuous one
 
@@ -81,6 +88,25 @@ def test_the_paper_rbf_gains_diverge_at_1khz_which_is_why_nn_runs_faster():
     assert rate > 1000.0
     assert core_run(values, 0.05, 1000.0).diverged[0]
     assert not core_run(values, 0.05, rate).diverged[0]
+
+
+def test_the_normalized_step_holds_the_rbf_gains_at_1khz_and_tends_to_the_continuous_law():
+    """The paper's step diverges there (above); the normalised one stays bounded. Its factor
+    1 / (1 + T^2 phi^T Gamma phi) tends to 1 as T does, so at a high rate it is the paper's law:
+    at 20 kHz the two steps give the continuous loop's error alike."""
+    normalized = next(c for c in CASES if c.case == "nn_normalized")
+    values = full_values(normalized.node_parameters())
+    assert values["controller"]["rate"] == 1000.0
+    run = core_run(values, DURATION, 1000.0)
+    assert not run.diverged[0]
+    last = run.t >= DURATION - 1.0
+    assert rms(run.e[last, 0]) < 2e-3
+    oracle = oracle_run(values, 1.0, sample_rate=1000.0)
+    fast = core_run(values, 1.0, 20000.0)
+    gradient = core_run({**values, "controller": {**values["controller"], "adaptation": "gradient"}},
+                        1.0, 20000.0)
+    assert gaps(fast, oracle, every=20)["e run"] < 0.05
+    assert abs(rms(fast.e[:, 0]) - rms(gradient.e[:, 0])) < 0.01 * rms(gradient.e[:, 0])
 
 
 # Features off the section-4 path, each on case 3 (the node tests run the same configurations).

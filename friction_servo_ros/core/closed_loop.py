@@ -43,7 +43,8 @@ class Run:
 
 @kernel(parallel=True)
 def _loop(t, xd, vd, ad, period, noise, disturbance, code, m, coefficients, band, fc_drift, lam, k1,
-          ki, k2, robust, eps_r, sigma, u_max, gamma, theta, terms, centres, width_sq, regressor_band,
+          ki, k2, robust, eps_r, sigma, u_max, normalized, gamma, theta, terms, centres, width_sq,
+          regressor_band,
           law, model, mc, model_band, measured, ko, x_out, v_out, friction_out, law_out, theta_out, diverged):
     batch, steps = x_out.shape
     h = period / disturbance.shape[1]
@@ -56,9 +57,9 @@ def _loop(t, xd, vd, ad, period, noise, disturbance, code, m, coefficients, band
             vm = v + noise[k, b, 1]
             x_out[b, k], v_out[b, k], friction_out[b, k] = xm, vm, friction
             integral = law_step(xm, vm, xd[k], vd[k], ad[k], period, lam, k1[b], ki, k2, robust,
-                                eps_r, sigma, u_max, gamma[b], theta[b], integral, terms, centres,
-                                width_sq, regressor_band, law, model, mc, model_band, measured, ko,
-                                observer, phi, law_out[b, k])
+                                eps_r, sigma, u_max, normalized, gamma[b], theta[b], integral,
+                                terms, centres, width_sq, regressor_band, law, model, mc,
+                                model_band, measured, ko, observer, phi, law_out[b, k])
             theta_out[b, k] = theta[b]
             # A diverged loop stops where it crossed the limit, command off, rather than being
             # integrated to overflow: the rest of a batch goes on and every number stays finite.
@@ -102,7 +103,8 @@ def simulate(plant_config: PlantConfig, controller_config: ControllerConfig, reg
     diverged = np.zeros(batch, dtype=np.bool_)
     _loop(t, xd, vd, ad, period, noise, disturbance, *plant.kernel_parameters, plant_config.fc_drift,
           c.lambda_, k1, c.ki,
-          c.k2, ROBUST_TERMS.index(c.robust), c.eps_r, c.sigma, c.u_max, gamma, theta,
+          c.k2, ROBUST_TERMS.index(c.robust), c.eps_r, c.sigma, c.u_max,
+          c.adaptation == "normalized", gamma, theta,
           regressor.codes, regressor.centres, regressor.width_sq, regressor.zero_velocity_band,
           *c.compensation.kernel_arguments, x_out, v_out, friction_out, law_out, theta_out, diverged)
     return Run(t=t, xd=xd, vd=vd, ad=ad, x=x_out.T, v=v_out.T, friction=friction_out.T,

@@ -30,6 +30,9 @@ from .model_compensation import ModelCompensation, estimate
 from .regressors import Regressor, evaluate
 
 ROBUST_TERMS = ("none", "sgn", "tanh", "saturation")   # ur of (30), (38)-(41)
+# The step of theta^ per sample: the paper's gradient law (33)/(42), or normalised by
+# 1 + T^2 phi^T Gamma phi, which bounds the step whatever the rate (not the paper's law).
+ADAPTATIONS = ("gradient", "normalized")
 NONE, SGN, TANH, SATURATION = range(len(ROBUST_TERMS))
 
 # What one sample of the law reports, in this column order.
@@ -52,12 +55,15 @@ class ControllerConfig:
     sigma: float = 0.0              # sigma-modification of (42); 0 gives (33)
     theta0: float | np.ndarray = 0.0  # theta^(0); section 4 starts from 0
     u_max: float = 0.0              # output limit |u| <= u_max; 0 means none
+    adaptation: str = "gradient"    # the theta^ step, see ADAPTATIONS
     # a fixed-model friction estimate added to S^T P^ (none for the paper's laws)
     compensation: ModelCompensation = ModelCompensation()
 
     def __post_init__(self):
         if self.robust not in ROBUST_TERMS:
             raise ValueError(f"unknown robust term {self.robust!r}; choose one of {', '.join(ROBUST_TERMS)}")
+        if self.adaptation not in ADAPTATIONS:
+            raise ValueError(f"unknown adaptation {self.adaptation!r}; choose one of {', '.join(ADAPTATIONS)}")
         checks = {"lambda > 0": self.lambda_ > 0, "eps_r > 0": self.eps_r > 0,
                   "ki >= 0": self.ki >= 0, "k2 >= 0": self.k2 >= 0, "sigma >= 0": self.sigma >= 0,
                   "u_max >= 0": self.u_max >= 0, "k1 >= 0": np.all(np.asarray(self.k1) >= 0),
@@ -79,9 +85,9 @@ class ControllerConfig:
 
 
 @kernel
-def law_step(x, v, xd, vd, ad, period, lam, k1, ki, k2, robust, eps_r, sigma, u_max, gamma, theta,
-             integral, terms, centres, width_sq, band, law, model, mc, model_band, measured, ko,
-             observer, phi, out):
+def law_step(x, v, xd, vd, ad, period, lam, k1, ki, k2, robust, eps_r, sigma, u_max, normalized,
+             gamma, theta, integral, terms, centres, width_sq, band, law, model, mc, model_band,
+             measured, ko, observer, phi, out):
     """One sample of (30) with (33)/(42) for one axis, plus the fixed-model estimate of ``law``
     (model_compensation.py); updates theta and the observer in place, returns the integral."""
     e = xd - x
@@ -90,8 +96,14 @@ def law_step(x, v, xd, vd, ad, period, lam, k1, ki, k2, robust, eps_r, sigma, u_
     xr_ddot = ad + lam * e_dot
     phi[0] = xr_ddot
     evaluate(terms, centres, width_sq, band, x, v, phi[1:])
+    scale = 1.0
+    if normalized:
+        weight = 0.0
+        for j in range(theta.size):
+            weight += gamma[j] * phi[j] * phi[j]
+        scale = 1.0 / (1.0 + period * period * weight)
     for j in range(theta.size):
-        theta[j] += period * (gamma[j] * phi[j] * r - sigma * theta[j])
+        theta[j] += period * (scale * gamma[j] * phi[j] * r - sigma * theta[j])
     integral += period * r
     u_friction = estimate(law, model, mc, model_band, measured, ko, x, v, vd, r, period, observer)
     for j in range(1, theta.size):
@@ -150,7 +162,8 @@ class AdaptiveController:
         for b in range(self.batch):
             self.integral[b] = law_step(
                 float(x[b]), float(v[b]), xd, vd, ad, period, c.lambda_, self.k1[b], c.ki, c.k2,
-                self._robust, c.eps_r, c.sigma, c.u_max, self.gamma[b], self.theta[b],
+                self._robust, c.eps_r, c.sigma, c.u_max, c.adaptation == "normalized",
+                self.gamma[b], self.theta[b],
                 self.integral[b], s.codes, s.centres, s.width_sq, s.zero_velocity_band,
                 *c.compensation.kernel_arguments, self.observer[b], self._phi, out[b])
         return out
