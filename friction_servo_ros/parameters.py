@@ -179,7 +179,8 @@ PLANT = COMMON + [
        "coarser than the cycle by default; stamps carry the exact cycle time.", **_NONNEG,
        read_only=True),
     _p("wait_for_subscribers", INTEGER, 1, "Subscribers the state topic must have before the "
-       "lockstep run starts (the controller; 2 with a recorder, so it misses nothing).",
+       "run starts, in lockstep or on the wall clock (the controller; 2 with a recorder, so it "
+       "misses nothing).",
        low=0, high=100, read_only=True),
     _p("wait_for_clock_subscribers", INTEGER, 1, "Subscribers /clock must have before the "
        "lockstep run starts (the trajectory node keeps the reference ahead of /clock; 0 when "
@@ -293,7 +294,7 @@ CONTROLLER = COMMON + [
                 "feedforward any model, lugre meaning its steady-state curve).")
 
 FORCE_SOURCE = COMMON + [
-    STATE_TOPIC, COMMAND_TOPIC,
+    STATE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS,
     _p("profile.times", DOUBLES, [0.0], "Knot times of the piecewise-linear force u(t), s; a "
        "time given twice is a step. The force is held after the last knot.", **_NONNEG,
        read_only=True),
@@ -311,6 +312,9 @@ RECORDER = [
        "publisher.", read_only=True),
     _p("flush_period", DOUBLE, 0.5, "Wall time between flushes of the bag file to disk, s.",
        low=0.01, high=60.0, read_only=True),
+    _p("types", STRINGS, [], "topic=type pairs to subscribe with from the start, over the run's "
+       "own (e.g. /command=std_msgs/msg/Float64MultiArray for a group effort command); other "
+       "topics take their publishers' type.", read_only=True),
 ]
 
 REPLAY = [
@@ -472,8 +476,15 @@ def write_params_file(path, values: dict, comment: str = "") -> Path:
             target[leaf] = value
     path = Path(path)
     header = "".join(f"# {line}\n" if line else "#\n" for line in comment.splitlines())
-    path.write_text(header + yaml.safe_dump(document, sort_keys=False))
+    path.write_text(header + yaml.dump(document, Dumper=_NoAliases, sort_keys=False))
     return path
+
+
+class _NoAliases(yaml.SafeDumper):
+    """A value shared by two nodes written out twice: rcl's parser refuses YAML aliases."""
+
+    def ignore_aliases(self, data):
+        return True
 
 
 def _flatten(tree: dict, prefix: str = "") -> dict:

@@ -108,3 +108,14 @@ def test_integers_for_doubles_are_those_numbers_and_nothing_else_is_widened(tmp_
     P.validate(P.CONTROLLER, values["controller"])
     k1 = next(p for p in P.CONTROLLER if p.name == "k1")
     assert k1.coerce(True) is True and k1.coerce("80") == "80"         # left for check() to refuse
+
+
+def test_a_params_file_written_by_the_package_has_no_yaml_aliases(tmp_path):
+    """rcl refuses aliases ("Will not support aliasing"): a list shared by two nodes is
+    written twice."""
+    joints = ["axis", "other"]
+    path = P.write_params_file(tmp_path / "p.yaml", {"plant": {"command_joints": joints},
+                                                     "controller": {"command_joints": joints}})
+    text = path.read_text()
+    assert "&" not in text and "*" not in text
+    assert P.load_params_file(path)["controller"]["command_joints"] == joints

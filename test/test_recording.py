@@ -241,3 +241,37 @@ def test_the_composed_study_gives_the_records_of_the_study_through_processes(tmp
     assert processes.returncode == 0, processes.stderr
     assert json.loads(composed.stdout) == json.loads(processes.stdout)
     assert "in one process (servo_loop)" in (tmp_path / "one" / "report.md").read_text()
+
+
+def test_an_experiment_on_the_wall_clock_records_every_topic_with_the_qos_offered(tmp_path):
+    """With lockstep off the trajectory offers a volatile reference; the recorder, which takes
+    it transient local where a lockstep run offers that, asks for what its publishers offer
+    (as ros2 bag record does) instead of failing to match."""
+    params = P.write_params_file(tmp_path / "wall.yaml", {"/**": {"lockstep": False},
+                                                          "controller": {"regressor": "pid",
+                                                                         "gamma": [0.0],
+                                                                         "k1": 50.0}})
+    done = command("experiment", "--params-file", params, "--duration", "2", "--output",
+                   tmp_path / "run", timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    bag = tmp_path / "run" / "bag"
+    counts = {}
+    for topic, _, _ in read_messages(bag, topics=["/reference", "/command", "/joint_states"]):
+        counts[topic] = counts.get(topic, 0) + 1
+    assert min(counts.get(t, 0) for t in ("/reference", "/command", "/joint_states")) > 500, counts
+    for log in ("recorder", "trajectory"):
+        assert "incompatible" not in (tmp_path / "run" / "logs" / f"{log}.log").read_text().lower()
+
+
+def test_a_group_effort_command_is_recorded_with_its_own_type(tmp_path):
+    """/command of a ros2_control-style run is std_msgs/Float64MultiArray: the recorder takes
+    the type its publisher offers."""
+    group = {"command_format": "float64_multi_array", "command_joints": ["axis", "other"]}
+    params = P.write_params_file(tmp_path / "group.yaml", {"controller": {**group, "regressor": "pid",
+                                                                          "gamma": [0.0]},
+                                                           "plant": group})
+    done = command("experiment", "--params-file", params, "--duration", "0.5", "--output",
+                   tmp_path / "run", timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    commands = [m for t, _, m in read_messages(tmp_path / "run" / "bag", topics=["/command"])]
+    assert len(commands) >= 500 and all(len(m.data) == 2 and m.data[1] == 0.0 for m in commands)

@@ -136,7 +136,9 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
                              [*common, *length, "-p", "wait_for_subscribers:=2",
                               "-p", "wait_for_clock_subscribers:=0"], bag, logs, wait)
             else:
-                run_processes(common, controller_args, length, bag, logs, wait)
+                values = P.load_params_file(params_file)
+                run_processes(common, controller_args, length, bag, logs, wait,
+                              values["plant"].get("lockstep", True), recorder_types(values))
     finally:
         if watch:
             watch.close()
@@ -144,25 +146,42 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
     return bag
 
 
-def run_processes(common, controller_args, length, bag: Path, logs: Path, wait) -> None:
+def recorder_types(values: dict) -> list[str]:
+    """The recorder's ``types`` for the run: a group effort command is no JointState."""
+    if values["controller"].get("command_format") == "float64_multi_array":
+        topic = values["controller"].get("topics.command", "command").lstrip("/")
+        return ["-p", f"types:=[/{topic}=std_msgs/msg/Float64MultiArray]"]
+    return []
+
+
+def run_processes(common, controller_args, length, bag: Path, logs: Path, wait,
+                  lockstep: bool = True, recorder_args=()) -> None:
+    # On the wall clock the trajectory listens to the state too (it starts the reference at
+    # the plant's first one): the plant waits for it as for the controller and the recorder.
+    listeners = 2 if lockstep else 3
     run_recorded([("controller_node", [*common, *controller_args]), ("trajectory_node", common)],
-                 MATCH_BEFORE_PLANT, [*common, *length, "-p", "wait_for_subscribers:=2",
-                                      "-p", "wait_for_clock_subscribers:=2"], bag, logs, wait)
+                 MATCH_BEFORE_PLANT, [*common, *length, "-p", f"wait_for_subscribers:={listeners}",
+                                      "-p", "wait_for_clock_subscribers:=2"], bag, logs, wait,
+                 recorder_args)
 
 
-def run_recorded(nodes, match, plant_args, bag: Path, logs: Path, wait) -> None:
+def run_recorded(nodes, match, plant_args, bag: Path, logs: Path, wait, recorder_args=()) -> None:
     """The recorder and ``nodes`` ((module, --ros-args) pairs), then, once the recorder has
     matched the ``match`` topics, the plant; ``wait(plant)`` until the run is over."""
-    recorder = Process("recorder_node", ["-p", f"output:={bag}"], logs / "recorder.log")
     names = [module.removesuffix("_node") for module, _ in nodes]
     started = [Process(module, args, logs / f"{name}.log") for (module, args), name in zip(nodes, names)]
-    started.append(recorder)        # stopped last: it takes what is still queued for it
-    wait_until_matched(recorder, match)
-    plant = Process("plant_node", plant_args, logs / "plant.log")
+    # Started after them, so that it subscribes with the types they publish; stopped last: it
+    # takes what is still queued for it.
+    recorder = Process("recorder_node", ["-p", f"output:={bag}", *recorder_args], logs / "recorder.log")
+    started.append(recorder)
+    plant = None
     try:
+        wait_until_matched(recorder, match)
+        plant = Process("plant_node", plant_args, logs / "plant.log")
         wait(plant)
     finally:
-        codes = [plant.stop()] + [node.stop() for node in started]
+        # a node that failed to start must not leave the others running
+        codes = [plant.stop() if plant else None] + [node.stop() for node in started]
     if codes != [0] * len(codes):
         status = ", ".join(f"{n} {c}" for n, c in zip(["plant", *names, "recorder"], codes))
         raise RuntimeError(f"a node failed (exit codes: {status}); logs in {logs}")

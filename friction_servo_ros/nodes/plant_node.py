@@ -157,15 +157,7 @@ class PlantNode(AxisNode):
         duration = self.params.values["duration"]
         if duration > 0 and self.t_ns >= round(duration * 1e9):
             self.publish_state()
-            wall = time.monotonic() - self.first_command
-            self.get_logger().info(f"run of {duration:g} s complete: {self.k} cycles in {wall:.3f} s "
-                                   f"wall ({self.k / wall:.0f} cycles/s, {duration / wall:.2f}x real "
-                                   f"time); missed commands: {self.health.counts['missed_commands']}")
-            self.health.publish()       # the run's final counts: wait for them to arrive too
-            acknowledged((self.state_pub, self.friction_pub, self.clock_pub, self.health.publisher),
-                         FINAL_ACK_TIMEOUT)
-            self.exit_status = 0
-            return
+            return self.finish(duration, time.monotonic() - self.first_command)
         self.waiting_since = time.monotonic()
         if publish:
             self.publish_state()
@@ -215,17 +207,31 @@ class PlantNode(AxisNode):
         return math.exp(-self.period / tau) if tau > 0 else 1.0
 
     # --- wall clock ------------------------------------------------------------------------
+    def finish(self, duration: float, wall: float) -> None:
+        """End the run: say what it took, and wait for the last messages to arrive."""
+        self.get_logger().info(f"run of {duration:g} s complete: {self.k} cycles in {wall:.3f} s "
+                               f"wall ({self.k / wall:.0f} cycles/s, {duration / wall:.2f}x real "
+                               f"time); missed commands: {self.health.counts['missed_commands']}")
+        self.health.publish()       # the run's final counts: wait for them to arrive too
+        publishers = [self.state_pub, self.friction_pub, self.health.publisher]
+        acknowledged(publishers + ([self.clock_pub] if self.lockstep else []), FINAL_ACK_TIMEOUT)
+        self.exit_status = 0
+
     def wall_tick(self) -> None:
         """Advance by the wall time since the last tick, so plant time keeps up with wall time
         when the timer fires late (a late tick: over 1.5 periods). A stall of more than
         MAX_WALL_STEP periods is not integrated in one step with a stale command: plant time
         falls behind by the excess instead."""
+        if not self.k and self.state_pub.get_subscription_count() < self.params.values["wait_for_subscribers"]:
+            return              # the run starts when its controller (and recorder) listen
         now = time.monotonic()
         elapsed = self.period
         if self.k:
             elapsed = now - self.last_tick
             self.health.time("period", elapsed)
             self.health.counts["late_ticks"] += elapsed > 1.5 * self.period
+        else:
+            self.first_tick = now
         self.last_tick = now
         if self.started and now - self.last_command > self.params.values["command_timeout"]:
             self.health.count("missed_commands", "no fresh command: fading the held one")
@@ -236,6 +242,9 @@ class PlantNode(AxisNode):
         self.k += 1
         self.health.counts["cycles"] += 1
         self.publish_measurement(self.get_clock().now().to_msg(), self.plant.measure())
+        duration = self.params.values["duration"]
+        if duration > 0 and self.plant.t >= duration:       # plant time: the stalls left out
+            self.finish(duration, now - self.first_tick)
 
     # --- live parameters ---------------------------------------------------------------------
     def apply_parameter_changes(self) -> None:

@@ -57,6 +57,20 @@ def qos_yaml(infos) -> str:
         for q in (info.qos_profile for info in infos)], sort_keys=False)
 
 
+def qos_for(topic: str, offered) -> QoSProfile:
+    """What to ask of a topic's publishers: the recorder's own profile, lowered only where a
+    publisher cannot serve it (best effort for a best-effort publisher, volatile for a
+    volatile one where the topic is taken transient local), so a compatible topic is never
+    subscribed again."""
+    base = LATCHED_QOS if topic in LATCHED else RECORD_QOS
+    reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in offered)
+    latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in offered)
+    return QoSProfile(depth=base.depth,
+                      reliability=base.reliability if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=base.durability if latched or base.durability !=
+                      DurabilityPolicy.TRANSIENT_LOCAL else DurabilityPolicy.VOLATILE)
+
+
 class RecorderNode(Node):
     DRAIN = DRAIN_IDLE        # see run()
 
@@ -73,7 +87,14 @@ class RecorderNode(Node):
         self.wall = Clock()
         self.received, self.exit_status = 0, None
         self.pending = [t if t.startswith("/") else f"/{t}" for t in v["topics"]]
-        self.subscriptions_by_topic, self.types, self.matched = {}, {}, set()
+        self.known_types = dict(KNOWN_TYPES)
+        for pair in v["types"]:
+            topic, sep, type_name = pair.partition("=")
+            if not sep or "/msg/" not in type_name:
+                raise ValueError(f"types entry {pair!r} is not topic=package/msg/Type")
+            self.known_types[topic if topic.startswith("/") else f"/{topic}"] = type_name
+        self.subscriptions_by_topic, self.types, self.qos, self.matched = {}, {}, {}, set()
+        self.type_clashes = set()
         self.timers_to_stop = [self.create_timer(DISCOVERY_PERIOD, self.discover, clock=self.wall),
                                self.create_timer(v["flush_period"], self.flush, clock=self.wall)]
         self.discover()
@@ -83,26 +104,64 @@ class RecorderNode(Node):
     def discover(self) -> None:
         """Subscribe to every pending topic whose type is known (the run's own topics are known
         from the start, so nothing published early is missed) or now seen on the graph; say
-        once per topic when a publisher is matched (experiment waits for that)."""
-        for topic, subscription in self.subscriptions_by_topic.items():
-            if topic not in self.matched and subscription.get_publisher_count() > 0:
+        once per topic when a publisher is matched (experiment waits for that).
+
+        As ``ros2 bag record`` does, a subscription follows what its publishers offer: the
+        type they publish, where they are up before it subscribes (a /command of
+        Float64MultiArray, for a group effort controller), and reliability and durability that
+        every publisher can serve (a volatile /reference of the wall-clock trajectory is taken
+        volatile, not asked for transient local)."""
+        graph = dict(self.get_topic_names_and_types())
+        for topic in list(self.subscriptions_by_topic):
+            if self.adapt(topic, self.get_publishers_info_by_topic(topic)):
+                continue
+            if topic not in self.matched and self.subscriptions_by_topic[topic].get_publisher_count() > 0:
                 self.matched.add(topic)
                 self.get_logger().info(f"matched {topic}")
-        graph = dict(self.get_topic_names_and_types())
         for topic in list(self.pending):
-            type_name = KNOWN_TYPES.get(topic) or (graph.get(topic) or [None])[0]
-            if type_name is None:
+            offered = self.get_publishers_info_by_topic(topic)
+            seen = {i.topic_type for i in offered} or set(graph.get(topic) or [])
+            type_name = self.known_types.get(topic) or (seen.pop() if len(seen) == 1 else None)
+            # A latched topic keeps its history for a late subscriber, so waiting for its
+            # publisher loses nothing and lets the subscription ask for what it offers.
+            if type_name is None or (topic in LATCHED and not offered):
                 continue
             self.pending.remove(topic)
-            try:
-                cls = message_class(type_name)
-            except (ImportError, AttributeError) as error:
-                self.get_logger().error(f"cannot record {topic} ({type_name}): {error}")
-                continue
-            self.types[topic] = type_name
-            self.subscriptions_by_topic[topic] = self.create_subscription(
-                cls, topic, lambda data, t=topic: self.on_message(t, data),
-                LATCHED_QOS if topic in LATCHED else RECORD_QOS, raw=True)
+            self.subscribe(topic, type_name, qos_for(topic, offered))
+
+    def subscribe(self, topic: str, type_name: str, qos: QoSProfile) -> None:
+        try:
+            cls = message_class(type_name)
+        except (ImportError, AttributeError) as error:
+            self.get_logger().error(f"cannot record {topic} ({type_name}): {error}")
+            return
+        self.types[topic], self.qos[topic] = type_name, qos
+        self.subscriptions_by_topic[topic] = self.create_subscription(
+            cls, topic, lambda data, t=topic: self.on_message(t, data), qos, raw=True)
+
+    def adapt(self, topic: str, offered) -> bool:
+        """Subscribe again where the publishers' QoS differs from what the subscription asks
+        for; True if it did. Only before the first message. A publisher of another type cannot
+        be followed (a participant holds one type per topic): that is said once, and the topic
+        is not recorded; starting the recorder after the publishers avoids it."""
+        if not offered or topic in self.bag.topics:
+            return False
+        types = {i.topic_type for i in offered}
+        if types != {self.types[topic]}:
+            if topic not in self.type_clashes:
+                self.type_clashes.add(topic)
+                self.get_logger().error(f"cannot record {topic}: its publishers offer "
+                                        f"{', '.join(sorted(types))}, it was subscribed as "
+                                        f"{self.types[topic]} before they were up")
+            return False
+        qos, wanted = self.qos[topic], qos_for(topic, offered)
+        if wanted.reliability == qos.reliability and wanted.durability == qos.durability:
+            return False
+        self.get_logger().info(f"{topic}: following its publishers: {wanted.reliability.name.lower()}, "
+                               f"{wanted.durability.name.lower()}")
+        self.destroy_subscription(self.subscriptions_by_topic.pop(topic))
+        self.subscribe(topic, self.types[topic], wanted)
+        return True
 
     def on_message(self, topic: str, data: bytes) -> None:
         self.received += 1
