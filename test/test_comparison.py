@@ -66,18 +66,34 @@ def test_a_model_based_case_without_an_identified_model_is_refused(tmp_path):
     assert done.returncode == 2 and "need an identified model" in done.stderr, done.stderr
 
 
-def test_the_comparison_through_the_nodes_identifies_then_equals_the_core(tmp_path):
+def test_the_comparison_identifies_its_nominal_plant_first_offline():
+    done = command("study", "--study", STUDY, "--offline", "--cases", "lugre_observer",
+                   "--duration", "0.2", "--json", timeout=300)
+    assert done.returncode == 0, done.stderr
+    records = json.loads(done.stdout)
+    assert [(r["case"], r["plant"]) for r in records] == [
+        ("lugre_observer", p) for p in ("nominal", "changed", "disturbed")]
+    assert all(r["law"] == "LuGre observer" and r["regressors"] == "fixed lugre model"
+               for r in records)
+
+
+def test_the_comparison_through_the_nodes_equals_the_core(tmp_path):
+    """The study's runs through the nodes, with an identified axis from a file (identify
+    through the nodes is tested on its own): each run's metrics are the core's."""
+    identified_file = I.write_identified(tmp_path / I.IDENTIFIED, I.identify_offline({})[0], "a test")
+    study = tmp_path / "comparison.yaml"
+    study.write_text(config_file(STUDY).read_text().replace("identified: identify",
+                                                            f"identified: {identified_file}"))
     out = tmp_path / "comparison"
-    done = command("study", "--study", STUDY, "--cases", "lugre_observer", "case3", "--duration",
-                   "0.5", "--output", out, "--json", timeout=1200)
+    done = command("study", "--study", study, "--cases", "lugre_observer", "--duration", "0.5",
+                   "--output", out, "--json", timeout=1200)
     assert done.returncode == 0, done.stderr
     ros = json.loads(done.stdout)
     assert [(r["case"], r["plant"]) for r in ros] == [
-        (c, p) for p in ("nominal", "changed", "disturbed") for c in ("lugre_observer", "case3")]
-    identified = P.load_params_file(out / "identify" / I.IDENTIFIED)["controller"]
-    assert identified["friction.model"] == "lugre"
-    duration, cases = load_study(STUDY)
-    for case, record in zip([c for c in cases if c.case in ("lugre_observer", "case3")], ros):
+        ("lugre_observer", p) for p in ("nominal", "changed", "disturbed")]
+    identified = P.load_params_file(identified_file)["controller"]
+    duration, cases = load_study(study)
+    for case, record in zip([c for c in cases if c.case == "lugre_observer"], ros):
         # the nodes' run has the cycle at t = 0.5 s too: one sample more than 0.5 s of the core
         (core,) = run_offline(case, 0.501, identified=identified)
         for key in ("rms_e", "max_abs_e", "rms_u", "max_abs_u", "rms_e_last1s"):
