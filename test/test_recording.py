@@ -113,7 +113,10 @@ def test_a_recorder_killed_inside_the_run_leaves_everything_it_flushed_readable(
     assert not (bag / "metadata.yaml").exists()
     with pytest.warns(BagCutShort, match="cut short"):
         messages = list(read_messages(bag))
-    states = [stamp_s(m) for topic, _, m in messages if topic == "/joint_states"]
+    # each state once, save t_0, which the plant offers again while no first command has come
+    stamps = [stamp_s(m) for topic, _, m in messages if topic == "/joint_states"]
+    states = np.unique(stamps)
+    assert len(stamps) - len(states) == stamps.count(0.0) - 1
     period = 1.0 / P.defaults(P.PLANT)["rate"]
     np.testing.assert_allclose(states, np.arange(len(states)) * period, atol=1e-9)   # no gap
     bytes_per_sim_s = (bag / "bag_0.mcap").stat().st_size / states[-1]
