@@ -232,9 +232,6 @@ class CommandPublisher:
     def publish(self, message) -> None:
         self.publisher.publish(message)
 
-    def get_subscription_count(self) -> int:
-        return self.publisher.get_subscription_count()
-
 
 def axis_state(node, msg) -> tuple[float, float] | None:
     """(x, x') of ``node.joint`` in a JointState, or None after ``node.health`` counted why the

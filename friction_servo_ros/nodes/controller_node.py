@@ -154,13 +154,14 @@ class ControllerNode(AxisNode):
         limit = self.params.values["following_error_limit"]
         if not (finite(out) and finite(self.law.theta[0])) or (limit > 0 and abs(out[E]) >= limit):
             return self.halt(stamp, out)
-        command = self.command_pub.message(float(out[U]), time_msg(stamp))
+        header_stamp = time_msg(stamp)
+        command = self.command_pub.message(float(out[U]), header_stamp)
         self.command_pub.publish(command)
         self.last_command, self.last_command_time = command, time.monotonic()
         self.health.time("compute", time.perf_counter() - started)   # state in to command out
         values = [*reference, *state, *out.tolist(), *self.law.theta[0].tolist()]
         controller_state = JointState(name=self.state_labels, position=values)
-        controller_state.header.stamp, controller_state.header.frame_id = time_msg(stamp), self.frame
+        controller_state.header.stamp, controller_state.header.frame_id = header_stamp, self.frame
         self.state_pub.publish(controller_state)
         self.health.counts["cycles"] += 1
 
