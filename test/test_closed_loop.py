@@ -11,6 +11,7 @@ import pytest
 from friction_servo_ros.core.closed_loop import simulate
 from friction_servo_ros.core.controller import OUTPUTS, AdaptiveController, ControllerConfig
 from friction_servo_ros.core.disturbance import Disturbance, MeasurementNoise
+from friction_servo_ros.core.friction import FrictionCoefficients
 from friction_servo_ros.core.metrics import run_metrics
 from friction_servo_ros.core.plant import PlantConfig, ServoPlant
 from friction_servo_ros.core.regressors import Regressor
@@ -105,3 +106,28 @@ def test_the_nodes_path_one_sample_at_a_time_is_the_offline_loop():
     np.testing.assert_array_equal(u, offline.u[:, 0])
     np.testing.assert_array_equal(theta, offline.theta[:, 0])
     assert np.any(offline.u_integral != 0) and np.any(np.abs(offline.u) == 500.0)
+
+
+def test_a_batch_of_plants_is_each_plant_run_alone_bit_for_bit():
+    """A Monte Carlo batch: every entry its own mass, coefficients, fC drift, disturbance and
+    noise; each entry's run is that plant's run by itself, to the last bit."""
+    plants = [PlantConfig(mass=m, friction=FrictionCoefficients(fc=fc, sigma0=s0), fc_drift=drift,
+                          disturbance=Disturbance(amplitude=a, noise_std=0.1, seed=seed),
+                          noise=MeasurementNoise(position_std=1e-6, velocity_std=1e-4, seed=seed))
+              for m, fc, s0, drift, a, seed in [(1.0, 1.0, 1e5, 0.0, 0.0, 0), (0.6, 1.4, 3e4, 0.1, 0.5, 1),
+                                                (1.8, 0.7, 2e5, -0.05, 1.0, 2)]]
+    control = ControllerConfig(k1=80.0, gamma=10.0, sigma=0.1)
+    batch = simulate(plants, control, S3, Sinusoid(), 0.3, keep_theta=False)
+    assert batch.theta.shape == (1, 3, S3.size + 1)
+    for b, plant in enumerate(plants):
+        alone = simulate(plant, control, S3, Sinusoid(), 0.3)
+        np.testing.assert_array_equal(batch.law[:, b], alone.law[:, 0])
+        np.testing.assert_array_equal(batch.friction[:, b], alone.friction[:, 0])
+        np.testing.assert_array_equal(batch.theta[-1, b], alone.theta[-1, 0])
+    assert len({float(batch.u[-1, b]) for b in range(3)}) == 3     # the plants differ
+
+
+def test_a_batch_of_plants_shares_one_friction_model():
+    with pytest.raises(ValueError, match="friction_model"):
+        simulate([PlantConfig(), PlantConfig(friction_model="tustin")], ControllerConfig(), S3,
+                 Sinusoid(), 0.01)

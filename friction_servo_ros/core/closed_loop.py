@@ -2,11 +2,12 @@
 
 Per sample k: measure x(t_k), evaluate the law at t_k, hold u_k over [t_k, t_k + T] while the
 plant takes its sub-steps. The lockstep ROS loop runs the very same kernels in the same order.
-Every array of a ``Run`` has time first and the batch second, so a sweep of B gain sets and a
-single configuration (B = 1) are one code path.
+Every array of a ``Run`` has time first and the batch second, so a sweep of B gain sets, B
+plants (a Monte Carlo study) and a single configuration (B = 1) are one code path.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +31,8 @@ class Run:
     v: np.ndarray
     friction: np.ndarray      # (K, B) true friction force of the plant at t_k
     law: np.ndarray           # (K, B, len(OUTPUTS)) every term of the law, see controller.OUTPUTS
-    theta: np.ndarray         # (K, B, n) estimates [m^; P^] after the update of sample k
+    theta: np.ndarray         # (K, B, n) estimates [m^; P^] after the update of sample k, or
+                              # (1, B, n), the final one only (simulate's keep_theta=False)
     diverged: np.ndarray      # (B,) bool
     labels: tuple[str, ...]   # names of theta's entries
 
@@ -42,12 +44,13 @@ class Run:
 
 
 @kernel(parallel=True)
-def _loop(t, xd, vd, ad, period, noise, disturbance, code, m, coefficients, band, fc_drift, lam, k1,
+def _loop(t, xd, vd, ad, period, noise, disturbance, code, mass, coefficients, band, fc_drift, lam, k1,
           ki, k2, robust, eps_r, sigma, u_max, normalized, gamma, theta, terms, centres, width_sq,
           regressor_band,
           law, model, mc, model_band, measured, ko, x_out, v_out, friction_out, law_out, theta_out, diverged):
     batch, steps = x_out.shape
-    h = period / disturbance.shape[1]
+    h = period / disturbance.shape[2]
+    last_theta = theta_out.shape[1] - 1
     for b in prange(batch):   # the entries of a batch are independent loops
         x = v = z = friction = integral = 0.0
         phi = np.zeros(theta.shape[1])
@@ -60,7 +63,7 @@ def _loop(t, xd, vd, ad, period, noise, disturbance, code, m, coefficients, band
                                 eps_r, sigma, u_max, normalized, gamma[b], theta[b], integral,
                                 terms, centres, width_sq, regressor_band, law, model, mc,
                                 model_band, measured, ko, observer, phi, law_out[b, k])
-            theta_out[b, k] = theta[b]
+            theta_out[b, min(k, last_theta)] = theta[b]
             # A diverged loop stops where it crossed the limit, command off, rather than being
             # integrated to overflow: the rest of a batch goes on and every number stays finite.
             if not abs(law_out[b, k, E]) < DIVERGENCE_LIMIT:
@@ -68,8 +71,9 @@ def _loop(t, xd, vd, ad, period, noise, disturbance, code, m, coefficients, band
             if diverged[b]:
                 law_out[b, k, U] = 0.0
                 continue
-            x, v, z, friction = advance_axis(code, x, v, z, law_out[b, k, U], disturbance[k], h, m,
-                                             drifted(coefficients, fc_drift, t[k]), band)
+            x, v, z, friction = advance_axis(code, x, v, z, law_out[b, k, U], disturbance[k, b], h,
+                                             mass[b], drifted(coefficients[b], fc_drift[b], t[k]),
+                                             band)
 
 
 def sample_times(duration: float, rate: float):
@@ -83,25 +87,65 @@ def sample_times(duration: float, rate: float):
     return np.arange(steps, dtype=np.int64) * period_ns / 1e9, period_ns / 1e9
 
 
-def simulate(plant_config: PlantConfig, controller_config: ControllerConfig, regressor: Regressor,
-             reference, duration: float, rate: float = DEFAULT_RATE, batch: int = 1) -> Run:
-    """Run the sampled loop for ``duration`` s from rest at x = 0, for B gain sets at once."""
+def _plant_arrays(plants: Sequence[PlantConfig], batch: int, t, period: float):
+    """What the loop takes of the plants, per batch entry: model code, masses (B,), coefficients
+    (B, 14), band, fC drifts (B,), disturbance (K, B, substeps) and noise (K, B, 2).
+
+    One plant for the whole batch (a gain sweep) is broadcast, its noise drawn for all B entries
+    at once as before. Several plants each draw their own signals as if each ran alone, so an
+    entry's run is bit-identical to that plant's run by itself."""
+    first = plants[0]
+    for plant in plants[1:]:
+        for name in ("friction_model", "zero_velocity_band", "max_substep"):
+            if getattr(plant, name) != getattr(first, name):
+                raise ValueError(f"the plants of one batch must share {name}: "
+                                 f"{getattr(first, name)!r} and {getattr(plant, name)!r}")
+    axes = [ServoPlant(plant) for plant in plants]
+    code, _, _, band = axes[0].kernel_parameters
+    steps = t.size
+    if len(plants) == 1:
+        disturbance = axes[0].disturbance_samples(t, period)[:, None, :]
+        noise = first.noise.source()((steps, batch))
+    else:
+        disturbance = np.stack([axis.disturbance_samples(t, period) for axis in axes], axis=1)
+        noise = np.stack([plant.noise.source()((steps, 1))[:, 0] for plant in plants], axis=1)
+    def per_entry(values):
+        return np.ascontiguousarray(np.broadcast_to(np.array(values, dtype=float),
+                                                    (batch,) + np.shape(values[0])))
+    return (code, per_entry([axis.kernel_parameters[1] for axis in axes]),
+            per_entry([axis.kernel_parameters[2] for axis in axes]), band,
+            per_entry([plant.fc_drift for plant in plants]),
+            np.ascontiguousarray(np.broadcast_to(disturbance, (steps, batch, disturbance.shape[2]))),
+            noise)
+
+
+def simulate(plant_config: PlantConfig | Sequence[PlantConfig], controller_config: ControllerConfig,
+             regressor: Regressor, reference, duration: float, rate: float = DEFAULT_RATE,
+             batch: int = 1, keep_theta: bool = True) -> Run:
+    """Run the sampled loop for ``duration`` s from rest at x = 0, for B gain sets at once, on
+    one plant or on B plants (a sequence; its length is the batch; one friction model,
+    zero-velocity band and sub-step for all).
+
+    ``keep_theta=False`` keeps only the final estimate: what a study of metrics needs, and 1/40
+    of the memory of a run with the RBF network's 101 estimates."""
     if not rate > 0 or not duration > 0:
         raise ValueError(f"rate and duration must be > 0, got rate={rate}, duration={duration}")
+    plants = [plant_config] if isinstance(plant_config, PlantConfig) else list(plant_config)
+    if not plants or (len(plants) > 1 and batch not in (1, len(plants))):
+        raise ValueError(f"give one plant or one per batch entry: {len(plants)} plants, batch {batch}")
+    batch = max(batch, len(plants))
     t, period = sample_times(duration, rate)
     steps = t.size
     xd, vd, ad = (np.ascontiguousarray(np.broadcast_to(a, t.shape), dtype=float) for a in reference(t))
-    plant = ServoPlant(plant_config, batch=batch)
-    disturbance = plant.disturbance_samples(t, period)
-    noise = plant_config.noise.source()((steps, batch))
+    code, mass, coefficients, band, fc_drift, disturbance, noise = _plant_arrays(plants, batch, t, period)
     k1, gamma, theta = controller_config.batch_arrays(regressor.size + 1, batch)
     c = controller_config
     # Each batch entry writes one contiguous block; the Run shows them time first.
     x_out, v_out, friction_out = (np.empty((batch, steps)) for _ in range(3))
     law_out = np.empty((batch, steps, len(OUTPUTS)))
-    theta_out = np.empty((batch, steps, regressor.size + 1))
+    theta_out = np.empty((batch, steps if keep_theta else 1, regressor.size + 1))
     diverged = np.zeros(batch, dtype=np.bool_)
-    _loop(t, xd, vd, ad, period, noise, disturbance, *plant.kernel_parameters, plant_config.fc_drift,
+    _loop(t, xd, vd, ad, period, noise, disturbance, code, mass, coefficients, band, fc_drift,
           c.lambda_, k1, c.ki,
           c.k2, ROBUST_TERMS.index(c.robust), c.eps_r, c.sigma, c.u_max,
           c.adaptation == "normalized", gamma, theta,
