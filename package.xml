@@ -28,8 +28,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- mcap and mcap-ros2-support (recording, replay, analysis) have no rosdep key: pip
-       installs them (README, "On a ROS 2 install"); setup.py declares them. numba is optional
-       (the "fast" extra). -->
+       installs them (README, "On a ROS 2 install"); setup.py declares them, and dask.s
+       distributed and pyarrow (the robustness study). numba is optional (the "fast" extra). -->
 
   <test_depend>python3-pytest</test_depend>
   <!-- rosbags (an independent bag reader for the tests) has no rosdep key either: pip. -->

@@ -24,6 +24,7 @@ EXECUTABLES = {
     "analyze": "friction_servo_ros.commands.analyze:main",
     "study": "friction_servo_ros.commands.study:main",
     "identify": "friction_servo_ros.commands.identify:main",
+    "robustness": "friction_servo_ros.commands.robustness:main",
 }
 
 data_files = [
@@ -69,8 +70,10 @@ setup(
     python_requires=">=3.10",
     # The third-party modules the package imports (test/test_dependencies.py keeps this true);
     # ROS packages themselves come from the ROS install, as package.xml says. rosdep installs
-    # numpy, scipy, PyYAML and matplotlib; mcap and mcap-ros2-support have no rosdep key.
-    install_requires=["numpy", "scipy", "PyYAML", "matplotlib", "mcap", "mcap-ros2-support"],
+    # numpy, scipy, PyYAML and matplotlib; mcap and mcap-ros2-support have no rosdep key,
+    # nor have dask's distributed scheduler and pyarrow (the robustness study).
+    install_requires=["numpy", "scipy", "PyYAML", "matplotlib", "mcap", "mcap-ros2-support",
+                      "distributed", "pyarrow"],
     extras_require={
         # pip-only: compiled kernels; without numba the same code runs as Python, slower.
         "fast": ["numba"],

@@ -23,6 +23,8 @@ NOT_ROS = {
     "mcap": (None, "mcap"),
     "mcap_ros2": (None, "mcap-ros2-support"),
     "numba": (None, "numba"),
+    "distributed": (None, "distributed"),
+    "pyarrow": (None, "pyarrow"),
     "pytest": ("python3-pytest", "pytest"),
     "rosbags": (None, "rosbags"),
 }

@@ -26,3 +26,11 @@ def kernel(function=None, *, parallel: bool = False):
     if _njit is None:
         return function
     return _njit(cache=True, nogil=True, parallel=parallel)(function)
+
+
+def set_threads(count: int) -> None:
+    """Threads of the parallel kernels called from this thread: one where something else
+    (a Dask worker per core) already uses the cores."""
+    if _njit is not None:
+        from numba import set_num_threads
+        set_num_threads(count)
