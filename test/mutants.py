@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ROS_FREE_TESTS = ["test_adaptive_law.py", "test_closed_loop.py", "test_friction_models.py",
                   "test_plant_physics.py", "test_plant_inputs.py", "test_regressors.py",
                   "test_trajectories.py", "test_parameters.py", "test_oracle_agreement.py",
-                  "test_model_compensation.py", "test_identification.py"]
+                  "test_model_compensation.py", "test_identification.py", "test_robustness.py"]
 
 
 @dataclass(frozen=True)
@@ -113,6 +113,12 @@ MUTANTS = [
            (("k2 * math.tanh(r / eps_r)", "k2 * math.tanh(r * eps_r)"),), "the tanh boundary layer inverted"),
     Mutant("output-limit-one-sided", "core/controller.py",
            (("u = min(u_max, max(-u_max, u))", "u = min(u_max, u)"),), "u_max limits only positive forces"),
+    Mutant("batch-plants-share-noise", "core/closed_loop.py",
+           (("np.stack([plant.noise.source()((steps, 1))[:, 0] for plant in plants], axis=1)",
+             "first.noise.source()((steps, batch))"),), "a batch of plants draws one noise for all"),
+    Mutant("robustness-batch-off-by-one", "robustness.py",
+           (("column[batch.start:batch.stop]", "column[batch.start + 1:batch.stop + 1]"),),
+           "a batch's rows carry the next plant's values"),
 ]
 
 

@@ -8,7 +8,8 @@ from friction_servo_ros import parameters as P
 from friction_servo_ros.core.friction import FrictionCoefficients
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
-PARAMS_FILES = sorted(p for p in CONFIG.glob("*.yaml") if p.name not in ("study.yaml", "comparison.yaml"))
+STUDY_FILES = ("study.yaml", "comparison.yaml", "robustness.yaml")   # not --params-files
+PARAMS_FILES = sorted(p for p in CONFIG.glob("*.yaml") if p.name not in STUDY_FILES)
 
 
 def test_every_parameter_is_described_and_its_default_is_valid():
