@@ -10,7 +10,7 @@ BIN := $(VENV)/bin
 SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
 	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' \) 2>/dev/null)
 
-.PHONY: venv run test colcon mutants bench bench-ros clean
+.PHONY: venv run test colcon mutants bench bench-ros bench-robustness clean
 
 venv: $(VENV)/.installed
 
@@ -54,6 +54,10 @@ bench: venv
 
 bench-ros: venv
 	$(BIN)/python test/benchmark_lockstep.py --seconds 10
+
+# The robustness study's runs/s in one process and on 1 and 2 Dask workers, and the full target study.
+bench-robustness: venv
+	$(BIN)/python test/benchmark_robustness.py --full
 
 clean:
 	rm -rf $(VENV) .colcon build *.egg-info

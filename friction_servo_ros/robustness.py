@@ -419,7 +419,7 @@ def figures(study: RobustnessStudy, table, directory) -> list[Path]:
     e_all = table.column("rms_e_last1s").to_numpy()
     diverged_all = table.column("diverged").to_numpy(zero_copy_only=False)
     written = []
-    fig_cdf, ax_cdf = plt.subplots(figsize=(7, 4.5))
+    fig_cdf, ax_cdf = plt.subplots(figsize=(9, 4.5))
     for law in study.laws:
         mine = laws == law.name
         e, diverged = e_all[mine], diverged_all[mine]
@@ -458,7 +458,7 @@ def figures(study: RobustnessStudy, table, directory) -> list[Path]:
     ax_cdf.set_ylabel("fraction of plants")
     ax_cdf.set_title("CDF of the tracking error over the sampled plants")
     ax_cdf.grid(True, which="both", alpha=0.3)
-    ax_cdf.legend(fontsize=8)
+    ax_cdf.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))   # beside the curves
     fig_cdf.tight_layout()
     written.append(directory / "rms_e_cdf.png")
     fig_cdf.savefig(written[-1], dpi=110)

@@ -81,18 +81,22 @@ def execute(study, results: Results, pending, workers: int, scheduler: str | Non
     """Run the pending batches, writing each as it finishes, with a progress bar: in this process
     (workers 0) or on Dask. Returns (seconds, runs)."""
     total = sum(b.stop - b.start for b in pending)
+    # The time left counts samples, not runs: a run of the RBF case at 5 kHz is several of case 3's.
+    def work(batch):
+        return (batch.stop - batch.start) * study.laws[batch.law].rate
+    total_work = sum(work(b) for b in pending)
     bar = Progress(total)
     start = time.monotonic()
-    done = 0
+    done = done_work = 0
 
     def finished(batch, table):
-        nonlocal done
+        nonlocal done, done_work
         results.write(batch, table)
         done += batch.stop - batch.start
+        done_work += work(batch)
         elapsed = time.monotonic() - start
-        rate = done / elapsed if elapsed > 0 else 0.0
-        left = (total - done) / rate if rate > 0 else float("nan")
-        bar.update(done, f"{done}/{total} runs, {rate:.0f} runs/s, {left:.0f} s left",
+        left = elapsed * (total_work - done_work) / done_work
+        bar.update(done, f"{done}/{total} runs, {done / elapsed:.0f} runs/s, {left:.0f} s left",
                    final=done == total)
 
     if not pending:
@@ -136,8 +140,10 @@ class dask_client:
                 raise RuntimeError(f"cannot reach the Dask scheduler at {self.scheduler} within "
                                    f"{CONNECT_TIMEOUT:g} s: {error}") from error
             return self.client
+        # Its workers' logs stay quiet: at shutdown they log heartbeat tracebacks of the closed
+        # scheduler, and what a batch raises reaches us through its future anyway.
         self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                    dashboard_address=None, silence_logs=logging.ERROR)
+                                    dashboard_address=None, silence_logs=logging.CRITICAL)
         self.client = Client(self.cluster)
         return self.client
 
