@@ -2,6 +2,7 @@
 
     identify [--params-file PLANT.yaml] [--output DIR] [--mass KG] [--offline]
     identify --bags STATIC_BAG [DYNAMIC_BAG] [--output DIR] [--mass KG] [--joint NAME]
+             [--command-joints J1 J2 ...]
 
 The first form runs the two experiments through the ROS nodes, in lockstep, each recorded to
 MCAP like any experiment: constant-velocity plateaus under a stiff PID loop (DIR/static/), then
@@ -9,7 +10,8 @@ the plant under force_source_node (DIR/dynamic/: a ramp, pulses and small steps,
 the static map's rest level). The plant is the one PLANT.yaml describes (default: the
 package's default plant). --offline runs the same experiments through the core instead.
 The second form fits bags already recorded, of any axis that publishes sensor_msgs/JointState
-and a JointState effort command; which bag is which is found from the data. Without a dynamic
+and an effort command: a JointState's effort, or a ros2_control group effort controller's
+std_msgs/Float64MultiArray (in --command-joints order); which bag is which is found from the data. Without a dynamic
 bag the mass must be given.
 
 Writes DIR/identified.yaml (a --params-file in the plant's own names, for plant_node or the
@@ -62,9 +64,9 @@ def offline(plant: dict, mass: float | None):
     return result, dynamic, costs
 
 
-def from_bags(bags, mass: float | None, joint: str | None):
+def from_bags(bags, mass: float | None, joint: str | None, command_joints=None):
     """Which bag is the static experiment: the one with plateaus in both directions."""
-    signals = [load_signals(bag, joint) for bag in bags]
+    signals = [load_signals(bag, joint, command_joints=command_joints) for bag in bags]
     static_found = []
     for bag, s in zip(bags, signals):
         try:
@@ -104,6 +106,9 @@ def main(argv=None) -> int:
     parser.add_argument("--mass", type=float, default=None, help="the axis's mass, kg, if known")
     parser.add_argument("--offline", action="store_true", help="run the experiments in the core")
     parser.add_argument("--joint", default=None, help="joint of the bags (default: the first)")
+    parser.add_argument("--command-joints", nargs="+", default=None,
+                        help="joint order of a std_msgs/Float64MultiArray command (a ros2_control "
+                             "group effort controller's); not needed for one joint")
     args = parser.parse_args(argv)
     if args.mass is not None and not args.mass > 0:
         parser.error(f"--mass must be > 0, got {args.mass}")
@@ -115,7 +120,8 @@ def main(argv=None) -> int:
     output.mkdir(parents=True, exist_ok=True)
     try:
         if args.bags:
-            result, dynamic, costs = from_bags(args.bags, args.mass, args.joint)
+            result, dynamic, costs = from_bags(args.bags, args.mass, args.joint,
+                                               args.command_joints)
             true, source = bag_truth(args.bags), ", ".join(map(str, args.bags))
         else:
             params = config_file(args.params_file) if args.params_file else None

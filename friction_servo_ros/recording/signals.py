@@ -1,9 +1,12 @@
 """An axis's sampled signals from a bag: the state and the effort commanded for it, by stamp.
 
 What identification reads, and all it reads: ``sensor_msgs/JointState`` on the state topic
-(position and velocity of one joint, of however many the message carries) and the command
-(``effort`` of a JointState, as controller_node and force_source_node publish it). A command is
-paired with the state of the same stamp, the state it answered; stamps without both are left
+(position and velocity of one joint, of however many the message carries) and the command:
+the ``effort`` of a JointState, as controller_node and force_source_node publish it by default,
+or a ``std_msgs/Float64MultiArray`` as a ros2_control group effort controller takes it (one
+value per joint of the group, in ``command_joints`` order). A JointState command is paired with
+the state of its stamp; an unstamped array with the state it follows, as the lockstep plant
+pairs it (a repeat for a state already answered is left out). Stamps without both are left
 out. A bag of any axis that publishes these two works.
 """
 from __future__ import annotations
@@ -15,18 +18,27 @@ from .bag import BagError, mcap_file, read_messages
 
 
 def load_signals(path, joint: str | None = None, state_topic: str = "/joint_states",
-                 command_topic: str = "/command") -> Signals:
-    """Signals of ``joint`` (default: the first joint of the first state) from one bag."""
+                 command_topic: str = "/command", command_joints=None) -> Signals:
+    """Signals of ``joint`` (default: the first joint of the first state) from one bag.
+
+    ``command_joints`` is the joint order of a Float64MultiArray command; it may be left out
+    when the array holds one value."""
     states, commands = {}, {}
+    latest = None           # the stamp of the last state, which an unstamped command answers
     for topic, _, msg in read_messages(path, topics=[state_topic, command_topic]):
         if joint is None and topic == state_topic and msg.name:
             joint = msg.name[0]
+        if topic == command_topic and hasattr(msg, "data"):
+            if latest is not None and latest not in commands:
+                commands[latest] = msg.data[_group_index(path, msg, joint, command_joints)]
+            continue
         if joint is None or joint not in msg.name:
             continue
         i = list(msg.name).index(joint)
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if topic == state_topic and len(msg.position) > i and len(msg.velocity) > i:
             states[stamp] = (msg.position[i], msg.velocity[i])
+            latest = stamp
         elif topic == command_topic and len(msg.effort) > i:
             commands[stamp] = msg.effort[i]
     stamps = sorted(set(states) & set(commands))
@@ -39,3 +51,15 @@ def load_signals(path, joint: str | None = None, state_topic: str = "/joint_stat
                        u=np.array([commands[s] for s in stamps]))
     except ValueError as error:
         raise BagError(f"{mcap_file(path)}: {error}") from error
+
+
+def _group_index(path, msg, joint, command_joints) -> int:
+    """Where ``joint``'s effort is in a group command."""
+    joints = list(command_joints or ([joint] if len(msg.data) == 1 else []))
+    if not joints:
+        raise BagError(f"{mcap_file(path)}: the command is a std_msgs/Float64MultiArray of "
+                       f"{len(msg.data)} values; give the group's joint order (command_joints)")
+    if joint not in joints or len(joints) != len(msg.data):
+        raise BagError(f"{mcap_file(path)}: a command of {len(msg.data)} values does not fit the "
+                       f"joint order {joints} for joint {joint!r}")
+    return joints.index(joint)
