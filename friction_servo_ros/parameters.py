@@ -187,6 +187,15 @@ PLANT = COMMON + [
        "a replayed reference drives the run).", low=0, high=100, read_only=True),
     _p("duration", DOUBLE, 0.0, "Sim time after which the plant ends the run and exits, s; "
        "0 runs until stopped.", **_NONNEG),
+    _p("wall_clock.timer", STRING, "thread", "Without lockstep, what ticks the plant: thread "
+       "(its own thread, sleeping to absolute deadlines t0 + k T) or executor (an rclpy timer, "
+       "run between the node's other callbacks).", choices=("thread", "executor"),
+       read_only=True),
+    _p("wall_clock.gc", STRING, "between_ticks", "Without lockstep, when Python's garbage "
+       "collector runs: between_ticks (the start-up's objects frozen, automatic collection off, "
+       "the due collection run right after each tick) or automatic (wherever an allocation "
+       "triggers it, possibly inside a tick).", choices=("between_ticks", "automatic"),
+       read_only=True),
 ] + _axis_model("Moving mass m of (1), kg.", "Plant friction model (section 2.2).") + [
     _p("drift.fc", DOUBLE, _PLANT.fc_drift, "Rate at which the Coulomb level fC drifts over "
        "the run, as temperature moves it: fC(t) = friction.fc + rate t, N/s."),
@@ -241,6 +250,9 @@ CONTROLLER = COMMON + [
     STATE_TOPIC, REFERENCE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS,
     _topic("controller_state", "controller_state",
            "every term of the law (sensor_msgs/JointState: name[i] labels position[i])"),
+    _p("autostart", BOOL, True, "Configure and activate at start-up, so the controller commands "
+       "at once; false leaves it unconfigured for a lifecycle manager (ros2 lifecycle set).",
+       read_only=True),
     _p("regressor", STRING, "case1",
        "Friction regressor S of (30): pid (none, section 4.1), case1..case4 (section 4.2), "
        "complete (18), nn (RBF network (20), section 4.3), custom (the list in 'terms').",
@@ -273,6 +285,9 @@ CONTROLLER = COMMON + [
     _p("theta0", DOUBLES, [float(_C.theta0)],
        "theta^(0) over [m^; P^]: one value for all entries, or one per entry; used at start and reset."),
     _p("u_max", DOUBLE, _C.u_max, "Output limit |u| <= u_max, N; 0 = none.", **_NONNEG),
+    _p("mass_min", DOUBLE, _C.mass_min, "Projection of the adaptive law's mass estimate onto "
+       "m^ >= mass_min after each step (a positive mass estimate; not the paper's law), kg; "
+       "0 = none.", **_NONNEG),
     _p("adaptation", STRING, _C.adaptation, "The theta^ step per sample: gradient (the paper's "
        "(33)/(42)) or normalized, theta^ += T Gamma phi r / (1 + T^2 phi^T Gamma phi), a "
        "different discretisation that bounds the step at any rate (not the paper's law).",
@@ -429,6 +444,7 @@ def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
                               gamma=list(v["gamma"]) if adaptive else 0.0, sigma=v["sigma"],
                               theta0=list(v["theta0"]) if adaptive else v["mass"],
                               u_max=v["u_max"], adaptation=v["adaptation"],
+                              mass_min=v["mass_min"] if adaptive else 0.0,
                               compensation=compensation)
     config.batch_arrays(s.size + 1, 1)   # raises if gamma or theta0 do not fit the regressor
     return config, s

@@ -1,18 +1,23 @@
 """Benchmark: the three node processes over DDS on loopback.
 
-    .venv/bin/python test/benchmark_lockstep.py [--seconds 5] [--wall-seconds 30]
+    .venv/bin/python test/benchmark_lockstep.py [--seconds 5] [--wall-seconds 20] [--adaptive-seconds 60]
 
 1. Lockstep at 1 kHz (case 3), with each rclpy executor the nodes can use (the ``executor``
    parameter): control cycles per wall second, the real-time factor, and the controller's
-   per-cycle compute time (state in to command out) p50 / p99.
+   per-cycle compute time (state in to command out) p50 / p99; with the default executor also
+   with a recorder (which makes the side topics friction and controller_state count again).
 2. The same run with the three nodes composed in one process (servo_loop), alone and recording
    in the process (--record), against the three-process loop with the default executor.
-3. Wall-clock mode at 1 kHz (PID-type law): the plant's tick period p50 / p99 and the ticks
-   later than 1.5 periods (missed cycles), over --wall-seconds.
-Baseline, measured in the same run: two bare rclpy processes ping-ponging a JointState, with
-each executor. One lockstep cycle is one such round trip plus the plant and the law, so cycles/s
-over round trips/s says what the nodes cost beyond the middleware. Target: 2x real time, i.e.
-2000 cycles/s at 1 kHz.
+3. Wall-clock mode at 1 kHz (PID-type law), over --wall-seconds: the plant's tick period p50 /
+   p99 and the ticks later than 1.5 periods, for each lever (wall_clock.timer thread or
+   executor, wall_clock.gc between_ticks or automatic), in three processes and in servo_loop.
+4. The paper's case 3 (adaptive) on the wall clock at 1 kHz for --adaptive-seconds, recorded:
+   bounded or not, its RMS e over the last second beside the lockstep (offline) figure.
+Baselines, measured in the same run: two bare rclpy processes ping-ponging a JointState, with
+each executor (one lockstep cycle is one such round trip plus the plant and the law, so cycles/s
+over round trips/s says what the nodes cost beyond the middleware; target >= 0.9), and a bare
+Python loop sleeping to absolute 1 ms deadlines (the machine's own timing floor; targets: late
+ticks at most 1.5x its, p99 period at most 1.2x).
 """
 import argparse
 import re
@@ -23,7 +28,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ros_harness import CONFIG, ENV, Loop, NodeProcess, figures  # noqa: E402
+from ros_harness import CONFIG, ENV, Loop, NodeProcess, executable, figures  # noqa: E402
 
 EXECUTORS = ("single", "events")
 
@@ -67,6 +72,33 @@ PING_PONG = textwrap.dedent("""
 """)
 
 
+BARE_LOOP = textwrap.dedent("""
+    import sys, time
+    seconds, period = float(sys.argv[1]), 1e-3
+    deadline = start = time.monotonic()
+    last, periods = start, []
+    while last - start < seconds:
+        deadline += period
+        delay = deadline - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        now = time.monotonic()
+        periods.append(now - last)
+        last = now
+    periods.sort()
+    late = sum(p > 1.5 * period for p in periods)
+    print(periods[len(periods) // 2] * 1e6, periods[int(len(periods) * 0.99)] * 1e6, late, len(periods))
+""")
+
+
+def bare_loop(seconds: float) -> dict:
+    """The timing floor: a Python process doing nothing but sleep to absolute 1 ms deadlines."""
+    out = subprocess.run([sys.executable, "-c", BARE_LOOP, str(seconds)], capture_output=True,
+                         text=True, check=True, timeout=seconds + 60).stdout.split()
+    return {"period_p50_us": float(out[0]), "period_p99_us": float(out[1]), "late_ticks": int(out[2]),
+            "cycles": int(out[3])}
+
+
 def ping_pong(executor: str, round_trips: int = 5000) -> float:
     pong = subprocess.Popen([sys.executable, "-c", PING_PONG, "pong", "0", executor], env=ENV,
                             start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -85,12 +117,17 @@ DONE = re.compile(r"(\d+) cycles in ([\d.]+) s wall \((\d+) cycles/s, ([\d.]+)x 
                   r"missed commands: (\d+)")
 
 
-def lockstep(executor: str, seconds: float, log_dir: Path):
+def lockstep(executor: str, seconds: float, log_dir: Path, record: bool = False):
     chosen = ("-p", f"executor:={executor}")
-    loop = Loop(log_dir, CONFIG / "case3.yaml", seconds, plant=chosen, controller=chosen,
+    recorder = NodeProcess("recorder_node", "-p", f"output:={log_dir / f'bag-{time.monotonic_ns()}'}",
+                           log_dir=log_dir) if record else None
+    plant = chosen + (("-p", "wait_for_subscribers:=2") if record else ())
+    loop = Loop(log_dir, CONFIG / "case3.yaml", seconds, plant=plant, controller=chosen,
                 trajectory=chosen)
     assert loop.wait(timeout=600) == 0, loop.plant.output()
     loop.stop()
+    if recorder:
+        recorder.stop()
     return DONE.search(loop.plant.output()), figures(loop.controller.output(), "controller")
 
 
@@ -110,19 +147,60 @@ def report(label: str, done, controller) -> int:
     return int(rate)
 
 
-def wall_clock(seconds: float, log_dir: Path):
+LEVERS = [("thread", "between_ticks"), ("thread", "automatic"), ("executor", "between_ticks"),
+          ("executor", "automatic")]
+
+
+def wall_clock(seconds: float, log_dir: Path, timer: str, gc: str, composed: bool = False):
     wall = ("-p", "lockstep:=false")
-    loop = Loop(log_dir, CONFIG / "pid.yaml", 0.0, plant=wall, controller=(*wall, "-p", "k1:=50.0"),
-                trajectory=wall)
+    levers = ("-p", f"wall_clock.timer:={timer}", "-p", f"wall_clock.gc:={gc}")
+    if composed:
+        loop = NodeProcess("servo_loop", "--params-file", str(CONFIG / "pid.yaml"), *wall, *levers,
+                           "-p", "k1:=50.0", log_dir=log_dir)
+        time.sleep(seconds)
+        loop.stop()
+        return figures(loop.output(), "plant")
+    loop = Loop(log_dir, CONFIG / "pid.yaml", 0.0, plant=(*wall, *levers),
+                controller=(*wall, "-p", "k1:=50.0"), trajectory=wall)
     time.sleep(seconds)
     loop.stop()
     return figures(loop.plant.output(), "plant")
 
 
+def timing(label: str, figures_: dict, floor: dict) -> None:
+    ticks = int(figures_.get("cycles", 0)) or 1
+    late = int(figures_["late_ticks"]) / ticks
+    floor_late = max(floor["late_ticks"] / floor["cycles"], 1e-9)
+    print(f"  {label}: period p50 {float(figures_['period_p50_us']):.0f} us, p99 "
+          f"{float(figures_['period_p99_us']):.0f} us ({float(figures_['period_p99_us']) / floor['period_p99_us']:.2f}x "
+          f"the bare loop's; target <= 1.2x); late ticks {late:.2%} ({late / floor_late:.2f}x; "
+          f"target <= 1.5x)")
+
+
+def adaptive_wall_clock(seconds: float, log_dir: Path) -> str:
+    """Case 3 on the wall clock, recorded by experiment: bounded, and its last-second RMS e."""
+    from friction_servo_ros import parameters as P
+    from friction_servo_ros.commands.analyze import records
+    from friction_servo_ros.recording.analysis import load_run
+    values = P.load_params_file(CONFIG / "case3.yaml")
+    values["/**"] = {"lockstep": False}
+    params = P.write_params_file(log_dir / "case3-wall.yaml", values, "case 3 on the wall clock")
+    done = subprocess.run([str(executable("experiment")), "--params-file", str(params),
+                           "--duration", str(seconds), "--output", str(log_dir / "case3-wall")],
+                          env=ENV, capture_output=True, text=True, timeout=seconds * 3 + 120)
+    if done.returncode != 0:
+        return f"experiment failed ({done.returncode}): {done.stderr[-500:]}"
+    record = records([load_run(log_dir / "case3-wall" / "bag")])[0]
+    return (f"RMS e last 1 s {record['rms_e_last1s']:.3e}, max|e| {record['max_abs_e']:.3e}, "
+            f"max|u| {record['max_abs_u']:.0f}, diverged {record['diverged']}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="sim seconds of the lockstep run")
-    parser.add_argument("--wall-seconds", type=float, default=30.0, help="length of the wall-clock run")
+    parser.add_argument("--wall-seconds", type=float, default=20.0, help="length of each wall-clock run")
+    parser.add_argument("--adaptive-seconds", type=float, default=60.0,
+                        help="length of the recorded wall-clock run of case 3 (0: none)")
     args = parser.parse_args()
     log_dir = Path("/tmp") / f"friction_servo_ros-bench-{time.monotonic_ns()}"
     log_dir.mkdir()
@@ -133,7 +211,12 @@ def main():
         rates[executor] = report(f"{executor}: three processes, lockstep 1 kHz, case 3, "
                                  f"{args.seconds:g} s", *lockstep(executor, args.seconds, log_dir))
         print(f"{executor}: lockstep cycles / ping-pong round trips = "
-              f"{rates[executor] / baseline:.2f}")
+              f"{rates[executor] / baseline:.2f} (target >= 0.9)")
+        if executor == "events":
+            recorded = report(f"{executor}: the same, recorded (side topics published)",
+                              *lockstep(executor, args.seconds, log_dir, record=True))
+            print(f"{executor}: recorded lockstep cycles / ping-pong round trips = "
+                  f"{recorded / baseline:.2f}")
     print(f"three processes, lockstep cycles/s, events over single: "
           f"{rates['events'] / rates['single']:.2f}")
     for record in (False, True):
@@ -141,11 +224,21 @@ def main():
         rate = report(f"{label} (one process, events), lockstep 1 kHz, case 3, {args.seconds:g} s",
                       *composed(args.seconds, log_dir, record))
         print(f"{label}: cycles/s over the three processes' (events): {rate / rates['events']:.2f}")
-    plant = wall_clock(args.wall_seconds, log_dir)
-    ticks = int(plant.get("cycles", 0)) or None
-    print(f"wall clock 1 kHz, {args.wall_seconds:g} s: period p50 {plant['period_p50_us']} us, "
-          f"p99 {plant['period_p99_us']} us; ticks later than 1.5 periods: {plant['late_ticks']}"
-          + (f" of {ticks}" if ticks else ""))
+    floor = bare_loop(args.wall_seconds)
+    print(f"wall clock 1 kHz, {args.wall_seconds:g} s each; bare Python loop on absolute deadlines: "
+          f"period p50 {floor['period_p50_us']:.0f} us, p99 {floor['period_p99_us']:.0f} us, late "
+          f"ticks {floor['late_ticks'] / floor['cycles']:.2%}")
+    for timer, gc in LEVERS:
+        timing(f"three processes, timer {timer}, gc {gc}",
+               wall_clock(args.wall_seconds, log_dir, timer, gc), floor)
+    timing("servo_loop, timer thread, gc between_ticks",
+           wall_clock(args.wall_seconds, log_dir, "thread", "between_ticks", composed=True), floor)
+    again = bare_loop(args.wall_seconds)
+    print(f"  bare loop again: p99 {again['period_p99_us']:.0f} us, late ticks "
+          f"{again['late_ticks'] / again['cycles']:.2%}")
+    if args.adaptive_seconds > 0:
+        print(f"case 3 (adaptive) on the wall clock at 1 kHz, {args.adaptive_seconds:g} s, recorded: "
+              + adaptive_wall_clock(args.adaptive_seconds, log_dir))
     print(f"logs: {log_dir}")
 
 

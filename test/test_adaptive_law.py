@@ -1,4 +1,6 @@
 """The sampled law (30) with (33)/(42): one sample against a hand calculation, and its parts."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -131,3 +133,21 @@ def test_the_normalized_step_is_the_gradient_step_divided_by_one_plus_t2_phi_gam
                                rtol=1e-13)
     np.testing.assert_allclose(plain.theta[0], theta0 + period * (gamma * phi * r - 0.3 * theta0),
                                rtol=1e-13)
+
+
+def test_projection_keeps_the_mass_estimate_above_its_bound_and_nothing_else():
+    """m^ is clipped to mass_min where the step would take it below; the friction estimates
+    and u follow from the projected theta^; above the bound nothing changes."""
+    config = ControllerConfig(k1=80.0, gamma=10.0, theta0=[0.6, 0.0, 0.0], mass_min=0.5)
+    law, free = (AdaptiveController(replace(config, mass_min=m), Regressor.named("case2")) for m in (0.5, 0.0))
+    # r = 0.25, xr'' = ad + lambda e' = -90: the step lowers m^ by T Gamma 90 r = 0.225
+    args = (0.0, 0.0, 0.001, 0.2, -100.0, T)
+    out, unprojected = law.update(*args)[0], free.update(*args)[0]
+    assert free.theta[0, 0] < 0.5 and law.theta[0, 0] == 0.5
+    np.testing.assert_array_equal(law.theta[0, 1:], free.theta[0, 1:])
+    assert out[col("u_mass")] == pytest.approx(0.5 * out[col("xr_ddot")])
+    assert out[col("u_friction")] == unprojected[col("u_friction")]
+    above = AdaptiveController(replace(config, theta0=[2.0, 0.0, 0.0]), Regressor.named("case2"))
+    reference = AdaptiveController(replace(config, theta0=[2.0, 0.0, 0.0], mass_min=0.0),
+                                   Regressor.named("case2"))
+    np.testing.assert_array_equal(above.update(*args), reference.update(*args))

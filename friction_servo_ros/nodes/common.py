@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import signal
 import sys
+import threading
 import time
 from collections import Counter, deque
 
@@ -139,13 +140,17 @@ class ParameterGate:
     wait in ``pending`` until the node takes them at the start of its next cycle.
     """
 
-    def __init__(self, node, table, builder):
+    def __init__(self, node, table, builder, build: bool = True):
+        """``build=False`` leaves building to ``rebuild()`` (a lifecycle node's configure):
+        then a bad combination in a --params-file fails that, not the start."""
         self._table = table
         self._by_name = {p.name: p for p in table}
         self._builder = builder
         self.values = declare(node, table)
         self.pending: dict = {}
-        self.built = self._build(self.values)     # raises on a bad --params-file
+        # a wall-clock tick takes changes in its own thread while the executor accepts them
+        self._lock = threading.Lock()
+        self.built = self._build(self.values) if build else None   # raises on a bad file
         node.add_pre_set_parameters_callback(self._widen)
         node.add_on_set_parameters_callback(self._on_set)
 
@@ -161,21 +166,31 @@ class ParameterGate:
         update = {c.name: plain(c.value) for c in changes if c.name in self._by_name}
         if not update:
             return SetParametersResult(successful=True, reason="")
-        try:
-            self._build({**self.values, **self.pending, **update})
-        except ValueError as error:
-            return SetParametersResult(successful=False, reason=str(error))
-        self.pending.update(update)
+        with self._lock:
+            try:
+                self._build({**self.values, **self.pending, **update})
+            except ValueError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+            self.pending.update(update)
         return SetParametersResult(successful=True, reason="")
+
+    def rebuild(self):
+        """Take what is pending and build from all values; raises ValueError with the reason."""
+        with self._lock:
+            values = {**self.values, **self.pending}
+            self.built = self._build(values)
+            self.values, self.pending = values, {}
+            return self.built
 
     def take(self):
         """(changed names, the new values, the built objects), or None when nothing is pending."""
         if not self.pending:
             return None
-        changed, self.pending = self.pending, {}
-        self.values = {**self.values, **changed}
-        self.built = self._builder(self.values)
-        return set(changed), self.values, self.built
+        with self._lock:
+            changed, self.pending = self.pending, {}
+            self.values = {**self.values, **changed}
+            self.built = self._builder(self.values)
+            return set(changed), self.values, self.built
 
 
 def use_sim_time(node) -> None:
@@ -249,11 +264,12 @@ def axis_state(node, msg) -> tuple[float, float] | None:
 
 class AxisNode(Node):
     """A node of the loop (plant, trajectory, controller): its parameters, declared from its
-    table (which starts with P.COMMON), and what that common part fixes for the whole run."""
+    table (which starts with P.COMMON), and what that common part fixes for the whole run.
+    A subclass that is also a LifecycleNode (the controller) gets its lifecycle interface."""
 
-    def __init__(self, name: str, table, build):
+    def __init__(self, name: str, table, build, build_now: bool = True):
         super().__init__(name)
-        self.params = ParameterGate(self, table, build)
+        self.params = ParameterGate(self, table, build, build_now)
         v = self.params.values
         self.joint, self.frame, self.lockstep = v["joint_name"], v["frame_id"], v["lockstep"]
         self.period_ns = period_ns(v["rate"])
@@ -274,6 +290,7 @@ class Health:
         self._warned: dict[str, float] = {}
         self._level_keys = set(level_keys)   # counters that turn the status to WARN
         self.error: str | None = None         # set: the status is ERROR with this message
+        self.values: dict[str, str] = {}      # shown as they are (a lifecycle state)
         self.publisher = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
         node.create_timer(DIAGNOSTICS_PERIOD, self.publish, clock=rclpy.clock.Clock())
 
@@ -290,7 +307,7 @@ class Health:
 
     def figures(self) -> dict[str, str]:
         """The counters, and p50 / p99 of each timing in microseconds."""
-        figures = {k: str(v) for k, v in sorted(self.counts.items())}
+        figures = {**self.values, **{k: str(v) for k, v in sorted(self.counts.items())}}
         for name, samples in sorted(self.timings.items()):
             if samples:
                 for label, value in zip(("p50", "p99"), np.percentile(samples, [50, 99])):

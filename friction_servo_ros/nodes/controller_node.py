@@ -23,6 +23,22 @@ stops the controller. It publishes nothing from then on (no NaN or Inf ever leav
 plant's command timeout and decay take over, as for a controller that died), logs why and
 reports it as an ERROR on /diagnostics, until ``~/reset`` resumes it from theta0. As with a
 drive's following-error fault, a reset while the error is still beyond the limit trips again.
+
+A managed (lifecycle) node, as ros2_control's controllers are, driven by the standard
+lifecycle_msgs services (``ros2 lifecycle set /controller configure``):
+* configure builds the law from the parameters (a bad combination fails the transition, with
+  the reason in the log) and subscribes; the estimates start from theta0;
+* activate starts commanding: in lockstep with the state the plant waits on (the newest one
+  offered while inactive), otherwise with the next one;
+* deactivate stops commanding at once: no command, not even a repeat, until activated again.
+  In lockstep the plant waits, sim time frozen, and after its ``command_timeout`` its decay
+  takes over and it coasts in real time, as for a killed controller. theta^ and the integral
+  of r are kept, and the law goes on from them on activation;
+* cleanup drops the law and the subscriptions (a new configure starts again from theta0);
+  shutdown does the same from any state and leaves the node finalized until SIGINT.
+With ``autostart`` (the default) the node configures and activates itself at start-up, so
+``ros2 run friction_servo_ros controller_node`` controls at once, and a bad configuration ends
+it with status 2; without, it waits unconfigured for a lifecycle manager.
 """
 from __future__ import annotations
 
@@ -30,6 +46,7 @@ import sys
 import time
 
 import numpy as np
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -44,28 +61,92 @@ PENDING_STATES = 1000       # states waiting for their reference; older ones are
 REPEAT_HOLDOFF = 0.25       # s after a command in which an unstamped one is not sent again
 
 
-class ControllerNode(AxisNode):
+class ControllerNode(AxisNode, LifecycleNode):
     def __init__(self):
-        super().__init__("controller", P.CONTROLLER, P.controller)
-        v = self.params.values
-        self.use(AdaptiveController(*self.params.built))
+        super().__init__("controller", P.CONTROLLER, P.controller, build_now=False)
+        self.law = None
+        self.active = False
+        self.configured: list = []        # what configure created and cleanup destroys
+        self.configure_error = ""
+        self.health = Health(self, DROPS)
+        self.health.values["lifecycle"] = "unconfigured"
+        self.create_service(Trigger, "~/reset", self.on_reset)
+        if self.params.values["autostart"]:
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                raise ValueError(self.configure_error)
+            self.trigger_activate()
+
+    # --- the lifecycle ---------------------------------------------------------------------------
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        try:
+            config, regressor = self.params.rebuild()
+        except ValueError as error:
+            self.configure_error = f"configure failed: {error}"
+            self.get_logger().error(self.configure_error)
+            return TransitionCallbackReturn.FAILURE
+        self.use(AdaptiveController(config, regressor))
         self.states: dict[int, tuple[float, float]] = {}
         self.references: dict[int, tuple[float, float, float]] = {}
         self.last_cycle = -1
         self.last_command = None        # the command sent for last_cycle, and when
         self.last_command_time = -float("inf")
         self.reset_requested = False
-        self.health = Health(self, DROPS)
+        self.waiting = None             # the newest state offered while inactive
+        self.health.error = None
+        v = self.params.values
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
         self.command_pub = CommandPublisher(self, v, qos)
         self.state_pub = self.create_publisher(JointState, v["topics.controller_state"], LOCKSTEP_QOS)
-        self.create_subscription(JointState, v["topics.state"], self.on_state, qos)
-        self.create_subscription(JointTrajectory, v["topics.reference"], self.on_reference,
-                                 REFERENCE_QOS if self.lockstep else LATEST_QOS)
-        self.create_service(Trigger, "~/reset", self.on_reset)
+        self.configured = [
+            self.command_pub.publisher, self.state_pub,
+            self.create_subscription(JointState, v["topics.state"], self.on_state, qos),
+            self.create_subscription(JointTrajectory, v["topics.reference"], self.on_reference,
+                                     REFERENCE_QOS if self.lockstep else LATEST_QOS)]
         law = (f"regressor {v['regressor']} ({self.law.regressor.size} terms)"
                if v["law"] == "adaptive" else f"{v['law']} on a {v['friction.model']} model")
         self.get_logger().info(f"controller: {law}, k1 {v['k1']:g}, {v['rate']:g} Hz")
+        self.health.values["lifecycle"] = "inactive"
+        return super().on_configure(state)
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        self.active = True
+        self.health.values["lifecycle"] = "active"
+        self.get_logger().info("active: commanding from the state the plant waits on")
+        waiting, self.waiting = self.waiting, None
+        if self.lockstep and waiting is not None and waiting[0] > self.last_cycle:
+            # The lockstep plant offered it while this controller was inactive and waits for
+            # its command (until its command_timeout, then it coasts and offers again).
+            self.states[waiting[0]] = waiting[1]
+            self.try_cycle(waiting[0])
+        return super().on_activate(state)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self.active = False
+        self.states.clear()
+        self.health.values["lifecycle"] = "inactive"
+        self.get_logger().info("inactive: not commanding; theta^ and the integral kept")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        self.release("unconfigured")
+        return super().on_cleanup(state)
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        self.release("finalized")
+        return super().on_shutdown(state)
+
+    def on_error(self, state) -> TransitionCallbackReturn:
+        self.release("unconfigured")
+        return super().on_error(state)
+
+    def release(self, lifecycle: str) -> None:
+        """No law, no subscriptions, no publishers: unconfigured, or finalized."""
+        self.active = False
+        self.health.values["lifecycle"] = lifecycle
+        for entity in self.configured:
+            destroy = self.destroy_publisher if hasattr(entity, "publish") else self.destroy_subscription
+            destroy(entity)
+        self.configured, self.law = [], None
 
     # --- inputs ------------------------------------------------------------------------------
     def on_state(self, msg: JointState) -> None:
@@ -74,7 +155,10 @@ class ControllerNode(AxisNode):
             return
         x, v = state
         stamp = stamp_ns(msg.header.stamp)
-        if self.lockstep and stamp == self.last_cycle and self.health.error:
+        if not self.active:            # inactive: no command; the reference is kept from now on
+            self.forget_before(stamp)
+            self.waiting = (stamp, (x, v))
+        elif self.lockstep and stamp == self.last_cycle and self.health.error:
             self.health.count("halted_cycles")    # halted: not even the last command again
         elif self.lockstep and stamp == self.last_cycle and self.command_pub.multi_array and \
                 time.monotonic() - self.last_command_time < REPEAT_HOLDOFF:
@@ -119,6 +203,9 @@ class ControllerNode(AxisNode):
             self.try_cycle(stamp)
 
     def on_reset(self, request, response):
+        if self.law is None:
+            response.success, response.message = False, "not configured: nothing to reset"
+            return response
         self.reset_requested = True
         response.success, response.message = True, "theta^ and the integral reset at the next cycle" + (
             "; commanding again" if self.health.error else "")
@@ -126,6 +213,8 @@ class ControllerNode(AxisNode):
 
     # --- the cycle -----------------------------------------------------------------------------
     def try_cycle(self, stamp: int) -> None:
+        if not self.active:
+            return
         if stamp > self.last_cycle and stamp in self.states and stamp in self.references:
             self.cycle(stamp, self.states.pop(stamp), self.references.pop(stamp))
             self.last_cycle = stamp
@@ -159,11 +248,13 @@ class ControllerNode(AxisNode):
         self.command_pub.publish(command)
         self.last_command, self.last_command_time = command, time.monotonic()
         self.health.time("compute", time.perf_counter() - started)   # state in to command out
+        self.health.counts["cycles"] += 1
+        if not self.state_pub.get_subscription_count():   # a side topic: only for listeners
+            return
         values = [*reference, *state, *out.tolist(), *self.law.theta[0].tolist()]
         controller_state = JointState(name=self.state_labels, position=values)
         controller_state.header.stamp, controller_state.header.frame_id = header_stamp, self.frame
         self.state_pub.publish(controller_state)
-        self.health.counts["cycles"] += 1
 
     def halt(self, stamp: int, out) -> None:
         """The law diverged: command nothing from now on (the plant's timeout and decay take

@@ -12,7 +12,9 @@ than one period per timeout. While coasting it offers its current state once per
 ``command_timeout``, as at the start: a controller that comes up meets no backlog of states it
 cannot command (adapting on those winds its estimates up). Any valid command, also a stale one,
 ends the coasting: the plant offers its current state and lockstep resumes with the command for
-it. Without lockstep a wall timer advances the plant at ``rate`` with the last command held.
+it. Without lockstep a wall-clock tick advances the plant at ``rate`` with the last command
+held: by default its own thread on absolute deadlines, with the garbage collector run between
+ticks (``wall_clock.*``, nodes/ticker.py).
 """
 from __future__ import annotations
 
@@ -28,6 +30,7 @@ from .. import parameters as P
 from ..core.plant import ServoPlant
 from .common import (LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, acknowledged, finite, run, stamp_ns,
                      time_msg)
+from .ticker import DeadlineTicker, collect_due, keep_collector_out
 
 FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
 MAX_WALL_STEP = 10      # periods: the longest step a late wall-clock tick takes
@@ -51,6 +54,7 @@ class PlantNode(AxisNode):
         self.coasted = 0             # periods it has coasted since, and when it last
         self.offered = None          # offered its state
         self.health = Health(self, MISSES)
+        self.ticker = None           # the wall-clock tick's own thread
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
         self.state_pub = self.create_publisher(JointState, v["topics.state"], qos)
         self.friction_pub = self.create_publisher(JointState, v["topics.friction"], LOCKSTEP_QOS)
@@ -64,8 +68,16 @@ class PlantNode(AxisNode):
             self.waiting_since = -math.inf     # offer t_0 at the first look
             self.next_clock_ns = 0
             self.create_timer(min(0.01, v["command_timeout"] / 4), self.watch_command)
+        elif v["wall_clock.timer"] == "thread":
+            self.ticker = DeadlineTicker(self.period, self.wall_tick, v["wall_clock.gc"] == "between_ticks")
         else:
-            self.create_timer(self.period, self.wall_tick)
+            thresholds = keep_collector_out() if v["wall_clock.gc"] == "between_ticks" else None
+
+            def tick():
+                self.wall_tick()
+                if thresholds:
+                    collect_due(thresholds)
+            self.create_timer(self.period, tick)
         self.get_logger().info(f"plant: {v['friction.model']} friction, {v['rate']:g} Hz, "
                                f"{'lockstep on /clock' if self.lockstep else 'wall clock'}")
 
@@ -96,9 +108,10 @@ class PlantNode(AxisNode):
                            effort=[self.applied if o else 0.0 for o in ours])
         state.header.stamp, state.header.frame_id = stamp, self.frame
         self.state_pub.publish(state)
-        friction = JointState(name=[self.joint], effort=[float(self.plant.friction[0])])
-        friction.header = state.header
-        self.friction_pub.publish(friction)
+        if self.friction_pub.get_subscription_count():    # a side topic: only for listeners
+            friction = JointState(name=[self.joint], effort=[float(self.plant.friction[0])])
+            friction.header = state.header
+            self.friction_pub.publish(friction)
 
     def on_command(self, msg) -> None:
         u = self.command_value(msg)
@@ -222,6 +235,8 @@ class PlantNode(AxisNode):
         when the timer fires late (a late tick: over 1.5 periods). A stall of more than
         MAX_WALL_STEP periods is not integrated in one step with a stale command: plant time
         falls behind by the excess instead."""
+        if self.exit_status is not None:
+            return              # the run is over; the ticker thread may tick once more
         if not self.k and self.state_pub.get_subscription_count() < self.params.values["wait_for_subscribers"]:
             return              # the run starts when its controller (and recorder) listen
         now = time.monotonic()
@@ -245,6 +260,11 @@ class PlantNode(AxisNode):
         duration = self.params.values["duration"]
         if duration > 0 and self.plant.t >= duration:       # plant time: the stalls left out
             self.finish(duration, now - self.first_tick)
+
+    def destroy_node(self):
+        if self.ticker is not None:     # no tick may publish on a destroyed node
+            self.ticker.stop()
+        return super().destroy_node()
 
     # --- live parameters ---------------------------------------------------------------------
     def apply_parameter_changes(self) -> None:
