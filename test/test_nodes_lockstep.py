@@ -12,7 +12,10 @@ from ros_harness import CONFIG, Loop, Observer
 from test_oracle_agreement import FEATURE_DURATION, FEATURES, feature_file_values, full_values
 
 DURATION, CASES = load_study()
-RUNS = [(case, k1) for case in CASES for k1 in case.runs()]
+# The PID-type runs differ only in k1, which reaches the law the same way for every value: the
+# lowest and the highest of the study's gains stand for all six (the offline study runs them all).
+RUNS = [(case, k1) for case in CASES for k1 in case.runs()
+        if k1 is None or k1 in (min(case.runs()), max(case.runs()))]
 
 
 @pytest.fixture
