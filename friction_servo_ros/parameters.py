@@ -285,9 +285,11 @@ CONTROLLER = COMMON + [
     _p("theta0", DOUBLES, [float(_C.theta0)],
        "theta^(0) over [m^; P^]: one value for all entries, or one per entry; used at start and reset."),
     _p("u_max", DOUBLE, _C.u_max, "Output limit |u| <= u_max, N; 0 = none.", **_NONNEG),
-    _p("mass_min", DOUBLE, _C.mass_min, "Projection of the adaptive law's mass estimate onto "
-       "m^ >= mass_min after each step (a positive mass estimate; not the paper's law), kg; "
-       "0 = none.", **_NONNEG),
+    _p("mass_min", DOUBLE, _C.mass_min, "Lower bound of the projection of the adaptive law's "
+       "mass estimate after each step, mass_min <= m^ (a positive mass estimate; not the "
+       "paper's law), kg; 0 = none.", **_NONNEG),
+    _p("mass_max", DOUBLE, _C.mass_max, "Upper bound of that projection, m^ <= mass_max (no "
+       "wind-up of m^), kg; 0 = none.", **_NONNEG),
     _p("adaptation", STRING, _C.adaptation, "The theta^ step per sample: gradient (the paper's "
        "(33)/(42)) or normalized, theta^ += T Gamma phi r / (1 + T^2 phi^T Gamma phi), a "
        "different discretisation that bounds the step at any rate (not the paper's law).",
@@ -445,6 +447,7 @@ def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
                               theta0=list(v["theta0"]) if adaptive else v["mass"],
                               u_max=v["u_max"], adaptation=v["adaptation"],
                               mass_min=v["mass_min"] if adaptive else 0.0,
+                              mass_max=v["mass_max"] if adaptive else 0.0,
                               compensation=compensation)
     config.batch_arrays(s.size + 1, 1)   # raises if gamma or theta0 do not fit the regressor
     return config, s

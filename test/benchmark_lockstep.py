@@ -11,8 +11,9 @@
 3. Wall-clock mode at 1 kHz (PID-type law), over --wall-seconds: the plant's tick period p50 /
    p99 and the ticks later than 1.5 periods, for each lever (wall_clock.timer thread or
    executor, wall_clock.gc between_ticks or automatic), in three processes and in servo_loop.
-4. The paper's case 3 (adaptive) on the wall clock at 1 kHz for --adaptive-seconds, recorded:
-   bounded or not, its RMS e over the last second beside the lockstep (offline) figure.
+4. The paper's case 3 (adaptive) on the wall clock at 1 kHz, recorded, with each lever alone
+   for 20 s and the two that held longest together for --adaptive-seconds: bounded or not, its RMS e
+   over the last second beside the lockstep (offline) figure.
 Baselines, measured in the same run: two bare rclpy processes ping-ponging a JointState, with
 each executor (one lockstep cycle is one such round trip plus the plant and the law, so cycles/s
 over round trips/s says what the nodes cost beyond the middleware; target >= 0.9), and a bare
@@ -177,22 +178,36 @@ def timing(label: str, figures_: dict, floor: dict) -> None:
           f"target <= 1.5x)")
 
 
-def adaptive_wall_clock(seconds: float, log_dir: Path) -> str:
-    """Case 3 on the wall clock, recorded by experiment: bounded, and its last-second RMS e."""
+def adaptive_wall_clock(seconds: float, log_dir: Path, params_file: str, **controller) -> str:
+    """Case 3 on the wall clock, recorded by experiment: bounded, and its last-second RMS e,
+    with the controller's values changed as given."""
     from friction_servo_ros import parameters as P
     from friction_servo_ros.commands.analyze import records
     from friction_servo_ros.recording.analysis import load_run
-    values = P.load_params_file(CONFIG / "case3.yaml")
+    values = P.load_params_file(CONFIG / params_file)
     values["/**"] = {"lockstep": False}
-    params = P.write_params_file(log_dir / "case3-wall.yaml", values, "case 3 on the wall clock")
+    values["controller"].update(controller)
+    name = f"wall-{len(list(log_dir.glob('wall-*')))}"
+    params = P.write_params_file(log_dir / f"{name}.yaml", values, "case 3 on the wall clock")
     done = subprocess.run([str(executable("experiment")), "--params-file", str(params),
-                           "--duration", str(seconds), "--output", str(log_dir / "case3-wall")],
+                           "--duration", str(seconds), "--output", str(log_dir / name)],
                           env=ENV, capture_output=True, text=True, timeout=seconds * 3 + 120)
     if done.returncode != 0:
         return f"experiment failed ({done.returncode}): {done.stderr[-500:]}"
-    record = records([load_run(log_dir / "case3-wall" / "bag")])[0]
+    record = records([load_run(log_dir / name / "bag")])[0]
+    halted = figures((log_dir / name / "logs" / "controller.log").read_text(), "controller")
     return (f"RMS e last 1 s {record['rms_e_last1s']:.3e}, max|e| {record['max_abs_e']:.3e}, "
-            f"max|u| {record['max_abs_u']:.0f}, diverged {record['diverged']}")
+            f"max|u| {record['max_abs_u']:.3g}; cycles {halted['cycles']}, halted by the "
+            f"divergence guard {halted.get('halted_cycles', 0)}")
+
+
+# The levers of the adaptive loop on the wall clock, each alone and the two that hold together.
+ADAPTIVE_LEVERS = [("the paper's case 3", "case3.yaml", {}),
+                   ("sigma-modification, sigma = 1", "case3.yaml", {"sigma": 1.0}),
+                   ("projection of m^ onto [0.1, 5] kg", "case3.yaml", {"mass_min": 0.1, "mass_max": 5.0}),
+                   ("normalised step", "case3.yaml", {"adaptation": "normalized"}),
+                   ("projection and normalised step", "case3.yaml",
+                    {"mass_min": 0.1, "mass_max": 5.0, "adaptation": "normalized"})]
 
 
 def main():
@@ -237,8 +252,12 @@ def main():
     print(f"  bare loop again: p99 {again['period_p99_us']:.0f} us, late ticks "
           f"{again['late_ticks'] / again['cycles']:.2%}")
     if args.adaptive_seconds > 0:
-        print(f"case 3 (adaptive) on the wall clock at 1 kHz, {args.adaptive_seconds:g} s, recorded: "
-              + adaptive_wall_clock(args.adaptive_seconds, log_dir))
+        print(f"case 3 (adaptive) on the wall clock at 1 kHz, recorded (lockstep, offline: RMS e "
+              f"last 1 s 5.85e-05 over 5 s)")
+        for label, params_file, changes in ADAPTIVE_LEVERS:
+            seconds = args.adaptive_seconds if len(changes) > 1 else 20.0
+            print(f"  {label}, {seconds:g} s: "
+                  + adaptive_wall_clock(seconds, log_dir, params_file, **changes))
     print(f"logs: {log_dir}")
 
 

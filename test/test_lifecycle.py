@@ -10,20 +10,11 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetAvailableTransitions, GetState
 from sensor_msgs.msg import JointState
 
-from ros_harness import CONFIG, NodeProcess, Observer, figures
+from ros_harness import CONFIG, NodeProcess, figures
+from test_nodes_live import observer  # noqa: F401  (the fixture: controller_state, joint_states)
 
 PERIOD, GAMMA = 1e-3, 10.0       # case3.yaml at the default rate
 TIMEOUT = 2.0                    # s the plant waits for a command before it coasts
-
-
-@pytest.fixture
-def observer():
-    obs = Observer()
-    obs.record(JointState, "controller_state")
-    obs.record(JointState, "command")
-    obs.record(JointState, "joint_states")
-    yield obs
-    obs.close()
 
 
 def change(observer, transition: int) -> bool:
@@ -56,6 +47,7 @@ def cycles_after(observer, count: int, more: int, what: str) -> list:
 
 
 def test_every_transition_through_the_services_in_a_lockstep_run(observer, tmp_path):
+    observer.record(JointState, "command")
     case3 = str(CONFIG / "case3.yaml")
     controller = NodeProcess("controller_node", "--params-file", case3, "-p", "autostart:=false",
                              "-p", "gamma:=[1.0, 2.0]", log_dir=tmp_path)

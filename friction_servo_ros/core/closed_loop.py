@@ -45,7 +45,7 @@ class Run:
 
 @kernel(parallel=True)
 def _loop(t, xd, vd, ad, period, noise, disturbance, code, mass, coefficients, band, fc_drift, lam, k1,
-          ki, k2, robust, eps_r, sigma, u_max, normalized, mass_min, gamma, theta, terms, centres, width_sq,
+          ki, k2, robust, eps_r, sigma, u_max, normalized, mass_min, mass_max, gamma, theta, terms, centres, width_sq,
           regressor_band,
           law, model, mc, model_band, measured, ko, x_out, v_out, friction_out, law_out, theta_out, diverged):
     batch, steps = x_out.shape
@@ -60,7 +60,7 @@ def _loop(t, xd, vd, ad, period, noise, disturbance, code, mass, coefficients, b
             vm = v + noise[k, b, 1]
             x_out[b, k], v_out[b, k], friction_out[b, k] = xm, vm, friction
             integral = law_step(xm, vm, xd[k], vd[k], ad[k], period, lam, k1[b], ki, k2, robust,
-                                eps_r, sigma, u_max, normalized, mass_min, gamma[b], theta[b], integral,
+                                eps_r, sigma, u_max, normalized, mass_min, mass_max, gamma[b], theta[b], integral,
                                 terms, centres, width_sq, regressor_band, law, model, mc,
                                 model_band, measured, ko, observer, phi, law_out[b, k])
             theta_out[b, min(k, last_theta)] = theta[b]
@@ -148,7 +148,7 @@ def simulate(plant_config: PlantConfig | Sequence[PlantConfig], controller_confi
     _loop(t, xd, vd, ad, period, noise, disturbance, code, mass, coefficients, band, fc_drift,
           c.lambda_, k1, c.ki,
           c.k2, ROBUST_TERMS.index(c.robust), c.eps_r, c.sigma, c.u_max,
-          c.adaptation == "normalized", c.mass_min, gamma, theta,
+          c.adaptation == "normalized", c.mass_min, c.mass_max, gamma, theta,
           regressor.codes, regressor.centres, regressor.width_sq, regressor.zero_velocity_band,
           *c.compensation.kernel_arguments, x_out, v_out, friction_out, law_out, theta_out, diverged)
     return Run(t=t, xd=xd, vd=vd, ad=ad, x=x_out.T, v=v_out.T, friction=friction_out.T,

@@ -56,7 +56,8 @@ class ControllerConfig:
     theta0: float | np.ndarray = 0.0  # theta^(0); section 4 starts from 0
     u_max: float = 0.0              # output limit |u| <= u_max; 0 means none
     adaptation: str = "gradient"    # the theta^ step, see ADAPTATIONS
-    mass_min: float = 0.0           # m^ projected onto [mass_min, inf) after each step; 0: none
+    mass_min: float = 0.0           # m^ projected onto [mass_min, mass_max] after each step;
+    mass_max: float = 0.0           # 0: no bound on that side
     # a fixed-model friction estimate added to S^T P^ (none for the paper's laws)
     compensation: ModelCompensation = ModelCompensation()
 
@@ -68,6 +69,7 @@ class ControllerConfig:
         checks = {"lambda > 0": self.lambda_ > 0, "eps_r > 0": self.eps_r > 0,
                   "ki >= 0": self.ki >= 0, "k2 >= 0": self.k2 >= 0, "sigma >= 0": self.sigma >= 0,
                   "u_max >= 0": self.u_max >= 0, "mass_min >= 0": self.mass_min >= 0,
+                  "mass_max = 0 or >= mass_min": self.mass_max == 0 or self.mass_max >= self.mass_min,
                   "k1 >= 0": np.all(np.asarray(self.k1) >= 0),
                   "gamma >= 0": np.all(np.asarray(self.gamma) >= 0)}
         bad = [rule for rule, ok in checks.items() if not ok]
@@ -88,7 +90,7 @@ class ControllerConfig:
 
 @kernel
 def law_step(x, v, xd, vd, ad, period, lam, k1, ki, k2, robust, eps_r, sigma, u_max, normalized,
-             mass_min, gamma, theta, integral, terms, centres, width_sq, band, law, model, mc, model_band,
+             mass_min, mass_max, gamma, theta, integral, terms, centres, width_sq, band, law, model, mc, model_band,
              measured, ko, observer, phi, out):
     """One sample of (30) with (33)/(42) for one axis, plus the fixed-model estimate of ``law``
     (model_compensation.py); updates theta and the observer in place, returns the integral."""
@@ -106,11 +108,13 @@ def law_step(x, v, xd, vd, ad, period, lam, k1, ki, k2, robust, eps_r, sigma, u_
         scale = 1.0 / (1.0 + period * period * weight)
     for j in range(theta.size):
         theta[j] += period * (scale * gamma[j] * phi[j] * r - sigma * theta[j])
-    # Projection onto m^ >= mass_min (in the Gamma^-1 metric, for a diagonal Gamma, a clip):
-    # while the true mass is above mass_min the projected estimate is never farther from it,
-    # so the Lyapunov argument of (33) survives, and m^ x''r can never turn the mass negative.
+    # Projection onto mass_min <= m^ <= mass_max (in the Gamma^-1 metric, for a diagonal Gamma,
+    # a clip): while the true mass lies inside, the projected estimate is never farther from
+    # it, so the Lyapunov argument of (33) survives; m^ can neither turn negative nor wind up.
     if mass_min > 0.0 and theta[0] < mass_min:
         theta[0] = mass_min
+    if mass_max > 0.0 and theta[0] > mass_max:
+        theta[0] = mass_max
     integral += period * r
     u_friction = estimate(law, model, mc, model_band, measured, ko, x, v, vd, r, period, observer)
     for j in range(1, theta.size):
@@ -169,7 +173,7 @@ class AdaptiveController:
         for b in range(self.batch):
             self.integral[b] = law_step(
                 float(x[b]), float(v[b]), xd, vd, ad, period, c.lambda_, self.k1[b], c.ki, c.k2,
-                self._robust, c.eps_r, c.sigma, c.u_max, c.adaptation == "normalized", c.mass_min,
+                self._robust, c.eps_r, c.sigma, c.u_max, c.adaptation == "normalized", c.mass_min, c.mass_max,
                 self.gamma[b], self.theta[b],
                 self.integral[b], s.codes, s.centres, s.width_sq, s.zero_velocity_band,
                 *c.compensation.kernel_arguments, self.observer[b], self._phi, out[b])

@@ -84,6 +84,11 @@ class ControllerNode(AxisNode, LifecycleNode):
             self.configure_error = f"configure failed: {error}"
             self.get_logger().error(self.configure_error)
             return TransitionCallbackReturn.FAILURE
+        # The law's compiled kernels load (or compile) on their first call, which takes some
+        # 0.5 s: a call on a scratch copy here keeps that out of the first control cycle. On
+        # the wall clock the plant would run on uncommanded for that long, and the adaptive
+        # laws then meet a start-up error that winds m^ up beyond recovery.
+        AdaptiveController(config, regressor).update(0.0, 0.0, 0.0, 0.0, 0.0, self.period)
         self.use(AdaptiveController(config, regressor))
         self.states: dict[int, tuple[float, float]] = {}
         self.references: dict[int, tuple[float, float, float]] = {}

@@ -12,15 +12,17 @@ than one period per timeout. While coasting it offers its current state once per
 ``command_timeout``, as at the start: a controller that comes up meets no backlog of states it
 cannot command (adapting on those winds its estimates up). Any valid command, also a stale one,
 ends the coasting: the plant offers its current state and lockstep resumes with the command for
-it. Without lockstep a wall-clock tick advances the plant at ``rate`` with the last command
-held: by default its own thread on absolute deadlines, with the garbage collector run between
-ticks (``wall_clock.*``, nodes/ticker.py).
+it. Without lockstep a wall-clock tick advances the plant at ``rate``, each command applied from
+the moment it arrived (held until the next one, and fading once none came for
+``command_timeout``): by default the tick runs in its own thread on absolute deadlines, with
+the garbage collector run between ticks (``wall_clock.*``, nodes/ticker.py).
 """
 from __future__ import annotations
 
 import math
 import sys
 import time
+from collections import deque
 
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -55,6 +57,7 @@ class PlantNode(AxisNode):
         self.offered = None          # offered its state
         self.health = Health(self, MISSES)
         self.ticker = None           # the wall-clock tick's own thread
+        self.arrivals = deque()      # wall clock: (arrival time, command) since the last tick
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
         self.state_pub = self.create_publisher(JointState, v["topics.state"], qos)
         self.friction_pub = self.create_publisher(JointState, v["topics.friction"], LOCKSTEP_QOS)
@@ -118,7 +121,11 @@ class PlantNode(AxisNode):
         if u is None:
             return
         if not self.lockstep:
-            self.u, self.last_command, self.started = u, time.monotonic(), True
+            # Applied from its arrival on, as a drive applies it, not from the next tick: the
+            # loop then has the delay it really has (the round trip), not a tick's worth.
+            now = time.monotonic()
+            self.arrivals.append((now, u))
+            self.last_command, self.started = now, True
             return
         # An unstamped command (Float64MultiArray) is for the state it follows.
         stamp = self.t_ns if self.multi_array else stamp_ns(msg.header.stamp)
@@ -252,14 +259,28 @@ class PlantNode(AxisNode):
             self.health.count("missed_commands", "no fresh command: fading the held one")
             self.u *= self.decay_factor()
         self.apply_parameter_changes()
-        self.plant.step(self.u, min(elapsed, MAX_WALL_STEP * self.period))
-        self.applied = self.u
+        self.advance_wall(now, elapsed)
         self.k += 1
         self.health.counts["cycles"] += 1
         self.publish_measurement(self.get_clock().now().to_msg(), self.plant.measure())
         duration = self.params.values["duration"]
         if duration > 0 and self.plant.t >= duration:       # plant time: the stalls left out
             self.finish(duration, now - self.first_tick)
+
+    def advance_wall(self, now: float, elapsed: float) -> None:
+        """Advance to ``now``, each command held from its arrival (zero-order hold between
+        arrivals); ``applied`` is the command in force at the end. A stall longer than
+        MAX_WALL_STEP periods is one step with the last command, of that length at most."""
+        start = now - min(elapsed, MAX_WALL_STEP * self.period)
+        while self.arrivals and self.arrivals[0][0] <= now:
+            arrival, u = self.arrivals.popleft()
+            if arrival > start:
+                self.plant.step(self.u, arrival - start)
+                start = arrival
+            self.u = u
+        if now > start:
+            self.plant.step(self.u, now - start)
+        self.applied = self.u
 
     def destroy_node(self):
         if self.ticker is not None:     # no tick may publish on a destroyed node

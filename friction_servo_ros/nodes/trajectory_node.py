@@ -6,8 +6,8 @@ Publishes ``reference`` as trajectory_msgs/JointTrajectory: each point's ``posit
 reference ``lookahead`` periods ahead of ``/clock``, one message per clock tick, so the
 controller never waits for it. A live change of the reference applies from the first period
 not yet published. Without lockstep a wall timer
-publishes one point per period, for the time since the plant's first state (so a run starts
-on the reference, as in lockstep).
+publishes one point per period, for the time since the first state of the plant that came once
+the reference had a subscriber (so a run starts on the reference, as in lockstep).
 """
 from __future__ import annotations
 
@@ -56,6 +56,11 @@ class TrajectoryNode(AxisNode):
             self.next_ns += count * self.period_ns
 
     def on_first_state(self, msg: JointState) -> None:
+        if not self.publisher.get_subscription_count():
+            # Nobody hears the reference yet: starting now, the controller's first cycle would
+            # meet the reference already moving and the axis still at rest, an error the
+            # adaptive laws' estimates wind up on.
+            return
         self.destroy_subscription(self.first_state)
         self.start_ns = stamp_ns(msg.header.stamp)
         self.on_wall_tick()
