@@ -151,3 +151,16 @@ def test_projection_keeps_the_mass_estimate_above_its_bound_and_nothing_else():
     reference = AdaptiveController(replace(config, theta0=[2.0, 0.0, 0.0], mass_min=0.0),
                                    Regressor.named("case2"))
     np.testing.assert_array_equal(above.update(*args), reference.update(*args))
+
+
+def test_projection_bounds_the_mass_estimate_from_above():
+    """mass_max clips a step that would wind m^ up; u uses the clipped value."""
+    config = ControllerConfig(k1=80.0, gamma=10.0, theta0=[1.9, 0.0, 0.0], mass_max=2.0)
+    law, free = (AdaptiveController(replace(config, mass_max=m), Regressor.named("case2")) for m in (2.0, 0.0))
+    args = (0.0, 0.0, 0.001, 0.2, 100.0, T)       # r = 0.25, xr'' = 110: m^ up by 0.275
+    out = law.update(*args)[0]
+    free.update(*args)
+    assert free.theta[0, 0] > 2.0 and law.theta[0, 0] == 2.0
+    assert out[col("u_mass")] == pytest.approx(2.0 * out[col("xr_ddot")])
+    with pytest.raises(ValueError, match="mass_max = 0 or >= mass_min"):
+        ControllerConfig(mass_min=1.0, mass_max=0.5)
