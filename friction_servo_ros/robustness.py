@@ -27,8 +27,9 @@ import yaml
 from . import parameters
 from .core.closed_loop import simulate
 from .core.jit import set_threads
-from .core.metrics import tracking_metrics
+from .core.metrics import run_metrics
 from .resources import config_file
+from .study import lay_out
 
 DISTRIBUTIONS = ("uniform", "log-uniform", "normal")
 DESIGNS = ("sobol", "lhs")
@@ -294,8 +295,7 @@ def run_batch(study: RobustnessStudy, batch: Batch, threads: int | None = None):
     reference = parameters.trajectory(study.trajectory)
     run = simulate(plants, controller, regressor, reference, study.duration, law.rate,
                    keep_theta=False)
-    records = [tracking_metrics(run.t, run.e[:, b], run.u[:, b], run.theta[:, b], run.diverged[b])
-               for b in range(len(plants))]
+    records = [run_metrics(run, b) for b in range(len(plants))]
     columns = {"law": pa.array([law.name] * len(plants), pa.string()),
                "sample": pa.array(np.arange(batch.start, batch.stop), pa.int64()),
                **{name: pa.array(values, pa.float64()) for name, values in drawn.items()},
@@ -399,12 +399,7 @@ def summary(study: RobustnessStudy, table) -> list[dict]:
 def format_summary(rows: list[dict], markdown: bool = False) -> str:
     cells = [[title for _, title, _ in SUMMARY_COLUMNS]] + [
         [fmt.format(row[key]) for key, _, fmt in SUMMARY_COLUMNS] for row in rows]
-    if markdown:
-        lines = ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in cells]
-        lines.insert(1, "|" + "|".join("---" for _ in SUMMARY_COLUMNS) + "|")
-        return "\n".join(lines)
-    widths = [max(len(row[i]) for row in cells) for i in range(len(SUMMARY_COLUMNS))]
-    return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in cells)
+    return lay_out(cells, markdown)
 
 
 def figures(study: RobustnessStudy, table, directory) -> list[Path]:

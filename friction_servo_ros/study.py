@@ -174,9 +174,14 @@ def format_table(records: list[dict], markdown: bool = False) -> str:
             return "[" + ", ".join(f"{g:g}" for g in value) + "]"
         return fmt.format(value) if key != "gamma" else f"{value:g}"
     rows = [[title for _, title, _ in columns]] + [[cell(r, k, f) for k, _, f in columns] for r in records]
+    return lay_out(rows, markdown)
+
+
+def lay_out(rows: list[list[str]], markdown: bool = False) -> str:
+    """Rows of cells (the first the titles) as aligned plain text, or as a Markdown table."""
     if markdown:    # a bar inside a cell (max|e|) would end it
         lines = ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows]
-        lines.insert(1, "|" + "|".join("---" for _ in columns) + "|")
+        lines.insert(1, "|" + "|".join("---" for _ in rows[0]) + "|")
         return "\n".join(lines)
-    widths = [max(len(row[i]) for row in rows) for i in range(len(columns))]
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows)
