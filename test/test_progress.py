@@ -1,6 +1,8 @@
 """The progress report: a bar redrawn in place on a terminal, plain lines at intervals otherwise."""
 import io
+from types import SimpleNamespace
 
+from friction_servo_ros.commands.experiment import wait_for_the_run
 from friction_servo_ros.commands.progress import BAR_WIDTH, Progress
 
 
@@ -38,3 +40,14 @@ def test_progress_beyond_the_total_fills_the_bar_and_no_more():
     out = io.StringIO()
     Progress(1.0, stream=out, interval=0.0).update(3.0, "over")
     assert out.getvalue() == "[" + "#" * BAR_WIDTH + "] over\n"
+
+
+def test_a_runs_last_line_counts_its_cycles_from_the_plant_log_when_no_diagnostics_came(tmp_path, capsys):
+    # The short run's /diagnostics can all be gone before the watch has discovered the plant.
+    log = tmp_path / "plant.log"
+    log.write_text("[INFO] [1.0] [plant]: run of 0.5 s complete: 500 cycles in 0.812 s wall "
+                   "(616 cycles/s, 0.62x real time); missed commands: 0\n")
+    finished = SimpleNamespace(process=SimpleNamespace(poll=lambda: 0), log=log)
+    wait_for_the_run(finished, 0.5, 1000.0, SimpleNamespace(cycles=0))
+    last = capsys.readouterr().err.splitlines()[-1]
+    assert last.startswith("[" + "#" * BAR_WIDTH + "] sim 0.50 / 0.5 s") and last.endswith(" 500 cycles")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -33,6 +34,8 @@ GRACE = 10.0                # s a node gets to exit after SIGINT
 RUN_TIMEOUT = 3600.0        # s of wall time a run may take at most
 MATCH_TIMEOUT = 60.0        # s the recorder may take to discover the controller and trajectory
 MATCH_BEFORE_PLANT = ("/controller_state", "/command", "/reference")
+# The plant's (and servo_loop's) last log line of a finished run, which the final report reads.
+RUN_COMPLETE = re.compile(r"run of \S+ s complete: (\d+) cycles")
 
 
 class Process:
@@ -83,7 +86,16 @@ def wait_for_the_run(run: Process, duration: float, rate: float, watch: RunWatch
             report(bar, watch.cycles, rate, wall)
         time.sleep(0.2)
     if bar:
-        report(bar, watch.cycles, rate, time.monotonic() - started, final=True)
+        report(bar, max(watch.cycles, logged_cycles(run.log)), rate, time.monotonic() - started,
+               final=True)
+
+
+def logged_cycles(log: Path) -> int:
+    """The cycles the finished run's log reports (0 before it ends). The last /diagnostics of a
+    short run can miss the watch: the plant waits for the subscribers it has discovered, and
+    discovery of a late participant takes up to its 3 s announcement period."""
+    found = RUN_COMPLETE.findall(log.read_text(errors="replace"))
+    return int(found[-1]) if found else 0
 
 
 def report(bar: Progress, cycles: int, rate: float, wall: float, final: bool = False) -> None:
