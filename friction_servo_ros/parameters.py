@@ -228,6 +228,14 @@ TRAJECTORY = COMMON + [
        "time, in batches, so the controller never waits for it (it also covers the time this "
        "node needs to discover the plant's /clock); a live change of the reference takes effect "
        "after them.", low=1, high=1000000, read_only=True),
+    _p("wait_for_subscribers", INTEGER, 1, "Subscribers the reference must have before the "
+       "wall-clock reference starts (the controller; 2 with a recorder), so that the "
+       "controller's first cycle meets the reference at its start. Lockstep: unused (the "
+       "plant waits).", low=0, high=100, read_only=True),
+    _p("start_delay", DOUBLE, 0.5, "Wall time between meeting wait_for_subscribers and the start "
+       "of the wall-clock reference, s: a subscription the publisher has matched may not yet "
+       "have matched the publisher, and drops what comes before. Lockstep: unused.",
+       low=0.0, high=60.0, read_only=True),
     _p("profile", STRING, "sinusoid", "Reference profile.", choices=tuple(PROFILES)),
     _p("sinusoid.amplitude", DOUBLE, _SIN.amplitude, "Amplitude of xd (section 4), m."),
     _p("sinusoid.frequency", DOUBLE, _SIN.frequency, "Frequency of xd (section 4), Hz.", **_NONNEG),

@@ -220,9 +220,9 @@ def test_bad_messages_are_counted_and_ignored(observer, tmp_path):
 
 
 def test_wall_clock_mode_tracks(observer, tmp_path):
-    """The plant on its wall timer, the PID-type law on whatever states reach it. (The adaptive
-    cases need lockstep here: rclpy's delays and jitter on two loaded cores feed the mass
-    estimate's fast loop through x''r = x''d + lambda e'.)"""
+    """The plant on its wall timer, the PID-type law on whatever states reach it, each met with
+    the reference at its own time. (The adaptive cases on the wall clock, with projection and
+    the normalised step, are in the benchmark: a minute's run is no test.)"""
     wall = ("-p", "lockstep:=false")
     loop = start(observer, tmp_path, CONFIG / "pid.yaml", 0.0, plant=wall,
                  controller=(*wall, "-p", "k1:=50.0"), trajectory=wall)
@@ -232,11 +232,25 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
     finally:
         codes = loop.stop()
     assert codes == [0, 0, 0]
-    states = observer.received("controller_state")[-1000:]
-    x, xd = (np.array([m.position[list(m.name).index(k)] for m in states]) for k in ("x", "xd"))
-    # How closely depends on the machine's load: the loop's lag of some milliseconds at 3 m/s
-    # gave 0.03-0.1 m RMS error here. Without control the error is the reference, 0.35 m RMS.
-    assert np.all(np.isfinite(x)) and np.sqrt(np.mean((xd - x) ** 2)) < 0.2
+    states = observer.received("controller_state")
+    t_ns = np.array([m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for m in states])
+    x, xd, vd = (np.array([m.position[list(m.name).index(k)] for m in states])
+                 for k in ("x", "xd", "xd_dot"))
+    # Each state meets the reference at its own stamp: the start of the sinusoid that each
+    # sample's (xd, xd') puts it on is the same for all (the newest point as it came, up to a
+    # period and a delivery old, scattered it by a millisecond). A trajectory stalled for over
+    # ten periods is the exception, used as it is and counted.
+    reference = P.trajectory(P.defaults(P.TRAJECTORY))
+    w, period = 2 * np.pi * reference.frequency, 1 / reference.frequency
+    origin = (t_ns - t_ns[0]) / 1e9 - np.arctan2(xd * w, vd) / w
+    scatter = (origin - origin[0] + period / 2) % period - period / 2
+    assert np.percentile(np.abs(scatter), 99) < 1e-5
+    # ... and the first cycle meets the reference at its start, not some periods into it
+    assert -origin[0] % period < 0.01
+    x, xd = x[-1000:], xd[-1000:]
+    # How closely depends on the machine's load: 6e-3 m RMS here, 0.03-0.1 m before the
+    # reference was carried to each state. Without control the error is the reference, 0.35 m.
+    assert np.all(np.isfinite(x)) and np.sqrt(np.mean((xd - x) ** 2)) < 0.05
     assert np.corrcoef(x, xd)[0, 1] > 0.95          # the axis follows the sinusoid
 
 

@@ -246,24 +246,28 @@ def test_the_composed_study_gives_the_records_of_the_study_through_processes(tmp
     assert "in one process (servo_loop)" in (tmp_path / "one" / "report.md").read_text()
 
 
-def test_an_experiment_on_the_wall_clock_records_every_topic_with_the_qos_offered(tmp_path):
-    """With lockstep off the trajectory offers a volatile reference; the recorder, which takes
-    it transient local where a lockstep run offers that, asks for what its publishers offer
-    (as ros2 bag record does) instead of failing to match."""
+def test_a_study_on_the_wall_clock_records_every_topic_with_the_qos_offered(tmp_path):
+    """A study's case whose file turns lockstep off runs as a wall-clock experiment. There the
+    trajectory offers a volatile reference; the recorder, which takes it transient local where
+    a lockstep run offers that, asks for what its publishers offer (as ros2 bag record does)
+    instead of failing to match."""
     params = P.write_params_file(tmp_path / "wall.yaml", {"/**": {"lockstep": False},
                                                           "controller": {"regressor": "pid",
                                                                          "gamma": [0.0],
                                                                          "k1": 50.0}})
-    done = command("experiment", "--params-file", params, "--duration", "2", "--output",
-                   tmp_path / "run", timeout=300)
+    study = tmp_path / "wall_study.yaml"
+    study.write_text(f"duration: 2.0\ncases:\n  - {{case: pid, params: {params}}}\n")
+    done = command("study", "--study", study, "--output", tmp_path / "run", timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
-    bag = tmp_path / "run" / "bag"
+    assert (tmp_path / "run" / "report.md").is_file()
+    assert re.search(r"^pid\s+PID-type\s+pid\s+50\s", done.stdout, re.M), done.stdout
+    bag = tmp_path / "run" / "pid" / "bag"
     counts = {}
     for topic, _, _ in read_messages(bag, topics=["/reference", "/command", "/joint_states"]):
         counts[topic] = counts.get(topic, 0) + 1
     assert min(counts.get(t, 0) for t in ("/reference", "/command", "/joint_states")) > 500, counts
     for log in ("recorder", "trajectory"):
-        assert "incompatible" not in (tmp_path / "run" / "logs" / f"{log}.log").read_text().lower()
+        assert "incompatible" not in (tmp_path / "run" / "pid" / "logs" / f"{log}.log").read_text().lower()
 
 
 def test_a_group_effort_command_is_recorded_with_its_own_type(tmp_path):

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from friction_servo_ros.core.trajectory import ConstantVelocitySweep, Quintic, Sinusoid
+from friction_servo_ros.core.trajectory import ConstantVelocitySweep, Quintic, Sinusoid, carried
 
 T = np.linspace(0.0, 4.0, 400001)
 PROFILES = [Sinusoid(), Sinusoid(0.2, 3.0, 0.1, 0.7), Quintic(0.1, 0.6, 0.5, 1.5),
@@ -78,3 +78,17 @@ def test_every_sweep_parameter_sets_the_absolute_values():
     np.testing.assert_allclose(x[:4], start + np.concatenate(([0.0], np.cumsum(covered))), rtol=1e-12)
     np.testing.assert_allclose(x[4], x[3] - 0.05 * 0.5, rtol=1e-12)   # after the last segment: held
     np.testing.assert_allclose(v[[1, 2, 3]], [0.01, 0.1, -0.05], rtol=1e-12)
+
+
+def test_a_point_carried_along_its_derivatives_is_the_reference_at_the_later_time():
+    reference = Sinusoid()
+    t = 0.1234
+    for dt in (1e-3, -1e-3, 2.5e-3):
+        xd, vd, ad = carried(tuple(float(a) for a in reference(t)), dt)
+        exact = reference(t + dt)
+        jerk = 0.5 * (2 * np.pi) ** 3          # the bound of the Taylor step's remainder
+        assert abs(xd - exact[0]) <= jerk * abs(dt) ** 3 / 6 * 1.01
+        assert abs(vd - exact[1]) <= jerk * dt ** 2 / 2 * 1.01
+    # a quadratic it carries exactly, and dt = 0 leaves the point as it is
+    assert carried((1.0, 2.0, 4.0), 0.5) == (1.0 + 1.0 + 0.5, 4.0, 4.0)
+    assert carried((0.3, -0.2, 0.1), 0.0) == (0.3, -0.2, 0.1)

@@ -170,8 +170,10 @@ def run_processes(common, controller_args, length, bag: Path, logs: Path, wait,
                   lockstep: bool = True, recorder_args=()) -> None:
     # On the wall clock the trajectory listens to the state too (it starts the reference at
     # the plant's first one): the plant waits for it as for the controller and the recorder.
+    # The reference, for its part, waits for the controller and the recorder.
     listeners = 2 if lockstep else 3
-    run_recorded([("controller_node", [*common, *controller_args]), ("trajectory_node", common)],
+    run_recorded([("controller_node", [*common, *controller_args]),
+                  ("trajectory_node", [*common, "-p", "wait_for_subscribers:=2"])],
                  MATCH_BEFORE_PLANT, [*common, *length, "-p", f"wait_for_subscribers:={listeners}",
                                       "-p", "wait_for_clock_subscribers:=2"], bag, logs, wait,
                  recorder_args)

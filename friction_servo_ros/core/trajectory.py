@@ -91,4 +91,13 @@ class ConstantVelocitySweep:
         return position, velocity, acceleration
 
 
+def carried(reference, dt: float):
+    """The reference point (xd, xd', xd'') carried ``dt`` s along its own derivatives, by the
+    second-order Taylor step: a point sampled some time before (or after) the state it is
+    compared with. Over one period of 1 ms on section 4's sinusoid it is off by jerk dt^3 / 6,
+    2e-8 m."""
+    xd, vd, ad = reference
+    return xd + dt * (vd + 0.5 * dt * ad), vd + dt * ad, ad
+
+
 PROFILES = {"sinusoid": Sinusoid, "quintic": Quintic, "sweep": ConstantVelocitySweep}

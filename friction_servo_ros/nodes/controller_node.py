@@ -4,7 +4,11 @@
 In lockstep the controller runs a cycle when the state and the reference for the same stamp
 have both arrived: it applies accepted parameter changes (and a requested reset), evaluates the
 law, and publishes ``command`` (sensor_msgs/JointState, effort = u) and ``controller_state``
-with the same stamp. Without lockstep each state is answered with the latest reference.
+with the same stamp. Without lockstep each state is answered with the latest reference point,
+carried to the state's stamp along its velocity and acceleration: the trajectory's timer and the
+plant's tick are not in phase, and half a period between them is 1.5 mm of e at 3 m/s. A point
+stamped more than MAX_REFERENCE_OFFSET periods from the state is on another clock (a replayed
+bag, a source that stamps trajectory time) and is used as it is.
 
 ``controller_state`` is a sensor_msgs/JointState whose ``name[i]`` labels ``position[i]``:
 the reference (xd, xd_dot, xd_ddot), the feedback (x, x_dot), e, e_dot, r, xr_ddot, u and each
@@ -53,11 +57,13 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .. import parameters as P
 from ..core.controller import E, OUTPUTS, U, AdaptiveController, carry_over
+from ..core.trajectory import carried
 from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, axis_state,
                      CommandPublisher, finite, run, stamp_ns, time_msg)
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
 PENDING_STATES = 1000       # states waiting for their reference; older ones are discarded
+MAX_REFERENCE_OFFSET = 10   # periods between a wall-clock state and the reference carried to it
 REPEAT_HOLDOFF = 0.25       # s after a command in which an unstamped one is not sent again
 
 
@@ -182,8 +188,17 @@ class ControllerNode(AxisNode, LifecycleNode):
             self.states[stamp] = (x, v)
             self.try_cycle(stamp)
         elif self.references:
-            self.cycle(stamp, (x, v), self.references[max(self.references)])
+            self.cycle(stamp, (x, v), self.reference_at(stamp))
             self.last_cycle = stamp
+
+    def reference_at(self, stamp: int):
+        """Wall clock: the newest reference point, carried to the state's ``stamp``."""
+        (point_ns, reference), = self.references.items()
+        dt = (stamp - point_ns) / 1e9
+        if abs(dt) > MAX_REFERENCE_OFFSET * self.period:
+            self.health.counts["unaligned_references"] += 1
+            return reference
+        return carried(reference, dt)
 
     def on_reference(self, msg: JointTrajectory) -> None:
         if self.joint not in msg.joint_names:

@@ -5,13 +5,15 @@ Publishes ``reference`` as trajectory_msgs/JointTrajectory: each point's ``posit
 ``time_from_start``. In lockstep (sim time, which lockstep switches on) the node keeps the
 reference ``lookahead`` periods ahead of ``/clock``, one message per clock tick, so the
 controller never waits for it. A live change of the reference applies from the first period
-not yet published. Without lockstep a wall timer
-publishes one point per period, for the time since the first state of the plant that came once
-the reference had a subscriber (so a run starts on the reference, as in lockstep).
+not yet published. Without lockstep a wall timer publishes one point per period, stamped with
+the ROS time it is for, and the trajectory's time is counted from the first state of the plant
+that came ``start_delay`` after the reference had ``wait_for_subscribers`` subscribers (so a run
+starts on the reference, as in lockstep).
 """
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 from builtin_interfaces.msg import Duration
@@ -40,6 +42,7 @@ class TrajectoryNode(AxisNode):
             self.create_subscription(Clock, "/clock", self.on_clock, LOCKSTEP_QOS)
             self.keep_ahead(0)
         else:
+            self.heard_since = None   # monotonic time wait_for_subscribers was met
             self.first_state = self.create_subscription(JointState, v["topics.state"],
                                                         self.on_first_state, LATEST_QOS)
 
@@ -56,10 +59,16 @@ class TrajectoryNode(AxisNode):
             self.next_ns += count * self.period_ns
 
     def on_first_state(self, msg: JointState) -> None:
-        if not self.publisher.get_subscription_count():
-            # Nobody hears the reference yet: starting now, the controller's first cycle would
-            # meet the reference already moving and the axis still at rest, an error the
-            # adaptive laws' estimates wind up on.
+        # Until the controller hears the reference (the recorder may be the one that does, and
+        # a subscription drops what comes before it has matched the publisher in turn): started
+        # earlier, its first cycle would meet the reference already moving and the axis still
+        # at rest, an error the adaptive laws' estimates wind up on.
+        now = time.monotonic()
+        if self.publisher.get_subscription_count() < self.params.values["wait_for_subscribers"]:
+            return
+        if self.heard_since is None:
+            self.heard_since = now
+        if now - self.heard_since < self.params.values["start_delay"]:
             return
         self.destroy_subscription(self.first_state)
         self.start_ns = stamp_ns(msg.header.stamp)
@@ -67,24 +76,26 @@ class TrajectoryNode(AxisNode):
         self.create_timer(self.period_ns / 1e9, self.on_wall_tick)
 
     def on_wall_tick(self) -> None:
-        self.publish([self.get_clock().now().nanoseconds - self.start_ns])
+        self.publish([self.get_clock().now().nanoseconds - self.start_ns], origin_ns=self.start_ns)
 
-    def publish(self, stamps: list[int]) -> None:
+    def publish(self, times: list[int], origin_ns: int = 0) -> None:
+        """Points at trajectory times ``times`` (ns), stamped ``origin_ns`` + time: in lockstep
+        sim time is the trajectory's time; on the wall clock it starts at ``start_ns``."""
         taken = self.params.take()
         if taken is not None:
-            self.get_logger().info(f"reference changed from t = {stamps[0] / 1e9:.6f} s: "
+            self.get_logger().info(f"reference changed from t = {times[0] / 1e9:.6f} s: "
                                    f"{', '.join(sorted(taken[0]))}")
-        # One vectorised evaluation per message, on t = stamp / 1e9 as the offline loop has it.
-        xd, vd, ad = (np.broadcast_to(a, len(stamps)).tolist()
-                      for a in self.params.built(np.array(stamps, dtype=np.int64) / 1e9))
+        # One vectorised evaluation per message, on t = time / 1e9 as the offline loop has it.
+        xd, vd, ad = (np.broadcast_to(a, len(times)).tolist()
+                      for a in self.params.built(np.array(times, dtype=np.int64) / 1e9))
         points = []
-        for t_ns, x, v, a in zip(stamps, xd, vd, ad):
-            offset = t_ns - stamps[0]
+        for t_ns, x, v, a in zip(times, xd, vd, ad):
+            offset = t_ns - times[0]
             points.append(JointTrajectoryPoint(
                 positions=[x], velocities=[v], accelerations=[a],
                 time_from_start=Duration(sec=offset // 1_000_000_000, nanosec=offset % 1_000_000_000)))
         msg = JointTrajectory(joint_names=[self.joint], points=points)
-        msg.header.stamp, msg.header.frame_id = time_msg(stamps[0]), self.frame
+        msg.header.stamp, msg.header.frame_id = time_msg(origin_ns + times[0]), self.frame
         self.publisher.publish(msg)
         self.health.counts["points_published"] += len(points)
 
