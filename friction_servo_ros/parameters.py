@@ -134,6 +134,12 @@ COMMAND_JOINTS = _p("command_joints", STRINGS, [], "Joints of a float64_multi_ar
                     "in the effort controller's order; this joint's entry is the force, the "
                     "others 0. Empty: this joint alone.", read_only=True)
 STATE_TOPIC = _topic("state", "joint_states", "the axis state (sensor_msgs/JointState)")
+WALL_CLOCK_GC = _p("wall_clock.gc", STRING, "between_ticks", "Without lockstep, when Python's "
+                   "garbage collector runs: between_ticks (the start-up's objects frozen, "
+                   "automatic collection off, the due collection run right after each plant "
+                   "tick or control cycle) or automatic (wherever an allocation triggers it, "
+                   "possibly inside one).", choices=("between_ticks", "automatic"),
+                   read_only=True)
 COMMAND_TOPIC = _topic("command", "command", "the force command (sensor_msgs/JointState effort)")
 REFERENCE_TOPIC = _topic("reference", "reference",
                          "the reference (trajectory_msgs/JointTrajectory: xd, xd', xd'' per point)")
@@ -191,11 +197,7 @@ PLANT = COMMON + [
        "(its own thread, sleeping to absolute deadlines t0 + k T) or executor (an rclpy timer, "
        "run between the node's other callbacks).", choices=("thread", "executor"),
        read_only=True),
-    _p("wall_clock.gc", STRING, "between_ticks", "Without lockstep, when Python's garbage "
-       "collector runs: between_ticks (the start-up's objects frozen, automatic collection off, "
-       "the due collection run right after each tick) or automatic (wherever an allocation "
-       "triggers it, possibly inside a tick).", choices=("between_ticks", "automatic"),
-       read_only=True),
+    WALL_CLOCK_GC,
 ] + _axis_model("Moving mass m of (1), kg.", "Plant friction model (section 2.2).") + [
     _p("drift.fc", DOUBLE, _PLANT.fc_drift, "Rate at which the Coulomb level fC drifts over "
        "the run, as temperature moves it: fC(t) = friction.fc + rate t, N/s."),
@@ -255,7 +257,7 @@ TRAJECTORY = COMMON + [
 REGRESSORS = tuple(NAMED_SETS) + ("nn", "custom")
 
 CONTROLLER = COMMON + [
-    STATE_TOPIC, REFERENCE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS,
+    STATE_TOPIC, REFERENCE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS, WALL_CLOCK_GC,
     _topic("controller_state", "controller_state",
            "every term of the law (sensor_msgs/JointState: name[i] labels position[i])"),
     _p("autostart", BOOL, True, "Configure and activate at start-up, so the controller commands "

@@ -1,6 +1,7 @@
 """Benchmark: the three node processes over DDS on loopback.
 
     .venv/bin/python test/benchmark_lockstep.py [--seconds 5] [--wall-seconds 20] [--adaptive-seconds 60]
+                                                [--adaptive-only]
 
 1. Lockstep at 1 kHz (case 3), with each rclpy executor the nodes can use (the ``executor``
    parameter): control cycles per wall second, the real-time factor, and the controller's
@@ -12,8 +13,9 @@
    p99 and the ticks later than 1.5 periods, for each lever (wall_clock.timer thread or
    executor, wall_clock.gc between_ticks or automatic), in three processes and in servo_loop.
 4. The paper's case 3 (adaptive) on the wall clock at 1 kHz, recorded, with each lever alone
-   for 20 s and the two that held longest together for --adaptive-seconds: bounded or not, its RMS e
-   over the last second beside the lockstep (offline) figure.
+   and those that hold together, each for --adaptive-seconds, as three processes and the main
+   ones composed: bounded or not, its RMS e over the last second beside the lockstep (offline)
+   figure, and the controller's stalls (--adaptive-only: just this part).
 Baselines, measured in the same run: two bare rclpy processes ping-ponging a JointState, with
 each executor (one lockstep cycle is one such round trip plus the plant and the law, so cycles/s
 over round trips/s says what the nodes cost beyond the middleware; target >= 0.9), and a bare
@@ -178,36 +180,53 @@ def timing(label: str, figures_: dict, floor: dict) -> None:
           f"target <= 1.5x)")
 
 
-def adaptive_wall_clock(seconds: float, log_dir: Path, params_file: str, **controller) -> str:
-    """Case 3 on the wall clock, recorded by experiment: bounded, and its last-second RMS e,
-    with the controller's values changed as given."""
+def adaptive_wall_clock(seconds: float, log_dir: Path, params_file: str, composed: bool = False,
+                        **controller) -> str:
+    """Case 3 on the wall clock, recorded by experiment (as processes, or composed): bounded,
+    its last-second RMS e, and the controller's stalls, with its values changed as given."""
+    import numpy as np
     from friction_servo_ros import parameters as P
     from friction_servo_ros.commands.analyze import records
     from friction_servo_ros.recording.analysis import load_run
     values = P.load_params_file(CONFIG / params_file)
     values["/**"] = {"lockstep": False}
     values["controller"].update(controller)
-    name = f"wall-{len(list(log_dir.glob('wall-*')))}"
+    name = f"wall-{len(list(log_dir.glob('wall-*.yaml')))}"
     params = P.write_params_file(log_dir / f"{name}.yaml", values, "case 3 on the wall clock")
     done = subprocess.run([str(executable("experiment")), "--params-file", str(params),
-                           "--duration", str(seconds), "--output", str(log_dir / name)],
+                           "--duration", str(seconds), "--output", str(log_dir / name),
+                           *(["--composed"] if composed else [])],
                           env=ENV, capture_output=True, text=True, timeout=seconds * 3 + 120)
     if done.returncode != 0:
         return f"experiment failed ({done.returncode}): {done.stderr[-500:]}"
-    record = records([load_run(log_dir / name / "bag")])[0]
-    halted = figures((log_dir / name / "logs" / "controller.log").read_text(), "controller")
+    run = load_run(log_dir / name / "bag")
+    record = records([run])[0]
+    log = log_dir / name / "logs" / ("servo_loop.log" if composed else "controller.log")
+    halted = figures(log.read_text(), "controller")
+    stalls = int(np.sum(np.diff(run.t) > STALL))
     return (f"RMS e last 1 s {record['rms_e_last1s']:.3e}, max|e| {record['max_abs_e']:.3e}, "
             f"max|u| {record['max_abs_u']:.3g}; cycles {halted['cycles']}, halted by the "
-            f"divergence guard {halted.get('halted_cycles', 0)}")
+            f"divergence guard {halted.get('halted_cycles', 0)}; controller stalls over "
+            f"{STALL * 1e3:g} ms {stalls}")
 
 
-# The levers of the adaptive loop on the wall clock, each alone and the two that hold together.
-ADAPTIVE_LEVERS = [("the paper's case 3", "case3.yaml", {}),
-                   ("sigma-modification, sigma = 1", "case3.yaml", {"sigma": 1.0}),
-                   ("projection of m^ onto [0.1, 5] kg", "case3.yaml", {"mass_min": 0.1, "mass_max": 5.0}),
-                   ("normalised step", "case3.yaml", {"adaptation": "normalized"}),
-                   ("projection and normalised step", "case3.yaml",
-                    {"mass_min": 0.1, "mass_max": 5.0, "adaptation": "normalized"})]
+STALL = 0.02                # s between two cycles of the controller that count as a stall
+PROJECTION = {"mass_min": 0.1, "mass_max": 5.0}
+NARROW = {"mass_min": 0.1, "mass_max": 2.0, "adaptation": "normalized"}
+# The levers of the adaptive loop on the wall clock, each alone and those that hold together;
+# the controller's collector lever measured on the last pair; composed, the main ones again.
+ADAPTIVE_LEVERS = [
+    ("the paper's case 3", False, {}),
+    ("sigma-modification, sigma = 1", False, {"sigma": 1.0}),
+    ("projection of m^ onto [0.1, 5] kg", False, PROJECTION),
+    ("normalised step", False, {"adaptation": "normalized"}),
+    ("projection and normalised step", False, {**PROJECTION, "adaptation": "normalized"}),
+    ("projection onto [0.1, 2] kg and normalised step", False, NARROW),
+    ("the same, the controller's wall_clock.gc automatic", False, {**NARROW, "wall_clock.gc": "automatic"}),
+    ("composed: the paper's case 3", True, {}),
+    ("composed: projection of m^ onto [0.1, 5] kg", True, PROJECTION),
+    ("composed: projection and normalised step", True, {**PROJECTION, "adaptation": "normalized"}),
+    ("composed: projection onto [0.1, 2] kg and normalised step", True, NARROW)]
 
 
 def main():
@@ -215,10 +234,25 @@ def main():
     parser.add_argument("--seconds", type=float, default=5.0, help="sim seconds of the lockstep run")
     parser.add_argument("--wall-seconds", type=float, default=20.0, help="length of each wall-clock run")
     parser.add_argument("--adaptive-seconds", type=float, default=60.0,
-                        help="length of the recorded wall-clock run of case 3 (0: none)")
+                        help="length of each recorded wall-clock run of case 3 (0: none)")
+    parser.add_argument("--adaptive-only", action="store_true",
+                        help="only the wall-clock runs of case 3")
     args = parser.parse_args()
     log_dir = Path("/tmp") / f"friction_servo_ros-bench-{time.monotonic_ns()}"
     log_dir.mkdir()
+    if not args.adaptive_only:
+        throughput_and_timing(args, log_dir)
+    if args.adaptive_seconds > 0:
+        print(f"case 3 (adaptive) on the wall clock at 1 kHz, recorded (lockstep, offline: RMS e "
+              f"last 1 s 5.85e-05 over 5 s)")
+        for label, composed, changes in ADAPTIVE_LEVERS:
+            print(f"  {label}, {args.adaptive_seconds:g} s: "
+                  + adaptive_wall_clock(args.adaptive_seconds, log_dir, "case3.yaml", composed,
+                                        **changes), flush=True)
+    print(f"logs: {log_dir}")
+
+
+def throughput_and_timing(args, log_dir: Path) -> None:
     rates = {}
     for executor in EXECUTORS:
         baseline = ping_pong(executor)
@@ -251,14 +285,6 @@ def main():
     again = bare_loop(args.wall_seconds)
     print(f"  bare loop again: p99 {again['period_p99_us']:.0f} us, late ticks "
           f"{again['late_ticks'] / again['cycles']:.2%}")
-    if args.adaptive_seconds > 0:
-        print(f"case 3 (adaptive) on the wall clock at 1 kHz, recorded (lockstep, offline: RMS e "
-              f"last 1 s 5.85e-05 over 5 s)")
-        for label, params_file, changes in ADAPTIVE_LEVERS:
-            seconds = args.adaptive_seconds if len(changes) > 1 else 20.0
-            print(f"  {label}, {seconds:g} s: "
-                  + adaptive_wall_clock(seconds, log_dir, params_file, **changes))
-    print(f"logs: {log_dir}")
 
 
 if __name__ == "__main__":

@@ -270,15 +270,16 @@ def test_a_study_on_the_wall_clock_records_every_topic_with_the_qos_offered(tmp_
         assert "incompatible" not in (tmp_path / "run" / "pid" / "logs" / f"{log}.log").read_text().lower()
 
 
-def test_a_group_effort_command_is_recorded_with_its_own_type(tmp_path):
+@pytest.mark.parametrize("composed", [(), ("--composed",)], ids=["processes", "composed"])
+def test_a_group_effort_command_is_recorded_with_its_own_type(composed, tmp_path):
     """/command of a ros2_control-style run is std_msgs/Float64MultiArray: the recorder takes
-    the type its publisher offers."""
+    the type its publisher offers, in its own process and in servo_loop's."""
     group = {"command_format": "float64_multi_array", "command_joints": ["axis", "other"]}
     params = P.write_params_file(tmp_path / "group.yaml", {"controller": {**group, "regressor": "pid",
                                                                           "gamma": [0.0]},
                                                            "plant": group})
     done = command("experiment", "--params-file", params, "--duration", "0.5", "--output",
-                   tmp_path / "run", timeout=300)
+                   tmp_path / "run", *composed, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
     commands = [m for t, _, m in read_messages(tmp_path / "run" / "bag", topics=["/command"])]
     assert len(commands) >= 500 and all(len(m.data) == 2 and m.data[1] == 0.0 for m in commands)

@@ -46,6 +46,7 @@ it with status 2; without, it waits unconfigured for a lifecycle manager.
 """
 from __future__ import annotations
 
+import gc
 import sys
 import time
 
@@ -60,6 +61,7 @@ from ..core.controller import E, OUTPUTS, U, AdaptiveController, carry_over
 from ..core.trajectory import carried
 from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, axis_state,
                      CommandPublisher, finite, run, stamp_ns, time_msg)
+from .ticker import collect_due, keep_collector_out
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
 PENDING_STATES = 1000       # states waiting for their reference; older ones are discarded
@@ -72,7 +74,8 @@ class ControllerNode(AxisNode, LifecycleNode):
         super().__init__("controller", P.CONTROLLER, P.controller, build_now=False)
         self.law = None
         self.active = False
-        self.configured: list = []        # what configure created and cleanup destroys
+        self.configured = ([], [])        # publishers, subscriptions: configure's, for cleanup
+        self.collector = None             # the collector's thresholds while cycles run it
         self.configure_error = ""
         self.health = Health(self, DROPS)
         self.health.values["lifecycle"] = "unconfigured"
@@ -108,11 +111,11 @@ class ControllerNode(AxisNode, LifecycleNode):
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
         self.command_pub = CommandPublisher(self, v, qos)
         self.state_pub = self.create_publisher(JointState, v["topics.controller_state"], LOCKSTEP_QOS)
-        self.configured = [
-            self.command_pub.publisher, self.state_pub,
-            self.create_subscription(JointState, v["topics.state"], self.on_state, qos),
-            self.create_subscription(JointTrajectory, v["topics.reference"], self.on_reference,
-                                     REFERENCE_QOS if self.lockstep else LATEST_QOS)]
+        self.configured = (
+            [self.command_pub.publisher, self.state_pub],
+            [self.create_subscription(JointState, v["topics.state"], self.on_state, qos),
+             self.create_subscription(JointTrajectory, v["topics.reference"], self.on_reference,
+                                      REFERENCE_QOS if self.lockstep else LATEST_QOS)])
         law = (f"regressor {v['regressor']} ({self.law.regressor.size} terms)"
                if v["law"] == "adaptive" else f"{v['law']} on a {v['friction.model']} model")
         self.get_logger().info(f"controller: {law}, k1 {v['k1']:g}, {v['rate']:g} Hz")
@@ -121,6 +124,10 @@ class ControllerNode(AxisNode, LifecycleNode):
 
     def on_activate(self, state) -> TransitionCallbackReturn:
         self.active = True
+        if not self.lockstep and self.params.values["wall_clock.gc"] == "between_ticks":
+            # A collection inside a cycle delays its command, and the adaptive laws on the wall
+            # clock do not tolerate much more delay than they have: collect after each cycle.
+            self.collector = keep_collector_out()
         self.health.values["lifecycle"] = "active"
         self.get_logger().info("active: commanding from the state the plant waits on")
         waiting, self.waiting = self.waiting, None
@@ -133,6 +140,7 @@ class ControllerNode(AxisNode, LifecycleNode):
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
         self.active = False
+        self.collect_automatically()
         self.states.clear()
         self.health.values["lifecycle"] = "inactive"
         self.get_logger().info("inactive: not commanding; theta^ and the integral kept")
@@ -153,11 +161,21 @@ class ControllerNode(AxisNode, LifecycleNode):
     def release(self, lifecycle: str) -> None:
         """No law, no subscriptions, no publishers: unconfigured, or finalized."""
         self.active = False
+        self.collect_automatically()
         self.health.values["lifecycle"] = lifecycle
-        for entity in self.configured:
-            destroy = self.destroy_publisher if hasattr(entity, "publish") else self.destroy_subscription
-            destroy(entity)
-        self.configured, self.law = [], None
+        publishers, subscriptions = self.configured
+        for publisher in publishers:
+            self.destroy_publisher(publisher)
+        for subscription in subscriptions:
+            self.destroy_subscription(subscription)
+        self.configured, self.law = ([], []), None
+
+    def collect_automatically(self) -> None:
+        """Inactive, nothing runs the collector after a cycle: it goes back to the automatic
+        policy."""
+        if self.collector is not None:
+            gc.enable()
+            self.collector = None
 
     # --- inputs ------------------------------------------------------------------------------
     def on_state(self, msg: JointState) -> None:
@@ -269,6 +287,8 @@ class ControllerNode(AxisNode, LifecycleNode):
         self.last_command, self.last_command_time = command, time.monotonic()
         self.health.time("compute", time.perf_counter() - started)   # state in to command out
         self.health.counts["cycles"] += 1
+        if self.collector is not None:
+            collect_due(self.collector)
         if not self.state_pub.get_subscription_count():   # a side topic: only for listeners
             return
         values = [*reference, *state, *out.tolist(), *self.law.theta[0].tolist()]

@@ -121,7 +121,7 @@ class RecorderNode(Node):
         for topic in list(self.pending):
             offered = self.get_publishers_info_by_topic(topic)
             seen = {i.topic_type for i in offered} or set(graph.get(topic) or [])
-            type_name = self.known_types.get(topic) or (seen.pop() if len(seen) == 1 else None)
+            type_name = (seen.pop() if len(seen) == 1 else None) or self.known_types.get(topic)
             # A latched topic keeps its history for a late subscriber, so waiting for its
             # publisher loses nothing and lets the subscription ask for what it offers.
             if type_name is None or (topic in LATCHED and not offered):

@@ -44,7 +44,10 @@ def main(args=None) -> int:
     options = parser.parse_args(remove_ros_args(args)[1:])
     if options.record is None:
         return run(*NODES, args=args)
-    return run(RecorderNode, *NODES, args=[*args, "--ros-args", "-p", f"output:={options.record}"])
+    # The recorder after the controller and the trajectory, to subscribe with the types they
+    # publish (a group effort /command), and before the plant, whose first state it must get.
+    recorded = (*NODES[:-1], RecorderNode, NODES[-1])
+    return run(*recorded, args=[*args, "--ros-args", "-p", f"output:={options.record}"])
 
 
 if __name__ == "__main__":
