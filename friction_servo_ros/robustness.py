@@ -279,16 +279,24 @@ def load_study(path=None, samples: int | None = None) -> RobustnessStudy:
         raise ValueError(f"bad robustness study {path}: {error}") from error
 
 
-def run_batch(study: RobustnessStudy, batch: Batch, threads: int | None = None):
+def batch_samples(samples: dict[str, np.ndarray], batch: Batch) -> dict[str, np.ndarray]:
+    """The batch's plants out of the study's ``samples_table()``."""
+    return {name: column[batch.start:batch.stop] for name, column in samples.items()}
+
+
+def run_batch(study: RobustnessStudy, batch: Batch, threads: int | None = None,
+              drawn: dict[str, np.ndarray] | None = None):
     """The rows of one batch as a pyarrow Table: one per plant, its sampled values and metrics.
 
     What a worker runs; the whole batch is one call of the compiled loop, on ``threads``
-    threads (default: numba's, every core)."""
+    threads (default: numba's, every core). ``drawn`` is the batch's ``batch_samples``, which a
+    caller running many batches draws once for the study; without it the design is drawn here."""
     import pyarrow as pa
     if threads is not None:
         set_threads(threads)
     law = study.laws[batch.law]
-    drawn = {name: column[batch.start:batch.stop] for name, column in study.samples_table().items()}
+    if drawn is None:
+        drawn = batch_samples(study.samples_table(), batch)
     plants = [parameters.plant_config(study.plant_values({k: float(v[i]) for k, v in drawn.items()}))
               for i in range(batch.stop - batch.start)]
     controller, regressor = parameters.controller(law.controller)

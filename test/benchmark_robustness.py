@@ -51,8 +51,9 @@ def one_process(study) -> tuple[float, float]:
     """(runs/s, seconds) of every batch run here, one numba thread, after a warm-up batch."""
     R.run_batch(study, study.batches()[0], 1)
     start = time.perf_counter()
+    samples = study.samples_table()                 # once, as the command draws them
     for batch in study.batches():
-        R.run_batch(study, batch, 1)
+        R.run_batch(study, batch, 1, R.batch_samples(samples, batch))
     seconds = time.perf_counter() - start
     return study.samples / seconds, seconds
 
@@ -76,7 +77,9 @@ def execute_on(client, study, results):
     """execute() without its own cluster: the same submission, on the warm client."""
     from distributed import as_completed
     start = time.perf_counter()
-    futures = {client.submit(R.run_batch, study, b, 1, pure=False): b for b in study.batches()}
+    samples = study.samples_table()
+    futures = {client.submit(R.run_batch, study, b, 1, R.batch_samples(samples, b), pure=False): b
+               for b in study.batches()}
     for future in as_completed(futures):
         results.write(futures[future], future.result())
     return time.perf_counter() - start, study.samples
@@ -84,13 +87,14 @@ def execute_on(client, study, results):
 
 def transfer(study) -> str:
     batch = study.batches()[0]
-    table = R.run_batch(study, batch, 1)
+    task = (study, batch, 1, R.batch_samples(study.samples_table(), batch))   # as submitted
+    table = R.run_batch(*task)
     start = time.perf_counter()
     for _ in range(20):
-        pickle.loads(pickle.dumps((study, batch)))
+        pickle.loads(pickle.dumps(task))
         pickle.loads(pickle.dumps(table))
     per_batch = (time.perf_counter() - start) / 20
-    return (f"study {len(pickle.dumps(study)) / 1024:.1f} KiB and rows "
+    return (f"task {len(pickle.dumps(task)) / 1024:.1f} KiB and rows "
             f"{len(pickle.dumps(table)) / 1024:.1f} KiB a batch of {batch.stop - batch.start}, "
             f"pickled and unpickled in {per_batch * 1e3:.2f} ms")
 

@@ -91,6 +91,8 @@ def test_a_row_is_its_plant_run_alone(tmp_path):
         assert {m: row[m] for m in R.METRICS} == {m: expected[m] for m in R.METRICS}
         assert row["mass"] == drawn["mass"][i] and row["law"] == "case3"
     assert [row["sample"] for row in table] == [3, 4, 5]
+    # the command draws the design once and hands each batch its plants: the same rows
+    assert R.run_batch(study, batch, drawn=R.batch_samples(drawn, batch)).to_pylist() == table
 
 
 def test_two_dask_workers_give_the_serial_rows_and_the_report(tmp_path, capsys):

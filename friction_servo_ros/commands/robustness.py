@@ -20,7 +20,8 @@ import sys
 import time
 from pathlib import Path
 
-from ..robustness import Results, figures, format_summary, load_study, report, run_batch, summary
+from ..robustness import (Results, batch_samples, figures, format_summary, load_study, report,
+                          run_batch, summary)
 from .progress import Progress
 
 CONNECT_TIMEOUT = 5.0   # s to reach a given scheduler before giving up
@@ -101,13 +102,15 @@ def execute(study, results: Results, pending, workers: int, scheduler: str | Non
 
     if not pending:
         return 0.0, 0
+    samples = study.samples_table()      # drawn once, not once a batch
     if scheduler is None and workers == 0:
         for batch in pending:
-            finished(batch, run_batch(study, batch))
+            finished(batch, run_batch(study, batch, drawn=batch_samples(samples, batch)))
     else:
         with dask_client(workers, scheduler) as client:
             from distributed import as_completed
-            futures = {client.submit(run_batch, study, batch, 1, retries=RETRIES, pure=False): batch
+            futures = {client.submit(run_batch, study, batch, 1, batch_samples(samples, batch),
+                                     retries=RETRIES, pure=False): batch
                        for batch in pending}
             for future in as_completed(futures):
                 batch = futures[future]
