@@ -234,6 +234,11 @@ TRAJECTORY = COMMON + [
        "wall-clock reference starts (the controller; 2 with a recorder), so that the "
        "controller's first cycle meets the reference at its start. Lockstep: unused (the "
        "plant waits).", low=0, high=100, read_only=True),
+    _p("wall_clock.batch", INTEGER, 10, "Periods between two wall-clock reference messages; each "
+       "holds the points of twice as many periods from the present one, so the controller has "
+       "the point of each state. Fewer messages cost the trajectory, the controller and a "
+       "recorder less; a live change of the reference applies after the points sent. 1: a "
+       "message every period.", low=1, high=50, read_only=True),   # 100 points a message at most
     _p("start_delay", DOUBLE, 0.5, "Wall time between meeting wait_for_subscribers and the start "
        "of the wall-clock reference, s: a subscription the publisher has matched may not yet "
        "have matched the publisher, and drops what comes before. Lockstep: unused.",

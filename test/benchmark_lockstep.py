@@ -181,9 +181,10 @@ def timing(label: str, figures_: dict, floor: dict) -> None:
 
 
 def adaptive_wall_clock(seconds: float, log_dir: Path, params_file: str, composed: bool = False,
-                        **controller) -> str:
+                        trajectory: dict | None = None, **controller) -> str:
     """Case 3 on the wall clock, recorded by experiment (as processes, or composed): bounded,
-    its last-second RMS e, and the controller's stalls, with its values changed as given."""
+    its last-second RMS e, and the controller's stalls, with the controller's values (and the
+    trajectory's) changed as given."""
     import numpy as np
     from friction_servo_ros import parameters as P
     from friction_servo_ros.commands.analyze import records
@@ -191,6 +192,7 @@ def adaptive_wall_clock(seconds: float, log_dir: Path, params_file: str, compose
     values = P.load_params_file(CONFIG / params_file)
     values["/**"] = {"lockstep": False}
     values["controller"].update(controller)
+    values["trajectory"].update(trajectory or {})
     name = f"wall-{len(list(log_dir.glob('wall-*.yaml')))}"
     params = P.write_params_file(log_dir / f"{name}.yaml", values, "case 3 on the wall clock")
     done = subprocess.run([str(executable("experiment")), "--params-file", str(params),
@@ -214,19 +216,21 @@ STALL = 0.02                # s between two cycles of the controller that count 
 PROJECTION = {"mass_min": 0.1, "mass_max": 5.0}
 NARROW = {"mass_min": 0.1, "mass_max": 2.0, "adaptation": "normalized"}
 # The levers of the adaptive loop on the wall clock, each alone and those that hold together;
-# the controller's collector lever measured on the last pair; composed, the main ones again.
+# the controller's collector and the reference's batching measured on the last of those;
+# composed, the main ones again. (label, composed, controller's values, trajectory's values)
 ADAPTIVE_LEVERS = [
-    ("the paper's case 3", False, {}),
-    ("sigma-modification, sigma = 1", False, {"sigma": 1.0}),
-    ("projection of m^ onto [0.1, 5] kg", False, PROJECTION),
-    ("normalised step", False, {"adaptation": "normalized"}),
-    ("projection and normalised step", False, {**PROJECTION, "adaptation": "normalized"}),
-    ("projection onto [0.1, 2] kg and normalised step", False, NARROW),
-    ("the same, the controller's wall_clock.gc automatic", False, {**NARROW, "wall_clock.gc": "automatic"}),
-    ("composed: the paper's case 3", True, {}),
-    ("composed: projection of m^ onto [0.1, 5] kg", True, PROJECTION),
-    ("composed: projection and normalised step", True, {**PROJECTION, "adaptation": "normalized"}),
-    ("composed: projection onto [0.1, 2] kg and normalised step", True, NARROW)]
+    ("the paper's case 3", False, {}, {}),
+    ("sigma-modification, sigma = 1", False, {"sigma": 1.0}, {}),
+    ("projection of m^ onto [0.1, 5] kg", False, PROJECTION, {}),
+    ("normalised step", False, {"adaptation": "normalized"}, {}),
+    ("projection and normalised step", False, {**PROJECTION, "adaptation": "normalized"}, {}),
+    ("projection onto [0.1, 2] kg and normalised step", False, NARROW, {}),
+    ("the same, the controller's wall_clock.gc automatic", False,
+     {**NARROW, "wall_clock.gc": "automatic"}, {}),
+    ("the same, a reference message every period (wall_clock.batch 1)", False, NARROW,
+     {"wall_clock.batch": 1}),
+    ("composed: the paper's case 3", True, {}, {}),
+    ("composed: projection of m^ onto [0.1, 5] kg", True, PROJECTION, {})]
 
 
 def main():
@@ -245,10 +249,10 @@ def main():
     if args.adaptive_seconds > 0:
         print(f"case 3 (adaptive) on the wall clock at 1 kHz, recorded (lockstep, offline: RMS e "
               f"last 1 s 5.85e-05 over 5 s)")
-        for label, composed, changes in ADAPTIVE_LEVERS:
+        for label, composed, controller, trajectory in ADAPTIVE_LEVERS:
             print(f"  {label}, {args.adaptive_seconds:g} s: "
                   + adaptive_wall_clock(args.adaptive_seconds, log_dir, "case3.yaml", composed,
-                                        **changes), flush=True)
+                                        trajectory, **controller), flush=True)
     print(f"logs: {log_dir}")
 
 

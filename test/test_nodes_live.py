@@ -237,14 +237,16 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
     x, xd, vd = (np.array([m.position[list(m.name).index(k)] for m in states])
                  for k in ("x", "xd", "xd_dot"))
     # Each state meets the reference at its own stamp: the start of the sinusoid that each
-    # sample's (xd, xd') puts it on is the same for all (the newest point as it came, up to a
-    # period and a delivery old, scattered it by a millisecond). A trajectory stalled for over
-    # ten periods is the exception, used as it is and counted.
+    # sample's (xd, xd') puts it on is the same for all. Carried from the point at or before
+    # the state, under a period, the Taylor step's xd' is off by jerk T^2 / 2 at most, 0.5 us
+    # of phase; from a point k periods off, k^2 times that (the newest point as it came, up to
+    # a period and a delivery old, scattered it by a millisecond). A trajectory stalled for
+    # over ten periods is the exception, used as it is and counted.
     reference = P.trajectory(P.defaults(P.TRAJECTORY))
     w, period = 2 * np.pi * reference.frequency, 1 / reference.frequency
     origin = (t_ns - t_ns[0]) / 1e9 - np.arctan2(xd * w, vd) / w
     scatter = (origin - origin[0] + period / 2) % period - period / 2
-    assert np.percentile(np.abs(scatter), 99) < 1e-5
+    assert np.percentile(np.abs(scatter), 99) < 2e-6, np.percentile(np.abs(scatter), [50, 99, 100])
     # ... and the first cycle meets the reference at its start, not some periods into it
     assert -origin[0] % period < 0.01
     x, xd = x[-1000:], xd[-1000:]

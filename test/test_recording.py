@@ -117,10 +117,18 @@ def test_a_recorder_killed_inside_the_run_leaves_everything_it_flushed_readable(
     stamps = [stamp_s(m) for topic, _, m in messages if topic == "/joint_states"]
     states = np.unique(stamps)
     assert len(stamps) - len(states) == stamps.count(0.0) - 1
+    # Without a gap from the start up to at least what came before those flushes, less the
+    # chunk being filled. After that a gap is the recorder's own lag: starved on a loaded
+    # machine just before the kill, it once missed 0.27 s of states (the lockstep publisher
+    # keeps 1000 for a slow reader) and had recorded two more; a run it is not killed in
+    # loses nothing (test_a_minute_at_1khz_loses_nothing).
     period = 1.0 / P.defaults(P.PLANT)["rate"]
-    np.testing.assert_allclose(states, np.arange(len(states)) * period, atol=1e-9)   # no gap
+    gapless = np.abs(states - np.arange(len(states)) * period) < 1e-9
+    whole = len(states) if gapless.all() else int(np.argmin(gapless))
+    assert whole > 0 and np.all(np.diff(states) > 0)
     bytes_per_sim_s = (bag / "bag_0.mcap").stat().st_size / states[-1]
-    assert states[-1] >= seen["before_flushes"] - CHUNK_SIZE / bytes_per_sim_s, (states[-1], seen)
+    assert states[whole - 1] >= seen["before_flushes"] - CHUNK_SIZE / bytes_per_sim_s, \
+        (states[whole - 1], states[-1], seen)
     done = command("analyze", bag)
     assert done.returncode == 0 and "was not closed by its recorder" in done.stderr
     assert "is cut short" in done.stderr
@@ -263,8 +271,9 @@ def test_a_study_on_the_wall_clock_records_every_topic_with_the_qos_offered(tmp_
     assert re.search(r"^pid\s+PID-type\s+pid\s+50\s", done.stdout, re.M), done.stdout
     bag = tmp_path / "run" / "pid" / "bag"
     counts = {}
-    for topic, _, _ in read_messages(bag, topics=["/reference", "/command", "/joint_states"]):
-        counts[topic] = counts.get(topic, 0) + 1
+    for topic, _, msg in read_messages(bag, topics=["/reference", "/command", "/joint_states"]):
+        counts[topic] = counts.get(topic, 0) + (len(msg.points) if topic == "/reference" else 1)
+    # 1.5 s of the reference, in messages of 20 points every 10 periods (wall_clock.batch)
     assert min(counts.get(t, 0) for t in ("/reference", "/command", "/joint_states")) > 500, counts
     for log in ("recorder", "trajectory"):
         assert "incompatible" not in (tmp_path / "run" / "pid" / "logs" / f"{log}.log").read_text().lower()

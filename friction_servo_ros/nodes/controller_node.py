@@ -4,11 +4,12 @@
 In lockstep the controller runs a cycle when the state and the reference for the same stamp
 have both arrived: it applies accepted parameter changes (and a requested reset), evaluates the
 law, and publishes ``command`` (sensor_msgs/JointState, effort = u) and ``controller_state``
-with the same stamp. Without lockstep each state is answered with the latest reference point,
-carried to the state's stamp along its velocity and acceleration: the trajectory's timer and the
-plant's tick are not in phase, and half a period between them is 1.5 mm of e at 3 m/s. A point
-stamped more than MAX_REFERENCE_OFFSET periods from the state is on another clock (a replayed
-bag, a source that stamps trajectory time) and is used as it is.
+with the same stamp. Without lockstep each state is answered with the point of the newest
+reference message at or just before its stamp, carried to the stamp along the point's velocity
+and acceleration: the trajectory's timer and the plant's tick are not in phase, and half a
+period between them is 1.5 mm of e at 3 m/s. A point stamped more than MAX_REFERENCE_OFFSET
+periods from the state is on another clock (a replayed bag, a source that stamps trajectory
+time) and is used as it is.
 
 ``controller_state`` is a sensor_msgs/JointState whose ``name[i]`` labels ``position[i]``:
 the reference (xd, xd_dot, xd_ddot), the feedback (x, x_dot), e, e_dot, r, xr_ddot, u and each
@@ -46,6 +47,7 @@ it with status 2; without, it waits unconfigured for a lifecycle manager.
 """
 from __future__ import annotations
 
+import bisect
 import gc
 import sys
 import time
@@ -100,7 +102,8 @@ class ControllerNode(AxisNode, LifecycleNode):
         AdaptiveController(config, regressor).update(0.0, 0.0, 0.0, 0.0, 0.0, self.period)
         self.use(AdaptiveController(config, regressor))
         self.states: dict[int, tuple[float, float]] = {}
-        self.references: dict[int, tuple[float, float, float]] = {}
+        self.references: dict[int, tuple[float, float, float]] = {}     # lockstep, by stamp
+        self.newest_points: list[tuple[int, tuple[float, float, float]]] = []   # wall clock
         self.last_cycle = -1
         self.last_command = None        # the command sent for last_cycle, and when
         self.last_command_time = -float("inf")
@@ -205,13 +208,15 @@ class ControllerNode(AxisNode, LifecycleNode):
         elif self.lockstep:
             self.states[stamp] = (x, v)
             self.try_cycle(stamp)
-        elif self.references:
+        elif self.newest_points:
             self.cycle(stamp, (x, v), self.reference_at(stamp))
             self.last_cycle = stamp
 
     def reference_at(self, stamp: int):
-        """Wall clock: the newest reference point, carried to the state's ``stamp``."""
-        (point_ns, reference), = self.references.items()
+        """Wall clock: the newest message's last point at or before the state's ``stamp`` (its
+        first, if all come after), carried to that stamp."""
+        i = max(bisect.bisect_right(self.newest_points, stamp, key=lambda point: point[0]) - 1, 0)
+        point_ns, reference = self.newest_points[i]
         dt = (stamp - point_ns) / 1e9
         if abs(dt) > MAX_REFERENCE_OFFSET * self.period:
             self.health.counts["unaligned_references"] += 1
@@ -234,7 +239,7 @@ class ControllerNode(AxisNode, LifecycleNode):
         if not points:
             return self.health.count("dropped_empty", "reference without points dropped")
         if not self.lockstep:
-            self.references = dict(points[-1:])
+            self.newest_points = points
             return
         self.references.update(points)
         for stamp, _ in points:

@@ -5,8 +5,9 @@ Publishes ``reference`` as trajectory_msgs/JointTrajectory: each point's ``posit
 ``time_from_start``. In lockstep (sim time, which lockstep switches on) the node keeps the
 reference ``lookahead`` periods ahead of ``/clock``, one message per clock tick, so the
 controller never waits for it. A live change of the reference applies from the first period
-not yet published. Without lockstep a wall timer publishes one point per period, stamped with
-the ROS time it is for, and the trajectory's time is counted from the first state of the plant
+not yet published. Without lockstep a wall timer publishes, every ``wall_clock.batch`` periods,
+the points of the next two batches of periods, each stamped with the ROS time it is for (a live
+change applies after those), and the trajectory's time is counted from the first state of the plant
 that came ``start_delay`` after the reference had ``wait_for_subscribers`` subscribers (so a run
 starts on the reference, as in lockstep).
 """
@@ -73,10 +74,17 @@ class TrajectoryNode(AxisNode):
         self.destroy_subscription(self.first_state)
         self.start_ns = stamp_ns(msg.header.stamp)
         self.on_wall_tick()
-        self.create_timer(self.period_ns / 1e9, self.on_wall_tick)
+        self.create_timer(self.params.values["wall_clock.batch"] * self.period_ns / 1e9,
+                          self.on_wall_tick)
 
     def on_wall_tick(self) -> None:
-        self.publish([self.get_clock().now().nanoseconds - self.start_ns], origin_ns=self.start_ns)
+        """The points from the present period on, two batches of them: the next message comes a
+        batch later, late at times, and the controller must still hold the point of each state."""
+        now = self.get_clock().now().nanoseconds - self.start_ns
+        first = now - now % self.period_ns
+        self.publish([first + j * self.period_ns
+                      for j in range(2 * self.params.values["wall_clock.batch"])],
+                     origin_ns=self.start_ns)
 
     def publish(self, times: list[int], origin_ns: int = 0) -> None:
         """Points at trajectory times ``times`` (ns), stamped ``origin_ns`` + time: in lockstep
