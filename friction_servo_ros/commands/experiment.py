@@ -38,6 +38,16 @@ MATCH_BEFORE_PLANT = ("/controller_state", "/command", "/reference")
 RUN_COMPLETE = re.compile(r"run of \S+ s complete: (\d+) cycles")
 
 
+def same_package_environment(environ=os.environ) -> dict:
+    """The environment in which ``python -m friction_servo_ros...`` imports this very copy of
+    the package: its directory first on PYTHONPATH, and the working directory not on sys.path
+    (PYTHONSAFEPATH, Python 3.11+). Otherwise a run started from a source checkout would mix
+    the installed experiment with the checkout's nodes."""
+    root = str(Path(__file__).resolve().parents[2])
+    entries = [root] + [p for p in environ.get("PYTHONPATH", "").split(os.pathsep) if p and p != root]
+    return {**environ, "PYTHONPATH": os.pathsep.join(entries), "PYTHONSAFEPATH": "1"}
+
+
 class Process:
     def __init__(self, module: str, args: list[str], log: Path, options=()):
         """``options`` come before ``--ros-args``."""
@@ -45,7 +55,8 @@ class Process:
         self._file = open(log, "w")
         self.process = subprocess.Popen([sys.executable, "-m", f"friction_servo_ros.nodes.{module}",
                                          *options, "--ros-args", *args], stdout=self._file,
-                                        stderr=subprocess.STDOUT, start_new_session=True)
+                                        stderr=subprocess.STDOUT, start_new_session=True,
+                                        env=same_package_environment())
 
     def stop(self) -> int:
         if self.process.poll() is None:
