@@ -1,6 +1,7 @@
 """Live behaviour of the nodes: parameter services, a controller killed and restarted, bad input,
 the wall-clock mode, and clear errors for bad parameter files."""
 import math
+import os
 import signal
 import subprocess
 import time
@@ -254,6 +255,17 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
     # reference was carried to each state. Without control the error is the reference, 0.35 m.
     assert np.all(np.isfinite(x)) and np.sqrt(np.mean((xd - x) ** 2)) < 0.05
     assert np.corrcoef(x, xd)[0, 1] > 0.95          # the axis follows the sinusoid
+
+
+def test_a_sigint_while_the_node_is_being_built_ends_it_cleanly_once_built(observer, tmp_path):
+    """The plant is on the graph (its publishers made) before it has loaded its kernels and
+    spins: SIGINT then is not lost in the start-up, nor a traceback; the run ends at once."""
+    plant = NodeProcess("plant_node", "-p", "lockstep:=false", "-p", "wait_for_subscribers:=0",
+                        log_dir=tmp_path)
+    observer.wait_matched("joint_states")
+    os.killpg(plant.process.pid, signal.SIGINT)
+    assert plant.wait(timeout=20) == 0, plant.output()
+    assert "Traceback" not in plant.output()
 
 
 @pytest.mark.parametrize("args,message", [

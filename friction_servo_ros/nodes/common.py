@@ -359,6 +359,11 @@ def run(*node_classes, args=None) -> int:
     taking messages until none came for ``DRAIN`` seconds, so that what is queued for it is
     not lost; it then has ``stop_timers()`` and a ``received`` count of messages.
     """
+    # From the start: a signal that comes while the nodes are being built (compiling kernels
+    # can take seconds) ends the run as soon as they are, instead of being lost in there.
+    stop = []
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, lambda *_: stop.append(True))
     try:
         rclpy.init(args=args if args is not None else sys.argv,
                    signal_handler_options=SignalHandlerOptions.NO)
@@ -384,9 +389,6 @@ def run(*node_classes, args=None) -> int:
     executor = make_executor(kinds.pop(), nodes[0])
     for node in nodes:
         executor.add_node(node)
-    stop = []
-    for number in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(number, lambda *_: stop.append(True))
     try:
         while not stop and all(node.exit_status is None for node in nodes):
             executor.spin_once(timeout_sec=0.1)
