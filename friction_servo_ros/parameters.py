@@ -140,6 +140,13 @@ WALL_CLOCK_GC = _p("wall_clock.gc", STRING, "between_ticks", "Without lockstep, 
                    "tick or control cycle) or automatic (wherever an allocation triggers it, "
                    "possibly inside one).", choices=("between_ticks", "automatic"),
                    read_only=True)
+WALL_CLOCK_PRIORITY = _p("wall_clock.priority", INTEGER, 50, "Without lockstep, the SCHED_FIFO "
+                         "real-time priority of the threads on the loop's path (the plant's tick "
+                         "thread, the active controller's executor thread, the trajectory's "
+                         "timer), 50 as ros2_control's "
+                         "thread_priority; 0: the normal scheduler. Refused by the system (no "
+                         "rtprio limit): a warning, and the normal scheduler.", low=0, high=99,
+                         read_only=True)
 COMMAND_TOPIC = _topic("command", "command", "the force command (sensor_msgs/JointState effort)")
 REFERENCE_TOPIC = _topic("reference", "reference",
                          "the reference (trajectory_msgs/JointTrajectory: xd, xd', xd'' per point)")
@@ -197,7 +204,7 @@ PLANT = COMMON + [
        "(its own thread, sleeping to absolute deadlines t0 + k T) or executor (an rclpy timer, "
        "run between the node's other callbacks).", choices=("thread", "executor"),
        read_only=True),
-    WALL_CLOCK_GC,
+    WALL_CLOCK_GC, WALL_CLOCK_PRIORITY,
 ] + _axis_model("Moving mass m of (1), kg.", "Plant friction model (section 2.2).") + [
     _p("drift.fc", DOUBLE, _PLANT.fc_drift, "Rate at which the Coulomb level fC drifts over "
        "the run, as temperature moves it: fC(t) = friction.fc + rate t, N/s."),
@@ -225,7 +232,7 @@ PLANT = COMMON + [
 ]
 
 TRAJECTORY = COMMON + [
-    REFERENCE_TOPIC, STATE_TOPIC,
+    REFERENCE_TOPIC, STATE_TOPIC, WALL_CLOCK_PRIORITY,
     _p("lookahead", INTEGER, 1000, "Periods the lockstep reference is published ahead of sim "
        "time, in batches, so the controller never waits for it (it also covers the time this "
        "node needs to discover the plant's /clock); a live change of the reference takes effect "
@@ -263,6 +270,7 @@ REGRESSORS = tuple(NAMED_SETS) + ("nn", "custom")
 
 CONTROLLER = COMMON + [
     STATE_TOPIC, REFERENCE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS, WALL_CLOCK_GC,
+    WALL_CLOCK_PRIORITY,
     _topic("controller_state", "controller_state",
            "every term of the law (sensor_msgs/JointState: name[i] labels position[i])"),
     _p("autostart", BOOL, True, "Configure and activate at start-up, so the controller commands "

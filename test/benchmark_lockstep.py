@@ -10,8 +10,10 @@
 2. The same run with the three nodes composed in one process (servo_loop), alone and recording
    in the process (--record), against the three-process loop with the default executor.
 3. Wall-clock mode at 1 kHz (PID-type law), over --wall-seconds: the plant's tick period p50 /
-   p99 and the ticks later than 1.5 periods, for each lever (wall_clock.timer thread or
-   executor, wall_clock.gc between_ticks or automatic), in three processes and in servo_loop.
+   p99 and the ticks later than 1.5 periods, and the loop's delay (state stamp to command
+   arrival) p50 / p99, for each lever (wall_clock.timer thread or executor, wall_clock.gc
+   between_ticks or automatic, wall_clock.priority 50 or 0), in three processes and in
+   servo_loop.
 4. The paper's case 3 (adaptive) on the wall clock at 1 kHz, recorded, with each lever alone
    and those that hold together, each for --adaptive-seconds, as three processes and the main
    ones composed: bounded or not, its RMS e over the last second beside the lockstep (offline)
@@ -150,12 +152,14 @@ def report(label: str, done, controller) -> int:
     return int(rate)
 
 
-LEVERS = [("thread", "between_ticks"), ("thread", "automatic"), ("executor", "between_ticks"),
-          ("executor", "automatic")]
+# (wall_clock.timer, wall_clock.gc, wall_clock.priority): the defaults first, then each lever
+# off in turn, and last the executor's timer with neither lever (the plant before them).
+LEVERS = [("thread", "between_ticks", 50), ("thread", "between_ticks", 0), ("thread", "automatic", 50),
+          ("executor", "between_ticks", 50), ("executor", "automatic", 0)]
 
 
-def wall_clock(seconds: float, log_dir: Path, timer: str, gc: str, composed: bool = False):
-    wall = ("-p", "lockstep:=false")
+def wall_clock(seconds: float, log_dir: Path, timer: str, gc: str, priority: int, composed: bool = False):
+    wall = ("-p", "lockstep:=false", "-p", f"wall_clock.priority:={priority}")
     levers = ("-p", f"wall_clock.timer:={timer}", "-p", f"wall_clock.gc:={gc}")
     if composed:
         loop = NodeProcess("servo_loop", "--params-file", str(CONFIG / "pid.yaml"), *wall, *levers,
@@ -177,7 +181,14 @@ def timing(label: str, figures_: dict, floor: dict) -> None:
     print(f"  {label}: period p50 {float(figures_['period_p50_us']):.0f} us, p99 "
           f"{float(figures_['period_p99_us']):.0f} us ({float(figures_['period_p99_us']) / floor['period_p99_us']:.2f}x "
           f"the bare loop's; target <= 1.2x); late ticks {late:.2%} ({late / floor_late:.2f}x; "
-          f"target <= 1.5x)")
+          f"target <= 1.5x); {delay(figures_)}")
+
+
+def delay(plant: dict) -> str:
+    """The loop's delay as the plant saw it: state stamp to the arrival of its command."""
+    return (f"loop delay p50 {float(plant['command_delay_p50_us']):.0f} us, p99 "
+            f"{float(plant['command_delay_p99_us']):.0f} us" if "command_delay_p50_us" in plant else
+            "no loop delay measured")
 
 
 def adaptive_wall_clock(seconds: float, log_dir: Path, params_file: str, composed: bool = False,
@@ -192,6 +203,9 @@ def adaptive_wall_clock(seconds: float, log_dir: Path, params_file: str, compose
     values = P.load_params_file(CONFIG / params_file)
     values["/**"] = {"lockstep": False}
     values["controller"].update(controller)
+    if "wall_clock.priority" in controller:      # the plant's and the trajectory's likewise
+        for node in ("plant", "trajectory"):
+            values[node]["wall_clock.priority"] = controller["wall_clock.priority"]
     values["trajectory"].update(trajectory or {})
     name = f"wall-{len(list(log_dir.glob('wall-*.yaml')))}"
     params = P.write_params_file(log_dir / f"{name}.yaml", values, "case 3 on the wall clock")
@@ -203,13 +217,14 @@ def adaptive_wall_clock(seconds: float, log_dir: Path, params_file: str, compose
         return f"experiment failed ({done.returncode}): {done.stderr[-500:]}"
     run = load_run(log_dir / name / "bag")
     record = records([run])[0]
-    log = log_dir / name / "logs" / ("servo_loop.log" if composed else "controller.log")
-    halted = figures(log.read_text(), "controller")
+    logs = log_dir / name / "logs"
+    halted = figures((logs / ("servo_loop.log" if composed else "controller.log")).read_text(), "controller")
+    plant = figures((logs / ("servo_loop.log" if composed else "plant.log")).read_text(), "plant")
     stalls = int(np.sum(np.diff(run.t) > STALL))
     return (f"RMS e last 1 s {record['rms_e_last1s']:.3e}, max|e| {record['max_abs_e']:.3e}, "
             f"max|u| {record['max_abs_u']:.3g}; cycles {halted['cycles']}, halted by the "
             f"divergence guard {halted.get('halted_cycles', 0)}; controller stalls over "
-            f"{STALL * 1e3:g} ms {stalls}")
+            f"{STALL * 1e3:g} ms {stalls}; {delay(plant)}")
 
 
 STALL = 0.02                # s between two cycles of the controller that count as a stall
@@ -220,8 +235,10 @@ NARROW = {"mass_min": 0.1, "mass_max": 2.0, "adaptation": "normalized"}
 # composed, the main ones again. (label, composed, controller's values, trajectory's values)
 ADAPTIVE_LEVERS = [
     ("the paper's case 3", False, {}, {}),
+    ("the paper's case 3, normal scheduler (wall_clock.priority 0)", False, {"wall_clock.priority": 0}, {}),
     ("sigma-modification, sigma = 1", False, {"sigma": 1.0}, {}),
     ("projection of m^ onto [0.1, 5] kg", False, PROJECTION, {}),
+    ("the same, normal scheduler", False, {**PROJECTION, "wall_clock.priority": 0}, {}),
     ("normalised step", False, {"adaptation": "normalized"}, {}),
     ("projection and normalised step", False, {**PROJECTION, "adaptation": "normalized"}, {}),
     ("projection onto [0.1, 2] kg and normalised step", False, NARROW, {}),
@@ -281,11 +298,11 @@ def throughput_and_timing(args, log_dir: Path) -> None:
     print(f"wall clock 1 kHz, {args.wall_seconds:g} s each; bare Python loop on absolute deadlines: "
           f"period p50 {floor['period_p50_us']:.0f} us, p99 {floor['period_p99_us']:.0f} us, late "
           f"ticks {floor['late_ticks'] / floor['cycles']:.2%}")
-    for timer, gc in LEVERS:
-        timing(f"three processes, timer {timer}, gc {gc}",
-               wall_clock(args.wall_seconds, log_dir, timer, gc), floor)
-    timing("servo_loop, timer thread, gc between_ticks",
-           wall_clock(args.wall_seconds, log_dir, "thread", "between_ticks", composed=True), floor)
+    for timer, gc, priority in LEVERS:
+        timing(f"three processes, timer {timer}, gc {gc}, priority {priority}",
+               wall_clock(args.wall_seconds, log_dir, timer, gc, priority), floor)
+    timing("servo_loop, timer thread, gc between_ticks, priority 50",
+           wall_clock(args.wall_seconds, log_dir, "thread", "between_ticks", 50, composed=True), floor)
     again = bare_loop(args.wall_seconds)
     print(f"  bare loop again: p99 {again['period_p99_us']:.0f} us, late ticks "
           f"{again['late_ticks'] / again['cycles']:.2%}")

@@ -32,7 +32,8 @@ ROOT = Path(__file__).resolve().parents[1]
 ROS_FREE_TESTS = ["test_adaptive_law.py", "test_closed_loop.py", "test_friction_models.py",
                   "test_plant_physics.py", "test_plant_inputs.py", "test_regressors.py",
                   "test_trajectories.py", "test_parameters.py", "test_oracle_agreement.py",
-                  "test_model_compensation.py", "test_identification.py", "test_robustness.py"]
+                  "test_model_compensation.py", "test_identification.py", "test_robustness.py",
+                  "test_ticker.py", "test_experiment_environment.py"]
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,10 @@ MUTANTS = [
     Mutant("robustness-batch-off-by-one", "robustness.py",
            (("column[batch.start:batch.stop]", "column[batch.start + 1:batch.stop + 1]"),),
            "a batch's rows carry the next plant's values"),
+    Mutant("tick-thread-not-raised", "nodes/ticker.py",
+           (("os.sched_setscheduler(thread_id, os.SCHED_FIFO, os.sched_param(priority))",
+             "os.sched_setscheduler(thread_id, os.SCHED_OTHER, os.sched_param(0))"),),
+           "the tick thread left under the normal scheduler whatever wall_clock.priority asks"),
 ]
 
 

@@ -16,6 +16,7 @@ from std_srvs.srv import Trigger
 from friction_servo_ros import parameters as P
 from ros_harness import CONFIG, ENV, Loop, NodeProcess, Observer, executable, figures
 from test_nodes_lockstep import controller_series
+from test_ticker import fifo_allowed
 
 
 @pytest.fixture
@@ -31,6 +32,18 @@ def observer():
 def sim_time(observer) -> float:
     states = observer.received("controller_state")
     return states[-1].header.stamp.sec + states[-1].header.stamp.nanosec * 1e-9 if states else -1.0
+
+
+def fifo_threads(pid: int) -> list[tuple[int, int]]:
+    """(thread id, priority) of each thread of process ``pid`` under SCHED_FIFO."""
+    found = []
+    for thread in map(int, os.listdir(f"/proc/{pid}/task")):
+        try:
+            if os.sched_getscheduler(thread) == os.SCHED_FIFO:
+                found.append((thread, os.sched_getparam(thread).sched_priority))
+        except ProcessLookupError:      # a thread that ended meanwhile
+            pass
+    return found
 
 
 def start(observer, tmp_path, params_file, duration, **kwargs) -> Loop:
@@ -230,9 +243,26 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
     try:
         observer.wait_for(lambda: observer.count("controller_state") > 3000, 60,
                           "3 s of wall-clock control")
+        nodes = {"plant": loop.plant, "controller": loop.controller, "trajectory": loop.trajectory}
+        raised = {name: fifo_threads(node.process.pid) for name, node in nodes.items()}
     finally:
         codes = loop.stop()
     assert codes == [0, 0, 0]
+    # The threads on the loop's path at wall_clock.priority (50) where the machine allows it:
+    # the plant's tick thread; the executor threads, the main ones, of the controller and the
+    # trajectory, and the thread from which the trajectory's EventsExecutor fires its timer
+    # (started with the timer); nothing else (no thread a library started from one of them).
+    if fifo_allowed():
+        assert len(raised["plant"]) == 1, raised
+        (plant_thread, plant_priority), = raised["plant"]
+        assert plant_thread != loop.plant.process.pid and plant_priority == 50
+        assert raised["controller"] == [(loop.controller.process.pid, 50)], raised
+        assert raised["trajectory"][0] == (loop.trajectory.process.pid, 50), raised
+        assert len(raised["trajectory"]) == 2 and raised["trajectory"][1][1] == 50, raised
+        assert not any("refused" in node.output() for node in nodes.values())
+    else:
+        assert raised == {name: [] for name in nodes}
+        assert all("wall_clock.priority:=0" in node.output() for node in nodes.values())
     states = observer.received("controller_state")
     t_ns = np.array([m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for m in states])
     x, xd, vd = (np.array([m.position[list(m.name).index(k)] for m in states])

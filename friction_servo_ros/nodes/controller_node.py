@@ -50,6 +50,7 @@ from __future__ import annotations
 import bisect
 import gc
 import sys
+import threading
 import time
 
 import numpy as np
@@ -63,7 +64,7 @@ from ..core.controller import E, OUTPUTS, U, AdaptiveController, carry_over
 from ..core.trajectory import carried
 from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, axis_state,
                      CommandPublisher, finite, run, stamp_ns, time_msg)
-from .ticker import collect_due, keep_collector_out
+from .ticker import collect_due, keep_collector_out, raise_this_thread, real_time
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
 PENDING_STATES = 1000       # states waiting for their reference; older ones are discarded
@@ -78,6 +79,7 @@ class ControllerNode(AxisNode, LifecycleNode):
         self.active = False
         self.configured = ([], [])        # publishers, subscriptions: configure's, for cleanup
         self.collector = None             # the collector's thresholds while cycles run it
+        self.real_time_thread = None      # the thread raised to wall_clock.priority, once cycling
         self.configure_error = ""
         self.health = Health(self, DROPS)
         self.health.values["lifecycle"] = "unconfigured"
@@ -143,7 +145,7 @@ class ControllerNode(AxisNode, LifecycleNode):
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
         self.active = False
-        self.collect_automatically()
+        self.end_wall_clock_cycles()
         self.states.clear()
         self.health.values["lifecycle"] = "inactive"
         self.get_logger().info("inactive: not commanding; theta^ and the integral kept")
@@ -164,7 +166,7 @@ class ControllerNode(AxisNode, LifecycleNode):
     def release(self, lifecycle: str) -> None:
         """No law, no subscriptions, no publishers: unconfigured, or finalized."""
         self.active = False
-        self.collect_automatically()
+        self.end_wall_clock_cycles()
         self.health.values["lifecycle"] = lifecycle
         publishers, subscriptions = self.configured
         for publisher in publishers:
@@ -173,12 +175,22 @@ class ControllerNode(AxisNode, LifecycleNode):
             self.destroy_subscription(subscription)
         self.configured, self.law = ([], []), None
 
-    def collect_automatically(self) -> None:
+    def raise_cycle_thread(self) -> None:
+        """On the wall clock, the thread that runs the cycles (the executor's, found at the
+        first one) at wall_clock.priority while active."""
+        self.real_time_thread = threading.get_native_id()
+        raise_this_thread(self.params.values["wall_clock.priority"], self.get_logger().warning)
+
+    def end_wall_clock_cycles(self) -> None:
         """Inactive, nothing runs the collector after a cycle: it goes back to the automatic
-        policy."""
+        policy; and the cycles' thread to the normal scheduler."""
         if self.collector is not None:
             gc.enable()
             self.collector = None
+        if self.real_time_thread is not None:
+            if self.params.values["wall_clock.priority"]:
+                real_time(0, self.real_time_thread)
+            self.real_time_thread = None
 
     # --- inputs ------------------------------------------------------------------------------
     def on_state(self, msg: JointState) -> None:
@@ -209,6 +221,8 @@ class ControllerNode(AxisNode, LifecycleNode):
             self.states[stamp] = (x, v)
             self.try_cycle(stamp)
         elif self.newest_points:
+            if self.real_time_thread is None:
+                self.raise_cycle_thread()
             self.cycle(stamp, (x, v), self.reference_at(stamp))
             self.last_cycle = stamp
 

@@ -14,8 +14,10 @@ cannot command (adapting on those winds its estimates up). Any valid command, al
 ends the coasting: the plant offers its current state and lockstep resumes with the command for
 it. Without lockstep a wall-clock tick advances the plant at ``rate``, each command applied from
 the moment it arrived (held until the next one, and fading once none came for
-``command_timeout``): by default the tick runs in its own thread on absolute deadlines, with
-the garbage collector run between ticks (``wall_clock.*``, nodes/ticker.py).
+``command_timeout``): by default the tick runs in its own thread on absolute deadlines, at a
+real-time priority, with the garbage collector run between ticks (``wall_clock.*``,
+nodes/ticker.py). A stamped command's delay, from the stamp of the state it answers to its
+arrival, is the delay the loop really has; /diagnostics reports it (``command_delay``).
 """
 from __future__ import annotations
 
@@ -32,7 +34,7 @@ from .. import parameters as P
 from ..core.plant import ServoPlant
 from .common import (LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, acknowledged, finite, run, stamp_ns,
                      time_msg)
-from .ticker import DeadlineTicker, collect_due, keep_collector_out
+from .ticker import DeadlineTicker, collect_due, keep_collector_out, raise_this_thread
 
 FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
 MAX_WALL_STEP = 10      # periods: the longest step a late wall-clock tick takes
@@ -71,16 +73,8 @@ class PlantNode(AxisNode):
             self.waiting_since = -math.inf     # offer t_0 at the first look
             self.next_clock_ns = 0
             self.create_timer(min(0.01, v["command_timeout"] / 4), self.watch_command)
-        elif v["wall_clock.timer"] == "thread":
-            self.ticker = DeadlineTicker(self.period, self.wall_tick, v["wall_clock.gc"] == "between_ticks")
         else:
-            thresholds = keep_collector_out() if v["wall_clock.gc"] == "between_ticks" else None
-
-            def tick():
-                self.wall_tick()
-                if thresholds:
-                    collect_due(thresholds)
-            self.create_timer(self.period, tick)
+            self.start_wall_clock()
         self.get_logger().info(f"plant: {v['friction.model']} friction, {v['rate']:g} Hz, "
                                f"{'lockstep on /clock' if self.lockstep else 'wall clock'}")
 
@@ -124,6 +118,9 @@ class PlantNode(AxisNode):
             # Applied from its arrival on, as a drive applies it, not from the next tick: the
             # loop then has the delay it really has (the round trip), not a tick's worth.
             now = time.monotonic()
+            if not self.multi_array:    # stamped with the state it answers
+                self.health.time("command_delay", (self.get_clock().now().nanoseconds
+                                                   - stamp_ns(msg.header.stamp)) / 1e9)
             self.arrivals.append((now, u))
             self.last_command, self.started = now, True
             return
@@ -236,6 +233,28 @@ class PlantNode(AxisNode):
         publishers = [self.state_pub, self.friction_pub, self.health.publisher]
         acknowledged(publishers + ([self.clock_pub] if self.lockstep else []), FINAL_ACK_TIMEOUT)
         self.exit_status = 0
+
+    def start_wall_clock(self) -> None:
+        """The tick, in its own thread or on an executor timer, at wall_clock.priority."""
+        v = self.params.values
+        # The kernels load (or compile) on their first call: on a scratch plant here, not in
+        # the first tick (late by that much) nor in a real-time tick thread, whose priority
+        # the threads a library starts on its first use (scipy's BLAS) would inherit.
+        ServoPlant(self.params.built).step(0.0, self.period, 0.0)
+        between_ticks = v["wall_clock.gc"] == "between_ticks"
+        if v["wall_clock.timer"] == "thread":
+            self.ticker = DeadlineTicker(self.period, self.wall_tick, between_ticks,
+                                         v["wall_clock.priority"], self.get_logger().warning)
+            return
+        thresholds = keep_collector_out() if between_ticks else None
+        # The timer runs in the executor's thread: run()'s, which creates the node.
+        raise_this_thread(v["wall_clock.priority"], self.get_logger().warning)
+
+        def tick():
+            self.wall_tick()
+            if thresholds:
+                collect_due(thresholds)
+        self.create_timer(self.period, tick)
 
     def wall_tick(self) -> None:
         """Advance by the wall time since the last tick, so plant time keeps up with wall time

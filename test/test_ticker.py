@@ -1,0 +1,55 @@
+"""The wall-clock tick's thread: its real-time priority, and what it says where that is refused."""
+import os
+import threading
+
+import pytest
+
+from friction_servo_ros.nodes import ticker
+from friction_servo_ros.nodes.ticker import DeadlineTicker, real_time
+
+
+def fifo_allowed() -> bool:
+    """Whether this machine lets a thread of this process run under SCHED_FIFO."""
+    result = []
+
+    def probe():
+        result.append(real_time(1) is None)
+        real_time(0)
+    thread = threading.Thread(target=probe)
+    thread.start()
+    thread.join()
+    return result[0]
+
+
+def policy_of_ticks(priority: int) -> tuple[list, list]:
+    """(scheduling policy, priority) seen from inside the first ticks, and the warnings."""
+    seen, warnings, done = [], [], threading.Event()
+
+    def tick():
+        seen.append((os.sched_getscheduler(0), os.sched_getparam(0).sched_priority))
+        if len(seen) == 3:
+            done.set()
+    clock = DeadlineTicker(0.002, tick, gc_between_ticks=False, priority=priority, warn=warnings.append)
+    assert done.wait(10), "no ticks"
+    clock.stop()
+    return seen, warnings
+
+
+@pytest.mark.skipif(not fifo_allowed(), reason="this machine refuses SCHED_FIFO to this process")
+def test_the_ticks_run_at_the_priority_asked_and_the_caller_keeps_its_own():
+    seen, warnings = policy_of_ticks(7)
+    assert set(seen) == {(os.SCHED_FIFO, 7)} and warnings == []
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER     # only the tick's thread was raised
+    seen, warnings = policy_of_ticks(0)
+    assert set(seen) == {(os.SCHED_OTHER, 0)} and warnings == []
+
+
+def test_a_refused_priority_leaves_the_normal_scheduler_and_says_how_to_allow_it(monkeypatch):
+    def refuse(*_):
+        raise PermissionError(1, "Operation not permitted")
+    monkeypatch.setattr(ticker.os, "sched_setscheduler", refuse)
+    seen, warnings = policy_of_ticks(50)
+    assert set(seen) == {(os.SCHED_OTHER, 0)}
+    assert len(warnings) == 1
+    assert "priority 50 (SCHED_FIFO) refused: [Errno 1] Operation not permitted" in warnings[0]
+    assert "rtprio" in warnings[0] and "wall_clock.priority:=0" in warnings[0]
