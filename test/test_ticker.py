@@ -1,6 +1,8 @@
 """The wall-clock tick's thread: its real-time priority, and what it says where that is refused."""
 import os
+import sys
 import threading
+import time
 
 import pytest
 
@@ -33,6 +35,16 @@ def policy_of_ticks(priority: int) -> tuple[list, list]:
     assert done.wait(10), "no ticks"
     clock.stop()
     return seen, warnings
+
+
+def test_while_it_ticks_no_thread_holds_the_gil_longer_than_the_switch_interval():
+    before, during = sys.getswitchinterval(), []
+    clock = DeadlineTicker(0.002, lambda: during.append(sys.getswitchinterval()), gc_between_ticks=False)
+    while not during:
+        time.sleep(0.01)
+    clock.stop()
+    assert during[0] == pytest.approx(ticker.SWITCH_INTERVAL) and during[0] < before
+    assert sys.getswitchinterval() == before      # the process's own again once it stops
 
 
 @pytest.mark.skipif(not fifo_allowed(), reason="this machine refuses SCHED_FIFO to this process")

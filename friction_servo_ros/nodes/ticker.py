@@ -13,15 +13,23 @@ loaded machine that is the most of its lateness; SCHED_FIFO puts it first, as ro
 controller_manager puts its update thread (``thread_priority``, 50 by default). Where the
 system refuses (no CAP_SYS_NICE, no rtprio limit), the tick runs under the normal scheduler
 and the node says so once.
+
+A thread that wakes for its tick while another holds the GIL waits until the holder lets go,
+or for the interpreter's switch interval (5 ms) before it may ask for it. In one process with
+the other nodes (``servo_loop``) the executor thread holds it much of the time, and while
+ticks run the interval is SWITCH_INTERVAL: that took late ticks composed from 3.7 % and 1.7 %
+to 1.9 % and 1.0 % in two pairs of runs here (three processes showed no difference).
 """
 from __future__ import annotations
 
 import gc
 import os
+import sys
 import threading
 import time
 
 MAX_BEHIND = 10     # periods a tick may fall behind before the deadlines restart from now
+SWITCH_INTERVAL = 2e-4  # s another thread may hold the GIL while a tick waits for it
 
 
 class DeadlineTicker:
@@ -38,6 +46,8 @@ class DeadlineTicker:
 
     def _run(self) -> None:
         raise_this_thread(self._priority, self._warn)
+        switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(min(switch_interval, SWITCH_INTERVAL))
         thresholds = keep_collector_out() if self._gc else None
         deadline = time.monotonic()
         while self._running:
@@ -54,6 +64,7 @@ class DeadlineTicker:
                 deadline = time.monotonic()     # after a stall, no burst of ticks to catch up
         if thresholds:
             gc.enable()
+        sys.setswitchinterval(switch_interval)
 
     def stop(self) -> None:
         """Stop ticking and wait for a tick in progress to end."""
