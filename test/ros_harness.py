@@ -197,6 +197,14 @@ class Observer:
         self.node.destroy_client(client)
         return future.result()
 
+    def change_state(self, transition: int, node: str = "/controller") -> bool:
+        """One lifecycle transition (a lifecycle_msgs Transition id) through the service that
+        ``ros2 lifecycle set`` calls; whether it succeeded."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+        request = ChangeState.Request(transition=Transition(id=transition))
+        return self.call(ChangeState, f"{node}/change_state", request).success
+
     def set_parameters(self, node: str, **values):
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter

@@ -7,7 +7,7 @@ import time
 
 import pytest
 from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState, GetAvailableTransitions, GetState
+from lifecycle_msgs.srv import GetAvailableTransitions, GetState
 from sensor_msgs.msg import JointState
 
 from ros_harness import CONFIG, NodeProcess, figures
@@ -15,11 +15,6 @@ from test_nodes_live import observer  # noqa: F401  (the fixture: controller_sta
 
 PERIOD, GAMMA = 1e-3, 10.0       # case3.yaml at the default rate
 TIMEOUT = 2.0                    # s the plant waits for a command before it coasts
-
-
-def change(observer, transition: int) -> bool:
-    request = ChangeState.Request(transition=Transition(id=transition))
-    return observer.call(ChangeState, "/controller/change_state", request).success
 
 
 def state(observer, timeout: float = 10.0) -> str:
@@ -56,21 +51,21 @@ def test_every_transition_through_the_services_in_a_lockstep_run(observer, tmp_p
         # unconfigured; a gamma that fits no estimate of case 3 fails configure, with the reason
         assert state(observer, timeout=30) == "unconfigured"
         assert transitions(observer) == {"configure", "shutdown"}
-        assert not change(observer, Transition.TRANSITION_CONFIGURE)
+        assert not observer.change_state(Transition.TRANSITION_CONFIGURE)
         assert state(observer) == "unconfigured"
         assert observer.set_parameters("controller", gamma=[GAMMA])[0].successful
-        assert change(observer, Transition.TRANSITION_CONFIGURE)
+        assert observer.change_state(Transition.TRANSITION_CONFIGURE)
         assert state(observer) == "inactive" and transitions(observer) == {"activate", "cleanup", "shutdown"}
         others = [NodeProcess("trajectory_node", "--params-file", case3, log_dir=tmp_path),
                   NodeProcess("plant_node", "--params-file", case3, "-p", f"command_timeout:={TIMEOUT}",
                               log_dir=tmp_path)]
         time.sleep(1.0)
         assert observer.count("command") == 0           # configured, not active: no command
-        assert change(observer, Transition.TRANSITION_ACTIVATE) and state(observer) == "active"
+        assert observer.change_state(Transition.TRANSITION_ACTIVATE) and state(observer) == "active"
         before = cycles_after(observer, 0, 1500, "1.5 s of lockstep")
 
         # deactivate mid-run: not one command more, and the plant waits, sim time frozen
-        assert change(observer, Transition.TRANSITION_DEACTIVATE)
+        assert observer.change_state(Transition.TRANSITION_DEACTIVATE)
         commands, last = observer.count("command"), observer.received("controller_state")[-1]
         time.sleep(TIMEOUT / 2)
         assert observer.count("command") == commands
@@ -80,7 +75,7 @@ def test_every_transition_through_the_services_in_a_lockstep_run(observer, tmp_p
         # activate again: the state the plant waits on is answered, and theta^ goes on from
         # where it stopped, by one gradient step (sigma = 0)
         count = observer.count("controller_state")
-        assert change(observer, Transition.TRANSITION_ACTIVATE)
+        assert observer.change_state(Transition.TRANSITION_ACTIVATE)
         resumed = cycles_after(observer, count, 1, "a cycle after activating")[0]
         first, kept = law(resumed), law(last)
         assert stamp(resumed) == stamp(last) + 1_000_000
@@ -91,17 +86,17 @@ def test_every_transition_through_the_services_in_a_lockstep_run(observer, tmp_p
 
         # cleanup and configure: theta^ starts again from theta0 = 0 (the plant offers its
         # state again once its command_timeout is up)
-        assert change(observer, Transition.TRANSITION_DEACTIVATE)
-        assert change(observer, Transition.TRANSITION_CLEANUP) and state(observer) == "unconfigured"
-        assert change(observer, Transition.TRANSITION_CONFIGURE)
+        assert observer.change_state(Transition.TRANSITION_DEACTIVATE)
+        assert observer.change_state(Transition.TRANSITION_CLEANUP) and state(observer) == "unconfigured"
+        assert observer.change_state(Transition.TRANSITION_CONFIGURE)
         count = observer.count("controller_state")
-        assert change(observer, Transition.TRANSITION_ACTIVATE)
+        assert observer.change_state(Transition.TRANSITION_ACTIVATE)
         fresh = law(cycles_after(observer, count, 1, "a cycle after configuring again")[0])
         assert fresh["theta.m"] == pytest.approx(PERIOD * GAMMA * fresh["xr_ddot"] * fresh["r"],
                                                  rel=1e-12, abs=1e-15)
 
         # shutdown from active: finalized, silent, and the process ends cleanly on SIGINT
-        assert change(observer, Transition.TRANSITION_ACTIVE_SHUTDOWN)
+        assert observer.change_state(Transition.TRANSITION_ACTIVE_SHUTDOWN)
         assert state(observer) == "finalized"
         commands = observer.count("command")
         time.sleep(1.0)

@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from lifecycle_msgs.msg import Transition
 from rcl_interfaces.msg import ParameterType
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -245,6 +246,15 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
                           "3 s of wall-clock control")
         nodes = {"plant": loop.plant, "controller": loop.controller, "trajectory": loop.trajectory}
         raised = {name: fifo_threads(node.process.pid) for name, node in nodes.items()}
+        # Deactivated, the controller's thread is back under the normal scheduler; active
+        # again, it is raised again at its first cycle.
+        assert observer.change_state(Transition.TRANSITION_DEACTIVATE)
+        assert fifo_threads(loop.controller.process.pid) == []
+        assert observer.change_state(Transition.TRANSITION_ACTIVATE)
+        count = observer.count("controller_state")
+        observer.wait_for(lambda: observer.count("controller_state") > count + 2000, 60,
+                          "2 s of wall-clock control after activating again")
+        assert fifo_threads(loop.controller.process.pid) == raised["controller"]
     finally:
         codes = loop.stop()
     assert codes == [0, 0, 0]
