@@ -182,9 +182,11 @@ PLANT = COMMON + [
        "a robot's joint_state_broadcaster publishes them: the simulated joint and others at rest "
        "(0). Empty: the simulated joint alone.", read_only=True),
     _topic("friction", "friction", "the true friction force (sensor_msgs/JointState effort)"),
-    _p("command_timeout", DOUBLE, 0.5, "Wall time the lockstep plant waits for a command before "
-       "it counts a miss and coasts in real time with the held command fading (offering its "
-       "state once per timeout) until a command arrives, s.", low=1e-3, high=60.0),
+    _p("command_timeout", DOUBLE, 0.5, "Wall time without a command after which the plant "
+       "counts a miss and the held command fades; in lockstep it then coasts in real time "
+       "(offering its state once per timeout) until a command arrives. On the wall clock also "
+       "the longest stall of the machine integrated, as the axis moves on meanwhile, s.",
+       low=1e-3, high=60.0),
     _p("command_decay", DOUBLE, 0.02, "Time constant with which a held command fades while "
        "commands are missing (sim time), s; 0 holds it unchanged.", **_NONNEG),
     _p("clock_period", DOUBLE, 0.01, "Sim time between /clock messages in lockstep, s; at most "

@@ -297,6 +297,43 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
     assert np.corrcoef(x, xd)[0, 1] > 0.95          # the axis follows the sinusoid
 
 
+def test_a_stall_of_the_machine_is_integrated_as_the_axis_moves_on_through_it(observer, tmp_path):
+    """The wall-clock plant stopped for 0.2 s (SIGSTOP, as a host stalls a guest) under a
+    constant force on a viscous axis: across the gap in its states the axis has moved on for
+    the whole gap, as a real one would, not for a few periods with plant time left behind."""
+    force, fv = 2.0, 1.0            # N, N s/m: v tends to 2 m/s with a 1 s time constant
+    plant = NodeProcess("plant_node", "-p", "lockstep:=false", "-p", "wait_for_subscribers:=0",
+                        "-p", "mass:=1.0", "-p", "friction.model:=viscous", "-p", f"friction.fv:={fv}",
+                        log_dir=tmp_path)
+    command = observer.node.create_publisher(JointState, "command", 10)
+    try:
+        observer.wait_matched("joint_states")
+        deadline = time.monotonic() + 2.0
+        stopped = False
+        while time.monotonic() < deadline:
+            msg = JointState(name=["axis"], effort=[force])
+            msg.header.stamp = observer.node.get_clock().now().to_msg()
+            command.publish(msg)
+            if not stopped and time.monotonic() > deadline - 1.0:
+                os.killpg(plant.process.pid, signal.SIGSTOP)
+                time.sleep(0.2)
+                os.killpg(plant.process.pid, signal.SIGCONT)
+                stopped = True
+            time.sleep(0.01)
+    finally:
+        assert plant.stop() == 0
+    states = observer.received("joint_states")
+    t = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in states])
+    x, v = (np.array([getattr(m, k)[0] for m in states]) for k in ("position", "velocity"))
+    gap = int(np.argmax(np.diff(t)))
+    dt = t[gap + 1] - t[gap]
+    assert dt > 0.15, dt
+    # Under the constant force, v relaxes towards force / fv: the distance over the gap
+    terminal = force / fv
+    moved = terminal * dt - (terminal - v[gap]) * (1 - np.exp(-fv * dt))
+    assert x[gap + 1] - x[gap] == pytest.approx(moved, rel=0.05), (x[gap + 1] - x[gap], moved, dt)
+
+
 def test_a_sigint_while_the_node_is_being_built_ends_it_cleanly_once_built(observer, tmp_path):
     """The plant is on the graph (its publishers made) before it has loaded its kernels and
     spins: SIGINT then is not lost in the start-up, nor a traceback; the run ends at once."""

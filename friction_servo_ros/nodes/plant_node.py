@@ -37,7 +37,6 @@ from .common import (LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, acknowledged, f
 from .ticker import DeadlineTicker, collect_due, keep_collector_out, raise_this_thread
 
 FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
-MAX_WALL_STEP = 10      # periods: the longest step a late wall-clock tick takes
 MAX_COAST_STEPS = 100   # periods a coasting plant catches up in one timer callback at most
 
 # Counters that mean the loop did not run as configured.
@@ -258,9 +257,11 @@ class PlantNode(AxisNode):
 
     def wall_tick(self) -> None:
         """Advance by the wall time since the last tick, so plant time keeps up with wall time
-        when the timer fires late (a late tick: over 1.5 periods). A stall of more than
-        MAX_WALL_STEP periods is not integrated in one step with a stale command: plant time
-        falls behind by the excess instead."""
+        when the timer fires late (a late tick: over 1.5 periods) or the machine stalls: a real
+        axis moves on under the command in force meanwhile. Of a stall longer than
+        command_timeout, when the held command would begin to fade, only that much is
+        integrated and plant time falls behind by the rest: a process stopped for seconds does
+        not come back to an axis flung by its last command."""
         if self.exit_status is not None:
             return              # the run is over; the ticker thread may tick once more
         if not self.k and self.state_pub.get_subscription_count() < self.params.values["wait_for_subscribers"]:
@@ -288,9 +289,9 @@ class PlantNode(AxisNode):
 
     def advance_wall(self, now: float, elapsed: float) -> None:
         """Advance to ``now``, each command held from its arrival (zero-order hold between
-        arrivals); ``applied`` is the command in force at the end. A stall longer than
-        MAX_WALL_STEP periods is one step with the last command, of that length at most."""
-        start = now - min(elapsed, MAX_WALL_STEP * self.period)
+        arrivals); ``applied`` is the command in force at the end. A stall is one step with
+        the command in force, of command_timeout at most."""
+        start = now - min(elapsed, self.params.values["command_timeout"])
         while self.arrivals and self.arrivals[0][0] <= now:
             arrival, u = self.arrivals.popleft()
             if arrival > start:
