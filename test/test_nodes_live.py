@@ -15,6 +15,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from friction_servo_ros import parameters as P
+from friction_servo_ros.nodes.common import time_msg
 from ros_harness import CONFIG, ENV, Loop, NodeProcess, Observer, executable, figures
 from test_nodes_lockstep import controller_series
 from test_ticker import fifo_allowed
@@ -437,6 +438,48 @@ def test_a_state_offered_again_gets_the_same_command_again(observer, tmp_path):
     assert len({m.effort[0] for m in commands}) == 1 and commands[0].effort[0] != 0.0
     figures_ = figures(controller.output(), "controller")
     assert figures_["cycles"] == "1" and int(figures_["repeated_commands"]) >= 1
+
+
+def test_a_late_reference_is_carried_to_the_state_and_one_on_another_clock_used_as_it_is(observer, tmp_path):
+    """On the wall clock (this test plays the plant and the trajectory): a state 31 ms beyond
+    the last point sent, as after a stall, meets that point carried to its stamp, exactly on
+    a quadratic; a state ten seconds off (another clock) meets it as it is, and is counted."""
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    controller = NodeProcess("controller_node", "--params-file", str(CONFIG / "pid.yaml"),
+                             "-p", "lockstep:=false", log_dir=tmp_path)
+    try:
+        reference = observer.node.create_publisher(JointTrajectory, "reference", 10)
+        state = observer.node.create_publisher(JointState, "joint_states", 10)
+        observer.wait_for(lambda: reference.get_subscription_count() and state.get_subscription_count()
+                          and observer.node.count_publishers("controller_state"), 30,
+                          "the controller's subscriptions")
+        observer.wait_matched("controller_state")
+        t0 = observer.node.get_clock().now().nanoseconds
+        quadratic = (0.1, 0.5, 1.0)          # xd = a + b t + c t^2
+
+        def xd(t):
+            return quadratic[0] + quadratic[1] * t + quadratic[2] * t * t
+        message = JointTrajectory(joint_names=["axis"])
+        message.header.stamp = time_msg(t0)
+        message.points = [JointTrajectoryPoint(
+            positions=[xd(j * 1e-3)], velocities=[quadratic[1] + 2 * quadratic[2] * j * 1e-3],
+            accelerations=[2 * quadratic[2]], time_from_start=Duration(nanosec=j * 10 ** 6))
+            for j in range(20)]
+        reference.publish(message)
+        time.sleep(0.5)
+        for offset in (0.050, 10.0):
+            msg = JointState(name=["axis"], position=[0.0], velocity=[0.0], effort=[0.0])
+            msg.header.stamp = time_msg(t0 + round(offset * 1e9))
+            state.publish(msg)
+            observer.wait_for(lambda: observer.count("controller_state") >= (1 if offset < 1 else 2),
+                              10, f"the cycle of the state {offset} s on")
+    finally:
+        assert controller.stop() == 0
+    met = [dict(zip(m.name, m.position))["xd"] for m in observer.received("controller_state")]
+    assert met[0] == pytest.approx(xd(0.050), abs=1e-12)       # carried 31 ms past the last point
+    assert met[1] == pytest.approx(xd(0.019), abs=1e-12)       # the last point as it is
+    assert figures(controller.output(), "controller")["unaligned_references"] == "1"
 
 
 def controller_status(observer):

@@ -7,9 +7,10 @@ law, and publishes ``command`` (sensor_msgs/JointState, effort = u) and ``contro
 with the same stamp. Without lockstep each state is answered with the point of the newest
 reference message at or just before its stamp, carried to the stamp along the point's velocity
 and acceleration: the trajectory's timer and the plant's tick are not in phase, and half a
-period between them is 1.5 mm of e at 3 m/s. A point stamped more than MAX_REFERENCE_OFFSET
-periods from the state is on another clock (a replayed bag, a source that stamps trajectory
-time) and is used as it is.
+period between them is 1.5 mm of e at 3 m/s. A state beyond the points sent (the trajectory,
+or the whole machine, stalled: 60 ms seen here) meets the last of them carried as far; a
+point more than MAX_REFERENCE_OFFSET from the state is on another clock (a replayed bag, a
+source that stamps trajectory time) and is used as it is.
 
 ``controller_state`` is a sensor_msgs/JointState whose ``name[i]`` labels ``position[i]``:
 the reference (xd, xd_dot, xd_ddot), the feedback (x, x_dot), e, e_dot, r, xr_ddot, u and each
@@ -68,7 +69,9 @@ from .ticker import collect_due, keep_collector_out, raise_this_thread, real_tim
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
 PENDING_STATES = 1000       # states waiting for their reference; older ones are discarded
-MAX_REFERENCE_OFFSET = 10   # periods between a wall-clock state and the reference carried to it
+# s between a wall-clock state and the reference point carried to it: the second-order step
+# is off by jerk dt^3 / 6, 1.3 mm over 40 ms on the paper's sinusoid (0.12 m as it was).
+MAX_REFERENCE_OFFSET = 0.1
 REPEAT_HOLDOFF = 0.25       # s after a command in which an unstamped one is not sent again
 
 
@@ -232,7 +235,7 @@ class ControllerNode(AxisNode, LifecycleNode):
         i = max(bisect.bisect_right(self.newest_points, stamp, key=lambda point: point[0]) - 1, 0)
         point_ns, reference = self.newest_points[i]
         dt = (stamp - point_ns) / 1e9
-        if abs(dt) > MAX_REFERENCE_OFFSET * self.period:
+        if abs(dt) > MAX_REFERENCE_OFFSET:
             self.health.counts["unaligned_references"] += 1
             return reference
         return carried(reference, dt)
