@@ -37,6 +37,7 @@ from .common import (LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, acknowledged, f
 from .ticker import DeadlineTicker, collect_due, keep_collector_out, raise_this_thread
 
 FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
+MATCH_SETTLE = 0.2      # s from the plant seeing its listeners to the first state, with a recorder
 MAX_COAST_STEPS = 100   # periods a coasting plant catches up in one timer callback at most
 
 # Counters that mean the loop did not run as configured.
@@ -70,6 +71,7 @@ class PlantNode(AxisNode):
         if self.lockstep:
             self.clock_pub = self.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
             self.waiting_since = -math.inf     # offer t_0 at the first look
+            self.listened_since = None         # when the state first had its subscribers
             self.next_clock_ns = 0
             self.create_timer(min(0.01, v["command_timeout"] / 4), self.watch_command)
         else:
@@ -189,8 +191,15 @@ class PlantNode(AxisNode):
             v = self.params.values
             if self.state_pub.get_subscription_count() >= v["wait_for_subscribers"] and \
                     self.clock_pub.get_subscription_count() >= v["wait_for_clock_subscribers"]:
-                self.waiting_since = time.monotonic()
-                self.publish_state()
+                now = time.monotonic()
+                self.listened_since = self.listened_since or now
+                # This side matches a subscription before that side may match the publisher,
+                # and until it has, it drops what comes. The controller is offered t_0 again
+                # if it missed it; a listener beside it (a recorder: 2 and more) is not, so
+                # t_0 waits until both sides have had time to match.
+                if v["wait_for_subscribers"] < 2 or now - self.listened_since >= MATCH_SETTLE:
+                    self.waiting_since = now
+                    self.publish_state()
             return
         self.health.count("missed_commands", f"no command for t = {self.t_ns / 1e9:.6f} s within "
                           f"{self.params.values['command_timeout']:g} s: coasting in real time, "
