@@ -60,6 +60,9 @@ def test_every_transition_through_the_services_in_a_lockstep_run(observer, tmp_p
                   NodeProcess("plant_node", "--params-file", case3, "-p", f"command_timeout:={TIMEOUT}",
                               log_dir=tmp_path)]
         time.sleep(1.0)
+        # What is asserted of the states below needs the observer to hear them: in one CI run
+        # it had not matched the plant 2.5 s after its start, and received no state at all.
+        observer.wait_matched("joint_states")
         assert observer.count("command") == 0           # configured, not active: no command
         assert observer.change_state(Transition.TRANSITION_ACTIVATE) and state(observer) == "active"
         before = cycles_after(observer, 0, 1500, "1.5 s of lockstep")
