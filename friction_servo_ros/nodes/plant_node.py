@@ -275,7 +275,9 @@ class PlantNode(AxisNode):
             return              # the run is over; the ticker thread may tick once more
         if not self.k and self.state_pub.get_subscription_count() < self.params.values["wait_for_subscribers"]:
             return              # the run starts when its controller (and recorder) listen
-        now = time.monotonic()
+        # The stamp is read with the time the plant is advanced to: a tick held up between
+        # the two (a stall of the machine) must not stamp the state later than it is for.
+        now, stamp = time.monotonic(), self.get_clock().now().to_msg()
         elapsed = self.period
         if self.k:
             elapsed = now - self.last_tick
@@ -291,9 +293,9 @@ class PlantNode(AxisNode):
         self.advance_wall(now, elapsed)
         self.k += 1
         self.health.counts["cycles"] += 1
-        self.publish_measurement(self.get_clock().now().to_msg(), self.plant.measure())
+        self.publish_measurement(stamp, self.plant.measure())
         duration = self.params.values["duration"]
-        if duration > 0 and self.plant.t >= duration:       # plant time: the stalls left out
+        if duration > 0 and self.plant.t >= duration:       # plant time: long stalls left out
             self.finish(duration, now - self.first_tick)
 
     def advance_wall(self, now: float, elapsed: float) -> None:
