@@ -127,6 +127,9 @@ MUTANTS = [
            (("os.sched_setscheduler(thread_id, os.SCHED_FIFO, os.sched_param(priority))",
              "os.sched_setscheduler(thread_id, os.SCHED_OTHER, os.sched_param(0))"),),
            "the tick thread left under the normal scheduler whatever wall_clock.priority asks"),
+    Mutant("collector-back-at-any-release", "nodes/ticker.py",
+           (("        _collector.pop()\n        if not _collector:", "        _collector.pop()\n        if True:"),),
+           "one node letting go of the collector turns it back on for the nodes still keeping it out"),
 ]
 
 

@@ -1,4 +1,5 @@
 """The wall-clock tick's thread: its real-time priority, and what it says where that is refused."""
+import gc
 import os
 import sys
 import threading
@@ -65,3 +66,37 @@ def test_a_refused_priority_leaves_the_normal_scheduler_and_says_how_to_allow_it
     assert len(warnings) == 1
     assert "priority 50 (SCHED_FIFO) refused: [Errno 1] Operation not permitted" in warnings[0]
     assert "rtprio" in warnings[0] and "wall_clock.priority:=0" in warnings[0]
+
+
+def test_the_collector_stays_out_until_the_last_node_that_keeps_it_out_lets_go():
+    assert gc.isenabled()
+    first = ticker.claim_collector()       # the plant's ticks, say
+    second = ticker.claim_collector()      # the controller's cycles, in the same process
+    try:
+        assert first == second == gc.get_threshold() and not gc.isenabled()
+        ticker.release_collector()         # the controller is deactivated
+        assert not gc.isenabled()          # the plant still ticks
+    finally:
+        ticker.release_collector()
+    assert gc.isenabled()
+
+
+@pytest.mark.skipif(not fifo_allowed(), reason="this machine refuses SCHED_FIFO to this process")
+def test_a_thread_keeps_the_highest_priority_still_claimed_on_it():
+    seen = []
+
+    def executor_thread():     # as servo_loop's, which the trajectory and the controller raise
+        policy = lambda: (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)  # noqa: E731
+        trajectory = ticker.claim_thread(5, seen.append)
+        controller = ticker.claim_thread(7, seen.append)
+        seen.append(policy())
+        ticker.release_thread(controller, 7)     # the controller is deactivated
+        seen.append(policy())
+        ticker.release_thread(trajectory, 5)
+        seen.append(policy())
+        seen.append(ticker.claim_thread(0, seen.append))    # 0 asks for nothing
+    thread = threading.Thread(target=executor_thread)
+    thread.start()
+    thread.join()
+    assert seen == [(os.SCHED_FIFO, 7), (os.SCHED_FIFO, 5), (os.SCHED_OTHER, 0), None]
+    assert ticker._threads == {}

@@ -49,9 +49,7 @@ it with status 2; without, it waits unconfigured for a lifecycle manager.
 from __future__ import annotations
 
 import bisect
-import gc
 import sys
-import threading
 import time
 
 import numpy as np
@@ -65,7 +63,7 @@ from ..core.controller import E, OUTPUTS, U, AdaptiveController, carry_over
 from ..core.trajectory import carried
 from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, axis_state,
                      CommandPublisher, finite, run, stamp_ns, time_msg)
-from .ticker import collect_due, keep_collector_out, raise_this_thread, real_time
+from .ticker import claim_collector, claim_thread, collect_due, release_collector, release_thread
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
 PENDING_STATES = 1000       # states waiting for their reference; older ones are discarded
@@ -82,6 +80,7 @@ class ControllerNode(AxisNode, LifecycleNode):
         self.active = False
         self.configured = ([], [])        # publishers, subscriptions: configure's, for cleanup
         self.collector = None             # the collector's thresholds while cycles run it
+        self.cycles_raised = False        # wall clock: the cycles' thread claimed (or refused)
         self.real_time_thread = None      # the thread raised to wall_clock.priority, once cycling
         self.configure_error = ""
         self.health = Health(self, DROPS)
@@ -135,7 +134,7 @@ class ControllerNode(AxisNode, LifecycleNode):
         if not self.lockstep and self.params.values["wall_clock.gc"] == "between_ticks":
             # A collection inside a cycle delays its command, and the adaptive laws on the wall
             # clock do not tolerate much more delay than they have: collect after each cycle.
-            self.collector = keep_collector_out()
+            self.collector = claim_collector()
         self.health.values["lifecycle"] = "active"
         self.get_logger().info("active: commanding from the state the plant waits on")
         waiting, self.waiting = self.waiting, None
@@ -181,19 +180,19 @@ class ControllerNode(AxisNode, LifecycleNode):
     def raise_cycle_thread(self) -> None:
         """On the wall clock, the thread that runs the cycles (the executor's, found at the
         first one) at wall_clock.priority while active."""
-        self.real_time_thread = threading.get_native_id()
-        raise_this_thread(self.params.values["wall_clock.priority"], self.get_logger().warning)
+        self.cycles_raised = True
+        self.real_time_thread = claim_thread(self.params.values["wall_clock.priority"],
+                                             self.get_logger().warning)
 
     def end_wall_clock_cycles(self) -> None:
         """Inactive, nothing runs the collector after a cycle: it goes back to the automatic
-        policy; and the cycles' thread to the normal scheduler."""
+        policy (unless another node of the process still keeps it out); the cycles' thread
+        lets go of its priority."""
         if self.collector is not None:
-            gc.enable()
+            release_collector()
             self.collector = None
-        if self.real_time_thread is not None:
-            if self.params.values["wall_clock.priority"]:
-                real_time(0, self.real_time_thread)
-            self.real_time_thread = None
+        release_thread(self.real_time_thread, self.params.values["wall_clock.priority"])
+        self.real_time_thread, self.cycles_raised = None, False
 
     # --- inputs ------------------------------------------------------------------------------
     def on_state(self, msg: JointState) -> None:
@@ -224,7 +223,7 @@ class ControllerNode(AxisNode, LifecycleNode):
             self.states[stamp] = (x, v)
             self.try_cycle(stamp)
         elif self.newest_points:
-            if self.real_time_thread is None:
+            if not self.cycles_raised:
                 self.raise_cycle_thread()
             self.cycle(stamp, (x, v), self.reference_at(stamp))
             self.last_cycle = stamp

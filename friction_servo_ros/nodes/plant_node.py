@@ -34,7 +34,7 @@ from .. import parameters as P
 from ..core.plant import ServoPlant
 from .common import (LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, acknowledged, finite, run, stamp_ns,
                      time_msg)
-from .ticker import DeadlineTicker, collect_due, keep_collector_out, raise_this_thread
+from .ticker import DeadlineTicker, claim_collector, claim_thread, collect_due
 
 FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
 MATCH_SETTLE = 0.2      # s from the plant seeing its listeners to the first state, with a recorder
@@ -254,9 +254,9 @@ class PlantNode(AxisNode):
             self.ticker = DeadlineTicker(self.period, self.wall_tick, between_ticks,
                                          v["wall_clock.priority"], self.get_logger().warning)
             return
-        thresholds = keep_collector_out() if between_ticks else None
+        thresholds = claim_collector() if between_ticks else None
         # The timer runs in the executor's thread: run()'s, which creates the node.
-        raise_this_thread(v["wall_clock.priority"], self.get_logger().warning)
+        claim_thread(v["wall_clock.priority"], self.get_logger().warning)
 
         def tick():
             self.wall_tick()

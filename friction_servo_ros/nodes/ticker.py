@@ -19,6 +19,12 @@ or for the interpreter's switch interval (5 ms) before it may ask for it. In one
 the other nodes (``servo_loop``) the executor thread holds it much of the time, and while
 ticks run the interval is SWITCH_INTERVAL: that took late ticks composed from 3.7 % and 1.7 %
 to 1.9 % and 1.0 % in two pairs of runs here (three processes showed no difference).
+
+The collector and a thread's scheduling belong to the process, and in one process several
+nodes ask for them (in ``servo_loop`` the plant keeps the collector out of its ticks, the
+controller out of its cycles, and the controller and the trajectory raise the executor's
+thread). Each node claims what it needs and lets go of its own claim: one node's deactivate
+does not undo what another still asks for.
 """
 from __future__ import annotations
 
@@ -45,10 +51,10 @@ class DeadlineTicker:
         self._thread.start()
 
     def _run(self) -> None:
-        raise_this_thread(self._priority, self._warn)
+        claimed = claim_thread(self._priority, self._warn)
         switch_interval = sys.getswitchinterval()
         sys.setswitchinterval(min(switch_interval, SWITCH_INTERVAL))
-        thresholds = keep_collector_out() if self._gc else None
+        thresholds = claim_collector() if self._gc else None
         deadline = time.monotonic()
         while self._running:
             delay = deadline - time.monotonic()
@@ -63,7 +69,8 @@ class DeadlineTicker:
             if time.monotonic() - deadline > MAX_BEHIND * self.period:
                 deadline = time.monotonic()     # after a stall, no burst of ticks to catch up
         if thresholds:
-            gc.enable()
+            release_collector()
+        release_thread(claimed, self._priority)     # its id may go to another thread next
         sys.setswitchinterval(switch_interval)
 
     def stop(self) -> None:
@@ -73,14 +80,33 @@ class DeadlineTicker:
             self._thread.join()
 
 
-def keep_collector_out() -> tuple[int, int, int]:
-    """Freeze what exists (the start-up's objects), turn automatic collection off; the
-    thresholds it had, for ``collect_due``."""
-    thresholds = gc.get_threshold()
-    gc.collect()
-    gc.freeze()
-    gc.disable()
-    return thresholds
+_claims = threading.Lock()
+_collector: list[tuple[int, int, int]] = []    # one entry a claim: the thresholds it found
+_threads: dict[int, list[int]] = {}            # native thread id: the priorities claimed on it
+
+
+def claim_collector() -> tuple[int, int, int]:
+    """Keep the collector out for one more claimant: at the first claim, collect and freeze
+    what exists (the start-up's objects) and turn automatic collection off. The thresholds
+    automatic collection had, for ``collect_due``."""
+    with _claims:
+        if not _collector:
+            thresholds = gc.get_threshold()
+            gc.collect()
+            gc.freeze()
+            gc.disable()
+            _collector.append(thresholds)
+        else:
+            _collector.append(_collector[0])
+        return _collector[0]
+
+
+def release_collector() -> None:
+    """One claim of the collector less; the last one gone, automatic collection is back."""
+    with _claims:
+        _collector.pop()
+        if not _collector:
+            gc.enable()
 
 
 def collect_due(thresholds) -> None:
@@ -93,11 +119,33 @@ def collect_due(thresholds) -> None:
             return
 
 
-def raise_this_thread(priority: int, warn) -> None:
-    """The calling thread at ``priority`` (0: left as it is); ``warn`` is told if refused."""
-    refused = real_time(priority) if priority else None
-    if refused:
-        warn(refused)
+def claim_thread(priority: int, warn) -> int | None:
+    """The calling thread at ``priority`` (0: left as it is) for as long as this claim holds;
+    ``warn`` is told if the system refuses. The thread's native id, for ``release_thread``, or
+    None where nothing was claimed."""
+    if not priority:
+        return None
+    thread_id = threading.get_native_id()
+    with _claims:
+        refused = real_time(max([priority, *_threads.get(thread_id, [])]))
+        if refused:
+            warn(refused)
+            return None
+        _threads.setdefault(thread_id, []).append(priority)
+    return thread_id
+
+
+def release_thread(thread_id: int | None, priority: int) -> None:
+    """One claim of ``priority`` on the thread ``thread_id`` less: the thread at the highest
+    priority still claimed on it, or under the normal scheduler."""
+    if thread_id is None:
+        return
+    with _claims:
+        claims = _threads[thread_id]
+        claims.remove(priority)
+        real_time(max(claims, default=0), thread_id)
+        if not claims:
+            del _threads[thread_id]
 
 
 def real_time(priority: int, thread_id: int = 0) -> str | None:

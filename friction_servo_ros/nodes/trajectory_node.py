@@ -25,7 +25,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from .. import parameters as P
 from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, run, stamp_ns,
                      time_msg, use_sim_time)
-from .ticker import raise_this_thread
+from .ticker import claim_thread
 
 # Larger messages (some 600 points, 30 kB) were seen never to arrive over this transport.
 POINTS_PER_MESSAGE = 100
@@ -76,7 +76,7 @@ class TrajectoryNode(AxisNode):
         self.start_ns = stamp_ns(msg.header.stamp)
         # The controller cycles only on states it holds a reference point for: this thread
         # (the executor's, which runs the timer) is on the loop's path as much as theirs.
-        raise_this_thread(self.params.values["wall_clock.priority"], self.get_logger().warning)
+        claim_thread(self.params.values["wall_clock.priority"], self.get_logger().warning)
         self.on_wall_tick()
         self.create_timer(self.params.values["wall_clock.batch"] * self.period_ns / 1e9,
                           self.on_wall_tick)
