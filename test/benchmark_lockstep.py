@@ -96,6 +96,33 @@ BARE_LOOP = textwrap.dedent("""
 """)
 
 
+CORE_CYCLE = textwrap.dedent("""
+    import sys, time
+    from friction_servo_ros import parameters as P
+    from friction_servo_ros.core.controller import AdaptiveController
+    from friction_servo_ros.core.plant import ServoPlant
+    values = P.load_params_file(sys.argv[1])
+    plant, law = ServoPlant(P.plant_config(values["plant"])), AdaptiveController(*P.controller(values["controller"]))
+    period, n = 1e-3, 20000
+    for k in range(-1000, n):           # the first thousand load the kernels and warm the caches
+        if k == 0:
+            start = time.perf_counter()
+        x, v = plant.measure()
+        u = law.update(x, v, 0.0, 0.0, 0.0, period)[0, 0]
+        plant.step(u, period, k * period)
+    print((time.perf_counter() - start) / n * 1e6)
+""")
+
+
+def core_cycle_us(params_file: Path) -> float:
+    """The package's own work in one cycle, in one process with no ROS: the plant's step and
+    measurement and the law's update, as the nodes call them; what a lockstep cycle costs
+    beyond the messages at the very least."""
+    out = subprocess.run([sys.executable, "-c", CORE_CYCLE, str(params_file)], capture_output=True,
+                         text=True, check=True, timeout=300).stdout
+    return float(out.strip().splitlines()[-1])
+
+
 def bare_loop(seconds: float) -> dict:
     """The timing floor: a Python process doing nothing but sleep to absolute 1 ms deadlines."""
     out = subprocess.run([sys.executable, "-c", BARE_LOOP, str(seconds)], capture_output=True,
@@ -276,13 +303,17 @@ def main():
 
 def throughput_and_timing(args, log_dir: Path) -> None:
     rates = {}
+    work = core_cycle_us(CONFIG / "case3.yaml")
     for executor in EXECUTORS:
         baseline = ping_pong(executor)
         print(f"{executor}: bare rclpy ping-pong between two processes {baseline:.0f} round trips/s")
         rates[executor] = report(f"{executor}: three processes, lockstep 1 kHz, case 3, "
                                  f"{args.seconds:g} s", *lockstep(executor, args.seconds, log_dir))
+        # A cycle is a round trip plus at least the core's work: the ratio cannot pass this.
+        ceiling = 1 / (1 + work * 1e-6 * baseline)
         print(f"{executor}: lockstep cycles / ping-pong round trips = "
-              f"{rates[executor] / baseline:.2f} (target >= 0.9)")
+              f"{rates[executor] / baseline:.2f} (target >= 0.9; at most {ceiling:.2f} with the "
+              f"plant's step and the law's update alone, {work:.0f} us a cycle in one process)")
         if executor == "events":
             recorded = report(f"{executor}: the same, recorded (side topics published)",
                               *lockstep(executor, args.seconds, log_dir, record=True))
