@@ -4,8 +4,9 @@
                                                 [--adaptive-only]
 
 1. Lockstep at 1 kHz (case 3), with each rclpy executor the nodes can use (the ``executor``
-   parameter): control cycles per wall second, the real-time factor, and the controller's
-   per-cycle compute time (state in to command out) p50 / p99; with the default executor also
+   parameter): control cycles per wall second, the real-time factor, and where a cycle's time
+   goes: the plant's (command in to state out) and the controller's (state in to command out)
+   p50 / p99, and the rest, the two messages' delivery; with the default executor also
    with a recorder (which makes the side topics friction and controller_state count again).
 2. The same run with the three nodes composed in one process (servo_loop), alone and recording
    in the process (--record), against the three-process loop with the default executor.
@@ -160,7 +161,8 @@ def lockstep(executor: str, seconds: float, log_dir: Path, record: bool = False)
     loop.stop()
     if recorder:
         recorder.stop()
-    return DONE.search(loop.plant.output()), figures(loop.controller.output(), "controller")
+    return (DONE.search(loop.plant.output()), figures(loop.plant.output(), "plant"),
+            figures(loop.controller.output(), "controller"))
 
 
 def composed(seconds: float, log_dir: Path, record: bool):
@@ -168,14 +170,20 @@ def composed(seconds: float, log_dir: Path, record: bool):
     loop = NodeProcess("servo_loop", "--params-file", str(CONFIG / "case3.yaml"),
                        "-p", f"duration:={seconds}", log_dir=log_dir, args=bag)
     assert loop.wait(timeout=600) == 0, loop.output()
-    return DONE.search(loop.output()), figures(loop.output(), "controller")
+    return DONE.search(loop.output()), figures(loop.output(), "plant"), figures(loop.output(), "controller")
 
 
-def report(label: str, done, controller) -> int:
+def report(label: str, done, plant, controller) -> int:
+    """One line of a lockstep run, with where a cycle's time goes: in the plant (command in to
+    state out), in the controller (state in to command out), and, the rest, in delivering the
+    two messages."""
     cycles, wall_s, rate, factor, missed = done.groups()
+    nodes = float(plant["compute_p50_us"]) + float(controller["compute_p50_us"])
     print(f"{label}: {cycles} cycles in {wall_s} s wall = {rate} cycles/s = {factor}x real time "
-          f"(target 2x); {missed} missed commands; controller compute per cycle: "
-          f"p50 {controller['compute_p50_us']} us, p99 {controller['compute_p99_us']} us")
+          f"(target 2x); {missed} missed commands; a cycle of {1e6 / int(rate):.0f} us: the plant "
+          f"{plant['compute_p50_us']} us (p99 {plant['compute_p99_us']}), the controller "
+          f"{controller['compute_p50_us']} us (p99 {controller['compute_p99_us']}), p50s; the two "
+          f"deliveries the rest, about {1e6 / int(rate) - nodes:.0f} us")
     return int(rate)
 
 
@@ -306,7 +314,8 @@ def throughput_and_timing(args, log_dir: Path) -> None:
     work = core_cycle_us(CONFIG / "case3.yaml")
     for executor in EXECUTORS:
         baseline = ping_pong(executor)
-        print(f"{executor}: bare rclpy ping-pong between two processes {baseline:.0f} round trips/s")
+        print(f"{executor}: bare rclpy ping-pong between two processes {baseline:.0f} round trips/s "
+              f"({1e6 / baseline:.0f} us each)")
         rates[executor] = report(f"{executor}: three processes, lockstep 1 kHz, case 3, "
                                  f"{args.seconds:g} s", *lockstep(executor, args.seconds, log_dir))
         # A cycle is a round trip plus at least the core's work: the ratio cannot pass this.

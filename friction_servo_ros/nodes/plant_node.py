@@ -142,7 +142,9 @@ class PlantNode(AxisNode):
         if not self.started:
             self.started, self.first_command = True, time.monotonic()
         self.u = u
+        started = time.perf_counter()
         self.advance()
+        self.health.time("compute", time.perf_counter() - started)   # command in to state out
 
     def command_value(self, msg):
         """The force for our joint, or None (counted) for a message that must not be applied."""
