@@ -23,10 +23,8 @@ from .core.plant import PlantConfig
 from .core.regressors import BASIS_TERMS, NAMED_SETS, RBF_WIDTH_SQ, Regressor
 from .core.trajectory import PROFILES, ConstantVelocitySweep, Quintic, Sinusoid
 
-DOUBLE, INTEGER, STRING, BOOL, DOUBLES, STRINGS, INTEGERS = (
-    "double", "integer", "string", "bool", "double_array", "string_array", "integer_array")
-ARRAYS = (DOUBLES, STRINGS, INTEGERS)
-NUMBERS = (DOUBLE, INTEGER, DOUBLES, INTEGERS)
+DOUBLE, INTEGER, STRING, BOOL, DOUBLES, STRINGS = ("double", "integer", "string", "bool",
+                                                   "double_array", "string_array")
 INF = math.inf
 
 
@@ -57,12 +55,12 @@ class Parameter:
 
     def check(self, value) -> None:
         """Raise ValueError naming the limit when ``value`` is not allowed (after ``coerce``)."""
-        items = value if self.type in ARRAYS else [value]
-        if self.type in ARRAYS and not isinstance(value, (list, tuple)):
+        items = value if self.type in (DOUBLES, STRINGS) else [value]
+        if self.type in (DOUBLES, STRINGS) and not isinstance(value, (list, tuple)):
             raise ValueError(f"{self.name} must be a list, got {value!r}")
         for item in items:
-            if self.type in NUMBERS:
-                wanted = int if self.type in (INTEGER, INTEGERS) else float
+            if self.type in (DOUBLE, INTEGER, DOUBLES):
+                wanted = int if self.type == INTEGER else float
                 if isinstance(item, bool) or not isinstance(item, wanted):
                     raise ValueError(f"{self.name} must be {'an integer' if wanted is int else 'a number'}"
                                      f", got {item!r}")
@@ -81,7 +79,7 @@ class Parameter:
         """The limits in words; empty when there are none (a bool, a free string, any number)."""
         if self.choices:
             return "one of " + ", ".join(self.choices)
-        if self.type not in NUMBERS or (self.low == -INF and self.high == INF):
+        if self.type not in (DOUBLE, INTEGER, DOUBLES) or (self.low == -INF and self.high == INF):
             return ""
         low = "(" if self.positive else "["
         return f"{low}{self.low:g}, {self.high:g}]"
@@ -107,16 +105,9 @@ EXECUTOR = _p("executor", STRING, "events", "rclpy executor: events (the C++ "
               "of three processes here) or single (SingleThreadedExecutor; used anyway where "
               "rclpy has no EventsExecutor).",
               choices=("events", "single"), read_only=True)
-# Every node: the CPUs its process runs on (run() pins every thread of the process to them).
-CPU_AFFINITY = _p("cpu_affinity", INTEGERS, [], "CPUs every thread of this node's process runs "
-                  "on (Fast DDS's included), as ros2_control's cpu_affinity; empty: any CPU. A "
-                  "lockstep cycle runs one step after another, so all nodes on one CPU save each "
-                  "message a wake-up across CPUs; on the wall clock the plant on a CPU of its "
-                  "own keeps the others off its ticks. CPUs this process may not use: a "
-                  "warning, and any CPU.", low=0, high=1023, read_only=True)
 
 COMMON = [
-    EXECUTOR, CPU_AFFINITY,
+    EXECUTOR,
     _p("rate", DOUBLE, 1000.0, "Control rate in Hz: one state, reference and command per period.",
        low=1.0, high=100000.0, read_only=True),
     _p("lockstep", BOOL, True, "Sim-time lockstep: the plant publishes /clock and advances one "
@@ -356,7 +347,7 @@ RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controll
               "/parameter_events", "/rosout", "/diagnostics"]
 
 RECORDER = [
-    EXECUTOR, CPU_AFFINITY,
+    EXECUTOR,
     _p("output", STRING, "", "Bag directory to create (must not exist or be empty).",
        read_only=True),
     _p("topics", STRINGS, RUN_TOPICS, "Topics to record; each is subscribed once it has a "
@@ -369,7 +360,7 @@ RECORDER = [
 ]
 
 REPLAY = [
-    EXECUTOR, CPU_AFFINITY,
+    EXECUTOR,
     _p("bag", STRING, "", "Bag directory (or .mcap file) to replay.", read_only=True),
     _p("speed", DOUBLE, 1.0, "Replay speed: 2 replays twice as fast as recorded.", low=0.001,
        high=1000.0, read_only=True),

@@ -7,15 +7,14 @@
    parameter): control cycles per wall second, the real-time factor, and where a cycle's time
    goes: the plant's (command in to state out) and the controller's (state in to command out)
    p50 / p99, and the rest, the two messages' delivery; with the default executor also
-   with a recorder (which makes the side topics friction and controller_state count again), and
-   with all three on one CPU (cpu_affinity), against a ping-pong on one CPU too.
+   with a recorder (which makes the side topics friction and controller_state count again).
 2. The same run with the three nodes composed in one process (servo_loop), alone and recording
    in the process (--record), against the three-process loop with the default executor.
 3. Wall-clock mode at 1 kHz (PID-type law), over --wall-seconds: the plant's tick period p50 /
    p99 and the ticks later than 1.5 periods, and the loop's delay (state stamp to command
    arrival) p50 / p99, for each lever (wall_clock.timer thread or executor, wall_clock.gc
-   between_ticks or automatic, wall_clock.priority 50 or 0, and the plant on a CPU of its own),
-   in three processes and in servo_loop.
+   between_ticks or automatic, wall_clock.priority 50 or 0), in three processes and in
+   servo_loop.
 4. The paper's case 3 (adaptive) on the wall clock at 1 kHz, recorded, with each lever alone
    and those that hold together, each for --adaptive-seconds, as three processes and the main
    ones composed: bounded or not, its RMS e over the last second beside the lockstep (offline)
@@ -23,14 +22,11 @@
 Baselines, measured in the same run: two bare rclpy processes ping-ponging a JointState, with
 each executor (one lockstep cycle is one such round trip plus the plant and the law, so cycles/s
 over round trips/s says what the nodes cost beyond the middleware; target >= 0.9), and a bare
-Python loop sleeping to absolute 1 ms deadlines, run before the wall-clock runs and after them
-(the machine's own timing floor, the quieter of the two; targets: late ticks at most 1.5x its,
-p99 period at most 1.2x).
+Python loop sleeping to absolute 1 ms deadlines (the machine's own timing floor; targets: late
+ticks at most 1.5x its, p99 period at most 1.2x).
 """
 import argparse
-import os
 import re
-import signal
 import subprocess
 import sys
 import textwrap
@@ -136,18 +132,15 @@ def bare_loop(seconds: float) -> dict:
             "cycles": int(out[3])}
 
 
-def ping_pong(executor: str, round_trips: int = 5000, cpus: set[int] | None = None) -> float:
-    """Round trips per second; ``cpus``: both processes on those CPUs, as cpu_affinity puts
-    the nodes."""
-    placed = (lambda: os.sched_setaffinity(0, cpus)) if cpus else None
+def ping_pong(executor: str, round_trips: int = 5000) -> float:
     pong = subprocess.Popen([sys.executable, "-c", PING_PONG, "pong", "0", executor], env=ENV,
-                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            preexec_fn=placed)
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         out = subprocess.run([sys.executable, "-c", PING_PONG, "ping", str(round_trips), executor], env=ENV,
-                             capture_output=True, text=True, timeout=300, check=True,
-                             preexec_fn=placed).stdout
+                             capture_output=True, text=True, timeout=300, check=True).stdout
     finally:
+        import os
+        import signal
         os.killpg(pong.pid, signal.SIGINT)
         pong.wait(timeout=10)
     return float(out.strip().splitlines()[-1])
@@ -157,11 +150,10 @@ DONE = re.compile(r"(\d+) cycles in ([\d.]+) s wall \((\d+) cycles/s, ([\d.]+)x 
                   r"missed commands: (\d+)")
 
 
-def lockstep(executor: str, seconds: float, log_dir: Path, record: bool = False, cpus: str = ""):
-    """``cpus``: the cpu_affinity of every node, e.g. "[0]"."""
-    chosen = ("-p", f"executor:={executor}") + (("-p", f"cpu_affinity:={cpus}") if cpus else ())
+def lockstep(executor: str, seconds: float, log_dir: Path, record: bool = False):
+    chosen = ("-p", f"executor:={executor}")
     recorder = NodeProcess("recorder_node", "-p", f"output:={log_dir / f'bag-{time.monotonic_ns()}'}",
-                           *chosen, log_dir=log_dir) if record else None
+                           log_dir=log_dir) if record else None
     plant = chosen + (("-p", "wait_for_subscribers:=2") if record else ())
     loop = Loop(log_dir, CONFIG / "case3.yaml", seconds, plant=plant, controller=chosen,
                 trajectory=chosen)
@@ -201,13 +193,8 @@ LEVERS = [("thread", "between_ticks", 50), ("thread", "between_ticks", 0), ("thr
           ("executor", "between_ticks", 50), ("executor", "automatic", 0)]
 
 
-def wall_clock(seconds: float, log_dir: Path, timer: str, gc: str, priority: int, composed: bool = False,
-               own_cpu: bool = False):
-    """``own_cpu``: the plant on the last CPU, the controller and the trajectory on the others."""
+def wall_clock(seconds: float, log_dir: Path, timer: str, gc: str, priority: int, composed: bool = False):
     wall = ("-p", "lockstep:=false", "-p", f"wall_clock.priority:={priority}")
-    cpus = sorted(os.sched_getaffinity(0))
-    plant_cpu = ("-p", f"cpu_affinity:=[{cpus[-1]}]") if own_cpu else ()
-    others = ("-p", f"cpu_affinity:={cpus[:-1]}") if own_cpu else ()
     levers = ("-p", f"wall_clock.timer:={timer}", "-p", f"wall_clock.gc:={gc}")
     if composed:
         loop = NodeProcess("servo_loop", "--params-file", str(CONFIG / "pid.yaml"), *wall, *levers,
@@ -215,8 +202,8 @@ def wall_clock(seconds: float, log_dir: Path, timer: str, gc: str, priority: int
         time.sleep(seconds)
         loop.stop()
         return figures(loop.output(), "plant")
-    loop = Loop(log_dir, CONFIG / "pid.yaml", 0.0, plant=(*wall, *levers, *plant_cpu),
-                controller=(*wall, "-p", "k1:=50.0", *others), trajectory=(*wall, *others))
+    loop = Loop(log_dir, CONFIG / "pid.yaml", 0.0, plant=(*wall, *levers),
+                controller=(*wall, "-p", "k1:=50.0"), trajectory=wall)
     time.sleep(seconds)
     loop.stop()
     return figures(loop.plant.output(), "plant")
@@ -225,7 +212,7 @@ def wall_clock(seconds: float, log_dir: Path, timer: str, gc: str, priority: int
 def timing(label: str, figures_: dict, floor: dict) -> None:
     ticks = int(figures_.get("cycles", 0)) or 1
     late = int(figures_["late_ticks"]) / ticks
-    floor_late = max(floor["late"], 1e-9)
+    floor_late = max(floor["late_ticks"] / floor["cycles"], 1e-9)
     print(f"  {label}: period p50 {float(figures_['period_p50_us']):.0f} us, p99 "
           f"{float(figures_['period_p99_us']):.0f} us ({float(figures_['period_p99_us']) / floor['period_p99_us']:.2f}x "
           f"the bare loop's; target <= 1.2x); late ticks {late:.2%} ({late / floor_late:.2f}x; "
@@ -341,12 +328,6 @@ def throughput_and_timing(args, log_dir: Path) -> None:
                               *lockstep(executor, args.seconds, log_dir, record=True))
             print(f"{executor}: recorded lockstep cycles / ping-pong round trips = "
                   f"{recorded / baseline:.2f}")
-            one_cpu = ping_pong(executor, cpus={0})
-            pinned = report(f"{executor}: the same, all three on CPU 0 (cpu_affinity [0])",
-                            *lockstep(executor, args.seconds, log_dir, cpus="[0]"))
-            print(f"{executor}: on CPU 0, lockstep cycles / ping-pong round trips = "
-                  f"{pinned / baseline:.2f}; over a ping-pong on CPU 0 too ({one_cpu:.0f} round "
-                  f"trips/s): {pinned / one_cpu:.2f}")
     print(f"three processes, lockstep cycles/s, events over single: "
           f"{rates['events'] / rates['single']:.2f}")
     for record in (False, True):
@@ -354,26 +335,18 @@ def throughput_and_timing(args, log_dir: Path) -> None:
         rate = report(f"{label} (one process, events), lockstep 1 kHz, case 3, {args.seconds:g} s",
                       *composed(args.seconds, log_dir, record))
         print(f"{label}: cycles/s over the three processes' (events): {rate / rates['events']:.2f}")
-    # The machine's floor drifts within a run (a bare loop late on 3.6 % of its ticks, and on
-    # 1.4 % minutes later): each figure is held to the quieter of a bare loop before and after.
-    before = bare_loop(args.wall_seconds)
-    runs = [(f"three processes, timer {timer}, gc {gc}, priority {priority}",
-             wall_clock(args.wall_seconds, log_dir, timer, gc, priority)) for timer, gc, priority in LEVERS]
-    if len(os.sched_getaffinity(0)) > 1:
-        runs.append(("the same as the first, the plant on a CPU of its own (cpu_affinity)",
-                     wall_clock(args.wall_seconds, log_dir, "thread", "between_ticks", 50, own_cpu=True)))
-    runs.append(("servo_loop, timer thread, gc between_ticks, priority 50",
-                 wall_clock(args.wall_seconds, log_dir, "thread", "between_ticks", 50, composed=True)))
-    after = bare_loop(args.wall_seconds)
-    floor = {"period_p99_us": min(before["period_p99_us"], after["period_p99_us"]),
-             "late": min(before["late_ticks"] / before["cycles"], after["late_ticks"] / after["cycles"])}
-    print(f"wall clock 1 kHz, {args.wall_seconds:g} s each; bare Python loop on absolute deadlines, "
-          f"before: period p50 {before['period_p50_us']:.0f} us, p99 {before['period_p99_us']:.0f} us, "
-          f"late ticks {before['late_ticks'] / before['cycles']:.2%}; after: p99 "
-          f"{after['period_p99_us']:.0f} us, late ticks {after['late_ticks'] / after['cycles']:.2%}; "
-          f"the ratios are to the quieter of the two")
-    for label, figures_ in runs:
-        timing(label, figures_, floor)
+    floor = bare_loop(args.wall_seconds)
+    print(f"wall clock 1 kHz, {args.wall_seconds:g} s each; bare Python loop on absolute deadlines: "
+          f"period p50 {floor['period_p50_us']:.0f} us, p99 {floor['period_p99_us']:.0f} us, late "
+          f"ticks {floor['late_ticks'] / floor['cycles']:.2%}")
+    for timer, gc, priority in LEVERS:
+        timing(f"three processes, timer {timer}, gc {gc}, priority {priority}",
+               wall_clock(args.wall_seconds, log_dir, timer, gc, priority), floor)
+    timing("servo_loop, timer thread, gc between_ticks, priority 50",
+           wall_clock(args.wall_seconds, log_dir, "thread", "between_ticks", 50, composed=True), floor)
+    again = bare_loop(args.wall_seconds)
+    print(f"  bare loop again: p99 {again['period_p99_us']:.0f} us, late ticks "
+          f"{again['late_ticks'] / again['cycles']:.2%}")
 
 
 if __name__ == "__main__":

@@ -5,7 +5,6 @@ import os
 import signal
 import subprocess
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -347,49 +346,6 @@ def test_a_sigint_while_the_node_is_being_built_ends_it_cleanly_once_built(obser
     assert "Traceback" not in plant.output()
 
 
-def allowed_cpus(pid: int) -> dict[int, str]:
-    """Each thread of the process ``pid``: the CPUs it may run on, as the kernel lists them."""
-    allowed = {}
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        try:
-            status = (task / "status").read_text()
-        except OSError:      # ended meanwhile
-            continue
-        allowed[int(task.name)] = next(line.split()[1] for line in status.splitlines()
-                                       if line.startswith("Cpus_allowed_list:"))
-    return allowed
-
-
-@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="one CPU: nothing to choose")
-def test_cpu_affinity_puts_every_thread_of_the_process_there_or_says_why_not(observer, tmp_path):
-    last = max(os.sched_getaffinity(0))
-    plant = NodeProcess("plant_node", "-p", "lockstep:=false", "-p", "wait_for_subscribers:=0",
-                        "-p", f"cpu_affinity:=[{last}]", log_dir=tmp_path)
-    elsewhere = NodeProcess("trajectory_node", "-p", "cpu_affinity:=[1023]", log_dir=tmp_path)
-    observer.wait_matched("joint_states")
-    deadline = time.monotonic() + 30
-    while set(allowed_cpus(plant.process.pid).values()) != {str(last)} and time.monotonic() < deadline:
-        time.sleep(0.1)
-    threads = allowed_cpus(plant.process.pid)
-    # Fast DDS's threads and the plant's tick thread, each on that CPU.
-    assert len(threads) > 3 and set(threads.values()) == {str(last)}, threads
-    while "refused" not in elsewhere.output() and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert "cpu_affinity [1023] refused: this process may use CPUs" in elsewhere.output()
-    assert len(set(allowed_cpus(elsewhere.process.pid).values())) == 1   # as started: all of them
-    assert plant.stop() == 0 and elsewhere.stop() == 0
-
-
-def test_the_nodes_of_one_process_must_agree_on_its_cpu_affinity(tmp_path):
-    params = tmp_path / "split.yaml"
-    params.write_text("plant:\n  ros__parameters:\n    cpu_affinity: [0]\n"
-                      "controller:\n  ros__parameters:\n    cpu_affinity: [1]\n")
-    done = subprocess.run([str(executable("servo_loop")), "--ros-args", "--params-file", str(params)],
-                          capture_output=True, text=True, env=ENV, timeout=120)
-    assert done.returncode == 2, done.stderr
-    assert "cpu_affinity: the nodes of one process share it, not controller [1], trajectory [], plant [0]" in done.stderr
-
-
 @pytest.mark.parametrize("args,message", [
     (["-p", "k1:=-3.0"], "k1 out of range Min: 0.0, Max: inf, value: -3.0"),
     (["-p", "k1:=fast"], "k1' to 'fast' of type 'STRING', expecting type 'DOUBLE'"),
@@ -398,7 +354,6 @@ def test_the_nodes_of_one_process_must_agree_on_its_cpu_affinity(tmp_path):
     (["-p", "regressor:=magic"], "regressor = 'magic' is not one of pid, case1"),
     (["-p", "regressor:=case4", "-p", "gamma:=[1.0, 2.0]"], "gamma has 2 entries"),
     (["-p", "executor:=multi"], "executor = 'multi' is not one of events, single"),
-    (["-p", "cpu_affinity:=[0, -1]"], "cpu_affinity = -1 is outside [0, 1023]"),
 ])
 def test_bad_parameters_at_start_exit_with_a_clear_error(args, message):
     done = subprocess.run([str(executable("controller_node")), "--ros-args", *args],

@@ -30,7 +30,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from .. import parameters as P
-from .ticker import pin_process
 
 # Lockstep traffic must not be dropped: reliable, and deep. The loop itself has one message in
 # flight, but a keep-last writer drops the oldest sample when its history is full, acknowledged
@@ -59,10 +58,8 @@ TIMING_WINDOW = 10000           # most recent durations kept for the /diagnostic
 _TYPES = {P.DOUBLE: ParameterType.PARAMETER_DOUBLE, P.INTEGER: ParameterType.PARAMETER_INTEGER,
           P.STRING: ParameterType.PARAMETER_STRING, P.BOOL: ParameterType.PARAMETER_BOOL,
           P.DOUBLES: ParameterType.PARAMETER_DOUBLE_ARRAY,
-          P.STRINGS: ParameterType.PARAMETER_STRING_ARRAY,
-          P.INTEGERS: ParameterType.PARAMETER_INTEGER_ARRAY}
-_RCLPY_TYPES = {P.DOUBLES: Parameter.Type.DOUBLE_ARRAY, P.STRINGS: Parameter.Type.STRING_ARRAY,
-                P.INTEGERS: Parameter.Type.INTEGER_ARRAY}
+          P.STRINGS: ParameterType.PARAMETER_STRING_ARRAY}
+_RCLPY_TYPES = {P.DOUBLES: Parameter.Type.DOUBLE_ARRAY, P.STRINGS: Parameter.Type.STRING_ARRAY}
 # An integer given for a double is that number: people type k1:=10 and `ros2 param set
 # /controller k1 80`, and the CLI sends those as INTEGER. rclpy refuses a value of another type
 # than a statically typed parameter's, so the nodes widen it first.
@@ -381,22 +378,14 @@ def run(*node_classes, args=None) -> int:
         failure = f"{node_class.__name__}: invalid parameters: {error}"
     else:
         kinds = {node.params.values["executor"] for node in nodes}
-        placements = {tuple(sorted(set(node.params.values["cpu_affinity"]))) for node in nodes}
         if len(kinds) > 1:
             failure = f"invalid parameters: executor: the nodes of one process share one, not {sorted(kinds)}"
-        elif len(placements) > 1:
-            failure = ("invalid parameters: cpu_affinity: the nodes of one process share it, not "
-                       + ", ".join(f"{node.get_name()} {node.params.values['cpu_affinity']}"
-                                   for node in nodes))
     if failure:
         print(failure, file=sys.stderr)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
         return 2
-    cores = placements.pop()
-    if cores:
-        pin_process(set(cores), nodes[0].get_logger().warning)
     executor = make_executor(kinds.pop(), nodes[0])
     for node in nodes:
         executor.add_node(node)

@@ -162,19 +162,3 @@ def real_time(priority: int, thread_id: int = 0) -> str | None:
                 f"the normal scheduler. Allow it as for ros2_control: an rtprio limit for the user, "
                 f"e.g. '@realtime - rtprio 99' in /etc/security/limits.conf, or "
                 f"wall_clock.priority:=0 to ask for none.")
-
-
-def pin_process(cores: set[int], warn) -> None:
-    """Every thread of this process on ``cores``; the threads started later inherit it from
-    the thread that starts them. ``warn`` is told, and nothing is pinned, where the process may
-    not use all of them (another machine's CPUs, or a cpuset that leaves them out)."""
-    allowed = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
-    if not cores <= allowed:
-        warn(f"cpu_affinity {sorted(cores)} refused: this process may use CPUs {sorted(allowed)} "
-             "only; running on any of them")
-        return
-    for thread_id in os.listdir("/proc/self/task"):
-        try:
-            os.sched_setaffinity(int(thread_id), cores)
-        except ProcessLookupError:      # a thread that has ended since the listing
-            pass
