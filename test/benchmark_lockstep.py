@@ -1,13 +1,14 @@
 """Benchmark: the three node processes over DDS on loopback.
 
-    .venv/bin/python test/benchmark_lockstep.py [--seconds 5] [--wall-seconds 20] [--adaptive-seconds 60]
-                                                [--adaptive-only]
+    .venv/bin/python test/benchmark_lockstep.py [--seconds 5] [--repeats 3] [--wall-seconds 20]
+                                                [--adaptive-seconds 60] [--adaptive-only]
 
 1. Lockstep at 1 kHz (case 3), with each rclpy executor the nodes can use (the ``executor``
    parameter): control cycles per wall second, the real-time factor, and where a cycle's time
    goes: the plant's (command in to state out) and the controller's (state in to command out)
    p50 / p99, and the rest, the two messages' delivery; with the default executor also
    with a recorder (which makes the side topics friction and controller_state count again).
+   Each run beside a ping-pong taken just before it, --repeats times; the medians.
 2. The same run with the three nodes composed in one process (servo_loop), alone and recording
    in the process (--record), against the three-process loop with the default executor.
 3. Wall-clock mode at 1 kHz (PID-type law), over --wall-seconds: the plant's tick period p50 /
@@ -22,11 +23,15 @@
 Baselines, measured in the same run: two bare rclpy processes ping-ponging a JointState, with
 each executor (one lockstep cycle is one such round trip plus the plant and the law, so cycles/s
 over round trips/s says what the nodes cost beyond the middleware; target >= 0.9), and a bare
-Python loop sleeping to absolute 1 ms deadlines (the machine's own timing floor; targets: late
-ticks at most 1.5x its, p99 period at most 1.2x).
+Python loop sleeping to absolute 1 ms deadlines, run before the wall-clock runs and after them
+(the machine's own timing floor, the quieter of the two; targets: late ticks at most 1.5x its,
+p99 period at most 1.2x).
 """
 import argparse
+import os
 import re
+import signal
+import statistics
 import subprocess
 import sys
 import textwrap
@@ -133,14 +138,13 @@ def bare_loop(seconds: float) -> dict:
 
 
 def ping_pong(executor: str, round_trips: int = 5000) -> float:
+    """Round trips per second."""
     pong = subprocess.Popen([sys.executable, "-c", PING_PONG, "pong", "0", executor], env=ENV,
                             start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         out = subprocess.run([sys.executable, "-c", PING_PONG, "ping", str(round_trips), executor], env=ENV,
                              capture_output=True, text=True, timeout=300, check=True).stdout
     finally:
-        import os
-        import signal
         os.killpg(pong.pid, signal.SIGINT)
         pong.wait(timeout=10)
     return float(out.strip().splitlines()[-1])
@@ -179,7 +183,7 @@ def report(label: str, done, plant, controller) -> int:
     two messages."""
     cycles, wall_s, rate, factor, missed = done.groups()
     nodes = float(plant["compute_p50_us"]) + float(controller["compute_p50_us"])
-    print(f"{label}: {cycles} cycles in {wall_s} s wall = {rate} cycles/s = {factor}x real time "
+    print(f"{label}{': ' if label else ''}{cycles} cycles in {wall_s} s wall = {rate} cycles/s = {factor}x real time "
           f"(target 2x); {missed} missed commands; a cycle of {1e6 / int(rate):.0f} us: the plant "
           f"{plant['compute_p50_us']} us (p99 {plant['compute_p99_us']}), the controller "
           f"{controller['compute_p50_us']} us (p99 {controller['compute_p99_us']}), p50s; the two "
@@ -212,7 +216,7 @@ def wall_clock(seconds: float, log_dir: Path, timer: str, gc: str, priority: int
 def timing(label: str, figures_: dict, floor: dict) -> None:
     ticks = int(figures_.get("cycles", 0)) or 1
     late = int(figures_["late_ticks"]) / ticks
-    floor_late = max(floor["late_ticks"] / floor["cycles"], 1e-9)
+    floor_late = max(floor["late"], 1e-9)
     print(f"  {label}: period p50 {float(figures_['period_p50_us']):.0f} us, p99 "
           f"{float(figures_['period_p99_us']):.0f} us ({float(figures_['period_p99_us']) / floor['period_p99_us']:.2f}x "
           f"the bare loop's; target <= 1.2x); late ticks {late:.2%} ({late / floor_late:.2f}x; "
@@ -289,6 +293,8 @@ ADAPTIVE_LEVERS = [
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="sim seconds of the lockstep run")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="lockstep runs beside a ping-pong, for each kind (the median is reported)")
     parser.add_argument("--wall-seconds", type=float, default=20.0, help="length of each wall-clock run")
     parser.add_argument("--adaptive-seconds", type=float, default=60.0,
                         help="length of each recorded wall-clock run of case 3 (0: none)")
@@ -309,25 +315,37 @@ def main():
     print(f"logs: {log_dir}")
 
 
+def paired(label: str, executor: str, repeats: int, seconds: float, log_dir: Path,
+           record=False) -> tuple[float, float, float]:
+    """Lockstep beside a ping-pong taken just before it, ``repeats`` times: the machine's speed
+    drifts within minutes (a ping-pong here ran 1447 round trips/s, and 3083 minutes later), so
+    each ratio is of neighbours. The medians of cycles/s, of the ratio and of round trips/s."""
+    rates, ratios, baselines = [], [], []
+    for run in range(1, repeats + 1):
+        baseline = ping_pong(executor)
+        print(f"{label}, run {run}: ping-pong {baseline:.0f} round trips/s ({1e6 / baseline:.0f} us "
+              f"each); lockstep", end=" ")
+        rates.append(report("", *lockstep(executor, seconds, log_dir, record=record)))
+        ratios.append(rates[-1] / baseline)
+        baselines.append(baseline)
+    return statistics.median(rates), statistics.median(ratios), statistics.median(baselines)
+
+
 def throughput_and_timing(args, log_dir: Path) -> None:
     rates = {}
     work = core_cycle_us(CONFIG / "case3.yaml")
+    print(f"lockstep 1 kHz, case 3, {args.seconds:g} s of sim time a run; the ping-pongs bare "
+          f"rclpy between two processes; the plant's step and the law's update alone take "
+          f"{work:.0f} us a cycle in one process")
     for executor in EXECUTORS:
-        baseline = ping_pong(executor)
-        print(f"{executor}: bare rclpy ping-pong between two processes {baseline:.0f} round trips/s "
-              f"({1e6 / baseline:.0f} us each)")
-        rates[executor] = report(f"{executor}: three processes, lockstep 1 kHz, case 3, "
-                                 f"{args.seconds:g} s", *lockstep(executor, args.seconds, log_dir))
+        rates[executor], ratio, baseline = paired(f"{executor}, three processes", executor,
+                                                  args.repeats, args.seconds, log_dir)
         # A cycle is a round trip plus at least the core's work: the ratio cannot pass this.
-        ceiling = 1 / (1 + work * 1e-6 * baseline)
-        print(f"{executor}: lockstep cycles / ping-pong round trips = "
-              f"{rates[executor] / baseline:.2f} (target >= 0.9; at most {ceiling:.2f} with the "
-              f"plant's step and the law's update alone, {work:.0f} us a cycle in one process)")
-        if executor == "events":
-            recorded = report(f"{executor}: the same, recorded (side topics published)",
-                              *lockstep(executor, args.seconds, log_dir, record=True))
-            print(f"{executor}: recorded lockstep cycles / ping-pong round trips = "
-                  f"{recorded / baseline:.2f}")
+        print(f"{executor}: lockstep cycles / ping-pong round trips, median = {ratio:.2f} "
+              f"(target >= 0.9; the core's work alone allows {1 / (1 + work * 1e-6 * baseline):.2f})")
+    _, ratio, _ = paired("events, recorded (side topics published)", "events", args.repeats,
+                      args.seconds, log_dir, record=True)
+    print(f"events, recorded: lockstep cycles / ping-pong round trips, median = {ratio:.2f}")
     print(f"three processes, lockstep cycles/s, events over single: "
           f"{rates['events'] / rates['single']:.2f}")
     for record in (False, True):
@@ -335,18 +353,23 @@ def throughput_and_timing(args, log_dir: Path) -> None:
         rate = report(f"{label} (one process, events), lockstep 1 kHz, case 3, {args.seconds:g} s",
                       *composed(args.seconds, log_dir, record))
         print(f"{label}: cycles/s over the three processes' (events): {rate / rates['events']:.2f}")
-    floor = bare_loop(args.wall_seconds)
-    print(f"wall clock 1 kHz, {args.wall_seconds:g} s each; bare Python loop on absolute deadlines: "
-          f"period p50 {floor['period_p50_us']:.0f} us, p99 {floor['period_p99_us']:.0f} us, late "
-          f"ticks {floor['late_ticks'] / floor['cycles']:.2%}")
-    for timer, gc, priority in LEVERS:
-        timing(f"three processes, timer {timer}, gc {gc}, priority {priority}",
-               wall_clock(args.wall_seconds, log_dir, timer, gc, priority), floor)
-    timing("servo_loop, timer thread, gc between_ticks, priority 50",
-           wall_clock(args.wall_seconds, log_dir, "thread", "between_ticks", 50, composed=True), floor)
-    again = bare_loop(args.wall_seconds)
-    print(f"  bare loop again: p99 {again['period_p99_us']:.0f} us, late ticks "
-          f"{again['late_ticks'] / again['cycles']:.2%}")
+    # The machine's floor drifts within a run (a bare loop late on 3.6 % of its ticks, and on
+    # 1.4 % minutes later): each figure is held to the quieter of a bare loop before and after.
+    before = bare_loop(args.wall_seconds)
+    runs = [(f"three processes, timer {timer}, gc {gc}, priority {priority}",
+             wall_clock(args.wall_seconds, log_dir, timer, gc, priority)) for timer, gc, priority in LEVERS]
+    runs.append(("servo_loop, timer thread, gc between_ticks, priority 50",
+                 wall_clock(args.wall_seconds, log_dir, "thread", "between_ticks", 50, composed=True)))
+    after = bare_loop(args.wall_seconds)
+    floor = {"period_p99_us": min(before["period_p99_us"], after["period_p99_us"]),
+             "late": min(before["late_ticks"] / before["cycles"], after["late_ticks"] / after["cycles"])}
+    print(f"wall clock 1 kHz, {args.wall_seconds:g} s each; bare Python loop on absolute deadlines, "
+          f"before: period p50 {before['period_p50_us']:.0f} us, p99 {before['period_p99_us']:.0f} us, "
+          f"late ticks {before['late_ticks'] / before['cycles']:.2%}; after: p99 "
+          f"{after['period_p99_us']:.0f} us, late ticks {after['late_ticks'] / after['cycles']:.2%}; "
+          f"the ratios are to the quieter of the two")
+    for label, figures_ in runs:
+        timing(label, figures_, floor)
 
 
 if __name__ == "__main__":
