@@ -14,7 +14,7 @@ from ros_harness import CONFIG, NodeProcess, figures
 from test_nodes_live import observer  # noqa: F401  (the fixture: controller_state, joint_states)
 
 PERIOD, GAMMA = 1e-3, 10.0       # case3.yaml at the default rate
-TIMEOUT = 2.0                    # s the plant waits for a command before it coasts
+TIMEOUT = 3.0                    # s the plant waits for a command before it coasts
 
 
 def state(observer, timeout: float = 10.0) -> str:
@@ -34,6 +34,18 @@ def law(msg) -> dict:
 
 def stamp(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def settled(observer, topic: str, quiet: float = 0.3) -> int:
+    """How many ``topic`` messages the observer has once none came for ``quiet`` s. A loaded
+    observer takes the loop's messages some way behind it (73 commands behind in one CI run),
+    so what was sent before a transition goes on arriving after it."""
+    count, since = observer.count(topic), time.monotonic()
+    while time.monotonic() - since < quiet:
+        time.sleep(0.02)
+        if observer.count(topic) != count:
+            count, since = observer.count(topic), time.monotonic()
+    return count
 
 
 def cycles_after(observer, count: int, more: int, what: str) -> list:
@@ -68,11 +80,16 @@ def test_every_transition_through_the_services_in_a_lockstep_run(observer, tmp_p
         before = cycles_after(observer, 0, 1500, "1.5 s of lockstep")
 
         # deactivate mid-run: not one command more, and the plant waits, sim time frozen
+        # (within TIMEOUT of the deactivate: after it the plant coasts)
+        deactivated = time.monotonic()
         assert observer.change_state(Transition.TRANSITION_DEACTIVATE)
-        commands, last = observer.count("command"), observer.received("controller_state")[-1]
-        time.sleep(TIMEOUT / 2)
+        settled(observer, "controller_state")
+        commands, last = settled(observer, "command"), observer.received("controller_state")[-1]
+        time.sleep(0.5)
+        assert time.monotonic() - deactivated < TIMEOUT
         assert observer.count("command") == commands
         assert observer.received("controller_state")[-1] is last
+        assert max(stamp(m) for m in observer.received("command")) == stamp(last)
         assert max(stamp(m) for m in observer.received("joint_states")) <= stamp(last) + 1_000_000
 
         # activate again: the state the plant waits on is answered, and theta^ goes on from

@@ -54,7 +54,9 @@ def start(observer, tmp_path, params_file, duration, **kwargs) -> Loop:
 
 
 def test_live_k1_change_is_applied_between_cycles_and_bad_values_change_nothing(observer, tmp_path):
-    loop = start(observer, tmp_path, CONFIG / "case1.yaml", 4.0)
+    # The observer hears the loop some way behind it (in one CI run the change asked at its
+    # 2.0 s landed at 3.97 s): the run goes on long enough after the change to compare.
+    loop = start(observer, tmp_path, CONFIG / "case1.yaml", 8.0)
     try:
         observer.wait_for(lambda: sim_time(observer) >= 1.0, 60, "1 s of sim time")
         rejected = observer.set_parameters("controller", k1=-5.0)[0]
@@ -71,12 +73,13 @@ def test_live_k1_change_is_applied_between_cycles_and_bad_values_change_nothing(
     run = controller_series(observer.received("controller_state"))
     t = run["t_ns"] / 1e9
     gain = np.divide(run["u_feedback"], run["r"], out=np.full_like(t, np.nan), where=run["r"] != 0)
+    assert np.isclose(gain, 80.0).any(), "k1 = 80 was never applied within the run"
     switch = np.argmax(np.isclose(gain, 80.0))
-    assert 2.0 <= t[switch] < 3.0                      # applied between two cycles, once
+    assert 2.0 <= t[switch] < 6.0                      # applied between two cycles, once
     assert np.allclose(gain[:switch][run["r"][:switch] != 0], 10.0)
     assert np.allclose(gain[switch:][run["r"][switch:] != 0], 80.0)
     before = np.sqrt(np.mean(run["e"][(t >= 1.0) & (t < 2.0)] ** 2))
-    after = np.sqrt(np.mean(run["e"][(t >= 3.0) & (t < 4.0)] ** 2))
+    after = np.sqrt(np.mean(run["e"][(t >= t[switch] + 1.0) & (t < t[switch] + 2.0)] ** 2))
     assert after < 0.5 * before
 
 
