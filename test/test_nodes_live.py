@@ -310,20 +310,26 @@ def test_a_stall_of_the_machine_is_integrated_as_the_axis_moves_on_through_it(ob
                         "-p", "mass:=1.0", "-p", "friction.model:=viscous", "-p", f"friction.fv:={fv}",
                         log_dir=tmp_path)
     command = observer.node.create_publisher(JointState, "command", 10)
-    try:
-        observer.wait_matched("joint_states")
-        deadline = time.monotonic() + 2.0
-        stopped = False
-        while time.monotonic() < deadline:
+
+    def drive(seconds: float, until=lambda: False) -> None:
+        """The force, every 10 ms, for ``seconds`` or until ``until()``."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not until():
             msg = JointState(name=["axis"], effort=[force])
             msg.header.stamp = observer.node.get_clock().now().to_msg()
             command.publish(msg)
-            if not stopped and time.monotonic() > deadline - 1.0:
-                os.killpg(plant.process.pid, signal.SIGSTOP)
-                time.sleep(0.2)
-                os.killpg(plant.process.pid, signal.SIGCONT)
-                stopped = True
             time.sleep(0.01)
+    try:
+        observer.wait_matched("joint_states")
+        # Until the plant's subscription has matched this publisher it drops what comes (in
+        # one CI run no command got through before the stall): the stall waits for the axis
+        # to move under the force.
+        drive(30.0, until=lambda: any(m.velocity[0] > 0.2 for m in observer.received("joint_states")))
+        drive(0.5)
+        os.killpg(plant.process.pid, signal.SIGSTOP)
+        time.sleep(0.2)
+        os.killpg(plant.process.pid, signal.SIGCONT)
+        drive(0.5)
     finally:
         assert plant.stop() == 0
     states = observer.received("joint_states")
@@ -331,7 +337,7 @@ def test_a_stall_of_the_machine_is_integrated_as_the_axis_moves_on_through_it(ob
     x, v = (np.array([getattr(m, k)[0] for m in states]) for k in ("position", "velocity"))
     gap = int(np.argmax(np.diff(t)))
     dt = t[gap + 1] - t[gap]
-    assert dt > 0.15, dt
+    assert dt > 0.15 and v[gap] > 0.2, (dt, v[gap])     # the stall, with the axis under way
     # Under the constant force, v relaxes towards force / fv: the distance over the gap
     terminal = force / fv
     moved = terminal * dt - (terminal - v[gap]) * (1 - np.exp(-fv * dt))
