@@ -17,16 +17,16 @@ core/ costs most of that: hours for a run. mutmut was not run here for that reas
 from __future__ import annotations
 
 import argparse
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 import os
+from pathlib import Path
 import re
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 ROS_FREE_TESTS = ["test_adaptive_law.py", "test_closed_loop.py", "test_friction_models.py",
@@ -48,7 +48,7 @@ MUTANTS = [
     Mutant("observer-correction-sign", "core/model_compensation.py",
            (("a = v + ko * r", "a = v - ko * r"),), "the observer's correction pushes the wrong way"),
     Mutant("feedforward-velocity-swapped", "core/model_compensation.py",
-           (("v if measured else vd", "vd if measured else v"),),
+           (("v if compensation.measured else vd", "vd if compensation.measured else v"),),
            "the static feedforward at the other velocity than chosen"),
     Mutant("drift-ignored", "core/plant.py", (("out[FC] = c[FC] + fc_drift * t", "out[FC] = c[FC]"),),
            "the plant's fC drift ignored"),
@@ -80,10 +80,12 @@ MUTANTS = [
            (("xd + dt * (vd + 0.5 * dt * ad)", "xd + dt * (vd + dt * ad)"),),
            "a reference point carried with the acceleration term doubled"),
     Mutant("integral-dropped-between-calls", "core/controller.py",
-           (("self.integral[b] = law_step(", "law_step("),),
-           "AdaptiveController.update (the nodes' path) forgets the integral of r"),
+           (("reference, period, self._axis[b], self.model",
+             "reference, period, self._axis[b]._replace(memory=self._axis[b].memory.copy()), self.model"),),
+           "AdaptiveController.update (the nodes' path) forgets the integral of r between calls"),
     Mutant("integral-not-accumulated", "core/controller.py",
-           (("integral += period * r", "integral = period * r"),), "ki sees only the last sample of r"),
+           (("memory[INTEGRAL] += period * r", "memory[INTEGRAL] = period * r"),),
+           "ki sees only the last sample of r"),
     Mutant("viscous-sign", "core/plant.py",
            (("- force + sigma0 * z1 + sigma1 * (z1 - z) * inv_h + fv * v1",
              "- force + sigma0 * z1 + sigma1 * (z1 - z) * inv_h - fv * v1"),), "LuGre's viscous term with the wrong sign"),
@@ -110,7 +112,7 @@ MUTANTS = [
            "u from the previous sample's estimate"),
     Mutant("wrong-r", "core/controller.py", (("r = e_dot + lam * e", "r = e_dot - lam * e"),), "r = e' - lambda e"),
     Mutant("rbf-width", "core/regressors.py",
-           (("/ width_sq)", "/ (2.0 * width_sq))"),), "RBF nodes twice as wide as sigma^2 says"),
+           (("/ basis.width_sq)", "/ (2.0 * basis.width_sq))"),), "RBF nodes twice as wide as sigma^2 says"),
     Mutant("sigma-modification-flipped", "core/controller.py",
            (("- sigma * theta[j])", "+ sigma * theta[j])"),), "sigma-modification pushes theta^ away from 0"),
     Mutant("robust-term", "core/controller.py",

@@ -9,10 +9,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from .controller import E, OUTPUTS, ROBUST_TERMS, U, ControllerConfig, law_step
+from .controller import OUTPUTS, ControllerConfig, E, LawAxis, LawModel, U, law_step
 from .jit import kernel, prange
 from .plant import PlantConfig, ServoPlant, advance_axis, drifted
 from .regressors import Regressor
@@ -43,27 +44,53 @@ class Run:
         raise AttributeError(name)
 
 
+class PlantBatch(NamedTuple):
+    """The plants of a batch as the loop takes them, one entry each (``_plant_batch``)."""
+
+    code: int                   # friction model code, shared
+    mass: np.ndarray            # (B,)
+    coefficients: np.ndarray    # (B, 14) FrictionCoefficients.as_array()
+    band: float                 # zero-velocity band, shared
+    fc_drift: np.ndarray        # (B,) N/s
+    disturbance: np.ndarray     # (K, B, substeps) d at the end of each sub-step
+    noise: np.ndarray           # (K, B, 2) measurement noise on x and x'
+
+
+class Outputs(NamedTuple):
+    """What the loop writes, each entry's block contiguous (a Run shows them time first)."""
+
+    x: np.ndarray               # (B, K) measured position
+    v: np.ndarray               # (B, K) measured velocity
+    friction: np.ndarray        # (B, K) true friction at t_k
+    law: np.ndarray             # (B, K, len(OUTPUTS))
+    theta: np.ndarray           # (B, K or 1, n)
+    diverged: np.ndarray        # (B,) bool
+
+
 @kernel(parallel=True)
-def _loop(t, xd, vd, ad, period, noise, disturbance, code, mass, coefficients, band, fc_drift, lam, k1,
-          ki, k2, robust, eps_r, sigma, u_max, normalized, mass_min, mass_max, gamma, theta, terms, centres, width_sq,
-          regressor_band,
-          law, model, mc, model_band, measured, ko, x_out, v_out, friction_out, law_out, theta_out, diverged):
+def _loop(t, reference, period, plant, axes, basis, compensation, out):
+    # The law's model comes in its two parts and is put together per entry: numba's parallel
+    # loops take flat tuples, not tuples of tuples (numba issue 9098). The tuples' arrays are
+    # taken apart before the loop: written as fields inside it, some writes were lost here.
+    xd, vd, ad = reference
+    x_out, v_out, friction_out, law_out, theta_out, diverged = out
+    gains, gamma, theta, memory, phi = axes
+    noise, disturbance, coefficients, fc_drift, mass = (plant.noise, plant.disturbance,
+                                                        plant.coefficients, plant.fc_drift,
+                                                        plant.mass)
     batch, steps = x_out.shape
     h = period / disturbance.shape[2]
     last_theta = theta_out.shape[1] - 1
     for b in prange(batch):   # the entries of a batch are independent loops
-        x = v = z = friction = integral = 0.0
-        phi = np.zeros(theta.shape[1])
-        observer = np.zeros(1)
+        x = v = z = friction = 0.0
+        axis = LawAxis(gains[b], gamma[b], theta[b], memory[b], phi[b])
+        model = LawModel(basis, compensation)
         for k in range(steps):
             xm = x + noise[k, b, 0]
             vm = v + noise[k, b, 1]
             x_out[b, k], v_out[b, k], friction_out[b, k] = xm, vm, friction
-            integral = law_step(xm, vm, xd[k], vd[k], ad[k], period, lam, k1[b], ki, k2, robust,
-                                eps_r, sigma, u_max, normalized, mass_min, mass_max, gamma[b], theta[b], integral,
-                                terms, centres, width_sq, regressor_band, law, model, mc,
-                                model_band, measured, ko, observer, phi, law_out[b, k])
-            theta_out[b, min(k, last_theta)] = theta[b]
+            law_step(xm, vm, (xd[k], vd[k], ad[k]), period, axis, model, law_out[b, k])
+            theta_out[b, min(k, last_theta)] = axis.theta
             # A diverged loop stops where it crossed the limit, command off, rather than being
             # integrated to overflow: the rest of a batch goes on and every number stays finite.
             if not abs(law_out[b, k, E]) < DIVERGENCE_LIMIT:
@@ -71,9 +98,9 @@ def _loop(t, xd, vd, ad, period, noise, disturbance, code, mass, coefficients, b
             if diverged[b]:
                 law_out[b, k, U] = 0.0
                 continue
-            x, v, z, friction = advance_axis(code, x, v, z, law_out[b, k, U], disturbance[k, b], h,
-                                             mass[b], drifted(coefficients[b], fc_drift[b], t[k]),
-                                             band)
+            c = drifted(coefficients[b], fc_drift[b], t[k])
+            x, v, z, friction = advance_axis(plant.code, x, v, z, law_out[b, k, U],
+                                             disturbance[k, b], h, mass[b], c, plant.band)
 
 
 def sample_times(duration: float, rate: float):
@@ -87,13 +114,13 @@ def sample_times(duration: float, rate: float):
     return np.arange(steps, dtype=np.int64) * period_ns / 1e9, period_ns / 1e9
 
 
-def _plant_arrays(plants: Sequence[PlantConfig], batch: int, t, period: float):
-    """What the loop takes of the plants, per batch entry: model code, masses (B,), coefficients
-    (B, 14), band, fC drifts (B,), disturbance (K, B, substeps) and noise (K, B, 2).
+def _plant_batch(plants: Sequence[PlantConfig], batch: int, t, period: float) -> PlantBatch:
+    """What the loop takes of the plants, per batch entry.
 
     One plant for the whole batch (a gain sweep) is broadcast, its noise drawn for all B entries
     at once as before. Several plants each draw their own signals as if each ran alone, so an
-    entry's run is bit-identical to that plant's run by itself."""
+    entry's run is bit-identical to that plant's run by itself.
+    """
     first = plants[0]
     for plant in plants[1:]:
         for name in ("friction_model", "zero_velocity_band", "max_substep"):
@@ -112,11 +139,12 @@ def _plant_arrays(plants: Sequence[PlantConfig], batch: int, t, period: float):
     def per_entry(values):
         return np.ascontiguousarray(np.broadcast_to(np.array(values, dtype=float),
                                                     (batch,) + np.shape(values[0])))
-    return (code, per_entry([axis.kernel_parameters[1] for axis in axes]),
-            per_entry([axis.kernel_parameters[2] for axis in axes]), band,
-            per_entry([plant.fc_drift for plant in plants]),
-            np.ascontiguousarray(np.broadcast_to(disturbance, (steps, batch, disturbance.shape[2]))),
-            noise)
+    return PlantBatch(
+        code, per_entry([axis.kernel_parameters[1] for axis in axes]),
+        per_entry([axis.kernel_parameters[2] for axis in axes]), float(band),
+        per_entry([plant.fc_drift for plant in plants]),
+        np.ascontiguousarray(np.broadcast_to(disturbance, (steps, batch, disturbance.shape[2]))),
+        noise)
 
 
 def simulate(plant_config: PlantConfig | Sequence[PlantConfig], controller_config: ControllerConfig,
@@ -127,7 +155,8 @@ def simulate(plant_config: PlantConfig | Sequence[PlantConfig], controller_confi
     zero-velocity band and sub-step for all).
 
     ``keep_theta=False`` keeps only the final estimate: what a study of metrics needs, and 1/40
-    of the memory of a run with the RBF network's 101 estimates."""
+    of the memory of a run with the RBF network's 101 estimates.
+    """
     if not rate > 0 or not duration > 0:
         raise ValueError(f"rate and duration must be > 0, got rate={rate}, duration={duration}")
     plants = [plant_config] if isinstance(plant_config, PlantConfig) else list(plant_config)
@@ -137,20 +166,13 @@ def simulate(plant_config: PlantConfig | Sequence[PlantConfig], controller_confi
     t, period = sample_times(duration, rate)
     steps = t.size
     xd, vd, ad = (np.ascontiguousarray(np.broadcast_to(a, t.shape), dtype=float) for a in reference(t))
-    code, mass, coefficients, band, fc_drift, disturbance, noise = _plant_arrays(plants, batch, t, period)
-    k1, gamma, theta = controller_config.batch_arrays(regressor.size + 1, batch)
-    c = controller_config
-    # Each batch entry writes one contiguous block; the Run shows them time first.
-    x_out, v_out, friction_out = (np.empty((batch, steps)) for _ in range(3))
-    law_out = np.empty((batch, steps, len(OUTPUTS)))
-    theta_out = np.empty((batch, steps if keep_theta else 1, regressor.size + 1))
-    diverged = np.zeros(batch, dtype=np.bool_)
-    _loop(t, xd, vd, ad, period, noise, disturbance, code, mass, coefficients, band, fc_drift,
-          c.lambda_, k1, c.ki,
-          c.k2, ROBUST_TERMS.index(c.robust), c.eps_r, c.sigma, c.u_max,
-          c.adaptation == "normalized", c.mass_min, c.mass_max, gamma, theta,
-          regressor.codes, regressor.centres, regressor.width_sq, regressor.zero_velocity_band,
-          *c.compensation.kernel_arguments, x_out, v_out, friction_out, law_out, theta_out, diverged)
-    return Run(t=t, xd=xd, vd=vd, ad=ad, x=x_out.T, v=v_out.T, friction=friction_out.T,
-               law=law_out.swapaxes(0, 1), theta=theta_out.swapaxes(0, 1), diverged=diverged,
+    plant = _plant_batch(plants, batch, t, period)
+    axes = controller_config.law_axes(regressor, batch)
+    out = Outputs(*(np.empty((batch, steps)) for _ in range(3)),
+                  law=np.empty((batch, steps, len(OUTPUTS))),
+                  theta=np.empty((batch, steps if keep_theta else 1, regressor.size + 1)),
+                  diverged=np.zeros(batch, dtype=np.bool_))
+    _loop(t, (xd, vd, ad), period, plant, axes, *controller_config.law_model(regressor), out)
+    return Run(t=t, xd=xd, vd=vd, ad=ad, x=out.x.T, v=out.v.T, friction=out.friction.T,
+               law=out.law.swapaxes(0, 1), theta=out.theta.swapaxes(0, 1), diverged=out.diverged,
                labels=("m",) + regressor.labels)

@@ -20,14 +20,15 @@ Every gain may differ per batch entry, so a grid of gains runs as one loop.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
+from typing import NamedTuple
 
 import numpy as np
 
 from .jit import kernel
-from .model_compensation import ModelCompensation, estimate
-from .regressors import Regressor, evaluate
+from .model_compensation import Compensation, ModelCompensation, estimate
+from .regressors import Basis, Regressor, evaluate
 
 ROBUST_TERMS = ("none", "sgn", "tanh", "saturation")   # ur of (30), (38)-(41)
 # The step of theta^ per sample: the paper's gradient law (33)/(42), or normalised by
@@ -39,6 +40,37 @@ NONE, SGN, TANH, SATURATION = range(len(ROBUST_TERMS))
 OUTPUTS = ("u", "e", "e_dot", "r", "xr_ddot", "u_mass", "u_friction", "u_feedback", "u_robust",
            "u_integral")
 U, E, E_DOT, R, XR_DDOT, U_MASS, U_FRICTION, U_FEEDBACK, U_ROBUST, U_INTEGRAL = range(len(OUTPUTS))
+
+# The law's scalar settings as the kernel reads them: one float row per batch entry, under named
+# indices as friction.py's coefficients are, so that a new gain is a name here and a value in
+# ControllerConfig.kernel_gains. The robust term's code and the normalised flag are small
+# integers, exact as floats.
+GAINS = ("k1", "lambda", "ki", "k2", "robust", "eps_r", "sigma", "u_max", "normalized",
+         "mass_min", "mass_max")
+K1, LAMBDA, KI, K2, ROBUST, EPS_R, SIGMA, U_MAX, NORMALIZED, MASS_MIN, MASS_MAX = range(len(GAINS))
+# What the law carries from sample to sample besides theta^, in LawAxis.memory.
+MEMORY = ("integral", "z_hat")      # the integral of r; the observer's bristle state z^
+INTEGRAL, Z_HAT = range(len(MEMORY))
+
+
+class LawModel(NamedTuple):
+    """What a run of the law keeps fixed: the regressor S and the fixed-model term F^."""
+
+    basis: Basis
+    compensation: Compensation
+
+
+class LawAxis(NamedTuple):
+    """The law of one axis: its gains and its state, which ``law_step`` updates in place.
+
+    The same fields with a leading batch dimension hold a whole batch (AdaptiveController.axes).
+    """
+
+    gains: np.ndarray       # (G,) see GAINS
+    gamma: np.ndarray       # (n,) diag(Gamma) over [m^; P^]
+    theta: np.ndarray       # (n,) theta^ = [m^; P^]
+    memory: np.ndarray      # (len(MEMORY),) see MEMORY
+    phi: np.ndarray         # (n,) [x''r; S] of the latest sample
 
 
 @dataclass(frozen=True)
@@ -87,38 +119,66 @@ class ControllerConfig:
         return (shaped(self.k1, "k1", (batch,)), shaped(self.gamma, "gamma", (batch, size)),
                 shaped(self.theta0, "theta0", (batch, size)))
 
+    def kernel_gains(self, k1: np.ndarray) -> np.ndarray:
+        """The (B, len(GAINS)) rows ``law_step`` reads, for the batch's k1 (B,)."""
+        k1 = np.asarray(k1, dtype=float)
+        gains = np.empty((k1.size, len(GAINS)))
+        gains[:, K1] = k1
+        gains[:, LAMBDA], gains[:, KI], gains[:, K2] = self.lambda_, self.ki, self.k2
+        gains[:, ROBUST], gains[:, EPS_R] = ROBUST_TERMS.index(self.robust), self.eps_r
+        gains[:, SIGMA], gains[:, U_MAX] = self.sigma, self.u_max
+        gains[:, NORMALIZED] = self.adaptation == "normalized"
+        gains[:, MASS_MIN], gains[:, MASS_MAX] = self.mass_min, self.mass_max
+        return gains
+
+    def law_axes(self, regressor: Regressor, batch: int) -> LawAxis:
+        """A batch of B laws for ``regressor``, each at its theta^(0), integral and z^ zero."""
+        k1, gamma, theta0 = self.batch_arrays(regressor.size + 1, batch)
+        return LawAxis(self.kernel_gains(k1), gamma, theta0, np.zeros((batch, len(MEMORY))),
+                       np.zeros((batch, regressor.size + 1)))
+
+    def law_model(self, regressor: Regressor) -> LawModel:
+        return LawModel(regressor.basis, self.compensation.kernel)
+
 
 @kernel
-def law_step(x, v, xd, vd, ad, period, lam, k1, ki, k2, robust, eps_r, sigma, u_max, normalized,
-             mass_min, mass_max, gamma, theta, integral, terms, centres, width_sq, band, law, model, mc, model_band,
-             measured, ko, observer, phi, out):
-    """One sample of (30) with (33)/(42) for one axis, plus the fixed-model estimate of ``law``
-    (model_compensation.py); updates theta and the observer in place, returns the integral."""
+def law_step(x, v, reference, period, axis, model, out):
+    """One sample of (30) with (33)/(42) for one axis at the measured (x, x') and the reference
+    (xd, xd', xd''), plus the fixed-model estimate of ``model.compensation``
+    (model_compensation.py); updates ``axis`` in place and writes OUTPUTS into ``out``.
+    """
+    xd, vd, ad = reference
+    g, gamma, theta, phi = axis.gains, axis.gamma, axis.theta, axis.phi
+    lam, k2, eps_r, u_max = g[LAMBDA], g[K2], g[EPS_R], g[U_MAX]
     e = xd - x
     e_dot = vd - v
     r = e_dot + lam * e
     xr_ddot = ad + lam * e_dot
     phi[0] = xr_ddot
-    evaluate(terms, centres, width_sq, band, x, v, phi[1:])
+    evaluate(model.basis, x, v, phi[1:])
     scale = 1.0
-    if normalized:
+    if g[NORMALIZED]:
         weight = 0.0
         for j in range(theta.size):
             weight += gamma[j] * phi[j] * phi[j]
         scale = 1.0 / (1.0 + period * period * weight)
+    sigma = g[SIGMA]
     for j in range(theta.size):
         theta[j] += period * (scale * gamma[j] * phi[j] * r - sigma * theta[j])
     # Projection onto mass_min <= m^ <= mass_max (in the Gamma^-1 metric, for a diagonal Gamma,
     # a clip): while the true mass lies inside, the projected estimate is never farther from
     # it, so the Lyapunov argument of (33) survives; m^ can neither turn negative nor wind up.
+    mass_min, mass_max = g[MASS_MIN], g[MASS_MAX]
     if mass_min > 0.0 and theta[0] < mass_min:
         theta[0] = mass_min
     if mass_max > 0.0 and theta[0] > mass_max:
         theta[0] = mass_max
-    integral += period * r
-    u_friction = estimate(law, model, mc, model_band, measured, ko, x, v, vd, r, period, observer)
+    memory = axis.memory
+    memory[INTEGRAL] += period * r
+    u_friction = estimate(model.compensation, x, v, vd, r, period, memory[Z_HAT:])
     for j in range(1, theta.size):
         u_friction += phi[j] * theta[j]
+    robust = g[ROBUST]
     if k2 == 0.0:
         u_robust = 0.0
     elif robust == SGN:
@@ -130,13 +190,23 @@ def law_step(x, v, xd, vd, ad, period, lam, k1, ki, k2, robust, eps_r, sigma, u_
     else:
         u_robust = 0.0
     out[E], out[E_DOT], out[R], out[XR_DDOT] = e, e_dot, r, xr_ddot
-    out[U_MASS], out[U_FRICTION], out[U_FEEDBACK] = theta[0] * xr_ddot, u_friction, k1 * r
-    out[U_ROBUST], out[U_INTEGRAL] = u_robust, ki * integral
+    out[U_MASS], out[U_FRICTION], out[U_FEEDBACK] = theta[0] * xr_ddot, u_friction, g[K1] * r
+    out[U_ROBUST], out[U_INTEGRAL] = u_robust, g[KI] * memory[INTEGRAL]
     u = out[U_MASS] + u_friction + out[U_FEEDBACK] + u_robust + out[U_INTEGRAL]
     if u_max > 0.0:
         u = min(u_max, max(-u_max, u))
     out[U] = u
-    return integral
+
+
+@kernel
+def law_steps(x, v, reference, period, axes, model, out):
+    """``law_step`` for every axis of a batch (``axes`` with a leading batch dimension) at its
+    own (x[b], x'[b]) and one reference: one compiled call, whatever the batch.
+    """
+    gains, gamma, theta, memory, phi = axes
+    for b in range(x.size):
+        law_step(x[b], v[b], reference, period, LawAxis(gains[b], gamma[b], theta[b], memory[b],
+                                                        phi[b]), model, out[b])
 
 
 class AdaptiveController:
@@ -146,37 +216,44 @@ class AdaptiveController:
         self.config = config
         self.regressor = regressor
         self.batch = batch
-        self.k1, self.gamma, self._theta0 = config.batch_arrays(regressor.size + 1, batch)
-        self._robust = ROBUST_TERMS.index(config.robust)
-        self._phi = np.zeros(regressor.size + 1)
-        self.reset()
+        self.model = config.law_model(regressor)
+        self.axes = config.law_axes(regressor, batch)
+        self._theta0 = self.axes.theta.copy()
 
     @property
     def labels(self) -> tuple[str, ...]:
         """Names of the entries of theta^: the mass, then one per regressor term."""
         return ("m",) + self.regressor.labels
 
+    @property
+    def theta(self) -> np.ndarray:
+        """(B, n) theta^ = [m^; P^]; writable, the law goes on from what is written."""
+        return self.axes.theta
+
+    @property
+    def integral(self) -> np.ndarray:
+        """(B,) the integral of r; writable."""
+        return self.axes.memory[:, INTEGRAL]
+
+    @property
+    def observer(self) -> np.ndarray:
+        """(B, 1) the observer's z^; writable."""
+        return self.axes.memory[:, Z_HAT:]
+
     def reset(self) -> None:
         """Estimates back to theta^(0), integral of r and the observer's z^ to zero."""
-        self.theta = self._theta0.copy()
-        self.integral = np.zeros(self.batch)
-        self.observer = np.zeros((self.batch, 1))
+        self.axes.theta[:] = self._theta0
+        self.axes.memory[:] = 0.0
 
     def update(self, x, v, xd: float, vd: float, ad: float, period: float) -> np.ndarray:
         """One sample for every axis: returns (B, len(OUTPUTS)), column U being the command."""
-        c, s = self.config, self.regressor
         x, v = np.asarray(x, dtype=float), np.asarray(v, dtype=float)
         if x.shape != (self.batch,) or v.shape != (self.batch,):
             # one value for every axis; broadcast_to alone cost a node 6 % of its CPU
-            x, v = np.broadcast_to(x, (self.batch,)), np.broadcast_to(v, (self.batch,))
+            x, v = (np.ascontiguousarray(np.broadcast_to(a, (self.batch,))) for a in (x, v))
         out = np.empty((self.batch, len(OUTPUTS)))
-        for b in range(self.batch):
-            self.integral[b] = law_step(
-                float(x[b]), float(v[b]), xd, vd, ad, period, c.lambda_, self.k1[b], c.ki, c.k2,
-                self._robust, c.eps_r, c.sigma, c.u_max, c.adaptation == "normalized", c.mass_min, c.mass_max,
-                self.gamma[b], self.theta[b],
-                self.integral[b], s.codes, s.centres, s.width_sq, s.zero_velocity_band,
-                *c.compensation.kernel_arguments, self.observer[b], self._phi, out[b])
+        law_steps(x, v, (float(xd), float(vd), float(ad)), float(period), self.axes, self.model,
+                  out)
         return out
 
 
@@ -185,9 +262,9 @@ def carry_over(old: AdaptiveController, new: AdaptiveController) -> None:
     estimate of each basis term present before and after (by name, wherever it stands), the
     RBF weights only when the network is the same (centres and width), and the observer's z^
     (the bristles do not jump). Everything else starts from theta^(0); so does m^ of a
-    model-based law, which is the model's mass and not an estimate."""
-    new.integral = old.integral.copy()
-    new.observer = old.observer.copy()
+    model-based law, which is the model's mass and not an estimate.
+    """
+    new.axes.memory[:] = old.axes.memory
     same_network = (np.array_equal(old.regressor.centres, new.regressor.centres)
                     and old.regressor.width_sq == new.regressor.width_sq)
     fixed_mass = new.config.compensation.law != "adaptive"

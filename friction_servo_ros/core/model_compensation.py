@@ -23,12 +23,23 @@ from the advanced state.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from functools import cached_property
+import math
+from typing import NamedTuple
 
-from .friction import (DEFAULT_ZERO_VELOCITY_BAND, FV, SIGMA0, SIGMA1,
-                       FrictionCoefficients, kinetic_friction, lugre_sigma0_g, model_code)
+import numpy as np
+
+from .friction import (
+    DEFAULT_ZERO_VELOCITY_BAND,
+    FV,
+    SIGMA0,
+    SIGMA1,
+    FrictionCoefficients,
+    kinetic_friction,
+    lugre_sigma0_g,
+    model_code,
+)
 from .jit import kernel
 
 LAWS = ("adaptive", "static_feedforward", "lugre_observer")
@@ -39,6 +50,17 @@ FEEDFORWARD_VELOCITIES = ("desired", "measured")
 # tracking error, but starts with 1500 N against 320 N, and its sampled loop is 43 % off the
 # continuous one over a run (0.1: within 20 %, as the paper's laws).
 DEFAULT_OBSERVER_GAIN = 0.1
+
+
+class Compensation(NamedTuple):
+    """A fixed-model law as the kernels take it (``ModelCompensation.kernel``)."""
+
+    law: int                # ADAPTIVE, STATIC_FEEDFORWARD or LUGRE_OBSERVER
+    model: int              # friction model code, friction.MODEL_NAMES
+    friction: np.ndarray    # the model's coefficients, FrictionCoefficients.as_array()
+    band: float             # zero-velocity band of the model
+    measured: bool          # the static feedforward at the measured, not the desired, velocity
+    ko: float               # observer gain k_o
 
 
 @dataclass(frozen=True)
@@ -66,12 +88,13 @@ class ModelCompensation:
             raise ValueError(f"observer gain k_o must be > 0, got {self.observer_gain}")
 
     @cached_property
-    def kernel_arguments(self) -> tuple:
-        """What ``estimate`` takes after the law code: model code, coefficients, band,
-        measured-velocity flag and k_o. Computed once (the configuration is frozen): built
-        anew it cost a node's control cycle some 20-30 us, half of the law's update."""
-        return (LAWS.index(self.law), model_code(self.model), self.friction.as_array(),
-                self.zero_velocity_band, self.velocity == "measured", self.observer_gain)
+    def kernel(self) -> Compensation:
+        """What ``estimate`` takes. Computed once (the configuration is frozen): built anew it
+        cost a node's control cycle some 20-30 us, half of the law's update.
+        """
+        return Compensation(LAWS.index(self.law), model_code(self.model), self.friction.as_array(),
+                            float(self.zero_velocity_band), self.velocity == "measured",
+                            float(self.observer_gain))
 
 
 @kernel
@@ -87,12 +110,14 @@ def observer_step(z, v, r, period, ko, c):
 
 
 @kernel
-def estimate(law, model, c, band, measured, ko, x, v, vd, r, period, state):
-    """F^ of ``law`` for this sample; advances the observer state ``state[0]`` in place."""
-    if law == STATIC_FEEDFORWARD:
-        return kinetic_friction(model, v if measured else vd, x, c, band)
-    if law == LUGRE_OBSERVER:
-        z1, z_dot = observer_step(state[0], v, r, period, ko, c)
+def estimate(compensation, x, v, vd, r, period, state):
+    """F^ of the law for this sample; advances the observer state ``state[0]`` in place."""
+    c = compensation.friction
+    if compensation.law == STATIC_FEEDFORWARD:
+        return kinetic_friction(compensation.model, v if compensation.measured else vd, x, c,
+                                compensation.band)
+    if compensation.law == LUGRE_OBSERVER:
+        z1, z_dot = observer_step(state[0], v, r, period, compensation.ko, c)
         state[0] = z1
         return c[SIGMA0] * z1 + c[SIGMA1] * z_dot + c[FV] * v
     return 0.0

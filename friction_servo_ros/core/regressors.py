@@ -5,8 +5,10 @@ a Gaussian RBF network (20)-(21); either part may be empty. The section-4 sets a
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+from functools import cached_property
+import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -35,14 +37,24 @@ NAMED_SETS = {
 RBF_WIDTH_SQ = 10.0     # sigma^2 of (20), section 4.3
 
 
+class Basis(NamedTuple):
+    """A regressor as the kernels take it (``Regressor.basis``)."""
+
+    terms: np.ndarray       # (T,) int codes of the basis terms, STICTION...LIP
+    centres: np.ndarray     # (N, 2) RBF centres in (x, x')
+    width_sq: float         # sigma^2 of (20)
+    band: float             # |x'| below this is rest, delta(x') of (5)
+
+
 @kernel
-def evaluate(terms, centres, width_sq, band, x, v, out):
+def evaluate(basis, x, v, out):
     """Write S(x, x') into ``out`` (length terms.size + len(centres))."""
+    terms, centres = basis.terms, basis.centres
     s = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
     for j in range(terms.size):
         term = terms[j]
         if term == STICTION:
-            out[j] = x if abs(v) < band else 0.0
+            out[j] = x if abs(v) < basis.band else 0.0
         elif term == COULOMB:
             out[j] = s
         elif term == VISCOUS:
@@ -55,7 +67,7 @@ def evaluate(terms, centres, width_sq, band, x, v, out):
     for i in range(centres.shape[0]):
         dx = x - centres[i, 0]
         dv = v - centres[i, 1]
-        out[offset + i] = math.exp(-(dx * dx + dv * dv) / width_sq)
+        out[offset + i] = math.exp(-(dx * dx + dv * dv) / basis.width_sq)
 
 
 @dataclass(frozen=True)
@@ -92,6 +104,11 @@ class Regressor:
             raise ValueError(f"unknown regressor set {name!r}; known: {', '.join(NAMED_SETS)}")
         return cls(terms=NAMED_SETS[name], zero_velocity_band=zero_velocity_band)
 
+    @cached_property
+    def basis(self) -> Basis:
+        """What the kernels take; built once, the regressor being frozen."""
+        return Basis(self.codes, self.centres, float(self.width_sq), float(self.zero_velocity_band))
+
     @property
     def size(self) -> int:
         return len(self.terms) + len(self.centres)
@@ -105,5 +122,5 @@ class Regressor:
         x, v = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(v, dtype=float))
         out = np.empty((x.size, self.size))
         for i, (xi, vi) in enumerate(zip(x.ravel(), v.ravel())):
-            evaluate(self.codes, self.centres, self.width_sq, self.zero_velocity_band, xi, vi, out[i])
+            evaluate(self.basis, xi, vi, out[i])
         return out.reshape(x.shape + (self.size,))
