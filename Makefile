@@ -1,5 +1,6 @@
 # Two commands do all the set-up on a fresh machine with Python 3.11:
 #   make run    the main job        make test    the test suite
+# and for the inner loop: make test-fast (the ROS-free tests, no nodes), make lint.
 # Both depend on `make venv`, which builds .venv/ once and reinstalls the package when a
 # source file changed. The package is installed as a wheel (not editable), so .venv is a
 # ROS-style prefix: lib/friction_servo_ros/<exe>, share/friction_servo_ros/, the ament index.
@@ -10,7 +11,7 @@ BIN := $(VENV)/bin
 SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
 	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' \) 2>/dev/null)
 
-.PHONY: venv run test colcon mutants bench bench-ros bench-robustness clean
+.PHONY: venv run test test-fast lint colcon mutants bench bench-ros bench-robustness clean
 
 venv: $(VENV)/.installed
 
@@ -31,6 +32,14 @@ run: venv
 
 test: venv
 	$(BIN)/pytest -q test
+
+# The tests that start no node (the ``ros`` marker, test/conftest.py), lint included.
+test-fast: venv
+	$(BIN)/pytest -q -m "not ros" test
+
+lint: venv
+	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 # The package built and tested as a ROS 2 workspace does (colcon from PyPI, no numba): .ci/colcon-check.
 COLCON_VENV := .colcon/venv

@@ -33,6 +33,7 @@
        distributed and pyarrow (the robustness study). numba is optional (the "fast" extra). -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
   <!-- rosbags (an independent bag reader for the tests) has no rosdep key either: pip. -->
 
   <export>

@@ -5,9 +5,9 @@ puts the entry points there through setup.cfg; pip ignores setup.cfg and puts th
 ``<prefix>/bin``, so a wheel also carries, as data files, one small launcher per executable in
 ``lib/friction_servo_ros/`` that runs its twin in ``bin/``.
 """
+from glob import glob
 import os
 import stat
-from glob import glob
 
 from setuptools import setup
 
@@ -51,9 +51,11 @@ if bdist_wheel is not None:
             for name in EXECUTABLES:
                 path = os.path.join(folder, name)
                 with open(path, "w") as launcher:
-                    launcher.write("#!/bin/sh\n# ros2 run looks here; pip installed the entry point "
-                                   "in <prefix>/bin.\n"
-                                   f'exec "$(dirname "$0")/../../bin/{name}" "$@"\n')
+                    launcher.write(
+                        "#!/bin/sh\n# ros2 run looks here; pip installed the entry point "
+                        "in <prefix>/bin.\n"
+                        f'exec "$(dirname "$0")/../../bin/{name}" "$@"\n'
+                    )
                 os.chmod(path, os.stat(path).st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
                 launchers.append(path)
             self.distribution.data_files.append((f"lib/{PACKAGE}", launchers))
@@ -64,26 +66,41 @@ if bdist_wheel is not None:
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE, f"{PACKAGE}.core", f"{PACKAGE}.nodes", f"{PACKAGE}.recording",
-              f"{PACKAGE}.commands"],
+    packages=[
+        PACKAGE,
+        f"{PACKAGE}.core",
+        f"{PACKAGE}.nodes",
+        f"{PACKAGE}.recording",
+        f"{PACKAGE}.commands",
+    ],
     data_files=data_files,
     python_requires=">=3.10",
     # The third-party modules the package imports (test/test_dependencies.py keeps this true);
     # ROS packages themselves come from the ROS install, as package.xml says. rosdep installs
     # numpy, scipy, PyYAML and matplotlib; mcap and mcap-ros2-support have no rosdep key,
     # nor have dask's distributed scheduler and pyarrow (the robustness study).
-    install_requires=["numpy", "scipy", "PyYAML", "matplotlib", "mcap", "mcap-ros2-support",
-                      "distributed", "pyarrow"],
+    install_requires=[
+        "numpy",
+        "scipy",
+        "PyYAML",
+        "matplotlib",
+        "mcap",
+        "mcap-ros2-support",
+        "distributed",
+        "pyarrow",
+    ],
     extras_require={
         # pip-only: compiled kernels; without numba the same code runs as Python, slower.
         "fast": ["numba"],
-        "test": ["pytest", "rosbags"],
+        "test": ["pytest", "pytest-timeout", "rosbags"],
     },
     zip_safe=False,
     maintainer="friction_servo_ros maintainers",
     maintainer_email="maintainers@users.noreply.frictionservoros.example",
     description="Adaptive friction compensation of a servo axis (Ge, Lee & Ren 2001) on ROS 2",
     license="Apache-2.0",
-    entry_points={"console_scripts": [f"{name} = {target}" for name, target in EXECUTABLES.items()]},
+    entry_points={
+        "console_scripts": [f"{name} = {target}" for name, target in EXECUTABLES.items()]
+    },
     cmdclass=cmdclass,
 )

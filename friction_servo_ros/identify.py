@@ -143,14 +143,22 @@ def report(result: ID.Identification, true: dict | None, costs: list[Cost], sour
     lines += [f"| `{n}` | {number(v)} | {number(t)} | {relative(r)} |"
               for n, v, t, r in comparison(result.parameters(), true)]
     pre, ring = result.presliding, result.ring
-    lines += ["", "## Static map: the models ranked (BIC; chi^2 with each plateau's uncertainty)", "",
-              f"{len(result.plateaus)} constant-velocity plateaus, "
-              f"{min(abs(p.velocity) for p in result.plateaus):.3g} to "
-              f"{max(abs(p.velocity) for p in result.plateaus):.3g} m/s.", "",
-              "| rank | model | parameters (95 % interval) | chi^2 | AIC | BIC |", "|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "## Static map: the models ranked (BIC; chi^2 with each plateau's uncertainty)",
+        "",
+        f"{len(result.plateaus)} constant-velocity plateaus, "
+        f"{min(abs(p.velocity) for p in result.plateaus):.3g} to "
+        f"{max(abs(p.velocity) for p in result.plateaus):.3g} m/s.",
+        "",
+        "| rank | model | parameters (95 % interval) | chi^2 | AIC | BIC |",
+        "|---|---|---|---|---|---|",
+    ]
     for i, fit in enumerate(result.ranking, 1):
         shown = ", ".join(f"{k} {v:.5g} ± {fit.half_width[k]:.2g}" for k, v in fit.values.items())
-        lines.append(f"| {i} | {fit.model} | {shown} | {fit.chi2:.4g} | {fit.aic:.4g} | {fit.bic:.4g} |")
+        lines.append(
+            f"| {i} | {fit.model} | {shown} | {fit.chi2:.4g} | {fit.aic:.4g} | {fit.bic:.4g} |"
+        )
     lines += ["", "## Dynamic experiment", ""]
     if pre is None:
         lines.append("Not run: the mass was given and no force experiment recorded.")
@@ -162,10 +170,12 @@ def report(result: ID.Identification, true: dict | None, costs: list[Cost], sour
             lines.append(f"- pre-sliding stiffness sigma0 = {pre.sigma0:.5g} ± "
                          f"{pre.sigma0_half_width:.2g} N/m (ramp up to 0.7 of the rest level)")
         if ring is not None:
-            lines.append(f"- bristle ring over {ring.steps} small steps: omega_n = {ring.omega:.4g} "
-                         f"rad/s (m omega_n^2 = {result.mass * ring.omega ** 2:.4g} N/m), zeta = "
-                         f"{ring.zeta:.3f}, so sigma1 + sigma2 = 2 m zeta omega_n = "
-                         f"{2 * result.mass * ring.decay_rate:.4g} N s/m")
+            lines.append(
+                f"- bristle ring over {ring.steps} small steps: omega_n = {ring.omega:.4g} "
+                f"rad/s (m omega_n^2 = {result.mass * ring.omega**2:.4g} N/m), zeta = "
+                f"{ring.zeta:.3f}, so sigma1 + sigma2 = 2 m zeta omega_n = "
+                f"{2 * result.mass * ring.decay_rate:.4g} N s/m"
+            )
     lines.append(f"- mass {'given' if result.mass_given else 'from the pulses and coasting'}: "
                  f"{result.mass:.6g} kg")
     lines += ["", "## What the experiments cost", "", "| experiment | sim s | wall s | samples |",

@@ -7,8 +7,8 @@ from the named defaults of the core, so each number is written once. No ROS impo
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
+import math
 from pathlib import Path
 
 import yaml
@@ -44,7 +44,8 @@ class Parameter:
         """``value`` as this parameter's type where that loses nothing: an integer given for a
         double (``k1:=10``, ``ros2 param set /controller k1 80``, ``k1: 10`` in a YAML file) is
         that number as a double, and so is each integer of a double array. Anything else,
-        booleans and strings included, is returned as it is for ``check`` to refuse."""
+        booleans and strings included, is returned as it is for ``check`` to refuse.
+        """
         def number(item):
             return float(item) if isinstance(item, int) and not isinstance(item, bool) else item
         if self.type == DOUBLE:
@@ -62,8 +63,10 @@ class Parameter:
             if self.type in (DOUBLE, INTEGER, DOUBLES):
                 wanted = int if self.type == INTEGER else float
                 if isinstance(item, bool) or not isinstance(item, wanted):
-                    raise ValueError(f"{self.name} must be {'an integer' if wanted is int else 'a number'}"
-                                     f", got {item!r}")
+                    raise ValueError(
+                        f"{self.name} must be {'an integer' if wanted is int else 'a number'}"
+                        f", got {item!r}"
+                    )
                 if not math.isfinite(item):
                     raise ValueError(f"{self.name} must be finite, got {item}")
                 if item < self.low or item > self.high or (self.positive and item <= self.low):
@@ -148,8 +151,11 @@ WALL_CLOCK_PRIORITY = _p("wall_clock.priority", INTEGER, 50, "Without lockstep, 
                          "rtprio limit): a warning, and the normal scheduler.", low=0, high=99,
                          read_only=True)
 COMMAND_TOPIC = _topic("command", "command", "the force command (sensor_msgs/JointState effort)")
-REFERENCE_TOPIC = _topic("reference", "reference",
-                         "the reference (trajectory_msgs/JointTrajectory: xd, xd', xd'' per point)")
+REFERENCE_TOPIC = _topic(
+    "reference",
+    "reference",
+    "the reference (trajectory_msgs/JointTrajectory: xd, xd', xd'' per point)",
+)
 
 _FRICTION_TEXT = {
     "fc": "Coulomb level fC (6), N", "fs": "static / breakaway level fs (3), (9), (25), N",
@@ -169,12 +175,25 @@ _POSITIVE_FRICTION = {"vs", "vs2", "beta", "sigma0"}
 
 def _axis_model(mass_text: str, model_text: str) -> list[Parameter]:
     """``mass``, ``friction.model`` and every ``friction.*`` coefficient: the plant simulates
-    them, the model-based laws compensate with them, so an identified.yaml sets either."""
-    return [_p("mass", DOUBLE, _PLANT.mass, mass_text, **_POS),
-            _p("friction.model", STRING, _PLANT.friction_model, model_text, choices=MODEL_NAMES)] + [
-        _p(f"friction.{f.name}", DOUBLE, getattr(_F, f.name), _FRICTION_TEXT[f.name] + ".",
-           **(_POS if f.name in _POSITIVE_FRICTION else (_NONNEG if f.name not in ("v10", "v20") else {})))
-        for f in fields(FrictionCoefficients)]
+    them, the model-based laws compensate with them, so an identified.yaml sets either.
+    """
+    return [
+        _p("mass", DOUBLE, _PLANT.mass, mass_text, **_POS),
+        _p("friction.model", STRING, _PLANT.friction_model, model_text, choices=MODEL_NAMES),
+    ] + [
+        _p(
+            f"friction.{f.name}",
+            DOUBLE,
+            getattr(_F, f.name),
+            _FRICTION_TEXT[f.name] + ".",
+            **(
+                _POS
+                if f.name in _POSITIVE_FRICTION
+                else (_NONNEG if f.name not in ("v10", "v20") else {})
+            ),
+        )
+        for f in fields(FrictionCoefficients)
+    ]
 
 PLANT = COMMON + [
     STATE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS,
@@ -234,35 +253,74 @@ PLANT = COMMON + [
 ]
 
 TRAJECTORY = COMMON + [
-    REFERENCE_TOPIC, STATE_TOPIC, WALL_CLOCK_PRIORITY,
-    _p("lookahead", INTEGER, 1000, "Periods the lockstep reference is published ahead of sim "
-       "time, in batches, so the controller never waits for it (it also covers the time this "
-       "node needs to discover the plant's /clock); a live change of the reference takes effect "
-       "after them.", low=1, high=1000000, read_only=True),
-    _p("wait_for_subscribers", INTEGER, 1, "Subscribers the reference must have before the "
-       "wall-clock reference starts (the controller; 2 with a recorder), so that the "
-       "controller's first cycle meets the reference at its start. Lockstep: unused (the "
-       "plant waits).", low=0, high=100, read_only=True),
-    _p("wall_clock.batch", INTEGER, 10, "Periods between two wall-clock reference messages; each "
-       "holds the points of twice as many periods from the present one, so the controller has "
-       "the point of each state. Fewer messages cost the trajectory, the controller and a "
-       "recorder less; a live change of the reference applies after the points sent. 1: a "
-       "message every period.", low=1, high=50, read_only=True),   # 100 points a message at most
-    _p("start_delay", DOUBLE, 0.5, "Wall time between meeting wait_for_subscribers and the start "
-       "of the wall-clock reference, s: a subscription the publisher has matched may not yet "
-       "have matched the publisher, and drops what comes before. Lockstep: unused.",
-       low=0.0, high=60.0, read_only=True),
+    REFERENCE_TOPIC,
+    STATE_TOPIC,
+    WALL_CLOCK_PRIORITY,
+    _p(
+        "lookahead",
+        INTEGER,
+        1000,
+        "Periods the lockstep reference is published ahead of sim "
+        "time, in batches, so the controller never waits for it (it also covers the time this "
+        "node needs to discover the plant's /clock); a live change of the reference takes effect "
+        "after them.",
+        low=1,
+        high=1000000,
+        read_only=True,
+    ),
+    _p(
+        "wait_for_subscribers",
+        INTEGER,
+        1,
+        "Subscribers the reference must have before the "
+        "wall-clock reference starts (the controller; 2 with a recorder), so that the "
+        "controller's first cycle meets the reference at its start. Lockstep: unused (the "
+        "plant waits).",
+        low=0,
+        high=100,
+        read_only=True,
+    ),
+    _p(
+        "wall_clock.batch",
+        INTEGER,
+        10,
+        "Periods between two wall-clock reference messages; each "
+        "holds the points of twice as many periods from the present one, so the controller has "
+        "the point of each state. Fewer messages cost the trajectory, the controller and a "
+        "recorder less; a live change of the reference applies after the points sent. 1: a "
+        "message every period.",
+        low=1,
+        high=50,
+        read_only=True,
+    ),  # 100 points a message at most
+    _p(
+        "start_delay",
+        DOUBLE,
+        0.5,
+        "Wall time between meeting wait_for_subscribers and the start "
+        "of the wall-clock reference, s: a subscription the publisher has matched may not yet "
+        "have matched the publisher, and drops what comes before. Lockstep: unused.",
+        low=0.0,
+        high=60.0,
+        read_only=True,
+    ),
     _p("profile", STRING, "sinusoid", "Reference profile.", choices=tuple(PROFILES)),
     _p("sinusoid.amplitude", DOUBLE, _SIN.amplitude, "Amplitude of xd (section 4), m."),
-    _p("sinusoid.frequency", DOUBLE, _SIN.frequency, "Frequency of xd (section 4), Hz.", **_NONNEG),
+    _p(
+        "sinusoid.frequency", DOUBLE, _SIN.frequency, "Frequency of xd (section 4), Hz.", **_NONNEG
+    ),
     _p("sinusoid.offset", DOUBLE, _SIN.offset, "Offset of xd, m."),
     _p("sinusoid.phase", DOUBLE, _SIN.phase, "Phase of xd, rad."),
     _p("quintic.start", DOUBLE, _QUINTIC.start, "Start position of the quintic move, m."),
     _p("quintic.end", DOUBLE, _QUINTIC.end, "End position of the quintic move, m."),
     _p("quintic.t0", DOUBLE, _QUINTIC.t0, "Start time of the quintic move, s.", **_NONNEG),
     _p("quintic.duration", DOUBLE, _QUINTIC.duration, "Duration of the quintic move, s.", **_POS),
-    _p("sweep.velocities", DOUBLES, list(_SWEEP.velocities),
-       "Velocities held in turn by the constant-velocity sweep, m/s."),
+    _p(
+        "sweep.velocities",
+        DOUBLES,
+        list(_SWEEP.velocities),
+        "Velocities held in turn by the constant-velocity sweep, m/s.",
+    ),
     _p("sweep.segment", DOUBLE, _SWEEP.segment, "Time each sweep velocity is held, s.", **_POS),
     _p("sweep.ramp", DOUBLE, _SWEEP.ramp, "Smoothing time of each velocity step, s.", **_POS),
     _p("sweep.start", DOUBLE, _SWEEP.start, "Start position of the sweep, m."),
@@ -270,70 +328,191 @@ TRAJECTORY = COMMON + [
 
 REGRESSORS = tuple(NAMED_SETS) + ("nn", "custom")
 
-CONTROLLER = COMMON + [
-    STATE_TOPIC, REFERENCE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS, WALL_CLOCK_GC,
-    WALL_CLOCK_PRIORITY,
-    _topic("controller_state", "controller_state",
-           "every term of the law (sensor_msgs/JointState: name[i] labels position[i])"),
-    _p("autostart", BOOL, True, "Configure and activate at start-up, so the controller commands "
-       "at once; false leaves it unconfigured for a lifecycle manager (ros2 lifecycle set).",
-       read_only=True),
-    _p("regressor", STRING, "case1",
-       "Friction regressor S of (30): pid (none, section 4.1), case1..case4 (section 4.2), "
-       "complete (18), nn (RBF network (20), section 4.3), custom (the list in 'terms').",
-       choices=REGRESSORS),
-    _p("terms", STRINGS, ["coulomb"], "Basis terms of the custom regressor.",
-       choices=tuple(BASIS_TERMS)),
-    _p("nn.nodes_position", INTEGER, 10, "RBF centres along position (grid), section 4.3.",
-       low=1, high=1000),
-    _p("nn.nodes_velocity", INTEGER, 10, "RBF centres along velocity (grid), section 4.3.",
-       low=1, high=1000),
-    _p("nn.position_range", DOUBLES, [-0.5, 0.5], "Position range [low, high] of the RBF grid, m."),
-    _p("nn.velocity_range", DOUBLES, [-math.pi, math.pi],
-       "Velocity range [low, high] of the RBF grid, m/s (what the reference sweeps)."),
-    _p("nn.width_sq", DOUBLE, RBF_WIDTH_SQ, "RBF width sigma^2 of (20).", **_POS),
-    _p("nn.centres", DOUBLES, [], "Explicit RBF centres as x1, v1, x2, v2, ...; empty = grid."),
-    _p("zero_velocity_band", DOUBLE, Regressor().zero_velocity_band,
-       "Width of delta(x') in the stiction term of (18), m/s.", **_POS),
-    _p("lambda", DOUBLE, _C.lambda_, "lambda of r = e' + lambda e (26), 1/s.", **_POS),
-    _p("k1", DOUBLE, float(_C.k1), "Feedback gain k1 of (30), N s/m.", **_NONNEG),
-    _p("ki", DOUBLE, _C.ki, "Integral gain ki of (30), N/m.", **_NONNEG),
-    _p("k2", DOUBLE, _C.k2, "Robust gain k2 of (30); Theorem 1 asks k2 >= |d + eps|, N.",
-       **_NONNEG),
-    _p("robust", STRING, _C.robust, "Robust term ur: none, sgn, tanh (38)-(41), saturation.",
-       choices=ROBUST_TERMS),
-    _p("eps_r", DOUBLE, _C.eps_r, "Boundary-layer width of the tanh / saturation term.", **_POS),
-    _p("gamma", DOUBLES, [float(_C.gamma)],
-       "diag(Gamma) of (33) over [m^; P^]: one value for all entries, or one per entry.",
-       **_NONNEG),
-    _p("sigma", DOUBLE, _C.sigma, "sigma-modification of (42); 0 gives (33), 1/s.", **_NONNEG),
-    _p("theta0", DOUBLES, [float(_C.theta0)],
-       "theta^(0) over [m^; P^]: one value for all entries, or one per entry; used at start and reset."),
-    _p("u_max", DOUBLE, _C.u_max, "Output limit |u| <= u_max, N; 0 = none.", **_NONNEG),
-    _p("mass_min", DOUBLE, _C.mass_min, "Lower bound of the projection of the adaptive law's "
-       "mass estimate after each step, mass_min <= m^ (a positive mass estimate; not the "
-       "paper's law), kg; 0 = none.", **_NONNEG),
-    _p("mass_max", DOUBLE, _C.mass_max, "Upper bound of that projection, m^ <= mass_max (no "
-       "wind-up of m^), kg; 0 = none.", **_NONNEG),
-    _p("adaptation", STRING, _C.adaptation, "The theta^ step per sample: gradient (the paper's "
-       "(33)/(42)) or normalized, theta^ += T Gamma phi r / (1 + T^2 phi^T Gamma phi), a "
-       "different discretisation that bounds the step at any rate (not the paper's law).",
-       choices=ADAPTATIONS),
-    _p("following_error_limit", DOUBLE, DIVERGENCE_LIMIT, "Tracking error |e| at which the "
-       "controller stops commanding until ~/reset, as a drive's following-error fault (the "
-       "offline core's divergence limit); a command or estimate that is not finite always "
-       "stops it; 0 = no error limit, m.", **_NONNEG),
-    _p("law", STRING, _MC.law, "Friction compensation: adaptive (the paper's S^T P^ with the "
-       "regressor, Gamma, sigma, theta0), static_feedforward (the fixed map of friction.model at "
-       "feedforward_velocity) or lugre_observer (Canudas de Wit et al. 1995). The model-based "
-       "laws use mass and friction.* (an identified.yaml) and no adaptation.", choices=LAWS),
-    _p("feedforward_velocity", STRING, _MC.velocity, "Velocity the static feedforward is "
-       "evaluated at: desired (xd') or measured (x').", choices=FEEDFORWARD_VELOCITIES),
-    _p("observer.gain", DOUBLE, _MC.observer_gain, "Gain k_o of the LuGre observer's "
-       "correction z^' = ... + k_o r.", **_POS),
-] + _axis_model("Model mass of the model-based laws' feedforward m x''r, kg.",
-                "Friction model of the model-based laws (lugre for the observer; for the static "
-                "feedforward any model, lugre meaning its steady-state curve).")
+CONTROLLER = (
+    COMMON
+    + [
+        STATE_TOPIC,
+        REFERENCE_TOPIC,
+        COMMAND_TOPIC,
+        COMMAND_FORMAT,
+        COMMAND_JOINTS,
+        WALL_CLOCK_GC,
+        WALL_CLOCK_PRIORITY,
+        _topic(
+            "controller_state",
+            "controller_state",
+            "every term of the law (sensor_msgs/JointState: name[i] labels position[i])",
+        ),
+        _p(
+            "autostart",
+            BOOL,
+            True,
+            "Configure and activate at start-up, so the controller commands "
+            "at once; false leaves it unconfigured for a lifecycle manager (ros2 lifecycle set).",
+            read_only=True,
+        ),
+        _p(
+            "regressor",
+            STRING,
+            "case1",
+            "Friction regressor S of (30): pid (none, section 4.1), case1..case4 (section 4.2), "
+            "complete (18), nn (RBF network (20), section 4.3), custom (the list in 'terms').",
+            choices=REGRESSORS,
+        ),
+        _p(
+            "terms",
+            STRINGS,
+            ["coulomb"],
+            "Basis terms of the custom regressor.",
+            choices=tuple(BASIS_TERMS),
+        ),
+        _p(
+            "nn.nodes_position",
+            INTEGER,
+            10,
+            "RBF centres along position (grid), section 4.3.",
+            low=1,
+            high=1000,
+        ),
+        _p(
+            "nn.nodes_velocity",
+            INTEGER,
+            10,
+            "RBF centres along velocity (grid), section 4.3.",
+            low=1,
+            high=1000,
+        ),
+        _p(
+            "nn.position_range",
+            DOUBLES,
+            [-0.5, 0.5],
+            "Position range [low, high] of the RBF grid, m.",
+        ),
+        _p(
+            "nn.velocity_range",
+            DOUBLES,
+            [-math.pi, math.pi],
+            "Velocity range [low, high] of the RBF grid, m/s (what the reference sweeps).",
+        ),
+        _p("nn.width_sq", DOUBLE, RBF_WIDTH_SQ, "RBF width sigma^2 of (20).", **_POS),
+        _p(
+            "nn.centres", DOUBLES, [], "Explicit RBF centres as x1, v1, x2, v2, ...; empty = grid."
+        ),
+        _p(
+            "zero_velocity_band",
+            DOUBLE,
+            Regressor().zero_velocity_band,
+            "Width of delta(x') in the stiction term of (18), m/s.",
+            **_POS,
+        ),
+        _p("lambda", DOUBLE, _C.lambda_, "lambda of r = e' + lambda e (26), 1/s.", **_POS),
+        _p("k1", DOUBLE, float(_C.k1), "Feedback gain k1 of (30), N s/m.", **_NONNEG),
+        _p("ki", DOUBLE, _C.ki, "Integral gain ki of (30), N/m.", **_NONNEG),
+        _p(
+            "k2",
+            DOUBLE,
+            _C.k2,
+            "Robust gain k2 of (30); Theorem 1 asks k2 >= |d + eps|, N.",
+            **_NONNEG,
+        ),
+        _p(
+            "robust",
+            STRING,
+            _C.robust,
+            "Robust term ur: none, sgn, tanh (38)-(41), saturation.",
+            choices=ROBUST_TERMS,
+        ),
+        _p(
+            "eps_r",
+            DOUBLE,
+            _C.eps_r,
+            "Boundary-layer width of the tanh / saturation term.",
+            **_POS,
+        ),
+        _p(
+            "gamma",
+            DOUBLES,
+            [float(_C.gamma)],
+            "diag(Gamma) of (33) over [m^; P^]: one value for all entries, or one per entry.",
+            **_NONNEG,
+        ),
+        _p("sigma", DOUBLE, _C.sigma, "sigma-modification of (42); 0 gives (33), 1/s.", **_NONNEG),
+        _p(
+            "theta0",
+            DOUBLES,
+            [float(_C.theta0)],
+            "theta^(0) over [m^; P^]: one value for all entries, or one per entry; used at start "
+            "and reset.",
+        ),
+        _p("u_max", DOUBLE, _C.u_max, "Output limit |u| <= u_max, N; 0 = none.", **_NONNEG),
+        _p(
+            "mass_min",
+            DOUBLE,
+            _C.mass_min,
+            "Lower bound of the projection of the adaptive law's "
+            "mass estimate after each step, mass_min <= m^ (a positive mass estimate; not the "
+            "paper's law), kg; 0 = none.",
+            **_NONNEG,
+        ),
+        _p(
+            "mass_max",
+            DOUBLE,
+            _C.mass_max,
+            "Upper bound of that projection, m^ <= mass_max (no wind-up of m^), kg; 0 = none.",
+            **_NONNEG,
+        ),
+        _p(
+            "adaptation",
+            STRING,
+            _C.adaptation,
+            "The theta^ step per sample: gradient (the paper's "
+            "(33)/(42)) or normalized, theta^ += T Gamma phi r / (1 + T^2 phi^T Gamma phi), a "
+            "different discretisation that bounds the step at any rate (not the paper's law).",
+            choices=ADAPTATIONS,
+        ),
+        _p(
+            "following_error_limit",
+            DOUBLE,
+            DIVERGENCE_LIMIT,
+            "Tracking error |e| at which the "
+            "controller stops commanding until ~/reset, as a drive's following-error fault (the "
+            "offline core's divergence limit); a command or estimate that is not finite always "
+            "stops it; 0 = no error limit, m.",
+            **_NONNEG,
+        ),
+        _p(
+            "law",
+            STRING,
+            _MC.law,
+            "Friction compensation: adaptive (the paper's S^T P^ with the "
+            "regressor, Gamma, sigma, theta0), static_feedforward (the fixed map of "
+            "friction.model "
+            "at feedforward_velocity) or lugre_observer (Canudas de Wit et al. 1995). The "
+            "model-based "
+            "laws use mass and friction.* (an identified.yaml) and no adaptation.",
+            choices=LAWS,
+        ),
+        _p(
+            "feedforward_velocity",
+            STRING,
+            _MC.velocity,
+            "Velocity the static feedforward is evaluated at: desired (xd') or measured (x').",
+            choices=FEEDFORWARD_VELOCITIES,
+        ),
+        _p(
+            "observer.gain",
+            DOUBLE,
+            _MC.observer_gain,
+            "Gain k_o of the LuGre observer's correction z^' = ... + k_o r.",
+            **_POS,
+        ),
+    ]
+    + _axis_model(
+        "Model mass of the model-based laws' feedforward m x''r, kg.",
+        "Friction model of the model-based laws (lugre for the observer; for the static "
+        "feedforward any model, lugre meaning its steady-state curve).",
+    )
+)
 
 FORCE_SOURCE = COMMON + [
     STATE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS,
@@ -343,8 +522,17 @@ FORCE_SOURCE = COMMON + [
     _p("profile.forces", DOUBLES, [0.0], "Force at each knot, N.", read_only=True),
 ]
 
-RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controller_state", "/clock",
-              "/parameter_events", "/rosout", "/diagnostics"]
+RUN_TOPICS = [
+    "/joint_states",
+    "/friction",
+    "/reference",
+    "/command",
+    "/controller_state",
+    "/clock",
+    "/parameter_events",
+    "/rosout",
+    "/diagnostics",
+]
 
 RECORDER = [
     EXECUTOR,
@@ -409,10 +597,13 @@ def _friction(v: dict) -> FrictionCoefficients:
 
 def joint_order(v: dict, key: str) -> list[str]:
     """The joints of ``key`` (command_joints, state_joints), checked to hold this joint; just
-    this joint where the list is empty."""
+    this joint where the list is empty.
+    """
     joints = list(v[key]) or [v["joint_name"]]
     if v["joint_name"] not in joints or len(set(joints)) != len(joints):
-        raise ValueError(f"{key} {joints} must name joint_name {v['joint_name']!r}, each joint once")
+        raise ValueError(
+            f"{key} {joints} must name joint_name {v['joint_name']!r}, each joint once"
+        )
     return joints
 
 
@@ -457,13 +648,18 @@ def regressor(values: dict) -> Regressor:
 
 def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
     """The law of the controller's values. A model-based law keeps the mass feedforward as
-    theta^ = [m] fixed at ``mass``, with no regressor and no adaptation."""
+    theta^ = [m] fixed at ``mass``, with no regressor and no adaptation.
+    """
     v = {**defaults(CONTROLLER), **values}
     joint_order(v, "command_joints")
-    compensation = ModelCompensation(law=v["law"], model=v["friction.model"], friction=_friction(v),
-                                     velocity=v["feedforward_velocity"],
-                                     observer_gain=v["observer.gain"],
-                                     zero_velocity_band=v["zero_velocity_band"])
+    compensation = ModelCompensation(
+        law=v["law"],
+        model=v["friction.model"],
+        friction=_friction(v),
+        velocity=v["feedforward_velocity"],
+        observer_gain=v["observer.gain"],
+        zero_velocity_band=v["zero_velocity_band"],
+    )
     adaptive = v["law"] == "adaptive"
     s = regressor(v) if adaptive else Regressor()
     config = ControllerConfig(lambda_=v["lambda"], k1=v["k1"], ki=v["ki"], k2=v["k2"],
@@ -502,13 +698,22 @@ def load_params_file(path) -> dict[str, dict]:
         by_node[str(key).strip("/")] = _flatten(section["ros__parameters"])
     shared = by_node.pop("**", {})
     # As in ROS, a wildcard value reaches only the nodes that declare that parameter.
-    return {node: coerce(table, {**{k: v for k, v in shared.items() if k in {p.name for p in table}},
-                                 **by_node.get(node, {})}) for node, table in TABLES.items()}
+    return {
+        node: coerce(
+            table,
+            {
+                **{k: v for k, v in shared.items() if k in {p.name for p in table}},
+                **by_node.get(node, {}),
+            },
+        )
+        for node, table in TABLES.items()
+    }
 
 
 def write_params_file(path, values: dict, comment: str = "") -> Path:
     """A --params-file of ``values`` ({node: {dotted name: value}}), nested as ROS writes it;
-    a node named ``/**`` reaches every node."""
+    a node named ``/**`` reaches every node.
+    """
     document = {}
     for node, flat in values.items():
         section = document.setdefault(node, {}).setdefault("ros__parameters", {})

@@ -1,9 +1,10 @@
-"""Where the package's data files (config/) are: the source tree, or <prefix>/share when installed."""
+"""Where the package's data files (config/) are: the source tree, or <prefix>/share installed."""
+
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
+import sys
 
 PACKAGE = "friction_servo_ros"
 

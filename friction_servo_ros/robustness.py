@@ -13,13 +13,13 @@ and ``summary`` is the per-law table. commands/robustness.py spreads the batches
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 import hashlib
 import json
 import math
 import os
-import warnings
-from dataclasses import dataclass, field
 from pathlib import Path
+import warnings
 
 import numpy as np
 import yaml
@@ -48,7 +48,8 @@ STUDY_RECORD = "study.json"     # the resolved study a results folder belongs to
 @dataclass(frozen=True)
 class Uncertain:
     """One uncertain plant parameter: uniform or log-uniform on [low, high], or normal with
-    ``mean`` and ``std``, truncated to [low, high] where they are given."""
+    ``mean`` and ``std``, truncated to [low, high] where they are given.
+    """
 
     name: str
     distribution: str
@@ -63,20 +64,28 @@ class Uncertain:
         if p is None or p.type != parameters.DOUBLE or not self.name.startswith(UNCERTAIN_GROUPS):
             allowed = [q.name for q in parameters.PLANT
                        if q.type == parameters.DOUBLE and q.name.startswith(UNCERTAIN_GROUPS)]
-            raise ValueError(f"{self.name!r} cannot be uncertain; choose from {', '.join(allowed)}")
+            raise ValueError(
+                f"{self.name!r} cannot be uncertain; choose from {', '.join(allowed)}"
+            )
         if self.distribution not in DISTRIBUTIONS:
-            raise ValueError(f"{self.name}: unknown distribution {self.distribution!r}; choose one "
-                             f"of {', '.join(DISTRIBUTIONS)}")
+            raise ValueError(
+                f"{self.name}: unknown distribution {self.distribution!r}; choose one "
+                f"of {', '.join(DISTRIBUTIONS)}"
+            )
         bounded = math.isfinite(self.low) and math.isfinite(self.high)
         if self.distribution != "normal" and not bounded:
             raise ValueError(f"{self.name}: a {self.distribution} distribution needs low and high")
         if not self.low < self.high:
             raise ValueError(f"{self.name}: need low < high, got [{self.low}, {self.high}]")
         if self.distribution == "log-uniform" and not self.low > 0:
-            raise ValueError(f"{self.name}: a log-uniform distribution needs low > 0, got {self.low}")
+            raise ValueError(
+                f"{self.name}: a log-uniform distribution needs low > 0, got {self.low}"
+            )
         if self.distribution == "normal":
             if not (self.std > 0 and math.isfinite(self.mean) and math.isfinite(self.std)):
-                raise ValueError(f"{self.name}: a normal distribution needs a finite mean and std > 0")
+                raise ValueError(
+                    f"{self.name}: a normal distribution needs a finite mean and std > 0"
+                )
             if not self.low < self.mean < self.high:
                 raise ValueError(f"{self.name}: the mean {self.mean} must lie inside its bounds")
         # every value drawn lies in [low, high]: those must be values the plant takes
@@ -104,7 +113,8 @@ class Uncertain:
 @dataclass(frozen=True)
 class Law:
     """One law of the study: its name and the node parameter values of its --params-file
-    (read when the study is loaded, so a worker on another machine needs no files)."""
+    (read when the study is loaded, so a worker on another machine needs no files).
+    """
 
     name: str
     controller: dict
@@ -140,9 +150,14 @@ class RobustnessStudy:
         if not self.samples >= 1 or not self.batch_size >= 1 or not self.duration > 0:
             raise ValueError("samples and batch_size must be >= 1 and duration > 0")
         if not self.laws or not self.uncertain:
-            raise ValueError("a robustness study needs at least one law and one uncertain parameter")
+            raise ValueError(
+                "a robustness study needs at least one law and one uncertain parameter"
+            )
         names = [u.name for u in self.uncertain]
-        for kind, items in (("law", [law.name for law in self.laws]), ("uncertain parameter", names)):
+        for kind, items in (
+            ("law", [law.name for law in self.laws]),
+            ("uncertain parameter", names),
+        ):
             if len(set(items)) != len(items):
                 raise ValueError(f"each {kind} appears once, got {items}")
 
@@ -203,7 +218,8 @@ def _laws(entries, plant: dict, rate: float | None) -> tuple[Law, ...]:
     """The laws of a study file's ``laws`` list: each {law, params[, model][, set]}.
 
     ``model: nominal`` gives a model-based law the nominal plant's axis (a perfect
-    identification), ``model: PATH`` an identified.yaml; ``set`` changes controller values."""
+    identification), ``model: PATH`` an identified.yaml; ``set`` changes controller values.
+    """
     laws = []
     controller_defaults = parameters.defaults(parameters.CONTROLLER)
     for entry in entries:
@@ -248,7 +264,8 @@ def _uncertain(mapping) -> tuple[Uncertain, ...]:
 
 def load_study(path=None, samples: int | None = None) -> RobustnessStudy:
     """A robustness study file (config/robustness.yaml by default); ``samples`` overrides its
-    number of samples. Every mistake is a ValueError naming the file and the reason."""
+    number of samples. Every mistake is a ValueError naming the file and the reason.
+    """
     path = config_file(path or "robustness.yaml")
     try:
         document = yaml.safe_load(path.read_text())
@@ -290,15 +307,18 @@ def run_batch(study: RobustnessStudy, batch: Batch, threads: int | None = None,
 
     What a worker runs; the whole batch is one call of the compiled loop, on ``threads``
     threads (default: numba's, every core). ``drawn`` is the batch's ``batch_samples``, which a
-    caller running many batches draws once for the study; without it the design is drawn here."""
+    caller running many batches draws once for the study; without it the design is drawn here.
+    """
     import pyarrow as pa
     if threads is not None:
         set_threads(threads)
     law = study.laws[batch.law]
     if drawn is None:
         drawn = batch_samples(study.samples_table(), batch)
-    plants = [parameters.plant_config(study.plant_values({k: float(v[i]) for k, v in drawn.items()}))
-              for i in range(batch.stop - batch.start)]
+    plants = [
+        parameters.plant_config(study.plant_values({k: float(v[i]) for k, v in drawn.items()}))
+        for i in range(batch.stop - batch.start)
+    ]
     controller, regressor = parameters.controller(law.controller)
     reference = parameters.trajectory(study.trajectory)
     run = simulate(plants, controller, regressor, reference, study.duration, law.rate,
@@ -318,7 +338,8 @@ class Results:
 
     A file is written under a hidden name and renamed when complete, so a killed study leaves
     only whole files (pyarrow.dataset skips names starting with a dot). DIR/study.json records
-    which study the folder belongs to; another study there is refused rather than mixed in."""
+    which study the folder belongs to; another study there is refused rather than mixed in.
+    """
 
     def __init__(self, study: RobustnessStudy, directory):
         self.study = study
@@ -331,7 +352,9 @@ class Results:
             try:
                 theirs = json.loads(record.read_text()).get("fingerprint")
             except (OSError, ValueError) as error:
-                raise ValueError(f"{record} is unreadable ({error}); give another --output") from error
+                raise ValueError(
+                    f"{record} is unreadable ({error}); give another --output"
+                ) from error
             if theirs != mine["fingerprint"]:
                 raise ValueError(f"{self.directory} holds the results of another study "
                                  f"(fingerprint {theirs}, this one {mine['fingerprint']}); "
@@ -375,17 +398,22 @@ class Results:
         return table.take(np.argsort(keys, kind="stable"))
 
 
-SUMMARY_COLUMNS = [("law", "law", "{}"), ("runs", "runs", "{:d}"),
-                   ("median_rms_e", "median RMS e last 1 s", "{:.3e}"),
-                   ("p95_rms_e", "p95 RMS e last 1 s", "{:.3e}"),
-                   ("max_rms_e", "max RMS e last 1 s", "{:.3e}"),
-                   ("p95_max_abs_u", "p95 max|u|", "{:.1f}"), ("max_abs_u", "max max|u|", "{:.1f}"),
-                   ("diverged", "diverged", "{:.2%}")]
+SUMMARY_COLUMNS = [
+    ("law", "law", "{}"),
+    ("runs", "runs", "{:d}"),
+    ("median_rms_e", "median RMS e last 1 s", "{:.3e}"),
+    ("p95_rms_e", "p95 RMS e last 1 s", "{:.3e}"),
+    ("max_rms_e", "max RMS e last 1 s", "{:.3e}"),
+    ("p95_max_abs_u", "p95 max|u|", "{:.1f}"),
+    ("max_abs_u", "max max|u|", "{:.1f}"),
+    ("diverged", "diverged", "{:.2%}"),
+]
 
 
 def summary(study: RobustnessStudy, table) -> list[dict]:
     """Per law: the RMS e over the last second (median, p95, max) and max|u| (p95, max) over
-    the runs that stayed bounded, and the fraction that diverged."""
+    the runs that stayed bounded, and the fraction that diverged.
+    """
     laws = np.array(table.column("law").to_pylist())
     diverged = table.column("diverged").to_numpy(zero_copy_only=False)
     out = []
@@ -396,11 +424,18 @@ def summary(study: RobustnessStudy, table) -> list[dict]:
         u = table.column("max_abs_u").to_numpy()[bounded]
         def stat(values, function):
             return float(function(values)) if values.size else math.nan
-        out.append({"law": law.name, "runs": int(mine.sum()),
-                    "median_rms_e": stat(e, np.median), "p95_rms_e": stat(e, lambda a: np.quantile(a, 0.95)),
-                    "max_rms_e": stat(e, np.max), "p95_max_abs_u": stat(u, lambda a: np.quantile(a, 0.95)),
-                    "max_abs_u": stat(u, np.max),
-                    "diverged": float(diverged[mine].mean()) if mine.any() else math.nan})
+        out.append(
+            {
+                "law": law.name,
+                "runs": int(mine.sum()),
+                "median_rms_e": stat(e, np.median),
+                "p95_rms_e": stat(e, lambda a: np.quantile(a, 0.95)),
+                "max_rms_e": stat(e, np.max),
+                "p95_max_abs_u": stat(u, lambda a: np.quantile(a, 0.95)),
+                "max_abs_u": stat(u, np.max),
+                "diverged": float(diverged[mine].mean()) if mine.any() else math.nan,
+            }
+        )
     return out
 
 
@@ -412,7 +447,8 @@ def format_summary(rows: list[dict], markdown: bool = False) -> str:
 
 def figures(study: RobustnessStudy, table, directory) -> list[Path]:
     """Per law, RMS e (last second) against each uncertain parameter; and the CDF of RMS e with
-    every law overlaid. Diverged runs are drawn in red at the top of each panel."""
+    every law overlaid. Diverged runs are drawn in red at the top of each panel.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -475,19 +511,38 @@ def report(study: RobustnessStudy, rows: list[dict], figure_paths, timing: str) 
         if u.distribution == "normal":
             return f"normal(mean {u.mean:g}, std {u.std:g}) on [{u.low:g}, {u.high:g}]"
         return f"{u.distribution} on [{u.low:g}, {u.high:g}]"
-    lines = [f"# Robustness over plant uncertainty ({study.samples} plants x {len(study.laws)} laws)",
-             "",
-             f"Each law ran {study.duration:g} s of the study's reference on the same "
-             f"{study.samples} plants, drawn by a seeded {study.design} design (seed {study.seed}).",
-             "", "| parameter | distribution |", "|---|---|",
-             *[f"| {u.name} | {bounds(u)} |" for u in study.uncertain], "",
-             "Laws: " + ", ".join(f"{law.name} ({Path(law.source).name}, {law.rate:g} Hz)"
-                                  for law in study.laws) + ".", "",
-             "## Summary", "",
-             "RMS e and max|u| are over the runs that stayed bounded; a run diverged when |e| "
-             "reached the core's divergence limit or a value was not finite.", "",
-             format_summary(rows, markdown=True), "", timing, "", "## Figures", ""]
+
+    lines = [
+        f"# Robustness over plant uncertainty ({study.samples} plants x {len(study.laws)} laws)",
+        "",
+        f"Each law ran {study.duration:g} s of the study's reference on the same "
+        f"{study.samples} plants, drawn by a seeded {study.design} design (seed {study.seed}).",
+        "",
+        "| parameter | distribution |",
+        "|---|---|",
+        *[f"| {u.name} | {bounds(u)} |" for u in study.uncertain],
+        "",
+        "Laws: "
+        + ", ".join(f"{law.name} ({Path(law.source).name}, {law.rate:g} Hz)" for law in study.laws)
+        + ".",
+        "",
+        "## Summary",
+        "",
+        "RMS e and max|u| are over the runs that stayed bounded; a run diverged when |e| "
+        "reached the core's divergence limit or a value was not finite.",
+        "",
+        format_summary(rows, markdown=True),
+        "",
+        timing,
+        "",
+        "## Figures",
+        "",
+    ]
     lines += [f"![{Path(p).stem}]({Path(p).name})" for p in figure_paths]
-    lines += ["", f"The rows: `{RESULTS}/` (Parquet, one file per batch; "
-              "`pyarrow.dataset.dataset(path)` or `pandas.read_parquet(path)` opens them as one table).", ""]
+    lines += [
+        "",
+        f"The rows: `{RESULTS}/` (Parquet, one file per batch; "
+        "`pyarrow.dataset.dataset(path)` or `pandas.read_parquet(path)` opens them as one table).",
+        "",
+    ]
     return "\n".join(lines)

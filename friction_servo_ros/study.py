@@ -41,7 +41,8 @@ class StudyCase:
 
     def node_parameters(self, identified: dict | None = None) -> dict[str, dict]:
         """The nodes' values: the case file, the plant variant over it, and for a case with
-        ``model`` the identified axis over the controller's."""
+        ``model`` the identified axis over the controller's.
+        """
         values = parameters.load_params_file(self.params_file)
         values["plant"] = vary(values["plant"], self.plant_changes)
         if self.model:
@@ -58,7 +59,8 @@ class StudyCase:
 
 def vary(plant: dict, changes: dict) -> dict:
     """``plant``'s values with a variant's changes: ``scale`` multiplies (the table's default
-    where the file gives none), ``set`` replaces; both checked against the plant's table."""
+    where the file gives none), ``set`` replaces; both checked against the plant's table.
+    """
     unknown = set(changes) - {"scale", "set"}
     if unknown:
         raise ValueError(f"a plant variant has scale and set, not {sorted(unknown)}")
@@ -75,7 +77,8 @@ def vary(plant: dict, changes: dict) -> dict:
 
 def load_study(path=None) -> tuple[float, list[StudyCase]]:
     """(duration, cases) of a study definition; config/study.yaml by default. With plant
-    variants every case is there once per variant, variant by variant."""
+    variants every case is there once per variant, variant by variant.
+    """
     path = config_file(path or "study.yaml")
     try:
         document = yaml.safe_load(path.read_text())
@@ -94,7 +97,8 @@ def load_study(path=None) -> tuple[float, list[StudyCase]]:
 
 def identified_source(path=None) -> str | Path | None:
     """Where the study's identified model comes from: "identify" (identify its nominal plant
-    first), the path of an identified.yaml, or None (no case uses one)."""
+    first), the path of an identified.yaml, or None (no case uses one).
+    """
     path = config_file(path or "study.yaml")
     source = (yaml.safe_load(path.read_text()) or {}).get("identified")
     if source is None or source == "identify":
@@ -134,11 +138,15 @@ def run_offline(case: StudyCase, duration: float, rate: float | None = None,
     plant = parameters.plant_config(values["plant"])
     reference = parameters.trajectory(values["trajectory"])
     controller, regressor = parameters.controller(values["controller"])
-    rate = rate or values["controller"].get("rate", parameters.defaults(parameters.CONTROLLER)["rate"])
+    rate = rate or values["controller"].get(
+        "rate", parameters.defaults(parameters.CONTROLLER)["rate"]
+    )
     gains = [k for k in case.runs() if k is not None] or [float(controller.k1)]
     run = simulate(plant, replace(controller, k1=np.array(gains)), regressor, reference, duration,
                    rate, batch=len(gains))
-    gamma = list(values["controller"].get("gamma", parameters.defaults(parameters.CONTROLLER)["gamma"]))
+    gamma = list(
+        values["controller"].get("gamma", parameters.defaults(parameters.CONTROLLER)["gamma"])
+    )
     plant_column = {"plant": case.plant} if case.plant else {}
     return [{"case": case.case, **plant_column, **describe(controller, regressor), "k1": k1,
              "gamma": gamma[0] if len(gamma) == 1 else gamma, "rate": float(rate),
@@ -163,7 +171,8 @@ COMPARISON_COLUMNS = [COLUMNS[0], ("plant", "plant", "{}"), *COLUMNS[1:4],
 
 def format_table(records: list[dict], markdown: bool = False) -> str:
     """A plain-text (or Markdown) table of study records; long theta^ vectors are abbreviated.
-    Records with a plant (a comparison) get the comparison's columns."""
+    Records with a plant (a comparison) get the comparison's columns.
+    """
     columns = COMPARISON_COLUMNS if records and "plant" in records[0] else COLUMNS
     def cell(record, key, fmt):
         value = record[key]
@@ -173,7 +182,10 @@ def format_table(records: list[dict], markdown: bool = False) -> str:
         if key == "gamma" and isinstance(value, list):
             return "[" + ", ".join(f"{g:g}" for g in value) + "]"
         return fmt.format(value) if key != "gamma" else f"{value:g}"
-    rows = [[title for _, title, _ in columns]] + [[cell(r, k, f) for k, _, f in columns] for r in records]
+
+    rows = [[title for _, title, _ in columns]] + [
+        [cell(r, k, f) for k, _, f in columns] for r in records
+    ]
     return lay_out(rows, markdown)
 
 

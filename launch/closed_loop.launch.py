@@ -12,7 +12,6 @@ stopped and launch exits 0. A node of the loop that exits with a non-zero status
 parameter: status 2) ends the launch as a failure, with that status in the log: launch's exit
 status is then 1, the only failure status it has.
 """
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, RegisterEventHandler
 from launch.conditions import IfCondition, UnlessCondition
 from launch.event_handlers import OnProcessExit
@@ -21,12 +20,15 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
+from launch import LaunchDescription
+
 PACKAGE = "friction_servo_ros"
 
 
 def end_the_launch(ends_the_run: bool):
     """What a node's exit means for the launch: a failure for any node, the end for the one
-    that owns the run."""
+    that owns the run.
+    """
     def on_exit(event, context):
         if context.is_shutdown:            # stopped by the launch itself: no verdict
             return None
@@ -34,7 +36,10 @@ def end_the_launch(ends_the_run: bool):
         if event.returncode:
             raise RuntimeError(reason)     # launch shuts down and exits 1
         if ends_the_run:
-            return [LogInfo(msg=f"the run is over: {reason}"), EmitEvent(event=Shutdown(reason=reason))]
+            return [
+                LogInfo(msg=f"the run is over: {reason}"),
+                EmitEvent(event=Shutdown(reason=reason)),
+            ]
         return None
     return on_exit
 

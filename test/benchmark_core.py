@@ -6,21 +6,21 @@ Prints wall times and their ratios, measured in the same run (this machine is no
 are the figures to compare). Targets: the core at least 10x faster than the oracle for the
 whole study at equal accuracy; a 100-point case-3 sweep in no more time than one oracle run.
 """
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from oracle import oracle_run  # noqa: E402
-from test_oracle_agreement import DURATION, RUNS, full_values  # noqa: E402
-
 from friction_servo_ros import parameters as P  # noqa: E402
 from friction_servo_ros.core.closed_loop import simulate  # noqa: E402
 from friction_servo_ros.core.metrics import run_metrics, tracking_metrics  # noqa: E402
 from friction_servo_ros.core.sweep import sweep  # noqa: E402
+
+from oracle import oracle_run  # noqa: E402
+from test_oracle_agreement import DURATION, RUNS, full_values  # noqa: E402
 
 
 def timed(function, repeat=1):
@@ -42,8 +42,10 @@ def main():
         control, regressor = P.controller(values["controller"])
         plant, reference = P.plant_config(values["plant"]), P.trajectory(values["trajectory"])
         rate = values["controller"]["rate"]
-        simulate(plant, control, regressor, reference, 0.01, rate)    # compile outside the timing
-        core_s, run = timed(lambda: simulate(plant, control, regressor, reference, DURATION, rate), 3)
+        simulate(plant, control, regressor, reference, 0.01, rate)  # compile outside the timing
+        core_s, run = timed(
+            lambda: simulate(plant, control, regressor, reference, DURATION, rate), 3
+        )
         oracle_s, o = timed(lambda: oracle_run(values, DURATION, 1000.0))
         core, oracle = run_metrics(run), tracking_metrics(o.t, o.e, o.u, o.theta)
         totals += core_s, oracle_s

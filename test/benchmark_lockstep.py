@@ -29,6 +29,7 @@ p99 period at most 1.2x).
 """
 import argparse
 import os
+from pathlib import Path
 import re
 import signal
 import statistics
@@ -36,7 +37,6 @@ import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ros_harness import CONFIG, ENV, Loop, NodeProcess, executable, figures  # noqa: E402
@@ -98,7 +98,8 @@ BARE_LOOP = textwrap.dedent("""
         last = now
     periods.sort()
     late = sum(p > 1.5 * period for p in periods)
-    print(periods[len(periods) // 2] * 1e6, periods[int(len(periods) * 0.99)] * 1e6, late, len(periods))
+    print(periods[len(periods) // 2] * 1e6, periods[int(len(periods) * 0.99)] * 1e6, late,
+          len(periods))
 """)
 
 
@@ -108,7 +109,8 @@ CORE_CYCLE = textwrap.dedent("""
     from friction_servo_ros.core.controller import AdaptiveController
     from friction_servo_ros.core.plant import ServoPlant
     values = P.load_params_file(sys.argv[1])
-    plant, law = ServoPlant(P.plant_config(values["plant"])), AdaptiveController(*P.controller(values["controller"]))
+    plant = ServoPlant(P.plant_config(values["plant"]))
+    law = AdaptiveController(*P.controller(values["controller"]))
     period, n = 1e-3, 20000
     for k in range(-1000, n):           # the first thousand load the kernels and warm the caches
         if k == 0:
@@ -123,7 +125,8 @@ CORE_CYCLE = textwrap.dedent("""
 def core_cycle_us(params_file: Path) -> float:
     """The package's own work in one cycle, in one process with no ROS: the plant's step and
     measurement and the law's update, as the nodes call them; what a lockstep cycle costs
-    beyond the messages at the very least."""
+    beyond the messages at the very least.
+    """
     out = subprocess.run([sys.executable, "-c", CORE_CYCLE, str(params_file)], capture_output=True,
                          text=True, check=True, timeout=300).stdout
     return float(out.strip().splitlines()[-1])
@@ -133,17 +136,32 @@ def bare_loop(seconds: float) -> dict:
     """The timing floor: a Python process doing nothing but sleep to absolute 1 ms deadlines."""
     out = subprocess.run([sys.executable, "-c", BARE_LOOP, str(seconds)], capture_output=True,
                          text=True, check=True, timeout=seconds + 60).stdout.split()
-    return {"period_p50_us": float(out[0]), "period_p99_us": float(out[1]), "late_ticks": int(out[2]),
-            "cycles": int(out[3])}
+    return {
+        "period_p50_us": float(out[0]),
+        "period_p99_us": float(out[1]),
+        "late_ticks": int(out[2]),
+        "cycles": int(out[3]),
+    }
 
 
 def ping_pong(executor: str, round_trips: int = 5000) -> float:
     """Round trips per second."""
-    pong = subprocess.Popen([sys.executable, "-c", PING_PONG, "pong", "0", executor], env=ENV,
-                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    pong = subprocess.Popen(
+        [sys.executable, "-c", PING_PONG, "pong", "0", executor],
+        env=ENV,
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
-        out = subprocess.run([sys.executable, "-c", PING_PONG, "ping", str(round_trips), executor], env=ENV,
-                             capture_output=True, text=True, timeout=300, check=True).stdout
+        out = subprocess.run(
+            [sys.executable, "-c", PING_PONG, "ping", str(round_trips), executor],
+            env=ENV,
+            capture_output=True,
+            text=True,
+            timeout=300,
+            check=True,
+        ).stdout
     finally:
         os.killpg(pong.pid, signal.SIGINT)
         pong.wait(timeout=10)
@@ -156,8 +174,16 @@ DONE = re.compile(r"(\d+) cycles in ([\d.]+) s wall \((\d+) cycles/s, ([\d.]+)x 
 
 def lockstep(executor: str, seconds: float, log_dir: Path, record: bool = False):
     chosen = ("-p", f"executor:={executor}")
-    recorder = NodeProcess("recorder_node", "-p", f"output:={log_dir / f'bag-{time.monotonic_ns()}'}",
-                           log_dir=log_dir) if record else None
+    recorder = (
+        NodeProcess(
+            "recorder_node",
+            "-p",
+            f"output:={log_dir / f'bag-{time.monotonic_ns()}'}",
+            log_dir=log_dir,
+        )
+        if record
+        else None
+    )
     plant = chosen + (("-p", "wait_for_subscribers:=2") if record else ())
     loop = Loop(log_dir, CONFIG / "case3.yaml", seconds, plant=plant, controller=chosen,
                 trajectory=chosen)
@@ -174,30 +200,45 @@ def composed(seconds: float, log_dir: Path, record: bool):
     loop = NodeProcess("servo_loop", "--params-file", str(CONFIG / "case3.yaml"),
                        "-p", f"duration:={seconds}", log_dir=log_dir, args=bag)
     assert loop.wait(timeout=600) == 0, loop.output()
-    return DONE.search(loop.output()), figures(loop.output(), "plant"), figures(loop.output(), "controller")
+    return (
+        DONE.search(loop.output()),
+        figures(loop.output(), "plant"),
+        figures(loop.output(), "controller"),
+    )
 
 
 def report(label: str, done, plant, controller) -> int:
     """One line of a lockstep run, with where a cycle's time goes: in the plant (command in to
     state out), in the controller (state in to command out), and, the rest, in delivering the
-    two messages."""
+    two messages.
+    """
     cycles, wall_s, rate, factor, missed = done.groups()
     nodes = float(plant["compute_p50_us"]) + float(controller["compute_p50_us"])
-    print(f"{label}{': ' if label else ''}{cycles} cycles in {wall_s} s wall = {rate} cycles/s = {factor}x real time "
-          f"(target 2x); {missed} missed commands; a cycle of {1e6 / int(rate):.0f} us: the plant "
-          f"{plant['compute_p50_us']} us (p99 {plant['compute_p99_us']}), the controller "
-          f"{controller['compute_p50_us']} us (p99 {controller['compute_p99_us']}), p50s; the two "
-          f"deliveries the rest, about {1e6 / int(rate) - nodes:.0f} us")
+    print(
+        f"{label}{': ' if label else ''}{cycles} cycles in {wall_s} s wall = {rate} cycles/s = "
+        f"{factor}x real time "
+        f"(target 2x); {missed} missed commands; a cycle of {1e6 / int(rate):.0f} us: the plant "
+        f"{plant['compute_p50_us']} us (p99 {plant['compute_p99_us']}), the controller "
+        f"{controller['compute_p50_us']} us (p99 {controller['compute_p99_us']}), p50s; the two "
+        f"deliveries the rest, about {1e6 / int(rate) - nodes:.0f} us"
+    )
     return int(rate)
 
 
 # (wall_clock.timer, wall_clock.gc, wall_clock.priority): the defaults first, then each lever
 # off in turn, and last the executor's timer with neither lever (the plant before them).
-LEVERS = [("thread", "between_ticks", 50), ("thread", "between_ticks", 0), ("thread", "automatic", 50),
-          ("executor", "between_ticks", 50), ("executor", "automatic", 0)]
+LEVERS = [
+    ("thread", "between_ticks", 50),
+    ("thread", "between_ticks", 0),
+    ("thread", "automatic", 50),
+    ("executor", "between_ticks", 50),
+    ("executor", "automatic", 0),
+]
 
 
-def wall_clock(seconds: float, log_dir: Path, timer: str, gc: str, priority: int, composed: bool = False):
+def wall_clock(
+    seconds: float, log_dir: Path, timer: str, gc: str, priority: int, composed: bool = False
+):
     wall = ("-p", "lockstep:=false", "-p", f"wall_clock.priority:={priority}")
     levers = ("-p", f"wall_clock.timer:={timer}", "-p", f"wall_clock.gc:={gc}")
     if composed:
@@ -217,25 +258,33 @@ def timing(label: str, figures_: dict, floor: dict) -> None:
     ticks = int(figures_.get("cycles", 0)) or 1
     late = int(figures_["late_ticks"]) / ticks
     floor_late = max(floor["late"], 1e-9)
-    print(f"  {label}: period p50 {float(figures_['period_p50_us']):.0f} us, p99 "
-          f"{float(figures_['period_p99_us']):.0f} us ({float(figures_['period_p99_us']) / floor['period_p99_us']:.2f}x "
-          f"the bare loop's; target <= 1.2x); late ticks {late:.2%} ({late / floor_late:.2f}x; "
-          f"target <= 1.5x); {delay(figures_)}")
+    print(
+        f"  {label}: period p50 {float(figures_['period_p50_us']):.0f} us, p99 "
+        f"{float(figures_['period_p99_us']):.0f} us "
+        f"({float(figures_['period_p99_us']) / floor['period_p99_us']:.2f}x "
+        f"the bare loop's; target <= 1.2x); late ticks {late:.2%} ({late / floor_late:.2f}x; "
+        f"target <= 1.5x); {delay(figures_)}"
+    )
 
 
 def delay(plant: dict) -> str:
     """The loop's delay as the plant saw it: state stamp to the arrival of its command."""
-    return (f"loop delay p50 {float(plant['command_delay_p50_us']):.0f} us, p99 "
-            f"{float(plant['command_delay_p99_us']):.0f} us" if "command_delay_p50_us" in plant else
-            "no loop delay measured")
+    return (
+        f"loop delay p50 {float(plant['command_delay_p50_us']):.0f} us, p99 "
+        f"{float(plant['command_delay_p99_us']):.0f} us"
+        if "command_delay_p50_us" in plant
+        else "no loop delay measured"
+    )
 
 
 def adaptive_wall_clock(seconds: float, log_dir: Path, params_file: str, composed: bool = False,
                         trajectory: dict | None = None, **controller) -> str:
     """Case 3 on the wall clock, recorded by experiment (as processes, or composed): bounded,
     its last-second RMS e, and the controller's stalls, with the controller's values (and the
-    trajectory's) changed as given."""
+    trajectory's) changed as given.
+    """
     import numpy as np
+
     from friction_servo_ros import parameters as P
     from friction_servo_ros.commands.analyze import records
     from friction_servo_ros.recording.analysis import load_run
@@ -257,7 +306,9 @@ def adaptive_wall_clock(seconds: float, log_dir: Path, params_file: str, compose
     run = load_run(log_dir / name / "bag")
     record = records([run])[0]
     logs = log_dir / name / "logs"
-    halted = figures((logs / ("servo_loop.log" if composed else "controller.log")).read_text(), "controller")
+    halted = figures(
+        (logs / ("servo_loop.log" if composed else "controller.log")).read_text(), "controller"
+    )
     plant = figures((logs / ("servo_loop.log" if composed else "plant.log")).read_text(), "plant")
     stalls = int(np.sum(np.diff(run.t) > STALL))
     return (f"RMS e last 1 s {record['rms_e_last1s']:.3e}, max|e| {record['max_abs_e']:.3e}, "
@@ -275,27 +326,49 @@ NARROW = {"mass_min": 0.1, "mass_max": 2.0, "adaptation": "normalized"}
 # composed, the main ones again. (label, composed, controller's values, trajectory's values)
 ADAPTIVE_LEVERS = [
     ("the paper's case 3", False, {}, {}),
-    ("the paper's case 3, normal scheduler (wall_clock.priority 0)", False, {"wall_clock.priority": 0}, {}),
+    (
+        "the paper's case 3, normal scheduler (wall_clock.priority 0)",
+        False,
+        {"wall_clock.priority": 0},
+        {},
+    ),
     ("sigma-modification, sigma = 1", False, {"sigma": 1.0}, {}),
     ("projection of m^ onto [0.1, 5] kg", False, PROJECTION, {}),
     ("the same, normal scheduler", False, {**PROJECTION, "wall_clock.priority": 0}, {}),
     ("normalised step", False, {"adaptation": "normalized"}, {}),
     ("projection and normalised step", False, {**PROJECTION, "adaptation": "normalized"}, {}),
     ("projection onto [0.1, 2] kg and normalised step", False, NARROW, {}),
-    ("the same, the controller's wall_clock.gc automatic", False,
-     {**NARROW, "wall_clock.gc": "automatic"}, {}),
-    ("the same, a reference message every period (wall_clock.batch 1)", False, NARROW,
-     {"wall_clock.batch": 1}),
+    (
+        "the same, the controller's wall_clock.gc automatic",
+        False,
+        {**NARROW, "wall_clock.gc": "automatic"},
+        {},
+    ),
+    (
+        "the same, a reference message every period (wall_clock.batch 1)",
+        False,
+        NARROW,
+        {"wall_clock.batch": 1},
+    ),
     ("composed: the paper's case 3", True, {}, {}),
-    ("composed: projection of m^ onto [0.1, 5] kg", True, PROJECTION, {})]
+    ("composed: projection of m^ onto [0.1, 5] kg", True, PROJECTION, {}),
+]
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=5.0, help="sim seconds of the lockstep run")
-    parser.add_argument("--repeats", type=int, default=3,
-                        help="lockstep runs beside a ping-pong, for each kind (the median is reported)")
-    parser.add_argument("--wall-seconds", type=float, default=20.0, help="length of each wall-clock run")
+    parser.add_argument(
+        "--seconds", type=float, default=5.0, help="sim seconds of the lockstep run"
+    )
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="lockstep runs beside a ping-pong, for each kind (the median is reported)",
+    )
+    parser.add_argument(
+        "--wall-seconds", type=float, default=20.0, help="length of each wall-clock run"
+    )
     parser.add_argument("--adaptive-seconds", type=float, default=60.0,
                         help="length of each recorded wall-clock run of case 3 (0: none)")
     parser.add_argument("--adaptive-only", action="store_true",
@@ -306,8 +379,8 @@ def main():
     if not args.adaptive_only:
         throughput_and_timing(args, log_dir)
     if args.adaptive_seconds > 0:
-        print(f"case 3 (adaptive) on the wall clock at 1 kHz, recorded (lockstep, offline: RMS e "
-              f"last 1 s 5.85e-05 over 5 s)")
+        print("case 3 (adaptive) on the wall clock at 1 kHz, recorded (lockstep, offline: RMS e "
+              "last 1 s 5.85e-05 over 5 s)")
         for label, composed, controller, trajectory in ADAPTIVE_LEVERS:
             print(f"  {label}, {args.adaptive_seconds:g} s: "
                   + adaptive_wall_clock(args.adaptive_seconds, log_dir, "case3.yaml", composed,
@@ -319,12 +392,16 @@ def paired(label: str, executor: str, repeats: int, seconds: float, log_dir: Pat
            record=False) -> tuple[float, float, float]:
     """Lockstep beside a ping-pong taken just before it, ``repeats`` times: the machine's speed
     drifts within minutes (a ping-pong here ran 1447 round trips/s, and 3083 minutes later), so
-    each ratio is of neighbours. The medians of cycles/s, of the ratio and of round trips/s."""
+    each ratio is of neighbours. The medians of cycles/s, of the ratio and of round trips/s.
+    """
     rates, ratios, baselines = [], [], []
     for run in range(1, repeats + 1):
         baseline = ping_pong(executor)
-        print(f"{label}, run {run}: ping-pong {baseline:.0f} round trips/s ({1e6 / baseline:.0f} us "
-              f"each); lockstep", end=" ")
+        print(
+            f"{label}, run {run}: ping-pong {baseline:.0f} round trips/s ({1e6 / baseline:.0f} us "
+            f"each); lockstep",
+            end=" ",
+        )
         rates.append(report("", *lockstep(executor, seconds, log_dir, record=record)))
         ratios.append(rates[-1] / baseline)
         baselines.append(baseline)
@@ -341,8 +418,10 @@ def throughput_and_timing(args, log_dir: Path) -> None:
         rates[executor], ratio, baseline = paired(f"{executor}, three processes", executor,
                                                   args.repeats, args.seconds, log_dir)
         # A cycle is a round trip plus at least the core's work: the ratio cannot pass this.
-        print(f"{executor}: lockstep cycles / ping-pong round trips, median = {ratio:.2f} "
-              f"(target >= 0.9; the core's work alone allows {1 / (1 + work * 1e-6 * baseline):.2f})")
+        print(
+            f"{executor}: lockstep cycles / ping-pong round trips, median = {ratio:.2f} "
+            f"(target >= 0.9; the core's work alone allows {1 / (1 + work * 1e-6 * baseline):.2f})"
+        )
     _, ratio, _ = paired("events, recorded (side topics published)", "events", args.repeats,
                       args.seconds, log_dir, record=True)
     print(f"events, recorded: lockstep cycles / ping-pong round trips, median = {ratio:.2f}")
@@ -352,22 +431,41 @@ def throughput_and_timing(args, log_dir: Path) -> None:
         label = "servo_loop" + (" --record" if record else "")
         rate = report(f"{label} (one process, events), lockstep 1 kHz, case 3, {args.seconds:g} s",
                       *composed(args.seconds, log_dir, record))
-        print(f"{label}: cycles/s over the three processes' (events): {rate / rates['events']:.2f}")
+        print(
+            f"{label}: cycles/s over the three processes' (events): {rate / rates['events']:.2f}"
+        )
     # The machine's floor drifts within a run (a bare loop late on 3.6 % of its ticks, and on
     # 1.4 % minutes later): each figure is held to the quieter of a bare loop before and after.
     before = bare_loop(args.wall_seconds)
-    runs = [(f"three processes, timer {timer}, gc {gc}, priority {priority}",
-             wall_clock(args.wall_seconds, log_dir, timer, gc, priority)) for timer, gc, priority in LEVERS]
-    runs.append(("servo_loop, timer thread, gc between_ticks, priority 50",
-                 wall_clock(args.wall_seconds, log_dir, "thread", "between_ticks", 50, composed=True)))
+    runs = [
+        (
+            f"three processes, timer {timer}, gc {gc}, priority {priority}",
+            wall_clock(args.wall_seconds, log_dir, timer, gc, priority),
+        )
+        for timer, gc, priority in LEVERS
+    ]
+    runs.append(
+        (
+            "servo_loop, timer thread, gc between_ticks, priority 50",
+            wall_clock(args.wall_seconds, log_dir, "thread", "between_ticks", 50, composed=True),
+        )
+    )
     after = bare_loop(args.wall_seconds)
-    floor = {"period_p99_us": min(before["period_p99_us"], after["period_p99_us"]),
-             "late": min(before["late_ticks"] / before["cycles"], after["late_ticks"] / after["cycles"])}
-    print(f"wall clock 1 kHz, {args.wall_seconds:g} s each; bare Python loop on absolute deadlines, "
-          f"before: period p50 {before['period_p50_us']:.0f} us, p99 {before['period_p99_us']:.0f} us, "
-          f"late ticks {before['late_ticks'] / before['cycles']:.2%}; after: p99 "
-          f"{after['period_p99_us']:.0f} us, late ticks {after['late_ticks'] / after['cycles']:.2%}; "
-          f"the ratios are to the quieter of the two")
+    floor = {
+        "period_p99_us": min(before["period_p99_us"], after["period_p99_us"]),
+        "late": min(
+            before["late_ticks"] / before["cycles"], after["late_ticks"] / after["cycles"]
+        ),
+    }
+    print(
+        f"wall clock 1 kHz, {args.wall_seconds:g} s each; bare Python loop on absolute deadlines, "
+        f"before: period p50 {before['period_p50_us']:.0f} us, "
+        f"p99 {before['period_p99_us']:.0f} us, "
+        f"late ticks {before['late_ticks'] / before['cycles']:.2%}; after: p99 "
+        f"{after['period_p99_us']:.0f} us, "
+        f"late ticks {after['late_ticks'] / after['cycles']:.2%}; "
+        f"the ratios are to the quieter of the two"
+    )
     for label, figures_ in runs:
         timing(label, figures_, floor)
 

@@ -11,14 +11,14 @@ five section-4 laws (cases 1-4 and the RBF network) of 5 s at their default rate
 2-worker LocalCluster.
 """
 import argparse
+from dataclasses import replace
 import os
+from pathlib import Path
 import pickle
 import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import replace
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -38,12 +38,19 @@ def only(study, law: str, samples: int):
 
 def first_call_seconds(law: str) -> float:
     """A fresh process's first batch of one plant: what each new worker pays (numba's disk cache
-    is warm after the first run of the package, so this is loading, not compiling)."""
-    script = ("import time; from dataclasses import replace; from friction_servo_ros import robustness as R;"
-              f"s = R.load_study(samples=1); s = replace(s, laws=tuple(x for x in s.laws if x.name == {law!r}));"
-              "t = time.perf_counter(); R.run_batch(s, s.batches()[0], 1); print(time.perf_counter() - t)")
-    out = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, text=True,
-                         cwd=ROOT)
+    is warm after the first run of the package, so this is loading, not compiling).
+    """
+    script = (
+        "import time; from dataclasses import replace; "
+        "from friction_servo_ros import robustness as R;"
+        "s = R.load_study(samples=1); "
+        f"s = replace(s, laws=tuple(x for x in s.laws if x.name == {law!r}));"
+        "t = time.perf_counter(); R.run_batch(s, s.batches()[0], 1); "
+        "print(time.perf_counter() - t)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], check=True, capture_output=True, text=True, cwd=ROOT
+    )
     return float(out.stdout.strip())
 
 
@@ -60,7 +67,8 @@ def one_process(study) -> tuple[float, float]:
 
 def on_cluster(study, workers: int) -> tuple[float, float, float]:
     """(runs/s, seconds, cluster start-up seconds) on a fresh LocalCluster; each worker first
-    runs a one-plant batch so that its cache load is not in the figure."""
+    runs a one-plant batch so that its cache load is not in the figure.
+    """
     started = time.perf_counter()
     with dask_client(workers, None) as client:
         startup = time.perf_counter() - started
@@ -100,8 +108,12 @@ def transfer(study) -> str:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--full", action="store_true", help="also time 10,000 plants x the five section-4 laws")
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--full", action="store_true", help="also time 10,000 plants x the five section-4 laws"
+    )
     args = parser.parse_args()
     print(f"machine: {os.cpu_count()} cores")
     study = R.load_study()
@@ -118,12 +130,17 @@ def main() -> int:
         rates = {}
         for workers in (1, 2):
             rates[workers], seconds, startup = on_cluster(s, workers)
-            print(f"  LocalCluster {workers} worker{'s' if workers > 1 else ' '}: {rates[workers]:7.1f} runs/s  "
-                  f"({seconds:.2f} s; cluster start-up {startup:.2f} s, not counted)")
+            print(
+                f"  LocalCluster {workers} worker{'s' if workers > 1 else ' '}: "
+                f"{rates[workers]:7.1f} runs/s  "
+                f"({seconds:.2f} s; cluster start-up {startup:.2f} s, not counted)"
+            )
         print(f"  2 workers / 1 worker: {rates[2] / rates[1]:.2f}x (efficiency "
               f"{rates[2] / rates[1] / 2:.0%}); 1 worker / one process: {rates[1] / rate0:.2f}")
     if args.full:
-        full = replace(study, laws=tuple(x for x in study.laws if x.name in SECTION_4), samples=10_000)
+        full = replace(
+            study, laws=tuple(x for x in study.laws if x.name in SECTION_4), samples=10_000
+        )
         with tempfile.TemporaryDirectory() as folder:
             results = R.Results(full, folder)
             start = time.perf_counter()

@@ -5,8 +5,9 @@ numbers and names, as in the YAML files). Its LuGre friction (23)-(25), basis te
 network (20), reference profiles, disturbance and law (30) with (33)/(42) are written here again
 from the paper, so that a slip in the package's friction, regressor, trajectory or parameter
 code does not cancel out. The law is evaluated continuously, the adaptation and the integral of
-r are states (and so is z^ of the LuGre observer): no sampling, no hold, no sub-steps. It is what the sampled core must approach as
-its rate rises. The LuGre plant only, which is what section 4 runs; no random signals.
+r are states (and so is z^ of the LuGre observer): no sampling, no hold, no sub-steps. It is
+what the sampled core must approach as its rate rises. The LuGre plant only, which is what
+section 4 runs; no random signals.
 """
 from __future__ import annotations
 
@@ -85,7 +86,8 @@ def model_friction(c: dict):
     """F^ and z^' of the controller's fixed-model law, as a function of (x, v, vd, r, z^).
 
     The static feedforward of LuGre's steady-state map g(v) sgn(v) + fv v (the oracle knows no
-    other model), and the observer of Canudas de Wit et al. (1995) driven by +k_o r."""
+    other model), and the observer of Canudas de Wit et al. (1995) driven by +k_o r.
+    """
     if c["law"] == "adaptive":
         return lambda x, v, vd, r, z_hat: (0.0, 0.0)
     if c["friction.model"] != "lugre":
@@ -157,7 +159,9 @@ def oracle_run(values: dict, duration: float, sample_rate: float, rtol: float = 
     steps = int(round(duration * sample_rate))
     t_eval = np.arange(steps) / sample_rate
     y0 = np.concatenate(([0.0, 0.0, 0.0], theta0, [0.0, 0.0]))
-    sol = solve_ivp(rhs, (0.0, t_eval[-1]), y0, method="LSODA", t_eval=t_eval, rtol=rtol, atol=atol)
+    sol = solve_ivp(
+        rhs, (0.0, t_eval[-1]), y0, method="LSODA", t_eval=t_eval, rtol=rtol, atol=atol
+    )
     if not sol.success:
         raise RuntimeError(f"oracle failed: {sol.message}")
     u, e = np.array([law(t, y)[0:4:3] for t, y in zip(sol.t, sol.y.T)]).T

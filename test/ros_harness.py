@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import atexit
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 from ament_index_python.packages import get_package_prefix
 
@@ -27,9 +27,12 @@ PACKAGE = "friction_servo_ros"
 
 def ament_prefix_path(environ=os.environ, python_prefix: str = sys.prefix) -> str:
     """AMENT_PREFIX_PATH with ``python_prefix`` in front where the package is installed there
-    and the path does not name it yet; the entries it had are kept, in their order."""
+    and the path does not name it yet; the entries it had are kept, in their order.
+    """
     entries = [p for p in environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    marker = Path(python_prefix) / "share" / "ament_index" / "resource_index" / "packages" / PACKAGE
+    marker = (
+        Path(python_prefix) / "share" / "ament_index" / "resource_index" / "packages" / PACKAGE
+    )
     if marker.is_file() and python_prefix not in entries:
         entries.insert(0, python_prefix)
     return os.pathsep.join(entries)
@@ -64,7 +67,8 @@ class NodeProcess:
         """``args`` come before ``--ros-args``. ``file_size_limit`` > 0: no file the process
         writes may grow beyond it (bytes), which to the process is a full disk (writes fail
         with EFBIG; Python ignores SIGXFSZ). ``command`` runs instead of the executable
-        ``name`` (the launch test's launch process)."""
+        ``name`` (the launch test's launch process).
+        """
         self.name = name
         command = command or [str(executable(name)), *args, "--ros-args", *ros_args]
         self.log = log_dir / f"{name}-{time.monotonic_ns()}.log"
@@ -73,9 +77,15 @@ class NodeProcess:
         def limit():
             import resource
             resource.setrlimit(resource.RLIMIT_FSIZE, (file_size_limit, file_size_limit))
-        self.process = subprocess.Popen(command, stdout=self._file, stderr=subprocess.STDOUT, env=ENV,
-                                        start_new_session=True,
-                                        preexec_fn=limit if file_size_limit else None)
+
+        self.process = subprocess.Popen(
+            command,
+            stdout=self._file,
+            stderr=subprocess.STDOUT,
+            env=ENV,
+            start_new_session=True,
+            preexec_fn=limit if file_size_limit else None,
+        )
 
     def wait(self, timeout: float) -> int:
         return self.process.wait(timeout=timeout)
@@ -146,7 +156,8 @@ class Observer:
     def record(self, msg_type, topic: str):
         """Keep every message on ``topic``. The spinning thread only stores the raw CDR, so it
         keeps up with a fast loop (a publisher drops what a reader is too far behind for);
-        ``received`` deserialises."""
+        ``received`` deserialises.
+        """
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         qos = QoSProfile(depth=100000, reliability=ReliabilityPolicy.RELIABLE)
         self.messages[topic], self.parsed[topic], self.types[topic] = [], [], msg_type
@@ -199,7 +210,8 @@ class Observer:
 
     def change_state(self, transition: int, node: str = "/controller") -> bool:
         """One lifecycle transition (a lifecycle_msgs Transition id) through the service that
-        ``ros2 lifecycle set`` calls; whether it succeeded."""
+        ``ros2 lifecycle set`` calls; whether it succeeded.
+        """
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
         request = ChangeState.Request(transition=Transition(id=transition))
@@ -250,7 +262,8 @@ def figures(text: str, node: str) -> dict:
 
 def commands_sent(controller: dict) -> int:
     """Commands a controller published, from its figures: one per cycle, and one per state the
-    plant offered again (the same command again, no cycle)."""
+    plant offered again (the same command again, no cycle).
+    """
     return int(controller["cycles"]) + int(controller.get("repeated_commands", 0))
 
 

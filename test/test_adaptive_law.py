@@ -4,7 +4,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from friction_servo_ros.core.controller import OUTPUTS, AdaptiveController, ControllerConfig, carry_over
+from friction_servo_ros.core.controller import (
+    OUTPUTS,
+    AdaptiveController,
+    ControllerConfig,
+    carry_over,
+)
 from friction_servo_ros.core.regressors import Regressor
 
 T = 1e-3
@@ -32,17 +37,23 @@ def test_one_sample_by_hand():
     np.testing.assert_allclose(law.theta[0], theta)
 
 
-@pytest.mark.parametrize("robust,expected", [("none", 0.0), ("sgn", 2.0), ("tanh", 2.0 * np.tanh(0.5)),
-                                             ("saturation", 1.0)])
+@pytest.mark.parametrize(
+    "robust,expected",
+    [("none", 0.0), ("sgn", 2.0), ("tanh", 2.0 * np.tanh(0.5)), ("saturation", 1.0)],
+)
 def test_robust_terms(robust, expected):
-    law = AdaptiveController(ControllerConfig(lambda_=1.0, k1=0.0, k2=2.0, robust=robust, eps_r=2.0),
-                             Regressor.named("pid"))
+    law = AdaptiveController(
+        ControllerConfig(lambda_=1.0, k1=0.0, k2=2.0, robust=robust, eps_r=2.0),
+        Regressor.named("pid"),
+    )
     out = law.update(0.0, 0.0, 0.0, 1.0, 0.0, T)[0]     # r = 1
     assert out[col("u_robust")] == pytest.approx(expected)
 
 
 def test_sigma_modification_pulls_the_estimate_to_zero_without_error():
-    law = AdaptiveController(ControllerConfig(gamma=5.0, sigma=2.0, theta0=1.0), Regressor.named("case1"))
+    law = AdaptiveController(
+        ControllerConfig(gamma=5.0, sigma=2.0, theta0=1.0), Regressor.named("case1")
+    )
     for _ in range(1000):
         law.update(0.0, 0.1, 0.0, 0.1, 0.0, T)           # r = 0
     np.testing.assert_allclose(law.theta[0], (1.0 - 2.0 * T) ** 1000 * np.ones(2), rtol=1e-9)
@@ -55,8 +66,12 @@ def test_sigma_modification_pulls_the_estimate_to_zero_without_error():
 def test_output_limit_and_batch_entries_are_independent():
     config = ControllerConfig(k1=np.array([10.0, 1000.0]), u_max=50.0)
     law = AdaptiveController(config, Regressor.named("pid"), batch=2)
-    np.testing.assert_allclose(law.update(0.0, 0.0, 0.1, 0.0, 0.0, T)[:, col("u")], [10.0 * 5.0, 50.0])
-    np.testing.assert_allclose(law.update(0.0, 0.0, -0.1, 0.0, 0.0, T)[:, col("u")], [-10.0 * 5.0, -50.0])
+    np.testing.assert_allclose(
+        law.update(0.0, 0.0, 0.1, 0.0, 0.0, T)[:, col("u")], [10.0 * 5.0, 50.0]
+    )
+    np.testing.assert_allclose(
+        law.update(0.0, 0.0, -0.1, 0.0, 0.0, T)[:, col("u")], [-10.0 * 5.0, -50.0]
+    )
 
 
 def test_bad_gains_are_refused_with_the_rule():
@@ -92,7 +107,9 @@ def test_a_switch_keeps_the_mass_the_integral_and_each_basis_term_by_name():
     new = switched(old, Regressor(terms=("drag", "viscous", "coulomb")))    # reordered, plus one
     value = dict(zip(old.labels, old.theta[0]))
     assert new.labels == ("m", "drag", "viscous", "coulomb")
-    np.testing.assert_array_equal(new.theta[0], [value["m"], THETA0, value["viscous"], value["coulomb"]])
+    np.testing.assert_array_equal(
+        new.theta[0], [value["m"], THETA0, value["viscous"], value["coulomb"]]
+    )
     np.testing.assert_array_equal(new.integral, old.integral)
 
 
@@ -129,17 +146,22 @@ def test_the_normalized_step_is_the_gradient_step_divided_by_one_plus_t2_phi_gam
     phi = np.array([ad + 50.0 * e_dot, 1.0, v])
     gamma, theta0 = np.array([5.0, 3.0, 2.0]), np.array([0.5, 0.2, 0.1])
     scale = 1.0 / (1.0 + period ** 2 * np.sum(gamma * phi ** 2))
-    np.testing.assert_allclose(normed.theta[0], theta0 + period * (scale * gamma * phi * r - 0.3 * theta0),
-                               rtol=1e-13)
+    np.testing.assert_allclose(
+        normed.theta[0], theta0 + period * (scale * gamma * phi * r - 0.3 * theta0), rtol=1e-13
+    )
     np.testing.assert_allclose(plain.theta[0], theta0 + period * (gamma * phi * r - 0.3 * theta0),
                                rtol=1e-13)
 
 
 def test_projection_keeps_the_mass_estimate_above_its_bound_and_nothing_else():
     """m^ is clipped to mass_min where the step would take it below; the friction estimates
-    and u follow from the projected theta^; above the bound nothing changes."""
+    and u follow from the projected theta^; above the bound nothing changes.
+    """
     config = ControllerConfig(k1=80.0, gamma=10.0, theta0=[0.6, 0.0, 0.0], mass_min=0.5)
-    law, free = (AdaptiveController(replace(config, mass_min=m), Regressor.named("case2")) for m in (0.5, 0.0))
+    law, free = (
+        AdaptiveController(replace(config, mass_min=m), Regressor.named("case2"))
+        for m in (0.5, 0.0)
+    )
     # r = 0.25, xr'' = ad + lambda e' = -90: the step lowers m^ by T Gamma 90 r = 0.225
     args = (0.0, 0.0, 0.001, 0.2, -100.0, T)
     out, unprojected = law.update(*args)[0], free.update(*args)[0]
@@ -156,7 +178,10 @@ def test_projection_keeps_the_mass_estimate_above_its_bound_and_nothing_else():
 def test_projection_bounds_the_mass_estimate_from_above():
     """mass_max clips a step that would wind m^ up; u uses the clipped value."""
     config = ControllerConfig(k1=80.0, gamma=10.0, theta0=[1.9, 0.0, 0.0], mass_max=2.0)
-    law, free = (AdaptiveController(replace(config, mass_max=m), Regressor.named("case2")) for m in (2.0, 0.0))
+    law, free = (
+        AdaptiveController(replace(config, mass_max=m), Regressor.named("case2"))
+        for m in (2.0, 0.0)
+    )
     args = (0.0, 0.0, 0.001, 0.2, 100.0, T)       # r = 0.25, xr'' = 110: m^ up by 0.275
     out = law.update(*args)[0]
     free.update(*args)

@@ -14,7 +14,10 @@ import numpy as np
 import pytest
 
 from friction_servo_ros.recording.bag import MAGIC, BagCutShort, mcap_file, read_raw
+
 from test_recording import record
+
+pytestmark = pytest.mark.ros
 
 OPCODES = {0x01: "Header", 0x02: "Footer", 0x03: "Schema", 0x04: "Channel", 0x05: "Message",
            0x06: "Chunk", 0x07: "MessageIndex", 0x08: "ChunkIndex", 0x09: "Attachment",
@@ -36,17 +39,17 @@ def walk(data: bytes) -> list[tuple[int, int, str]]:
 
 def indexed_messages(data: bytes, start: int) -> int:
     """Messages a MessageIndex record lists: channel id (uint16), then a byte-length-prefixed
-    array of (log_time, offset) uint64 pairs."""
+    array of (log_time, offset) uint64 pairs.
+    """
     (array_bytes,) = struct.unpack_from("<I", data, start + 9 + 2)
     return array_bytes // 16
 
 
 def whole_chunk_messages(data: bytes, records) -> list[tuple[int, int]]:
     """(end of chunk, messages in all chunks up to and including it)."""
-    ends, total, chunk_end = [], 0, None
+    ends, total = [], 0
     for start, end, kind in records:
         if kind == "Chunk":
-            chunk_end = end
             ends.append([end, total])
         elif kind == "MessageIndex":
             total += indexed_messages(data, start)
@@ -57,7 +60,7 @@ def whole_chunk_messages(data: bytes, records) -> list[tuple[int, int]]:
 
 
 def cut_offsets(size: int, records) -> list[int]:
-    """Evenly over the file, and at the edges and middle of the first and last record of each kind."""
+    """Evenly over the file, and at the edges and middle of the first and last record of a kind."""
     offsets = set(np.linspace(0, size - 1, 200).astype(int).tolist()) | set(range(len(MAGIC) + 10))
     by_kind: dict[str, list] = {}
     for record_ in records:
@@ -108,5 +111,7 @@ def read_raw_quietly(path, data: bytes):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         messages = read_raw(path)
-    assert all(issubclass(w.category, BagCutShort) for w in caught), [str(w.message) for w in caught]
+    assert all(issubclass(w.category, BagCutShort) for w in caught), [
+        str(w.message) for w in caught
+    ]
     return messages, [str(w.message) for w in caught]

@@ -1,9 +1,9 @@
 """The offline loop: batching, divergence handling, seeded noise, the pure-Python fallback."""
+from dataclasses import replace
 import json
 import os
 import subprocess
 import sys
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -34,14 +34,16 @@ def test_a_batch_equals_its_entries_run_alone():
 def test_sweep_gives_one_record_per_grid_point_matching_single_runs():
     records = sweep(PlantConfig(), CASE3, S3, Sinusoid(), 1.0, k1=[10.0, 80.0], gamma=[0.1, 10.0])
     assert [(r["k1"], r["gamma"]) for r in records] == [(10, 0.1), (10, 10), (80, 0.1), (80, 10)]
-    alone = run_metrics(simulate(PlantConfig(), replace(CASE3, k1=80.0, gamma=0.1), S3, Sinusoid(), 1.0))
+    alone = run_metrics(
+        simulate(PlantConfig(), replace(CASE3, k1=80.0, gamma=0.1), S3, Sinusoid(), 1.0)
+    )
     assert records[2]["rms_e"] == alone["rms_e"]
     assert records[3]["rms_e"] < records[0]["rms_e"]
 
 
 def test_a_diverging_entry_is_flagged_and_stopped_while_the_rest_goes_on():
     nn = Regressor.rbf_grid(10, 10, (-0.5, 0.5), (-np.pi, np.pi))
-    config = ControllerConfig(k1=10.0, gamma=np.array([[100.0], [0.0]]))   # paper NN gains at 1 kHz
+    config = ControllerConfig(k1=10.0, gamma=np.array([[100.0], [0.0]]))  # paper NN gains at 1 kHz
     run = simulate(PlantConfig(), config, nn, Sinusoid(), 0.5, rate=1000.0, batch=2)
     assert run.diverged.tolist() == [True, False]
     assert np.all(np.isfinite(run.law)) and np.all(np.isfinite(run.x))
@@ -70,7 +72,7 @@ def test_disturbance_does_not_depend_on_how_often_it_is_read():
 
 
 def test_the_kernels_give_the_same_numbers_as_plain_python():
-    """numba is optional: with it disabled the same code runs interpreted, to the same result."""
+    """Numba is optional: with it disabled the same code runs interpreted, to the same result."""
     script = ("import json; from friction_servo_ros.core.closed_loop import simulate;"
               "from friction_servo_ros.core.controller import ControllerConfig as C;"
               "from friction_servo_ros.core.plant import PlantConfig as P;"
@@ -78,9 +80,18 @@ def test_the_kernels_give_the_same_numbers_as_plain_python():
               "from friction_servo_ros.core.trajectory import Sinusoid as S;"
               "r = simulate(P(), C(k1=80.0, gamma=10.0), R.named('case4'), S(), 0.05);"
               "print(json.dumps([r.u[:, 0].tolist(), r.theta[-1, 0].tolist()]))")
-    results = [json.loads(subprocess.run([sys.executable, "-c", script], check=True, text=True,
-                                         capture_output=True, env={**os.environ, "NUMBA_DISABLE_JIT": flag}
-                                         ).stdout) for flag in ("0", "1")]
+    results = [
+        json.loads(
+            subprocess.run(
+                [sys.executable, "-c", script],
+                check=True,
+                text=True,
+                capture_output=True,
+                env={**os.environ, "NUMBA_DISABLE_JIT": flag},
+            ).stdout
+        )
+        for flag in ("0", "1")
+    ]
     np.testing.assert_allclose(results[0][0], results[1][0], rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(results[0][1], results[1][1], rtol=1e-12)
 
@@ -88,9 +99,12 @@ def test_the_kernels_give_the_same_numbers_as_plain_python():
 def test_the_nodes_path_one_sample_at_a_time_is_the_offline_loop():
     """What the lockstep nodes do, without ROS: the law object updated once per sample
     (AdaptiveController.update, keeping its integral and estimates between calls), the plant
-    measured once per sample and stepped from t_k = k T. Every feature on, bit for bit."""
-    plant_config = PlantConfig(disturbance=Disturbance(constant=0.2, amplitude=0.4, frequency=3.0),
-                               noise=MeasurementNoise(position_std=1e-5, velocity_std=1e-3, seed=5))
+    measured once per sample and stepped from t_k = k T. Every feature on, bit for bit.
+    """
+    plant_config = PlantConfig(
+        disturbance=Disturbance(constant=0.2, amplitude=0.4, frequency=3.0),
+        noise=MeasurementNoise(position_std=1e-5, velocity_std=1e-3, seed=5),
+    )
     control = ControllerConfig(k1=80.0, gamma=10.0, ki=100.0, k2=1.0, sigma=0.2, u_max=500.0)
     reference, duration, period_ns = Sinusoid(), 1.0, 1_000_000
     offline = simulate(plant_config, control, S3, reference, duration)
@@ -110,12 +124,22 @@ def test_the_nodes_path_one_sample_at_a_time_is_the_offline_loop():
 
 def test_a_batch_of_plants_is_each_plant_run_alone_bit_for_bit():
     """A Monte Carlo batch: every entry its own mass, coefficients, fC drift, disturbance and
-    noise; each entry's run is that plant's run by itself, to the last bit."""
-    plants = [PlantConfig(mass=m, friction=FrictionCoefficients(fc=fc, sigma0=s0), fc_drift=drift,
-                          disturbance=Disturbance(amplitude=a, noise_std=0.1, seed=seed),
-                          noise=MeasurementNoise(position_std=1e-6, velocity_std=1e-4, seed=seed))
-              for m, fc, s0, drift, a, seed in [(1.0, 1.0, 1e5, 0.0, 0.0, 0), (0.6, 1.4, 3e4, 0.1, 0.5, 1),
-                                                (1.8, 0.7, 2e5, -0.05, 1.0, 2)]]
+    noise; each entry's run is that plant's run by itself, to the last bit.
+    """
+    plants = [
+        PlantConfig(
+            mass=m,
+            friction=FrictionCoefficients(fc=fc, sigma0=s0),
+            fc_drift=drift,
+            disturbance=Disturbance(amplitude=a, noise_std=0.1, seed=seed),
+            noise=MeasurementNoise(position_std=1e-6, velocity_std=1e-4, seed=seed),
+        )
+        for m, fc, s0, drift, a, seed in [
+            (1.0, 1.0, 1e5, 0.0, 0.0, 0),
+            (0.6, 1.4, 3e4, 0.1, 0.5, 1),
+            (1.8, 0.7, 2e5, -0.05, 1.0, 2),
+        ]
+    ]
     control = ControllerConfig(k1=80.0, gamma=10.0, sigma=0.1)
     batch = simulate(plants, control, S3, Sinusoid(), 0.3, keep_theta=False)
     assert batch.theta.shape == (1, 3, S3.size + 1)

@@ -1,4 +1,5 @@
-"""Identify-and-compensate against adapt: the comparison study over plants (config/comparison.yaml)."""
+"""Identify-and-compensate against adapt: the comparison over plants (config/comparison.yaml)."""
+
 import json
 
 import pytest
@@ -7,7 +8,10 @@ from friction_servo_ros import identify as I
 from friction_servo_ros import parameters as P
 from friction_servo_ros.resources import config_file
 from friction_servo_ros.study import identified_source, load_study, run_offline, vary
+
 from ros_harness import command
+
+pytestmark = pytest.mark.ros
 
 STUDY = "comparison.yaml"
 
@@ -36,7 +40,8 @@ def test_the_comparison_runs_every_law_on_every_plant_with_the_identified_model(
 def test_what_the_comparison_finds(records):
     """The finding the README states: with the model it was identified on, the fixed model
     tracks best; once the axis has changed, the paper's adaptive laws are several times better
-    than either fixed-model law, as the paper argues."""
+    than either fixed-model law, as the paper argues.
+    """
     assert not any(r["diverged"] for r in records.values())
     last = {key: r["rms_e_last1s"] for key, r in records.items()}
     for model_law in ("static_feedforward", "lugre_observer"):
@@ -60,8 +65,10 @@ def test_a_bad_plant_variant_is_refused_with_the_reason(changes, message):
 
 def test_a_model_based_case_without_an_identified_model_is_refused(tmp_path):
     study = tmp_path / "study.yaml"
-    study.write_text(f"duration: 1.0\ncases:\n  - {{case: obs, params: {config_file('lugre_observer.yaml')}, "
-                     "model: identified}\n")
+    study.write_text(
+        f"duration: 1.0\ncases:\n  - {{case: obs, params: {config_file('lugre_observer.yaml')}, "
+        "model: identified}\n"
+    )
     done = command("study", "--study", study, "--offline", timeout=120)
     assert done.returncode == 2 and "need an identified model" in done.stderr, done.stderr
 
@@ -79,8 +86,11 @@ def test_the_comparison_identifies_its_nominal_plant_first_offline():
 
 def test_the_comparison_through_the_nodes_equals_the_core(tmp_path):
     """The study's runs through the nodes, with an identified axis from a file (identify
-    through the nodes is tested on its own): each run's metrics are the core's."""
-    identified_file = I.write_identified(tmp_path / I.IDENTIFIED, I.identify_offline({})[0], "a test")
+    through the nodes is tested on its own): each run's metrics are the core's.
+    """
+    identified_file = I.write_identified(
+        tmp_path / I.IDENTIFIED, I.identify_offline({})[0], "a test"
+    )
     study = tmp_path / "comparison.yaml"
     study.write_text(config_file(STUDY).read_text().replace("identified: identify",
                                                             f"identified: {identified_file}"))

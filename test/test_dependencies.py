@@ -7,9 +7,9 @@ ModuleNotFoundError on the first machine that lacks it. The imports are read fro
 test until it is declared, and a declaration that nothing imports any more fails it too.
 """
 import ast
+from pathlib import Path
 import sys
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = "friction_servo_ros"
@@ -68,7 +68,9 @@ def setup_requirements() -> tuple[set[str], dict[str, set[str]]]:
                 and getattr(node.func, "id", None) == "setup")
     keywords = {k.arg: ast.literal_eval(k.value) for k in call.keywords
                 if k.arg in ("install_requires", "extras_require")}
-    return set(keywords["install_requires"]), {k: set(v) for k, v in keywords["extras_require"].items()}
+    return set(keywords["install_requires"]), {
+        k: set(v) for k, v in keywords["extras_require"].items()
+    }
 
 
 def sources(*folders) -> list[Path]:
@@ -82,7 +84,9 @@ def undeclared(modules: dict, ros_tags: set[str], pip: set[str]) -> list[str]:
         if rosdep is not None and rosdep not in ros_tags:
             missing.append(f"{module} (imported by {sorted(files)}): no <depend> on {rosdep}")
         if requirement is not None and requirement not in pip:
-            missing.append(f"{module} (imported by {sorted(files)}): {requirement} not in setup.py")
+            missing.append(
+                f"{module} (imported by {sorted(files)}): {requirement} not in setup.py"
+            )
     return missing
 
 
@@ -97,7 +101,9 @@ def test_every_module_the_package_imports_is_declared():
 
 def test_every_module_the_tests_import_is_declared():
     xml = package_xml()
-    declared = xml.get("depend", set()) | xml.get("exec_depend", set()) | xml.get("test_depend", set())
+    declared = (
+        xml.get("depend", set()) | xml.get("exec_depend", set()) | xml.get("test_depend", set())
+    )
     install, extras = setup_requirements()
     modules = imported_modules(sources("test"))
     assert {"pytest", "rosbags", "rclpy"} <= set(modules)
@@ -122,7 +128,9 @@ def test_the_check_sees_imports_inside_functions_and_skips_the_standard_library(
     try:
         assert set(imported_modules([source])) == {"mcap_ros2", "numba"}
         assert undeclared(imported_modules([source]), set(), set()) == [
-            "mcap_ros2 (imported by ['test/_probe_imports.py']): mcap-ros2-support not in setup.py",
-            "numba (imported by ['test/_probe_imports.py']): numba not in setup.py"]
+            "mcap_ros2 (imported by ['test/_probe_imports.py']): mcap-ros2-support not in "
+            "setup.py",
+            "numba (imported by ['test/_probe_imports.py']): numba not in setup.py",
+        ]
     finally:
         source.unlink()

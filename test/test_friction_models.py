@@ -2,8 +2,12 @@
 import numpy as np
 import pytest
 
-from friction_servo_ros.core.friction import (MODEL_NAMES, FrictionCoefficients, breakaway_force,
-                                              friction_curve)
+from friction_servo_ros.core.friction import (
+    MODEL_NAMES,
+    FrictionCoefficients,
+    breakaway_force,
+    friction_curve,
+)
 
 C = FrictionCoefficients(fd=0.05, fr=0.3, ft=20.0, fs2=0.2, vs2=0.05, v10=0.0005, v20=0.01)
 V = np.array([-2.0, -0.3, -0.01, -0.001, -2e-4, 2e-4, 0.001, 0.01, 0.3, 2.0])

@@ -24,7 +24,9 @@ def relative_errors(plant: dict, mass=None):
     ({}, 0.02, 0.10),               # the issue's targets, noise-free
     (NOISE, 0.10, 0.30),            # and with 1e-6 m, 1e-4 m/s of noise
 ], ids=["noise-free", "noisy"])
-def test_the_default_lugre_axis_is_identified_within_the_targets(plant, static_bound, dynamic_bound):
+def test_the_default_lugre_axis_is_identified_within_the_targets(
+    plant, static_bound, dynamic_bound
+):
     result, errors = relative_errors(plant)
     assert result.model == "lugre"
     assert result.ranking[0].model == "gaussian"     # LuGre's steady state is the Gaussian map
@@ -42,12 +44,21 @@ def test_each_settled_plateau_measures_the_steady_friction_at_its_velocity():
         assert p.force == pytest.approx(steady, rel=2e-4), p
 
 
-@pytest.mark.parametrize("plant", [
-    {"friction.model": "tustin"},
-    {"friction.model": "exponential", "friction.beta": 1.5},
-    {"friction.model": "two_breaks", "friction.fs2": 0.3, "friction.vs2": 0.05, "friction.v20": 0.1},
-    {**NOISE, "friction.model": "tustin"},
-], ids=["tustin", "exponential", "two_breaks", "tustin-noisy"])
+@pytest.mark.parametrize(
+    "plant",
+    [
+        {"friction.model": "tustin"},
+        {"friction.model": "exponential", "friction.beta": 1.5},
+        {
+            "friction.model": "two_breaks",
+            "friction.fs2": 0.3,
+            "friction.vs2": 0.05,
+            "friction.v20": 0.1,
+        },
+        {**NOISE, "friction.model": "tustin"},
+    ],
+    ids=["tustin", "exponential", "two_breaks", "tustin-noisy"],
+)
 def test_on_a_static_model_the_ranking_names_the_true_model_first(plant):
     result, errors = relative_errors(plant)
     assert result.ranking[0].model == plant["friction.model"]
@@ -96,9 +107,12 @@ def test_a_force_profile_ramps_steps_and_holds():
     assert profile(np.array([0.0, 0.05, 0.6, 1.1, 1.3, 9.0])).tolist() == [0.0, 0.0, 1.0, -1.0,
                                                                            -1.0, -1.0]
     assert profile(1.0999999) == pytest.approx(2.0, rel=1e-6)
-    for times, forces, message in (((0.0, 1.0), (0.0,), "as many"), ((0.0, 0.5, 0.2), (0, 1, 2), "never"),
-                                   ((0.0, 1.0, 1.0, 1.0), (0, 1, 2, 3), "at most twice"),
-                                   ((0.0, 1.0), (0.0, float("nan")), "finite")):
+    for times, forces, message in (
+        ((0.0, 1.0), (0.0,), "as many"),
+        ((0.0, 0.5, 0.2), (0, 1, 2), "never"),
+        ((0.0, 1.0, 1.0, 1.0), (0, 1, 2, 3), "at most twice"),
+        ((0.0, 1.0), (0.0, float("nan")), "finite"),
+    ):
         with pytest.raises(ValueError, match=message):
             ForceProfile(times, forces)
 
@@ -113,8 +127,11 @@ def test_the_dynamic_profile_is_scaled_by_the_rest_level_and_ends_at_rest():
 
 
 def test_the_ring_fit_recovers_an_exact_second_order_axis_and_sigma1_leaves_out_sigma2():
-    """m x'' + (sigma1 + sigma2) x' + sigma0 x = u under small steps, sampled with a zero-order
-    hold by scipy.signal: the fit must return its decay rate, and sigma1 what is not sigma2."""
+    """Simulate m x'' + (sigma1 + sigma2) x' + sigma0 x = u under small steps.
+
+    Sampled with a zero-order hold by scipy.signal: the fit must return its decay rate, and
+    sigma1 what is not sigma2.
+    """
     from scipy import signal
     m, sigma0, damping, fv, period = 1.3, 8e4, 180.0, 50.0, 1e-3
     system = signal.cont2discrete((np.array([[0.0, 1.0], [-sigma0 / m, -damping / m]]),
@@ -134,5 +151,7 @@ def test_the_ring_fit_recovers_an_exact_second_order_axis_and_sigma1_leaves_out_
     assert m * ring.omega ** 2 == pytest.approx(sigma0, rel=1e-6)
     static = ID.StaticFit("gaussian", {"fc": 1.0, "fs": 1.5, "vs": 1e-3, "fv": fv}, {}, 0.0, 0.0,
                           0.0, 1)
-    result = ID.Identification(m, True, [], [static], ID.Presliding(sigma0, 0.0, 1.5, (0, 1)), ring)
+    result = ID.Identification(
+        m, True, [], [static], ID.Presliding(sigma0, 0.0, 1.5, (0, 1)), ring
+    )
     assert result.sigma1 == pytest.approx(damping - fv, rel=1e-6)

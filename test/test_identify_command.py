@@ -1,12 +1,16 @@
 """``identify`` as a user runs it: both experiments through the nodes, recorded, then fitted;
-and the same fit from the bags alone."""
+and the same fit from the bags alone.
+"""
 import numpy as np
 import pytest
 
 from friction_servo_ros import identify as I
 from friction_servo_ros import parameters as P
 from friction_servo_ros.recording.signals import load_signals
+
 from ros_harness import command
+
+pytestmark = pytest.mark.ros
 
 
 @pytest.fixture(scope="module")
@@ -42,8 +46,11 @@ def test_the_recorded_experiments_are_the_core_s_bit_for_bit(identified):
         values = P.load_params_file(output / f"{name}.yaml")
         core = run(values, recorded.t[-1] + recorded.period)
         for signal in "txvu":
-            np.testing.assert_array_equal(getattr(recorded, signal), getattr(core, signal)[:recorded.t.size],
-                                          err_msg=f"{name} {signal}")
+            np.testing.assert_array_equal(
+                getattr(recorded, signal),
+                getattr(core, signal)[: recorded.t.size],
+                err_msg=f"{name} {signal}",
+            )
 
 
 def test_the_bags_alone_give_the_same_identification_in_either_order(identified, tmp_path):

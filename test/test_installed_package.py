@@ -5,14 +5,16 @@ colcon workspace's ``install/friction_servo_ros`` on top of a ROS install.
 """
 import json
 import os
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
-import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
+import pytest
 
 from ros_harness import ENV, PACKAGE, PREFIX, ament_prefix_path, command, executable
+
+pytestmark = pytest.mark.ros
 
 EXECUTABLES = ["study", "servo_loop", "identify"]
 NODES = ["plant_node", "trajectory_node", "controller_node", "recorder_node", "replay_node",
@@ -26,7 +28,11 @@ def test_ament_index_finds_the_package_its_share_files_and_the_ros_underlay():
     share = Path(get_package_share_directory(PACKAGE))
     assert share == PREFIX / "share" / PACKAGE
     assert (share / "package.xml").is_file()
-    assert {p.name for p in (share / "config").glob("*.yaml")} >= {"study.yaml", "nn.yaml", "pid.yaml"}
+    assert {p.name for p in (share / "config").glob("*.yaml")} >= {
+        "study.yaml",
+        "nn.yaml",
+        "pid.yaml",
+    }
     assert (share / "launch" / "closed_loop.launch.py").is_file()
     # The ROS install the package runs on stays on the path.
     assert (Path(get_package_prefix("rclpy")) / "share" / "rclpy" / "package.xml").is_file()
@@ -39,7 +45,10 @@ def test_the_ament_prefix_path_is_prepended_to_never_replaced(tmp_path):
     marker.touch()
     underlay = os.pathsep.join(["/opt/ros/kilted", "/ws/install/other"])
     # a pip prefix that holds the package goes in front, once
-    assert ament_prefix_path({"AMENT_PREFIX_PATH": underlay}, str(venv)) == f"{venv}{os.pathsep}{underlay}"
+    assert (
+        ament_prefix_path({"AMENT_PREFIX_PATH": underlay}, str(venv))
+        == f"{venv}{os.pathsep}{underlay}"
+    )
     assert ament_prefix_path({}, str(venv)) == str(venv)
     twice = ament_prefix_path({"AMENT_PREFIX_PATH": f"{venv}{os.pathsep}{underlay}"}, str(venv))
     assert twice == f"{venv}{os.pathsep}{underlay}"

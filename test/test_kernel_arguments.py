@@ -69,12 +69,15 @@ FIELDS = {
     (PlantConfig, "zero_velocity_band"): [(STICKING, 0.05)],
     (PlantConfig, "fc_drift"): [(PLANT, 5.0)],
 }
-CASES = [(cls, name, base, value) for (cls, name), pairs in FIELDS.items() for base, value in pairs]
+CASES = [
+    (cls, name, base, value) for (cls, name), pairs in FIELDS.items() for base, value in pairs
+]
 
 
 def test_every_field_of_every_configuration_has_a_case():
     for cls in (ControllerConfig, ModelCompensation, Regressor, PlantConfig):
-        missing = {f.name for f in fields(cls)} - {name for c, name in FIELDS if c is cls}
+        given = {f.name for f in fields(cls) if f.init}
+        missing = given - {name for c, name in FIELDS if c is cls}
         assert not missing, f"{cls.__name__} fields with no case here: {sorted(missing)}"
 
 

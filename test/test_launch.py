@@ -5,14 +5,16 @@ with the ``name:=value`` arguments), in its own process group. launch and launch
 ROS 2 install; they are not on PyPI, so in the pip ``.venv`` these tests are skipped (the README
 says how the launch file was checked there).
 """
+from pathlib import Path
 import re
 import sys
-from pathlib import Path
 
-import pytest
 from ament_index_python.packages import get_package_share_directory
+import pytest
 
 from ros_harness import CONFIG, PACKAGE, NodeProcess, figures
+
+pytestmark = pytest.mark.ros
 
 pytest.importorskip("launch")
 pytest.importorskip("launch_ros")
@@ -45,7 +47,9 @@ def launch(tmp_path, *arguments, timeout=300):
 
 @pytest.mark.parametrize("duration", ["2", "2.0"])
 def test_a_bounded_run_ends_the_launch(duration, tmp_path):
-    status, output = launch(tmp_path, f"params_file:={CONFIG / 'case3.yaml'}", f"duration:={duration}")
+    status, output = launch(
+        tmp_path, f"params_file:={CONFIG / 'case3.yaml'}", f"duration:={duration}"
+    )
     assert status == 0, output
     # launch prefixes each line of a node's output with "[<executable>-<n>] "
     unprefixed = "\n".join(re.sub(r"^\[[\w-]+\] ", "", line) for line in output.splitlines())

@@ -2,16 +2,18 @@
 `ros2 lifecycle` calls: a bad configuration fails configure with the reason, and a live
 deactivate / activate in the middle of a lockstep run stops commanding at once and resumes with
 the estimates kept, sim time frozen meanwhile; cleanup and configure start them again from
-theta0."""
+theta0.
+"""
 import time
 
-import pytest
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import GetAvailableTransitions, GetState
+import pytest
 from sensor_msgs.msg import JointState
 
 from ros_harness import CONFIG, NodeProcess, figures
-from test_nodes_live import observer  # noqa: F401  (the fixture: controller_state, joint_states)
+
+pytestmark = [pytest.mark.ros, pytest.mark.observe("joint_states", "/diagnostics")]
 
 PERIOD, GAMMA = 1e-3, 10.0       # case3.yaml at the default rate
 TIMEOUT = 3.0                    # s the plant waits for a command before it coasts
@@ -39,7 +41,8 @@ def stamp(msg) -> int:
 def settled(observer, topic: str, quiet: float = 0.3) -> int:
     """How many ``topic`` messages the observer has once none came for ``quiet`` s. A loaded
     observer takes the loop's messages some way behind it (73 commands behind in one CI run),
-    so what was sent before a transition goes on arriving after it."""
+    so what was sent before a transition goes on arriving after it.
+    """
     count, since = observer.count(topic), time.monotonic()
     while time.monotonic() - since < quiet:
         time.sleep(0.02)
@@ -67,16 +70,30 @@ def test_every_transition_through_the_services_in_a_lockstep_run(observer, tmp_p
         assert state(observer) == "unconfigured"
         assert observer.set_parameters("controller", gamma=[GAMMA])[0].successful
         assert observer.change_state(Transition.TRANSITION_CONFIGURE)
-        assert state(observer) == "inactive" and transitions(observer) == {"activate", "cleanup", "shutdown"}
-        others = [NodeProcess("trajectory_node", "--params-file", case3, log_dir=tmp_path),
-                  NodeProcess("plant_node", "--params-file", case3, "-p", f"command_timeout:={TIMEOUT}",
-                              log_dir=tmp_path)]
+        assert state(observer) == "inactive" and transitions(observer) == {
+            "activate",
+            "cleanup",
+            "shutdown",
+        }
+        others = [
+            NodeProcess("trajectory_node", "--params-file", case3, log_dir=tmp_path),
+            NodeProcess(
+                "plant_node",
+                "--params-file",
+                case3,
+                "-p",
+                f"command_timeout:={TIMEOUT}",
+                log_dir=tmp_path,
+            ),
+        ]
         time.sleep(1.0)
         # What is asserted of the states below needs the observer to hear them: in one CI run
         # it had not matched the plant 2.5 s after its start, and received no state at all.
         observer.wait_matched("joint_states")
-        assert observer.count("command") == 0           # configured, not active: no command
-        assert observer.change_state(Transition.TRANSITION_ACTIVATE) and state(observer) == "active"
+        assert observer.count("command") == 0  # configured, not active: no command
+        assert (
+            observer.change_state(Transition.TRANSITION_ACTIVATE) and state(observer) == "active"
+        )
         before = cycles_after(observer, 0, 1500, "1.5 s of lockstep")
 
         # deactivate mid-run: not one command more, and the plant waits, sim time frozen
@@ -107,7 +124,10 @@ def test_every_transition_through_the_services_in_a_lockstep_run(observer, tmp_p
         # cleanup and configure: theta^ starts again from theta0 = 0 (the plant offers its
         # state again once its command_timeout is up)
         assert observer.change_state(Transition.TRANSITION_DEACTIVATE)
-        assert observer.change_state(Transition.TRANSITION_CLEANUP) and state(observer) == "unconfigured"
+        assert (
+            observer.change_state(Transition.TRANSITION_CLEANUP)
+            and state(observer) == "unconfigured"
+        )
         assert observer.change_state(Transition.TRANSITION_CONFIGURE)
         count = observer.count("controller_state")
         assert observer.change_state(Transition.TRANSITION_ACTIVATE)

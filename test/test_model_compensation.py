@@ -32,7 +32,9 @@ def test_the_observer_is_stable_where_an_explicit_step_is_not():
     z, v = 1e-3, 0.3
     for _ in range(100):
         z, _ = observer_step(z, v, 0.0, 1e-3, 0.1, C.as_array())
-    assert z == pytest.approx(C.fc / C.sigma0, rel=1e-12)   # the steady sliding deflection g / sigma0
+    assert z == pytest.approx(
+        C.fc / C.sigma0, rel=1e-12
+    )  # the steady sliding deflection g / sigma0
 
 
 def model_law(law, **values):

@@ -1,34 +1,27 @@
 """Live behaviour of the nodes: parameter services, a controller killed and restarted, bad input,
-the wall-clock mode, and clear errors for bad parameter files."""
+the wall-clock mode, and clear errors for bad parameter files.
+"""
 import math
 import os
 import signal
 import subprocess
 import time
 
+from lifecycle_msgs.msg import Transition
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
-from lifecycle_msgs.msg import Transition
 from rcl_interfaces.msg import ParameterType
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from friction_servo_ros import parameters as P
 from friction_servo_ros.nodes.common import time_msg
-from ros_harness import CONFIG, ENV, Loop, NodeProcess, Observer, executable, figures
+
+from ros_harness import CONFIG, ENV, Loop, NodeProcess, executable, figures
 from test_nodes_lockstep import controller_series
 from test_ticker import fifo_allowed
 
-
-@pytest.fixture
-def observer():
-    obs = Observer()
-    obs.record(JointState, "controller_state")
-    obs.record(JointState, "joint_states")
-    obs.record(DiagnosticArray, "/diagnostics")
-    yield obs
-    obs.close()
+pytestmark = [pytest.mark.ros, pytest.mark.observe("joint_states", "/diagnostics")]
 
 
 def sim_time(observer) -> float:
@@ -49,11 +42,18 @@ def fifo_threads(pid: int) -> list[tuple[int, int]]:
 
 
 def start(observer, tmp_path, params_file, duration, **kwargs) -> Loop:
-    return Loop(tmp_path, params_file, duration, ready=lambda: observer.wait_matched("controller_state"),
-                **kwargs)
+    return Loop(
+        tmp_path,
+        params_file,
+        duration,
+        ready=lambda: observer.wait_matched("controller_state"),
+        **kwargs,
+    )
 
 
-def test_live_k1_change_is_applied_between_cycles_and_bad_values_change_nothing(observer, tmp_path):
+def test_live_k1_change_is_applied_between_cycles_and_bad_values_change_nothing(
+    observer, tmp_path
+):
     # The observer hears the loop some way behind it (in one CI run the change asked at its
     # 2.0 s landed at 3.97 s): the run goes on long enough after the change to compare.
     loop = start(observer, tmp_path, CONFIG / "case1.yaml", 8.0)
@@ -86,8 +86,9 @@ def test_live_k1_change_is_applied_between_cycles_and_bad_values_change_nothing(
 def test_describe_parameters_gives_descriptions_ranges_and_read_only(observer, tmp_path):
     loop = start(observer, tmp_path, CONFIG / "case3.yaml", 30.0)
     try:
-        k1, rate, robust, gamma = observer.describe_parameters("controller", "k1", "rate", "robust",
-                                                              "gamma")
+        k1, rate, robust, gamma = observer.describe_parameters(
+            "controller", "k1", "rate", "robust", "gamma"
+        )
         assert k1.type == ParameterType.PARAMETER_DOUBLE and "k1 of (30)" in k1.description
         assert k1.floating_point_range[0].from_value == 0.0
         assert math.isinf(k1.floating_point_range[0].to_value)
@@ -103,7 +104,8 @@ def test_describe_parameters_gives_descriptions_ranges_and_read_only(observer, t
 def test_switching_the_regressor_live_keeps_the_surviving_estimates(observer, tmp_path):
     """case2 [coulomb, viscous] to [drag, viscous, coulomb]: the terms change places, so a rule
     that kept estimates by position would give drag the Coulomb estimate. The first cycle after
-    the switch must be, to rounding, the kept estimates plus one update of the law by hand."""
+    the switch must be, to rounding, the kept estimates plus one update of the law by hand.
+    """
     loop = start(observer, tmp_path, CONFIG / "case2.yaml", 3.0)
     try:
         observer.wait_for(lambda: sim_time(observer) >= 1.0, 60, "1 s of sim time")
@@ -126,8 +128,9 @@ def test_switching_the_regressor_live_keeps_the_surviving_estimates(observer, tm
     kept = {"m": old["theta.m"], "drag": 0.0, "viscous": old["theta.viscous"],
             "coulomb": old["theta.coulomb"]}
     for label, before in kept.items():
-        assert new[f"theta.{label}"] == pytest.approx(before + period * gamma * phi[label] * new["r"],
-                                                      rel=1e-12, abs=1e-15), label
+        assert new[f"theta.{label}"] == pytest.approx(
+            before + period * gamma * phi[label] * new["r"], rel=1e-12, abs=1e-15
+        ), label
     after_reset = [dict(zip(m.name, m.position)) for m in states[first_new:]]
     assert any(abs(s["theta.m"]) < 1e-3 and abs(s["theta.coulomb"]) < 1e-3 for s in after_reset)
 
@@ -138,7 +141,8 @@ def coast_bound(v0: float, u0: float, m: float, fc: float, tau: float) -> tuple[
     friction is at least fc). The fading force gives at most the impulse |u0| tau, so the speed
     stays below V = |v0| + |u0| tau / m. After t1 = tau ln(max(|u0|, fc) / (0.05 fc)) the force is
     below 0.05 fc, and friction decelerates the axis by at least 0.95 fc / m until it stops:
-    distance <= V t1 + m V^2 / (1.9 fc), time <= t1 + m V / (0.95 fc)."""
+    distance <= V t1 + m V^2 / (1.9 fc), time <= t1 + m V / (0.95 fc).
+    """
     speed = abs(v0) + abs(u0) * tau / m
     t1 = tau * math.log(max(abs(u0), fc) / (0.05 * fc))
     return speed * t1 + m * speed ** 2 / (1.9 * fc), t1 + m * speed / (0.95 * fc)
@@ -149,7 +153,8 @@ def test_a_killed_controller_leaves_the_axis_at_rest_and_a_new_one_resumes(obser
     coasts in real time with the held command fading, and friction brings the axis to rest
     within the bound derived from the decay and the friction. The PID-type law takes the axis
     over again from wherever it stopped (the adaptive laws' mass estimate does not survive a
-    restart metres away from the reference at 1 kHz)."""
+    restart metres away from the reference at 1 kHz).
+    """
     loop = start(observer, tmp_path, CONFIG / "pid.yaml", 0.0)
     restarted = None
     try:
@@ -191,7 +196,11 @@ def last_if_quiet(observer):
     """The last controller state once no new one came for a second (the controller is gone)."""
     count = observer.count("controller_state")
     time.sleep(1.0)
-    return observer.received("controller_state")[-1] if observer.count("controller_state") == count else None
+    return (
+        observer.received("controller_state")[-1]
+        if observer.count("controller_state") == count
+        else None
+    )
 
 
 def states_after(observer, t: float) -> list:
@@ -226,10 +235,19 @@ def test_bad_messages_are_counted_and_ignored(observer, tmp_path):
 
         def drops(node, *keys):
             return tuple(observer.diagnostics(node).get(k) for k in keys)
-        observer.wait_for(lambda: drops("/plant", "dropped_nan", "dropped_wrong_joint",
-                                        "dropped_empty") == ("2", "1", "1"), 30, "the plant's drops")
-        observer.wait_for(lambda: drops("/controller", "dropped_nan", "dropped_empty") == ("1", "1"),
-                          30, "the controller's drops")
+        observer.wait_for(
+            lambda: (
+                drops("/plant", "dropped_nan", "dropped_wrong_joint", "dropped_empty")
+                == ("2", "1", "1")
+            ),
+            30,
+            "the plant's drops",
+        )
+        observer.wait_for(
+            lambda: drops("/controller", "dropped_nan", "dropped_empty") == ("1", "1"),
+            30,
+            "the controller's drops",
+        )
         observer.wait_for(lambda: sim_time(observer) >= bad_at + 1.5, 60, "1.5 s more of sim time")
     finally:
         codes = loop.stop()
@@ -241,7 +259,8 @@ def test_bad_messages_are_counted_and_ignored(observer, tmp_path):
 def test_wall_clock_mode_tracks(observer, tmp_path):
     """The plant on its wall timer, the PID-type law on whatever states reach it, each met with
     the reference at its own time. (The adaptive cases on the wall clock, with projection and
-    the normalised step, are in the benchmark: a minute's run is no test.)"""
+    the normalised step, are in the benchmark: a minute's run is no test.)
+    """
     wall = ("-p", "lockstep:=false")
     loop = start(observer, tmp_path, CONFIG / "pid.yaml", 0.0, plant=wall,
                  controller=(*wall, "-p", "k1:=50.0"), trajectory=wall)
@@ -304,11 +323,23 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
 def test_a_stall_of_the_machine_is_integrated_as_the_axis_moves_on_through_it(observer, tmp_path):
     """The wall-clock plant stopped for 0.2 s (SIGSTOP, as a host stalls a guest) under a
     constant force on a viscous axis: across the gap in its states the axis has moved on for
-    the whole gap, as a real one would, not for a few periods with plant time left behind."""
+    the whole gap, as a real one would, not for a few periods with plant time left behind.
+    """
     force, fv = 2.0, 1.0            # N, N s/m: v tends to 2 m/s with a 1 s time constant
-    plant = NodeProcess("plant_node", "-p", "lockstep:=false", "-p", "wait_for_subscribers:=0",
-                        "-p", "mass:=1.0", "-p", "friction.model:=viscous", "-p", f"friction.fv:={fv}",
-                        log_dir=tmp_path)
+    plant = NodeProcess(
+        "plant_node",
+        "-p",
+        "lockstep:=false",
+        "-p",
+        "wait_for_subscribers:=0",
+        "-p",
+        "mass:=1.0",
+        "-p",
+        "friction.model:=viscous",
+        "-p",
+        f"friction.fv:={fv}",
+        log_dir=tmp_path,
+    )
     command = observer.node.create_publisher(JointState, "command", 10)
 
     def drive(seconds: float, until=lambda: False) -> None:
@@ -324,7 +355,9 @@ def test_a_stall_of_the_machine_is_integrated_as_the_axis_moves_on_through_it(ob
         # Until the plant's subscription has matched this publisher it drops what comes (in
         # one CI run no command got through before the stall): the stall waits for the axis
         # to move under the force.
-        drive(30.0, until=lambda: any(m.velocity[0] > 0.2 for m in observer.received("joint_states")))
+        drive(
+            30.0, until=lambda: any(m.velocity[0] > 0.2 for m in observer.received("joint_states"))
+        )
         drive(0.5)
         os.killpg(plant.process.pid, signal.SIGSTOP)
         time.sleep(0.2)
@@ -346,7 +379,8 @@ def test_a_stall_of_the_machine_is_integrated_as_the_axis_moves_on_through_it(ob
 
 def test_a_sigint_while_the_node_is_being_built_ends_it_cleanly_once_built(observer, tmp_path):
     """The plant is on the graph (its publishers made) before it has loaded its kernels and
-    spins: SIGINT then is not lost in the start-up, nor a traceback; the run ends at once."""
+    spins: SIGINT then is not lost in the start-up, nor a traceback; the run ends at once.
+    """
     plant = NodeProcess("plant_node", "-p", "lockstep:=false", "-p", "wait_for_subscribers:=0",
                         log_dir=tmp_path)
     observer.wait_matched("joint_states")
@@ -355,15 +389,21 @@ def test_a_sigint_while_the_node_is_being_built_ends_it_cleanly_once_built(obser
     assert "Traceback" not in plant.output()
 
 
-@pytest.mark.parametrize("args,message", [
-    (["-p", "k1:=-3.0"], "k1 out of range Min: 0.0, Max: inf, value: -3.0"),
-    (["-p", "k1:=fast"], "k1' to 'fast' of type 'STRING', expecting type 'DOUBLE'"),
-    (["-p", "k1:=true"], "k1' to 'True' of type 'BOOL', expecting type 'DOUBLE'"),
-    (["-p", "gamma:=[1.0, true]"], "Couldn't parse parameter override rule: '-p gamma:=[1.0, true]'"),
-    (["-p", "regressor:=magic"], "regressor = 'magic' is not one of pid, case1"),
-    (["-p", "regressor:=case4", "-p", "gamma:=[1.0, 2.0]"], "gamma has 2 entries"),
-    (["-p", "executor:=multi"], "executor = 'multi' is not one of events, single"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["-p", "k1:=-3.0"], "k1 out of range Min: 0.0, Max: inf, value: -3.0"),
+        (["-p", "k1:=fast"], "k1' to 'fast' of type 'STRING', expecting type 'DOUBLE'"),
+        (["-p", "k1:=true"], "k1' to 'True' of type 'BOOL', expecting type 'DOUBLE'"),
+        (
+            ["-p", "gamma:=[1.0, true]"],
+            "Couldn't parse parameter override rule: '-p gamma:=[1.0, true]'",
+        ),
+        (["-p", "regressor:=magic"], "regressor = 'magic' is not one of pid, case1"),
+        (["-p", "regressor:=case4", "-p", "gamma:=[1.0, 2.0]"], "gamma has 2 entries"),
+        (["-p", "executor:=multi"], "executor = 'multi' is not one of events, single"),
+    ],
+)
 def test_bad_parameters_at_start_exit_with_a_clear_error(args, message):
     done = subprocess.run([str(executable("controller_node")), "--ros-args", *args],
                           capture_output=True, text=True, env=ENV, timeout=60)
@@ -389,7 +429,11 @@ def test_integers_for_doubles_are_those_numbers_at_start_from_a_file_and_live(ob
         values = observer.get_parameters("controller", "k1", "lambda", "u_max", "gamma")
         assert [v.type for v in values] == [ParameterType.PARAMETER_DOUBLE] * 3 + [
             ParameterType.PARAMETER_DOUBLE_ARRAY]
-        assert [values[0].double_value, values[1].double_value, values[2].double_value] == [30.0, 40.0, 7.0]
+        assert [values[0].double_value, values[1].double_value, values[2].double_value] == [
+            30.0,
+            40.0,
+            7.0,
+        ]
         assert list(values[3].double_array_value) == [1.0, 2.0, 3.0]
         assert observer.set_parameters("controller", k1=80)[0].successful
         assert observer.set_parameters("controller", theta0=[0, 1, 2])[0].successful
@@ -416,7 +460,8 @@ def test_an_integer_duration_ends_the_run_after_that_many_seconds(tmp_path):
 def test_a_state_offered_again_gets_the_same_command_again(observer, tmp_path):
     """The plant offers t_0 again until a command for it arrives; a command the controller sent
     before the plant's subscription had matched it is lost. The controller must then send that
-    command again, or both wait for ever (seen once in colcon test). This test plays the plant."""
+    command again, or both wait for ever (seen once in colcon test). This test plays the plant.
+    """
     from builtin_interfaces.msg import Duration
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -425,11 +470,20 @@ def test_a_state_offered_again_gets_the_same_command_again(observer, tmp_path):
                              log_dir=tmp_path)
     try:
         reference = observer.node.create_publisher(
-            JointTrajectory, "reference", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                                                     durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            JointTrajectory,
+            "reference",
+            QoSProfile(
+                depth=10,
+                reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            ),
+        )
         state = observer.node.create_publisher(JointState, "joint_states", 10)
-        observer.wait_for(lambda: reference.get_subscription_count() and state.get_subscription_count(),
-                          30, "the controller's subscriptions")
+        observer.wait_for(
+            lambda: reference.get_subscription_count() and state.get_subscription_count(),
+            30,
+            "the controller's subscriptions",
+        )
         point = JointTrajectoryPoint(positions=[0.1], velocities=[0.0], accelerations=[0.0],
                                      time_from_start=Duration())
         reference.publish(JointTrajectory(joint_names=["axis"], points=[point]))
@@ -449,10 +503,13 @@ def test_a_state_offered_again_gets_the_same_command_again(observer, tmp_path):
     assert figures_["cycles"] == "1" and int(figures_["repeated_commands"]) >= 1
 
 
-def test_a_late_reference_is_carried_to_the_state_and_one_on_another_clock_used_as_it_is(observer, tmp_path):
+def test_a_late_reference_is_carried_to_the_state_and_one_on_another_clock_used_as_it_is(
+    observer, tmp_path
+):
     """On the wall clock (this test plays the plant and the trajectory): a state 31 ms beyond
     the last point sent, as after a stall, meets that point carried to its stamp, exactly on
-    a quadratic; a state ten seconds off (another clock) meets it as it is, and is counted."""
+    a quadratic; a state ten seconds off (another clock) meets it as it is, and is counted.
+    """
     from builtin_interfaces.msg import Duration
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
     controller = NodeProcess("controller_node", "--params-file", str(CONFIG / "pid.yaml"),
@@ -460,9 +517,15 @@ def test_a_late_reference_is_carried_to_the_state_and_one_on_another_clock_used_
     try:
         reference = observer.node.create_publisher(JointTrajectory, "reference", 10)
         state = observer.node.create_publisher(JointState, "joint_states", 10)
-        observer.wait_for(lambda: reference.get_subscription_count() and state.get_subscription_count()
-                          and observer.node.count_publishers("controller_state"), 30,
-                          "the controller's subscriptions")
+        observer.wait_for(
+            lambda: (
+                reference.get_subscription_count()
+                and state.get_subscription_count()
+                and observer.node.count_publishers("controller_state")
+            ),
+            30,
+            "the controller's subscriptions",
+        )
         observer.wait_matched("controller_state")
         t0 = observer.node.get_clock().now().nanoseconds
         quadratic = (0.1, 0.5, 1.0)          # xd = a + b t + c t^2
@@ -481,8 +544,11 @@ def test_a_late_reference_is_carried_to_the_state_and_one_on_another_clock_used_
             msg = JointState(name=["axis"], position=[0.0], velocity=[0.0], effort=[0.0])
             msg.header.stamp = time_msg(t0 + round(offset * 1e9))
             state.publish(msg)
-            observer.wait_for(lambda: observer.count("controller_state") >= (1 if offset < 1 else 2),
-                              10, f"the cycle of the state {offset} s on")
+            observer.wait_for(
+                lambda: observer.count("controller_state") >= (1 if offset < 1 else 2),
+                10,
+                f"the cycle of the state {offset} s on",
+            )
     finally:
         assert controller.stop() == 0
     met = [dict(zip(m.name, m.position))["xd"] for m in observer.received("controller_state")]
@@ -503,7 +569,8 @@ def controller_status(observer):
 def test_a_diverging_law_stops_commanding_says_why_and_resumes_after_reset(observer, tmp_path):
     """The paper's RBF gains at 1 kHz diverge within milliseconds (see the oracle test): the
     controller must never publish a non-finite command, must say why, and must command again
-    after ~/reset (here with the adaptation turned down first)."""
+    after ~/reset (here with the adaptation turned down first).
+    """
     observer.record(JointState, "command")
     rate = ("-p", "rate:=1000.0")
     loop = start(observer, tmp_path, CONFIG / "nn.yaml", 0.0, plant=rate, controller=rate,
@@ -517,7 +584,7 @@ def test_a_diverging_law_stops_commanding_says_why_and_resumes_after_reset(obser
         time.sleep(2.0)                 # the plant coasts, offering its state: nothing is answered
         assert observer.count("command") == sent
         assert int(observer.diagnostics("/controller")["halted_cycles"]) >= 2
-        # the axis has run away: the limit off, and no adaptation, for the PID-type law to bring it back
+        # the axis has run away: the limit off, no adaptation, for the PID-type law to recover it
         assert all(r.successful for r in observer.set_parameters("controller", gamma=[0.0],
                                                                   following_error_limit=0.0))
         answer = observer.call(Trigger, "/controller/reset", Trigger.Request())

@@ -2,13 +2,13 @@
 
 import numpy as np
 import pytest
-from sensor_msgs.msg import JointState
 
 from friction_servo_ros import parameters as P
 from friction_servo_ros.core.closed_loop import simulate
 from friction_servo_ros.study import load_study
+
 from oracle import reference
-from ros_harness import CONFIG, Loop, Observer
+from ros_harness import CONFIG, Loop
 from test_oracle_agreement import FEATURE_DURATION, FEATURES, feature_file_values, full_values
 
 DURATION, CASES = load_study()
@@ -18,12 +18,7 @@ RUNS = [(case, k1) for case in CASES for k1 in case.runs()
         if k1 is None or k1 in (min(case.runs()), max(case.runs()))]
 
 
-@pytest.fixture
-def observer():
-    obs = Observer()
-    obs.record(JointState, "controller_state")
-    yield obs
-    obs.close()
+pytestmark = pytest.mark.ros
 
 
 def controller_series(messages) -> dict:
@@ -98,13 +93,19 @@ def test_two_runs_of_one_configuration_are_identical_with_either_executor(observ
 # initial error.
 SWEEP = {"profile": "sweep", "sweep.velocities": [0.05, -0.1], "sweep.segment": 2.0,
          "sweep.ramp": 0.5, "sweep.start": 0.002}
-NODE_FEATURES = {**FEATURES, "noise": {"plant": {"noise.position_std": 1e-5, "noise.velocity_std": 1e-3,
-                                                 "noise.seed": 7}},
-                 "sweep": {"trajectory": SWEEP},
-                 # a static map other than LuGre's, at the measured velocity (the oracle has neither)
-                 "static_measured": {"controller": {"law": "static_feedforward",
-                                                    "feedforward_velocity": "measured",
-                                                    "friction.model": "tustin"}}}
+NODE_FEATURES = {
+    **FEATURES,
+    "noise": {"plant": {"noise.position_std": 1e-5, "noise.velocity_std": 1e-3, "noise.seed": 7}},
+    "sweep": {"trajectory": SWEEP},
+    # a static map other than LuGre's, at the measured velocity (the oracle has neither)
+    "static_measured": {
+        "controller": {
+            "law": "static_feedforward",
+            "feedforward_velocity": "measured",
+            "friction.model": "tustin",
+        }
+    },
+}
 
 
 @pytest.mark.parametrize("feature", NODE_FEATURES)
@@ -136,10 +137,16 @@ def test_each_feature_through_the_nodes_equals_the_offline_core(feature, observe
 def test_a_ros2_control_style_axis_group_effort_commands_and_many_joint_states(observer, tmp_path):
     """The controller commanding a Float64MultiArray over a group's joints, as for ros2_control's
     JointGroupEffortController, and picking its joint out of a joint_states of several joints in
-    another order; the plant taking that command: the run is the core's, bit for bit."""
+    another order; the plant taking that command: the run is the core's, bit for bit.
+    """
     from std_msgs.msg import Float64MultiArray
     observer.record(Float64MultiArray, "command")
-    group = ("-p", "command_format:=float64_multi_array", "-p", "command_joints:=[shoulder, axis, wrist]")
+    group = (
+        "-p",
+        "command_format:=float64_multi_array",
+        "-p",
+        "command_joints:=[shoulder, axis, wrist]",
+    )
     ros, loop = run_loop(observer, tmp_path, CONFIG / "case3.yaml", 1.0, controller=group,
                          plant=(*group, "-p", "state_joints:=[wrist, elbow, axis]"))
     assert_equals_core(ros, offline(CONFIG / "case3.yaml", 1.0))
@@ -150,10 +157,17 @@ def test_a_ros2_control_style_axis_group_effort_commands_and_many_joint_states(o
     assert {m.data[1] for m in commands} <= set(ros["u"])
 
 
-@pytest.mark.parametrize("node,args,message", [
-    ("controller_node", ("-p", "command_joints:=[shoulder, wrist]"), "must name joint_name 'axis'"),
-    ("plant_node", ("-p", "state_joints:=[axis, axis]"), "each joint once"),
-])
+@pytest.mark.parametrize(
+    "node,args,message",
+    [
+        (
+            "controller_node",
+            ("-p", "command_joints:=[shoulder, wrist]"),
+            "must name joint_name 'axis'",
+        ),
+        ("plant_node", ("-p", "state_joints:=[axis, axis]"), "each joint once"),
+    ],
+)
 def test_a_joint_list_without_this_joint_is_refused_with_the_reason(node, args, message):
     from ros_harness import command
     done = command(node, "--ros-args", *args, timeout=120)

@@ -12,6 +12,7 @@ from friction_servo_ros import parameters as P
 from friction_servo_ros.core.closed_loop import simulate
 from friction_servo_ros.resources import config_file
 from friction_servo_ros.study import load_study
+
 from oracle import oracle_run
 
 DURATION, CASES = load_study()
@@ -45,7 +46,8 @@ def rms(a) -> float:
 
 def gaps(run, oracle, every: int = 1) -> dict:
     """Relative gaps of e, u (RMS values) and theta^ (sample by sample), over the run and the
-    last second; ``every`` picks the core's samples at the oracle's times."""
+    last second; ``every`` picks the core's samples at the oracle's times.
+    """
     e, u, theta = run.e[::every, 0], run.u[::every, 0], run.theta[::every, 0]
     last = oracle.t >= oracle.t[-1] + (oracle.t[1] - oracle.t[0]) - 1.0
     out = {}
@@ -53,7 +55,9 @@ def gaps(run, oracle, every: int = 1) -> dict:
         out[f"e {window}"] = abs(rms(e[pick]) - rms(oracle.e[pick])) / rms(oracle.e[pick])
         out[f"u {window}"] = abs(rms(u[pick]) - rms(oracle.u[pick])) / rms(oracle.u[pick])
         if theta.shape[1] > 1 or np.any(oracle.theta):
-            out[f"theta {window}"] = rms(theta[pick] - oracle.theta[pick]) / rms(oracle.theta[pick])
+            out[f"theta {window}"] = rms(theta[pick] - oracle.theta[pick]) / rms(
+                oracle.theta[pick]
+            )
     return out
 
 
@@ -68,7 +72,9 @@ def compare(values: dict, duration: float, rate: float):
 def assert_agrees_and_converges(at_default: dict, faster: dict) -> None:
     assert max(at_default.values()) < AGREEMENT, at_default
     # Closer at four times the rate; a gap already below 1 % may only stay below it.
-    worse = {k: (at_default[k], faster[k]) for k in faster if faster[k] >= max(at_default[k], 0.01)}
+    worse = {
+        k: (at_default[k], faster[k]) for k in faster if faster[k] >= max(at_default[k], 0.01)
+    }
     assert not worse, worse
 
 
@@ -93,7 +99,8 @@ def test_the_paper_rbf_gains_diverge_at_1khz_which_is_why_nn_runs_faster():
 def test_the_normalized_step_holds_the_rbf_gains_at_1khz_and_tends_to_the_continuous_law():
     """The paper's step diverges there (above); the normalised one stays bounded. Its factor
     1 / (1 + T^2 phi^T Gamma phi) tends to 1 as T does, so at a high rate it is the paper's law:
-    at 20 kHz the two steps give the continuous loop's error alike."""
+    at 20 kHz the two steps give the continuous loop's error alike.
+    """
     normalized = next(c for c in CASES if c.case == "nn_normalized")
     values = full_values(normalized.node_parameters())
     assert values["controller"]["rate"] == 1000.0
@@ -103,8 +110,9 @@ def test_the_normalized_step_holds_the_rbf_gains_at_1khz_and_tends_to_the_contin
     assert rms(run.e[last, 0]) < 2e-3
     oracle = oracle_run(values, 1.0, sample_rate=1000.0)
     fast = core_run(values, 1.0, 20000.0)
-    gradient = core_run({**values, "controller": {**values["controller"], "adaptation": "gradient"}},
-                        1.0, 20000.0)
+    gradient = core_run(
+        {**values, "controller": {**values["controller"], "adaptation": "gradient"}}, 1.0, 20000.0
+    )
     assert gaps(fast, oracle, every=20)["e run"] < 0.05
     assert abs(rms(fast.e[:, 0]) - rms(gradient.e[:, 0])) < 0.01 * rms(gradient.e[:, 0])
 

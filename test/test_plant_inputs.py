@@ -26,7 +26,9 @@ def open_loop(plant: PlantConfig, duration=2.0, rate=1000.0):
 
 
 def viscous(**kwargs) -> PlantConfig:
-    return PlantConfig(mass=M, friction_model="viscous", friction=FrictionCoefficients(fv=FV), **kwargs)
+    return PlantConfig(
+        mass=M, friction_model="viscous", friction=FrictionCoefficients(fv=FV), **kwargs
+    )
 
 
 def test_a_constant_disturbance_pushes_the_axis_against_its_sign_by_its_size():
@@ -48,7 +50,11 @@ def test_a_sinusoidal_disturbance_has_its_amplitude_and_frequency():
     run = open_loop(viscous(disturbance=Disturbance(amplitude=amplitude, frequency=frequency)))
     t = run.t
     # x'' + a x' = -(A/m) sin(w t) from rest
-    v = -(amplitude / M) * (a * np.sin(w * t) - w * np.cos(w * t) + w * np.exp(-a * t)) / (a * a + w * w)
+    v = (
+        -(amplitude / M)
+        * (a * np.sin(w * t) - w * np.cos(w * t) + w * np.exp(-a * t))
+        / (a * a + w * w)
+    )
     np.testing.assert_allclose(run.v[:, 0], v, rtol=0, atol=2e-3 * np.abs(v).max())
 
 
@@ -84,7 +90,10 @@ def test_each_noise_channel_reaches_only_its_own_signal(position_std, velocity_s
     x, v = run.x[:, 0], run.v[:, 0]       # measured; the axis itself stays at rest (u = 0)
     for measured, std in ((x, position_std), (v, velocity_std)):
         if std:
-            assert np.std(measured) == pytest.approx(std, rel=0.05) and abs(np.mean(measured)) < 0.1 * std
+            assert (
+                np.std(measured) == pytest.approx(std, rel=0.05)
+                and abs(np.mean(measured)) < 0.1 * std
+            )
         else:
             assert np.all(measured == 0.0)
     # the law sees what was measured: e = xd - x_measured
@@ -93,8 +102,14 @@ def test_each_noise_channel_reaches_only_its_own_signal(position_std, velocity_s
 
 def test_max_substep_sets_the_substeps_and_the_accuracy():
     """Open loop under a force, the LuGre axis converges to the ODE solution as the sub-step
-    shrinks: halving max_substep must change the result, and bring it closer."""
-    assert [PlantConfig(max_substep=h).substeps(1e-3) for h in (1e-3, 2.5e-4, 1e-4, 3e-5)] == [1, 4, 10, 34]
+    shrinks: halving max_substep must change the result, and bring it closer.
+    """
+    assert [PlantConfig(max_substep=h).substeps(1e-3) for h in (1e-3, 2.5e-4, 1e-4, 3e-5)] == [
+        1,
+        4,
+        10,
+        34,
+    ]
     from scipy.integrate import solve_ivp
     c, force = FrictionCoefficients(), 1.3
 

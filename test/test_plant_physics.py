@@ -1,4 +1,5 @@
-"""Physics of the simulated axis: Stribeck curve, pre-sliding, breakaway, integrator convergence."""
+"""Physics of the simulated axis: Stribeck curve, pre-sliding, breakaway, integrator accuracy."""
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp

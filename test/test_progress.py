@@ -1,4 +1,5 @@
-"""The progress report: a bar redrawn in place on a terminal, plain lines at intervals otherwise."""
+"""The progress report: a bar redrawn in place on a terminal, lines at intervals otherwise."""
+
 import io
 from types import SimpleNamespace
 
@@ -18,8 +19,13 @@ def test_on_a_terminal_the_bar_is_redrawn_in_place_and_ends_with_a_newline():
     bar.update(5.0, "sim 5.00 s")
     bar.update(10.0, "done", final=True)
     frames = out.getvalue().split("\r")[1:]
-    assert frames[0].startswith("[" + "#" * (BAR_WIDTH // 4) + "." * (BAR_WIDTH - BAR_WIDTH // 4) + "]")
-    assert frames[1].rstrip() == "[" + "#" * (BAR_WIDTH // 2) + "." * (BAR_WIDTH // 2) + "] sim 5.00 s"
+    assert frames[0].startswith(
+        "[" + "#" * (BAR_WIDTH // 4) + "." * (BAR_WIDTH - BAR_WIDTH // 4) + "]"
+    )
+    assert (
+        frames[1].rstrip()
+        == "[" + "#" * (BAR_WIDTH // 2) + "." * (BAR_WIDTH // 2) + "] sim 5.00 s"
+    )
     assert len(frames[1]) == len(frames[0])          # the longer line before is blanked out
     assert frames[2] == ("[" + "#" * BAR_WIDTH + "] done").ljust(len(frames[1].rstrip())) + "\n"
     assert out.getvalue().count("\n") == 1
@@ -42,7 +48,9 @@ def test_progress_beyond_the_total_fills_the_bar_and_no_more():
     assert out.getvalue() == "[" + "#" * BAR_WIDTH + "] over\n"
 
 
-def test_a_runs_last_line_counts_its_cycles_from_the_plant_log_when_no_diagnostics_came(tmp_path, capsys):
+def test_a_runs_last_line_counts_its_cycles_from_the_plant_log_when_no_diagnostics_came(
+    tmp_path, capsys
+):
     # The short run's /diagnostics can all be gone before the watch has discovered the plant.
     log = tmp_path / "plant.log"
     log.write_text("[INFO] [1.0] [plant]: run of 0.5 s complete: 500 cycles in 0.812 s wall "
@@ -50,4 +58,6 @@ def test_a_runs_last_line_counts_its_cycles_from_the_plant_log_when_no_diagnosti
     finished = SimpleNamespace(process=SimpleNamespace(poll=lambda: 0), log=log)
     wait_for_the_run(finished, 0.5, 1000.0, SimpleNamespace(cycles=0))
     last = capsys.readouterr().err.splitlines()[-1]
-    assert last.startswith("[" + "#" * BAR_WIDTH + "] sim 0.50 / 0.5 s") and last.endswith(" 500 cycles")
+    assert last.startswith("[" + "#" * BAR_WIDTH + "] sim 0.50 / 0.5 s") and last.endswith(
+        " 500 cycles"
+    )

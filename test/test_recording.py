@@ -6,16 +6,26 @@ import time
 
 import numpy as np
 import pytest
-import yaml
 from sensor_msgs.msg import JointState
+import yaml
 
 from friction_servo_ros import parameters as P
 from friction_servo_ros.commands.experiment import MATCH_BEFORE_PLANT, wait_until_matched
 from friction_servo_ros.recording.analysis import load_run
 from friction_servo_ros.recording.bag import CHUNK_SIZE, BagCutShort, BagError, read_messages
+
 from ros_harness import CONFIG, NodeProcess, Observer, command, commands_sent, figures
 
-RUN_TOPICS = ["/joint_states", "/friction", "/reference", "/command", "/controller_state", "/clock"]
+pytestmark = pytest.mark.ros
+
+RUN_TOPICS = [
+    "/joint_states",
+    "/friction",
+    "/reference",
+    "/command",
+    "/controller_state",
+    "/clock",
+]
 
 
 def bag_metadata(bag) -> dict:
@@ -32,7 +42,8 @@ def record(tmp_path, duration, params="case3.yaml", kill_recorder=None, recorder
            observers=0):
     """One recorded run. ``kill_recorder(recorder)``, if given, runs once the plant has started.
     ``observers``: test subscribers of the state topic besides the controller and the recorder
-    (the plant waits for all of them, or it might start before the recorder subscribed)."""
+    (the plant waits for all of them, or it might start before the recorder subscribed).
+    """
     bag = tmp_path / "bag"
     common = ["--params-file", str(CONFIG / params)]
     recorder = NodeProcess("recorder_node", "-p", f"output:={bag}", log_dir=tmp_path,
@@ -40,9 +51,17 @@ def record(tmp_path, duration, params="case3.yaml", kill_recorder=None, recorder
     controller = NodeProcess("controller_node", *common, log_dir=tmp_path)
     trajectory = NodeProcess("trajectory_node", *common, log_dir=tmp_path)
     wait_until_matched(recorder, MATCH_BEFORE_PLANT)
-    plant = NodeProcess("plant_node", *common, "-p", f"duration:={duration}",
-                        "-p", f"wait_for_subscribers:={2 + observers}", "-p", "wait_for_clock_subscribers:=2",
-                        log_dir=tmp_path)
+    plant = NodeProcess(
+        "plant_node",
+        *common,
+        "-p",
+        f"duration:={duration}",
+        "-p",
+        f"wait_for_subscribers:={2 + observers}",
+        "-p",
+        "wait_for_clock_subscribers:=2",
+        log_dir=tmp_path,
+    )
     try:
         if kill_recorder:
             kill_recorder(recorder)
@@ -95,7 +114,8 @@ def test_a_minute_at_1khz_loses_nothing(tmp_path):
 def test_a_recorder_killed_inside_the_run_leaves_everything_it_flushed_readable(tmp_path):
     """SIGKILL two flush periods after the run reached 2 s of its 10: the file must hold the run
     from its start without a gap, up to at least what was recorded before those flushes, less
-    the chunk still being filled (the writer keeps it in memory until it is full)."""
+    the chunk still being filled (the writer keeps it in memory until it is full).
+    """
     duration, flush = 10.0, P.defaults(P.RECORDER)["flush_period"]
     seen = {}
     with Observer() as observer:
@@ -132,7 +152,11 @@ def test_a_recorder_killed_inside_the_run_leaves_everything_it_flushed_readable(
     done = command("analyze", bag)
     assert done.returncode == 0 and "was not closed by its recorder" in done.stderr
     assert "is cut short" in done.stderr
-    assert {topic for topic, _, _ in messages} >= {"/joint_states", "/command", "/controller_state"}
+    assert {topic for topic, _, _ in messages} >= {
+        "/joint_states",
+        "/command",
+        "/controller_state",
+    }
 
 
 def stamp_s(msg) -> float:
@@ -176,14 +200,23 @@ def test_an_unwritable_output_is_a_clear_error(tmp_path):
 @pytest.mark.parametrize("composed", [(), ("--composed",)], ids=["processes", "composed"])
 def test_experiment_runs_records_and_analyses(composed, tmp_path):
     out = tmp_path / "run"
-    done = command("experiment", "--params-file", "case2.yaml", "--duration", "0.5", "--output", out,
-                   *composed)
+    done = command(
+        "experiment",
+        "--params-file",
+        "case2.yaml",
+        "--duration",
+        "0.5",
+        "--output",
+        out,
+        *composed,
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     assert f"bag: {out / 'bag'}" in done.stdout
     # progress from the plant's /diagnostics while the nodes ran: off a terminal, plain lines
     last = done.stderr.strip().splitlines()[-1]
-    assert re.fullmatch(r"\[#{30}\] sim 0\.50 / 0\.5 s, wall [\d.]+ s, [\d.]+x real time, 500 cycles",
-                        last), done.stderr
+    assert re.fullmatch(
+        r"\[#{30}\] sim 0\.50 / 0\.5 s, wall [\d.]+ s, [\d.]+x real time, 500 cycles", last
+    ), done.stderr
     pngs = {p.name for p in (out / "figures").glob("*.png")}
     assert pngs == {"tracking.png", "error.png", "control.png", "estimates.png", "friction.png",
                     "friction_velocity.png"}
@@ -195,13 +228,15 @@ def test_experiment_runs_records_and_analyses(composed, tmp_path):
 
 def test_replay_republishes_with_recorded_timing_and_drives_a_live_controller(tmp_path):
     out = tmp_path / "recorded"
-    done = command("experiment", "--params-file", "case2.yaml", "--duration", "1.0", "--output", out)
+    done = command(
+        "experiment", "--params-file", "case2.yaml", "--duration", "1.0", "--output", out
+    )
     assert done.returncode == 0, done.stderr
     nodes = []
     with Observer() as observer:
         observer.record(JointState, "controller_state")
         try:
-            # a live plant and controller, and the recorded reference in place of the trajectory node
+            # a live plant and controller, and the recorded reference for the trajectory node
             common = ["--params-file", str(CONFIG / "case2.yaml")]
             nodes += [NodeProcess("controller_node", *common, log_dir=tmp_path),
                       NodeProcess("replay_node", "-p", f"bag:={out / 'bag'}", "-p",
@@ -258,7 +293,8 @@ def test_a_study_on_the_wall_clock_records_every_topic_with_the_qos_offered(tmp_
     """A study's case whose file turns lockstep off runs as a wall-clock experiment. There the
     trajectory offers a volatile reference; the recorder, which takes it transient local where
     a lockstep run offers that, asks for what its publishers offer (as ros2 bag record does)
-    instead of failing to match."""
+    instead of failing to match.
+    """
     params = P.write_params_file(tmp_path / "wall.yaml", {"/**": {"lockstep": False},
                                                           "controller": {"regressor": "pid",
                                                                          "gamma": [0.0],
@@ -276,17 +312,22 @@ def test_a_study_on_the_wall_clock_records_every_topic_with_the_qos_offered(tmp_
     # 1.5 s of the reference, in messages of 20 points every 10 periods (wall_clock.batch)
     assert min(counts.get(t, 0) for t in ("/reference", "/command", "/joint_states")) > 500, counts
     for log in ("recorder", "trajectory"):
-        assert "incompatible" not in (tmp_path / "run" / "pid" / "logs" / f"{log}.log").read_text().lower()
+        assert (
+            "incompatible"
+            not in (tmp_path / "run" / "pid" / "logs" / f"{log}.log").read_text().lower()
+        )
 
 
 @pytest.mark.parametrize("composed", [(), ("--composed",)], ids=["processes", "composed"])
 def test_a_group_effort_command_is_recorded_with_its_own_type(composed, tmp_path):
     """/command of a ros2_control-style run is std_msgs/Float64MultiArray: the recorder takes
-    the type its publisher offers, in its own process and in servo_loop's."""
+    the type its publisher offers, in its own process and in servo_loop's.
+    """
     group = {"command_format": "float64_multi_array", "command_joints": ["axis", "other"]}
-    params = P.write_params_file(tmp_path / "group.yaml", {"controller": {**group, "regressor": "pid",
-                                                                          "gamma": [0.0]},
-                                                           "plant": group})
+    params = P.write_params_file(
+        tmp_path / "group.yaml",
+        {"controller": {**group, "regressor": "pid", "gamma": [0.0]}, "plant": group},
+    )
     done = command("experiment", "--params-file", params, "--duration", "0.5", "--output",
                    tmp_path / "run", *composed, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr

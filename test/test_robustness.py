@@ -1,13 +1,14 @@
 """The robustness study: sampled plants, batches on Dask equal to the serial run, a killed
-study resumed, and every bad input refused with its reason."""
+study resumed, and every bad input refused with its reason.
+"""
 import os
+from pathlib import Path
 import signal
 import socket
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pyarrow.dataset as ds
@@ -117,10 +118,21 @@ def test_a_killed_study_resumes_with_only_the_missing_batches(tmp_path, capsys):
     output = tmp_path / "killed"
     output.mkdir()
     (output / "in.yaml").write_text(study_file(tmp_path, **changes).read_text())
-    process = subprocess.Popen([sys.executable, "-m", "friction_servo_ros.commands.robustness",
-                                str(output / "in.yaml"), "--output", str(output), "--workers", "1"],
-                               start_new_session=True, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "friction_servo_ros.commands.robustness",
+            str(output / "in.yaml"),
+            "--output",
+            str(output),
+            "--workers",
+            "1",
+        ],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         deadline = time.monotonic() + 120
         while not list((output / "results").glob("*.parquet")) and time.monotonic() < deadline:
@@ -148,8 +160,19 @@ def test_a_worker_that_dies_mid_batch_costs_a_retry_not_the_study(tmp_path):
     with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster, \
             Client(cluster) as client:
         status = []
-        study = threading.Thread(target=lambda: status.append(main(
-            [str(output / "in.yaml"), "--output", str(output), "--scheduler", cluster.scheduler_address])))
+        study = threading.Thread(
+            target=lambda: status.append(
+                main(
+                    [
+                        str(output / "in.yaml"),
+                        "--output",
+                        str(output),
+                        "--scheduler",
+                        cluster.scheduler_address,
+                    ]
+                )
+            )
+        )
         study.start()
         killed = None
         deadline = time.monotonic() + 120
@@ -165,23 +188,54 @@ def test_a_worker_that_dies_mid_batch_costs_a_retry_not_the_study(tmp_path):
     assert rows(output) == rows(reference)
 
 
-@pytest.mark.parametrize("changes, reason", [
-    ({"uncertain": {"friction.nope": {"distribution": "uniform", "low": 0, "high": 1}}},
-     "'friction.nope' cannot be uncertain"),
-    ({"uncertain": {"rate": {"distribution": "uniform", "low": 1, "high": 2}}}, "'rate' cannot be uncertain"),
-    ({"uncertain": {"mass": {"distribution": "cauchy", "low": 1, "high": 2}}}, "unknown distribution 'cauchy'"),
-    ({"uncertain": {"mass": {"distribution": "uniform", "low": -1.0, "high": 2}}}, "mass = -1.0 is outside (0, inf]"),
-    ({"uncertain": {"mass": {"distribution": "normal", "mean": 1.0, "std": 0.1}}}, "an unbounded normal"),
-    ({"uncertain": {"mass": {"distribution": "uniform", "low": 2.0, "high": 1.0}}}, "need low < high"),
-    ({"uncertain": {"mass": {"distribution": "log-uniform", "high": 1.0}}}, "needs low and high"),
-    ({"uncertain": {"mass": {"distribution": "uniform", "low": 1, "high": 2, "mode": 1}}}, "not ['mode']"),
-    ({"laws": [{"law": "x", "params": "no-such.yaml"}]}, "no-such.yaml"),
-    ({"laws": [{"law": "x", "params": str(CONFIG / "case3.yaml"), "set": {"k1": -1.0}}]}, "k1 = -1.0"),
-    ({"design": "grid"}, "unknown design 'grid'"),
-    ({"samples": 0}, "samples and batch_size must be >= 1"),
-    ({"sample": 10}, "unknown keys ['sample']"),
-])
-def test_a_bad_study_is_refused_with_its_reason_and_writes_nothing(tmp_path, capsys, changes, reason):
+@pytest.mark.parametrize(
+    "changes, reason",
+    [
+        (
+            {"uncertain": {"friction.nope": {"distribution": "uniform", "low": 0, "high": 1}}},
+            "'friction.nope' cannot be uncertain",
+        ),
+        (
+            {"uncertain": {"rate": {"distribution": "uniform", "low": 1, "high": 2}}},
+            "'rate' cannot be uncertain",
+        ),
+        (
+            {"uncertain": {"mass": {"distribution": "cauchy", "low": 1, "high": 2}}},
+            "unknown distribution 'cauchy'",
+        ),
+        (
+            {"uncertain": {"mass": {"distribution": "uniform", "low": -1.0, "high": 2}}},
+            "mass = -1.0 is outside (0, inf]",
+        ),
+        (
+            {"uncertain": {"mass": {"distribution": "normal", "mean": 1.0, "std": 0.1}}},
+            "an unbounded normal",
+        ),
+        (
+            {"uncertain": {"mass": {"distribution": "uniform", "low": 2.0, "high": 1.0}}},
+            "need low < high",
+        ),
+        (
+            {"uncertain": {"mass": {"distribution": "log-uniform", "high": 1.0}}},
+            "needs low and high",
+        ),
+        (
+            {"uncertain": {"mass": {"distribution": "uniform", "low": 1, "high": 2, "mode": 1}}},
+            "not ['mode']",
+        ),
+        ({"laws": [{"law": "x", "params": "no-such.yaml"}]}, "no-such.yaml"),
+        (
+            {"laws": [{"law": "x", "params": str(CONFIG / "case3.yaml"), "set": {"k1": -1.0}}]},
+            "k1 = -1.0",
+        ),
+        ({"design": "grid"}, "unknown design 'grid'"),
+        ({"samples": 0}, "samples and batch_size must be >= 1"),
+        ({"sample": 10}, "unknown keys ['sample']"),
+    ],
+)
+def test_a_bad_study_is_refused_with_its_reason_and_writes_nothing(
+    tmp_path, capsys, changes, reason
+):
     output = tmp_path / "out"
     assert main([str(study_file(tmp_path, **changes)), "--output", str(output)]) == 2
     err = capsys.readouterr().err
@@ -200,10 +254,14 @@ def test_an_unreachable_scheduler_is_a_clear_error_within_seconds(tmp_path, caps
     assert f"cannot reach the Dask scheduler at tcp://127.0.0.1:{port}" in capsys.readouterr().err
 
 
-def test_another_study_in_the_same_folder_is_refused_and_a_damaged_batch_runs_again(tmp_path, capsys):
+def test_another_study_in_the_same_folder_is_refused_and_a_damaged_batch_runs_again(
+    tmp_path, capsys
+):
     output = run(tmp_path, "out", "--workers", "0")
     before = rows(output)
-    assert main([str(study_file(tmp_path, seed=4)), "--output", str(output), "--workers", "0"]) == 2
+    assert (
+        main([str(study_file(tmp_path, seed=4)), "--output", str(output), "--workers", "0"]) == 2
+    )
     assert "holds the results of another study" in capsys.readouterr().err
     damaged = sorted((output / "results").glob("*.parquet"))[0]
     damaged.write_bytes(damaged.read_bytes()[:100])

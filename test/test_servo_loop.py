@@ -1,12 +1,16 @@
-"""``servo_loop``: the plant, trajectory and controller composed in one process, recording in it."""
+"""``servo_loop``: the plant, trajectory and controller composed in one process, recording."""
+
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
 
 from friction_servo_ros.recording.bag import read_messages
+
 from ros_harness import CONFIG, NodeProcess, Observer, commands_sent, figures
 from test_nodes_lockstep import assert_equals_core, controller_series, offline
 from test_recording import recorded_counts
+
+pytestmark = pytest.mark.ros
 
 
 def servo_loop(tmp_path, *ros_args, bag=None) -> NodeProcess:
@@ -17,8 +21,9 @@ def servo_loop(tmp_path, *ros_args, bag=None) -> NodeProcess:
 @pytest.mark.parametrize("params", ["case3.yaml", "nn.yaml"])
 def test_a_composed_run_records_every_message_and_equals_the_offline_core(params, tmp_path):
     duration, bag = 1.0, tmp_path / "bag"
-    loop = servo_loop(tmp_path, "--params-file", str(CONFIG / params), "-p", f"duration:={duration}",
-                      bag=bag)
+    loop = servo_loop(
+        tmp_path, "--params-file", str(CONFIG / params), "-p", f"duration:={duration}", bag=bag
+    )
     assert loop.wait(timeout=300) == 0, loop.output()
     recorded = recorded_counts(bag)
     plant, controller = figures(loop.output(), "plant"), figures(loop.output(), "controller")
@@ -53,7 +58,8 @@ def test_a_recorder_in_another_process_gets_the_whole_composed_run(tmp_path):
 
 def test_composed_nodes_take_live_changes_and_sigint_closes_the_bag(tmp_path):
     """Each node keeps its own parameter services in the shared process; a run stopped by
-    SIGINT leaves a closed bag whose counts agree with what the controller published."""
+    SIGINT leaves a closed bag whose counts agree with what the controller published.
+    """
     bag = tmp_path / "bag"
     with Observer() as observer:
         observer.record(JointState, "controller_state")
@@ -67,7 +73,9 @@ def test_composed_nodes_take_live_changes_and_sigint_closes_the_bag(tmp_path):
             model = observer.describe_parameters("plant", "friction.model")[0]
             assert "lugre" in model.additional_constraints
             seen = observer.count("controller_state")
-            observer.wait_for(lambda: observer.count("controller_state") > seen + 1000, 60, "1000 more")
+            observer.wait_for(
+                lambda: observer.count("controller_state") > seen + 1000, 60, "1000 more"
+            )
         finally:
             code = loop.stop()
     assert code == 0, loop.output()

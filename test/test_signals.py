@@ -1,5 +1,6 @@
 """What identification reads from a bag: a JointState command, or a ros2_control group effort
-controller's unstamped Float64MultiArray paired with the state it follows."""
+controller's unstamped Float64MultiArray paired with the state it follows.
+"""
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
@@ -9,7 +10,7 @@ from std_msgs.msg import Float64MultiArray
 from friction_servo_ros.recording.bag import BagError, BagWriter
 from friction_servo_ros.recording.signals import load_signals
 
-STATE_JOINTS = ["base", "axis", "wrist"]          # the axis among others, as joint_state_broadcaster
+STATE_JOINTS = ["base", "axis", "wrist"]  # the axis among others, as joint_state_broadcaster
 GROUP = ["wrist", "axis", "base"]                  # the effort controller's own order
 K = 40
 ARRAY = "std_msgs/msg/Float64MultiArray"
@@ -28,7 +29,8 @@ def effort(k: int) -> float:
 
 def write_bag(path, command_type: str, command_of) -> None:
     """A lockstep run's order: each state, then its command; the plant offers state 5 twice
-    before its command comes, and the controller repeats its answer to state 9."""
+    before its command comes, and the controller repeats its answer to state 9.
+    """
     bag = BagWriter(path)
     bag.add_topic("/joint_states", "sensor_msgs/msg/JointState")
     bag.add_topic("/command", command_type)
@@ -66,7 +68,9 @@ def test_a_group_command_is_the_effort_of_the_state_it_follows(tmp_path):
 
 def test_a_group_command_needs_its_joint_order(tmp_path):
     write_bag(tmp_path / "group", ARRAY, group_command)
-    with pytest.raises(BagError, match="Float64MultiArray of 3 values; give the group's joint order"):
+    with pytest.raises(
+        BagError, match="Float64MultiArray of 3 values; give the group's joint order"
+    ):
         load_signals(tmp_path / "group", "axis")
     with pytest.raises(BagError, match="does not fit the joint order"):
         load_signals(tmp_path / "group", "axis", command_joints=["axis", "base"])

@@ -32,7 +32,10 @@ def policy_of_ticks(priority: int) -> tuple[list, list]:
         seen.append((os.sched_getscheduler(0), os.sched_getparam(0).sched_priority))
         if len(seen) == 3:
             done.set()
-    clock = DeadlineTicker(0.002, tick, gc_between_ticks=False, priority=priority, warn=warnings.append)
+
+    clock = DeadlineTicker(
+        0.002, tick, gc_between_ticks=False, priority=priority, warn=warnings.append
+    )
     assert done.wait(10), "no ticks"
     clock.stop()
     return seen, warnings
@@ -40,7 +43,9 @@ def policy_of_ticks(priority: int) -> tuple[list, list]:
 
 def test_while_it_ticks_no_thread_holds_the_gil_longer_than_the_switch_interval():
     before, during = sys.getswitchinterval(), []
-    clock = DeadlineTicker(0.002, lambda: during.append(sys.getswitchinterval()), gc_between_ticks=False)
+    clock = DeadlineTicker(
+        0.002, lambda: during.append(sys.getswitchinterval()), gc_between_ticks=False
+    )
     while not during:
         time.sleep(0.01)
     clock.stop()

@@ -13,8 +13,12 @@ PROFILES = [Sinusoid(), Sinusoid(0.2, 3.0, 0.1, 0.7), Quintic(0.1, 0.6, 0.5, 1.5
 def test_velocity_and_acceleration_are_the_derivatives(profile):
     x, v, a = profile(T)
     dt = T[1] - T[0]
-    np.testing.assert_allclose(np.gradient(x, dt)[1:-1], v[1:-1], atol=1e-6 * max(1, np.abs(v).max()))
-    np.testing.assert_allclose(np.gradient(v, dt)[1:-1], a[1:-1], atol=1e-3 * max(1, np.abs(a).max()))
+    np.testing.assert_allclose(
+        np.gradient(x, dt)[1:-1], v[1:-1], atol=1e-6 * max(1, np.abs(v).max())
+    )
+    np.testing.assert_allclose(
+        np.gradient(v, dt)[1:-1], a[1:-1], atol=1e-3 * max(1, np.abs(a).max())
+    )
 
 
 def test_paper_reference_is_half_sin_two_pi_t():
@@ -59,7 +63,9 @@ def test_every_sinusoid_parameter_sets_the_absolute_values():
 
 def test_every_quintic_parameter_sets_the_absolute_values():
     start, end, t0, duration = -0.2, 0.4, 0.5, 1.5
-    x, v, a = Quintic(start, end, t0, duration)(np.array([0.2, t0, t0 + duration / 2, t0 + duration, 3.0]))
+    x, v, a = Quintic(start, end, t0, duration)(
+        np.array([0.2, t0, t0 + duration / 2, t0 + duration, 3.0])
+    )
     np.testing.assert_allclose(x, [start, start, (start + end) / 2, end, end], rtol=1e-14)
     # at mid-move the quintic's speed is 15/8 of the mean speed and its acceleration zero
     np.testing.assert_allclose(v, [0, 0, 15 / 8 * (end - start) / duration, 0, 0], atol=1e-14)
@@ -68,15 +74,18 @@ def test_every_quintic_parameter_sets_the_absolute_values():
 
 def test_every_sweep_parameter_sets_the_absolute_values():
     """Each segment covers its previous level over the segment and the step over all but half
-    the ramp (the smoothstep covers half the step over the ramp)."""
+    the ramp (the smoothstep covers half the step over the ramp).
+    """
     levels, segment, ramp, start = (0.01, 0.1, -0.05), 1.0, 0.2, 0.3
     x, v, _ = ConstantVelocitySweep(levels, segment=segment, ramp=ramp, start=start)(
         np.array([0.0, 1.0, 2.0, 3.0, 3.5]))
     covered = [0.01 * (segment - ramp / 2),
                0.01 * segment + 0.09 * (segment - ramp / 2),
                0.1 * segment - 0.15 * (segment - ramp / 2)]
-    np.testing.assert_allclose(x[:4], start + np.concatenate(([0.0], np.cumsum(covered))), rtol=1e-12)
-    np.testing.assert_allclose(x[4], x[3] - 0.05 * 0.5, rtol=1e-12)   # after the last segment: held
+    np.testing.assert_allclose(
+        x[:4], start + np.concatenate(([0.0], np.cumsum(covered))), rtol=1e-12
+    )
+    np.testing.assert_allclose(x[4], x[3] - 0.05 * 0.5, rtol=1e-12)  # after the last segment: held
     np.testing.assert_allclose(v[[1, 2, 3]], [0.01, 0.1, -0.05], rtol=1e-12)
 
 

@@ -25,8 +25,11 @@ def records(runs) -> list[dict]:
         gamma = declared.get("gamma") or [float("nan")]
         adaptive = any(g > 0 for g in gamma)
         law = MODEL_BASED.get(declared.get("law"), "adaptive" if adaptive else "PID-type")
-        regressors = (f"fixed {declared.get('friction.model')} model" if declared.get("law") in MODEL_BASED
-                      else declared.get("regressor", ", ".join(run.theta_labels[1:]) or "none"))
+        regressors = (
+            f"fixed {declared.get('friction.model')} model"
+            if declared.get("law") in MODEL_BASED
+            else declared.get("regressor", ", ".join(run.theta_labels[1:]) or "none")
+        )
         out.append({"case": run.name, "law": law, "regressors": regressors,
                     "k1": float(declared.get("k1", float("nan"))),
                     "gamma": gamma[0] if len(gamma) == 1 else gamma, **run.metrics()})
@@ -37,7 +40,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="analyze", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("bags", nargs="+", help="bag directories or .mcap files")
-    parser.add_argument("--json", action="store_true", help="print JSON records instead of a table")
+    parser.add_argument(
+        "--json", action="store_true", help="print JSON records instead of a table"
+    )
     parser.add_argument("--figures", default=None, help="write PNG figures into this directory")
     args = parser.parse_args(argv)
     try:

@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 import re
 import shutil
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import yaml
 
@@ -42,9 +42,12 @@ def same_package_environment(environ=os.environ) -> dict:
     """The environment in which ``python -m friction_servo_ros...`` imports this very copy of
     the package: its directory first on PYTHONPATH, and the working directory not on sys.path
     (PYTHONSAFEPATH, Python 3.11+). Otherwise a run started from a source checkout would mix
-    the installed experiment with the checkout's nodes."""
+    the installed experiment with the checkout's nodes.
+    """
     root = str(Path(__file__).resolve().parents[2])
-    entries = [root] + [p for p in environ.get("PYTHONPATH", "").split(os.pathsep) if p and p != root]
+    entries = [root] + [
+        p for p in environ.get("PYTHONPATH", "").split(os.pathsep) if p and p != root
+    ]
     return {**environ, "PYTHONPATH": os.pathsep.join(entries), "PYTHONSAFEPATH": "1"}
 
 
@@ -53,10 +56,20 @@ class Process:
         """``options`` come before ``--ros-args``."""
         self.log = log
         self._file = open(log, "w")
-        self.process = subprocess.Popen([sys.executable, "-m", f"friction_servo_ros.nodes.{module}",
-                                         *options, "--ros-args", *args], stdout=self._file,
-                                        stderr=subprocess.STDOUT, start_new_session=True,
-                                        env=same_package_environment())
+        self.process = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                f"friction_servo_ros.nodes.{module}",
+                *options,
+                "--ros-args",
+                *args,
+            ],
+            stdout=self._file,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            env=same_package_environment(),
+        )
 
     def stop(self) -> int:
         if self.process.poll() is None:
@@ -73,7 +86,8 @@ class Process:
 def wait_until_matched(recorder: Process, topics, timeout: float = MATCH_TIMEOUT) -> None:
     """Until the recorder says it is matched with a publisher of each topic (it discovered
     those nodes), so that it misses nothing of the run; the plant's topics are ensured by the
-    plant, which waits for the recorder's subscriptions before its first cycle."""
+    plant, which waits for the recorder's subscriptions before its first cycle.
+    """
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         text = recorder.log.read_text()
@@ -104,15 +118,20 @@ def wait_for_the_run(run: Process, duration: float, rate: float, watch: RunWatch
 def logged_cycles(log: Path) -> int:
     """The cycles the finished run's log reports (0 before it ends). The last /diagnostics of a
     short run can miss the watch: the plant waits for the subscribers it has discovered, and
-    discovery of a late participant takes up to its 3 s announcement period."""
+    discovery of a late participant takes up to its 3 s announcement period.
+    """
     found = RUN_COMPLETE.findall(log.read_text(errors="replace"))
     return int(found[-1]) if found else 0
 
 
 def report(bar: Progress, cycles: int, rate: float, wall: float, final: bool = False) -> None:
     sim = cycles / rate
-    bar.update(sim, f"sim {sim:.2f} / {bar.total:g} s, wall {wall:.1f} s, "
-                    f"{sim / wall if wall > 0 else 0:.2f}x real time, {cycles} cycles", final=final)
+    bar.update(
+        sim,
+        f"sim {sim:.2f} / {bar.total:g} s, wall {wall:.1f} s, "
+        f"{sim / wall if wall > 0 else 0:.2f}x real time, {cycles} cycles",
+        final=final,
+    )
 
 
 def run_experiment(params_file: Path, duration: float, output: Path, log=print,
@@ -124,7 +143,8 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
     they reach every node, and only the controller declares its own parameters. ``progress``
     reports sim time, wall time and cycles on stderr while the nodes run. ``force_source``
     drives the plant with force_source_node (its section of the file) in place of the
-    controller and the trajectory: an open-loop force experiment."""
+    controller and the trajectory: an open-loop force experiment.
+    """
     if force_source and (composed or controller_args):
         raise ValueError("a force experiment runs as separate processes, without a controller")
     bag = output / "bag"
@@ -192,12 +212,17 @@ def run_processes(common, controller_args, length, bag: Path, logs: Path, wait,
 
 def run_recorded(nodes, match, plant_args, bag: Path, logs: Path, wait, recorder_args=()) -> None:
     """The recorder and ``nodes`` ((module, --ros-args) pairs), then, once the recorder has
-    matched the ``match`` topics, the plant; ``wait(plant)`` until the run is over."""
+    matched the ``match`` topics, the plant; ``wait(plant)`` until the run is over.
+    """
     names = [module.removesuffix("_node") for module, _ in nodes]
-    started = [Process(module, args, logs / f"{name}.log") for (module, args), name in zip(nodes, names)]
+    started = [
+        Process(module, args, logs / f"{name}.log") for (module, args), name in zip(nodes, names)
+    ]
     # Started after them, so that it subscribes with the types they publish; stopped last: it
     # takes what is still queued for it.
-    recorder = Process("recorder_node", ["-p", f"output:={bag}", *recorder_args], logs / "recorder.log")
+    recorder = Process(
+        "recorder_node", ["-p", f"output:={bag}", *recorder_args], logs / "recorder.log"
+    )
     started.append(recorder)
     plant = None
     try:
@@ -218,15 +243,20 @@ def main(argv=None) -> int:
     parser.add_argument("--params-file", default="nn.yaml",
                         help="parameter file for all nodes (a name in config/ or a path)")
     parser.add_argument("--duration", type=float, default=5.0, help="sim seconds to run")
-    parser.add_argument("--output", default=None,
-                        help="directory for the bag, logs and figures (default: runs/<case>-<time>)")
+    parser.add_argument(
+        "--output",
+        default=None,
+        help="directory for the bag, logs and figures (default: runs/<case>-<time>)",
+    )
     parser.add_argument("--composed", action="store_true",
                         help="run the nodes in one process (servo_loop --record)")
     args = parser.parse_args(argv)
     params_file = config_file(args.params_file)
     if not params_file.is_file():
         parser.error(f"no parameter file {args.params_file}")
-    output = Path(args.output or Path("runs") / f"{params_file.stem}-{time.strftime('%Y%m%d-%H%M%S')}")
+    output = Path(
+        args.output or Path("runs") / f"{params_file.stem}-{time.strftime('%Y%m%d-%H%M%S')}"
+    )
     if (output / "bag").exists():
         parser.error(f"{output / 'bag'} exists already")
     try:

@@ -11,8 +11,8 @@ the static map's rest level). The plant is the one PLANT.yaml describes (default
 package's default plant). --offline runs the same experiments through the core instead.
 The second form fits bags already recorded, of any axis that publishes sensor_msgs/JointState
 and an effort command: a JointState's effort, or a ros2_control group effort controller's
-std_msgs/Float64MultiArray (in --command-joints order); which bag is which is found from the data. Without a dynamic
-bag the mass must be given.
+std_msgs/Float64MultiArray (in --command-joints order); which bag is which is found from the
+data. Without a dynamic bag the mass must be given.
 
 Writes DIR/identified.yaml (a --params-file in the plant's own names, for plant_node or the
 model-based laws of controller_node), DIR/identification.md (identified against true where the
@@ -21,9 +21,9 @@ truth is known, the ranking of the section-2.2 models, the cost) and DIR/figures
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 from .. import identify as I
 from ..core import identification as ID
@@ -39,8 +39,11 @@ def through_nodes(plant: dict, output: Path, mass: float | None):
     costs = []
 
     def experiment(name, values, duration, **options):
-        params = I.P.write_params_file(output / f"{name}.yaml", values,
-                                       f"The {name} identification experiment, written by identify.")
+        params = I.P.write_params_file(
+            output / f"{name}.yaml",
+            values,
+            f"The {name} identification experiment, written by identify.",
+        )
         started = time.monotonic()
         bag = run_experiment(params, duration, output / name, log=lambda _: None, progress=True,
                              **options)
@@ -87,7 +90,8 @@ def from_bags(bags, mass: float | None, joint: str | None, command_joints=None):
 
 def bag_truth(bags) -> dict | None:
     """The plant's parameters, where the bags were recorded by ``experiment`` (which keeps the
-    run's parameter file beside the bag): the truth of a simulated axis."""
+    run's parameter file beside the bag): the truth of a simulated axis.
+    """
     for bag in bags:
         copy = Path(bag).parent / PARAMS_COPY
         if copy.is_file():

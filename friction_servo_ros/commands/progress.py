@@ -1,4 +1,4 @@
-"""Progress of a long command on stderr: a bar redrawn in place on a terminal, plain lines otherwise.
+"""Progress of a long command on stderr: a bar redrawn in place on a terminal, else lines.
 
 A log file or a CI job gets one line at most every ``interval`` seconds (and the last one), not
 a stream of carriage returns. ``RunWatch`` reads how far a running closed loop is from the
@@ -46,8 +46,8 @@ class RunWatch:
     """
 
     def __init__(self, plant: str = "/plant"):
-        import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
+        import rclpy
         from rclpy.executors import SingleThreadedExecutor
         self._rclpy = rclpy
         self._plant = plant

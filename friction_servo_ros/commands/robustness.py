@@ -1,6 +1,6 @@
 """``robustness``: every law of a study on the same sampled plants, spread over Dask.
 
-    robustness                          config/robustness.yaml on a LocalCluster, one worker per core
+    robustness                          config/robustness.yaml on a LocalCluster, a worker a core
     robustness STUDY.yaml --samples N   another study, or another number of samples
     robustness --workers 0              in this process, no Dask
     robustness --scheduler tcp://HOST:8786
@@ -16,12 +16,20 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
-from ..robustness import (Results, batch_samples, figures, format_summary, load_study, report,
-                          run_batch, summary)
+from ..robustness import (
+    Results,
+    batch_samples,
+    figures,
+    format_summary,
+    load_study,
+    report,
+    run_batch,
+    summary,
+)
 from .progress import Progress
 
 CONNECT_TIMEOUT = 5.0   # s to reach a given scheduler before giving up
@@ -38,8 +46,11 @@ def main(argv=None) -> int:
     parser.add_argument("--samples", type=int, default=None, help="number of sampled plants")
     parser.add_argument("--workers", type=int, default=None,
                         help="LocalCluster worker processes (default: one per core; 0: no Dask)")
-    parser.add_argument("--scheduler", default=None,
-                        help="address of a running Dask scheduler to use instead of a LocalCluster")
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        help="address of a running Dask scheduler to use instead of a LocalCluster",
+    )
     parser.add_argument("--output", default=None,
                         help="results directory (default: runs/robustness-<time>)")
     args = parser.parse_args(argv)
@@ -80,9 +91,11 @@ def main(argv=None) -> int:
 
 def execute(study, results: Results, pending, workers: int, scheduler: str | None):
     """Run the pending batches, writing each as it finishes, with a progress bar: in this process
-    (workers 0) or on Dask. Returns (seconds, runs)."""
+    (workers 0) or on Dask. Returns (seconds, runs).
+    """
     total = sum(b.stop - b.start for b in pending)
-    # The time left counts samples, not runs: a run of the RBF case at 5 kHz is several of case 3's.
+
+    # The time left counts samples, not runs: an RBF run at 5 kHz is several of case 3's.
     def work(batch):
         return (batch.stop - batch.start) * study.laws[batch.law].rate
     total_work = sum(work(b) for b in pending)
@@ -116,17 +129,20 @@ def execute(study, results: Results, pending, workers: int, scheduler: str | Non
                 batch = futures[future]
                 try:
                     table = future.result()
-                except Exception as error:     # what the task raised, or KilledWorker
+                except Exception as error:  # what the task raised, or KilledWorker
                     for other in futures:
                         other.cancel()
-                    raise RuntimeError(f"batch {batch.file_name(study)} failed: {error!r}") from error
+                    raise RuntimeError(
+                        f"batch {batch.file_name(study)} failed: {error!r}"
+                    ) from error
                 finished(batch, table)
     return time.monotonic() - start, total
 
 
 class dask_client:
     """A Client on the given scheduler, or on a LocalCluster of ``workers`` processes of one
-    thread each, which it starts and stops."""
+    thread each, which it starts and stops.
+    """
 
     def __init__(self, workers: int, scheduler: str | None):
         self.workers, self.scheduler = workers, scheduler

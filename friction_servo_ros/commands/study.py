@@ -16,13 +16,19 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 from ..recording.bag import BagError
-from ..study import (format_table, identified_source, load_identified, load_study, nominal_plant,
-                     run_offline)
+from ..study import (
+    format_table,
+    identified_source,
+    load_identified,
+    load_study,
+    nominal_plant,
+    run_offline,
+)
 
 
 def main(argv=None) -> int:
@@ -30,11 +36,19 @@ def main(argv=None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--offline", action="store_true",
                         help="run the cases through the offline core (no ROS nodes)")
-    parser.add_argument("--json", action="store_true", help="print JSON records instead of a table")
-    parser.add_argument("--study", default=None, help="study definition (default: config/study.yaml)")
-    parser.add_argument("--cases", nargs="+", default=None, help="run only these cases (pid, case1, ...)")
+    parser.add_argument(
+        "--json", action="store_true", help="print JSON records instead of a table"
+    )
+    parser.add_argument(
+        "--study", default=None, help="study definition (default: config/study.yaml)"
+    )
+    parser.add_argument(
+        "--cases", nargs="+", default=None, help="run only these cases (pid, case1, ...)"
+    )
     parser.add_argument("--duration", type=float, default=None, help="override the run length, s")
-    parser.add_argument("--rate", type=float, default=None, help="override every case's control rate, Hz")
+    parser.add_argument(
+        "--rate", type=float, default=None, help="override every case's control rate, Hz"
+    )
     parser.add_argument("--output", default=None,
                         help="directory of the ROS study (default: runs/study-<time>)")
     parser.add_argument("--composed", action="store_true",
@@ -68,7 +82,8 @@ def main(argv=None) -> int:
 def identification(study, cases, output: Path | None) -> dict | None:
     """The identified axis the study's model-based cases use (None if none does): from its
     file, or identified now, through the nodes into output/identify/ (in the core without
-    ``output``)."""
+    ``output``).
+    """
     if not any(case.model for case in cases):
         return None
     source = identified_source(study)
@@ -155,15 +170,22 @@ def write_report(output: Path, ros: list[dict], offline: list[dict], composed: b
     if identified is not None:
         shown = ", ".join(f"{k} {v:.5g}" if isinstance(v, float) else f"{k} {v}"
                           for k, v in identified.items())
-        lines += ["The model-based laws compensate with the identified axis: " + shown +
-                  (" (identify/identification.md)." if (output / "identify").is_dir() else "."), ""]
+        lines += [
+            "The model-based laws compensate with the identified axis: "
+            + shown
+            + (" (identify/identification.md)." if (output / "identify").is_dir() else "."),
+            "",
+        ]
     lines += ["## Through the nodes", "", format_table(ros, markdown=True), "",
               "## The offline core, same cases", "", format_table(offline, markdown=True), ""]
     for folder in sorted((output / "figures").glob("*")) if (output / "figures").is_dir() else ():
         group = folder.name
         if folder.is_dir():
             lines += [f"## Figures: {group}", ""]
-            lines += [f"![{png.stem}](figures/{group}/{png.name})" for png in sorted(folder.glob("*.png"))]
+            lines += [
+                f"![{png.stem}](figures/{group}/{png.name})"
+                for png in sorted(folder.glob("*.png"))
+            ]
             lines.append("")
     (output / "report.md").write_text("\n".join(lines))
 

@@ -1,1 +1,1 @@
-"""The algorithms, free of ROS: friction models, plant, references, regressors, the law, the loop."""
+"""The algorithms, free of ROS: friction, plant, references, regressors, the laws, the loop."""

@@ -147,9 +147,16 @@ def _plant_batch(plants: Sequence[PlantConfig], batch: int, t, period: float) ->
         noise)
 
 
-def simulate(plant_config: PlantConfig | Sequence[PlantConfig], controller_config: ControllerConfig,
-             regressor: Regressor, reference, duration: float, rate: float = DEFAULT_RATE,
-             batch: int = 1, keep_theta: bool = True) -> Run:
+def simulate(
+    plant_config: PlantConfig | Sequence[PlantConfig],
+    controller_config: ControllerConfig,
+    regressor: Regressor,
+    reference,
+    duration: float,
+    rate: float = DEFAULT_RATE,
+    batch: int = 1,
+    keep_theta: bool = True,
+) -> Run:
     """Run the sampled loop for ``duration`` s from rest at x = 0, for B gain sets at once, on
     one plant or on B plants (a sequence; its length is the batch; one friction model,
     zero-velocity band and sub-step for all).
@@ -161,15 +168,19 @@ def simulate(plant_config: PlantConfig | Sequence[PlantConfig], controller_confi
         raise ValueError(f"rate and duration must be > 0, got rate={rate}, duration={duration}")
     plants = [plant_config] if isinstance(plant_config, PlantConfig) else list(plant_config)
     if not plants or (len(plants) > 1 and batch not in (1, len(plants))):
-        raise ValueError(f"give one plant or one per batch entry: {len(plants)} plants, batch {batch}")
+        raise ValueError(
+            f"give one plant or one per batch entry: {len(plants)} plants, batch {batch}"
+        )
     batch = max(batch, len(plants))
     t, period = sample_times(duration, rate)
     steps = t.size
-    xd, vd, ad = (np.ascontiguousarray(np.broadcast_to(a, t.shape), dtype=float) for a in reference(t))
+    xd, vd, ad = (
+        np.ascontiguousarray(np.broadcast_to(a, t.shape), dtype=float) for a in reference(t)
+    )
     plant = _plant_batch(plants, batch, t, period)
     axes = controller_config.law_axes(regressor, batch)
-    out = Outputs(*(np.empty((batch, steps)) for _ in range(3)),
-                  law=np.empty((batch, steps, len(OUTPUTS))),
+    x, v, friction = (np.empty((batch, steps)) for _ in range(3))
+    out = Outputs(x, v, friction, law=np.empty((batch, steps, len(OUTPUTS))),
                   theta=np.empty((batch, steps if keep_theta else 1, regressor.size + 1)),
                   diverged=np.zeros(batch, dtype=np.bool_))
     _loop(t, (xd, vd, ad), period, plant, axes, *controller_config.law_model(regressor), out)

@@ -11,9 +11,10 @@ loop is an oscillator whose squared frequency is phi^T Gamma phi / m; with the p
 (100 nodes near 1, Gamma = 100) and the initial x''r = lambda e'(0) = 50 pi it lies far above
 the sample rate, and the delayed update diverges within milliseconds at 1 kHz. Updating first is
 the semi-implicit (symplectic) Euler step of that oscillator, which adds no energy to it as
-long as its frequency times the period stays well below 2. The paper's model cases meet that at 1 kHz; its RBF case starts at
-omega T = 1.6 at 1 kHz and diverges there too, and is bounded and within 20 % of the continuous
-loop from 3 kHz on, so its configuration runs at 5 kHz (omega T = 0.3). The scheme converges to
+long as its frequency times the period stays well below 2. The paper's model cases meet that at
+1 kHz; its RBF case starts at omega T = 1.6 at 1 kHz and diverges there too, and is bounded and
+within 20 % of the continuous loop from 3 kHz on, so its configuration runs at 5 kHz
+(omega T = 0.3). The scheme converges to
 the continuous law as the period shrinks; the test oracle checks both.
 
 Every gain may differ per batch entry, so a grid of gains runs as one loop.
@@ -75,13 +76,13 @@ class LawAxis(NamedTuple):
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Gains of (30), (33), (42). ``k1`` may be an array over the batch, ``gamma`` (B, n) or (n,)."""
+    """Gains of (30), (33), (42); ``k1`` may be (B,) over a batch, ``gamma`` (B, n) or (n,)."""
 
     lambda_: float = 50.0           # lambda of (26), section 4
     k1: float | np.ndarray = 10.0   # feedback gain of (30)
     ki: float = 0.0                 # integral gain of (30); section 4 uses 0
-    k2: float = 0.0                 # robust gain of (30); section 4 uses 0, Theorem 1 asks >= b_d
-    robust: str = "tanh"            # ur: k2 sgn(r), k2 tanh(r / eps_r) (38)-(41), or k2 sat(r / eps_r)
+    k2: float = 0.0  # robust gain of (30); section 4 uses 0, Theorem 1 asks >= b_d
+    robust: str = "tanh"  # ur: k2 sgn(r), k2 tanh(r / eps_r) (38)-(41), or k2 sat(r / eps_r)
     eps_r: float = 0.01             # boundary-layer width of the tanh and saturation terms
     gamma: float | np.ndarray = 0.0  # diag(Gamma) over [m^; P^], one value or one per entry
     sigma: float = 0.0              # sigma-modification of (42); 0 gives (33)
@@ -95,15 +96,25 @@ class ControllerConfig:
 
     def __post_init__(self):
         if self.robust not in ROBUST_TERMS:
-            raise ValueError(f"unknown robust term {self.robust!r}; choose one of {', '.join(ROBUST_TERMS)}")
+            raise ValueError(
+                f"unknown robust term {self.robust!r}; choose one of {', '.join(ROBUST_TERMS)}"
+            )
         if self.adaptation not in ADAPTATIONS:
-            raise ValueError(f"unknown adaptation {self.adaptation!r}; choose one of {', '.join(ADAPTATIONS)}")
-        checks = {"lambda > 0": self.lambda_ > 0, "eps_r > 0": self.eps_r > 0,
-                  "ki >= 0": self.ki >= 0, "k2 >= 0": self.k2 >= 0, "sigma >= 0": self.sigma >= 0,
-                  "u_max >= 0": self.u_max >= 0, "mass_min >= 0": self.mass_min >= 0,
-                  "mass_max = 0 or >= mass_min": self.mass_max == 0 or self.mass_max >= self.mass_min,
-                  "k1 >= 0": np.all(np.asarray(self.k1) >= 0),
-                  "gamma >= 0": np.all(np.asarray(self.gamma) >= 0)}
+            raise ValueError(
+                f"unknown adaptation {self.adaptation!r}; choose one of {', '.join(ADAPTATIONS)}"
+            )
+        checks = {
+            "lambda > 0": self.lambda_ > 0,
+            "eps_r > 0": self.eps_r > 0,
+            "ki >= 0": self.ki >= 0,
+            "k2 >= 0": self.k2 >= 0,
+            "sigma >= 0": self.sigma >= 0,
+            "u_max >= 0": self.u_max >= 0,
+            "mass_min >= 0": self.mass_min >= 0,
+            "mass_max = 0 or >= mass_min": self.mass_max == 0 or self.mass_max >= self.mass_min,
+            "k1 >= 0": np.all(np.asarray(self.k1) >= 0),
+            "gamma >= 0": np.all(np.asarray(self.gamma) >= 0),
+        }
         bad = [rule for rule, ok in checks.items() if not ok]
         if bad:
             raise ValueError(f"controller gains out of range: need {', '.join(bad)}")

@@ -13,7 +13,7 @@ NOISE_GRID = 1e-4   # s: sample period of the disturbance noise before it is hel
 
 
 class _HeldNoise:
-    """Gaussian noise on a grid, low-passed by one pole at ``bandwidth`` Hz, held between points."""
+    """Gaussian noise on a grid, low-passed by a pole at ``bandwidth`` Hz, held between points."""
 
     def __init__(self, std: float, bandwidth: float, seed: int):
         pole = float(np.exp(-2.0 * np.pi * bandwidth * NOISE_GRID)) if bandwidth > 0 else 0.0
@@ -41,7 +41,7 @@ class _HeldNoise:
 
 @dataclass(frozen=True)
 class Disturbance:
-    """d(t) = constant + amplitude sin(2 pi frequency t) + band-limited noise, clipped to |d| <= bound.
+    """d(t) = constant + amplitude sin(2 pi f t) + band-limited noise, clipped to |d| <= bound.
 
     ``bound`` is b_d of (1); zero means no clipping. Theorem 1 asks k2 >= b_d.
     """
@@ -63,8 +63,10 @@ class Disturbance:
         return self.constant == 0.0 and self.amplitude == 0.0 and self.noise_std == 0.0
 
     def signal(self):
-        """d as a function of time (float or array); stateful only in its cached noise."""
-        noise = _HeldNoise(self.noise_std, self.noise_bandwidth, self.seed) if self.noise_std else None
+        """Return d as a function of time (float or array); stateful only in its cached noise."""
+        noise = (
+            _HeldNoise(self.noise_std, self.noise_bandwidth, self.seed) if self.noise_std else None
+        )
         two_pi_f = 2.0 * np.pi * self.frequency
 
         def d(t):
@@ -90,7 +92,7 @@ class MeasurementNoise:
             raise ValueError("measurement noise standard deviations must be >= 0")
 
     def source(self):
-        """A seeded ``draw(shape)`` giving noise of ``shape + (2,)``: [..., 0] position, [..., 1] velocity.
+        """Return a seeded ``draw(shape)``: noise of ``shape + (2,)``, [..., 0] x and [..., 1] x'.
 
         One draw of (K, B) gives the same numbers as K draws of (B,), so the offline loop and a
         node that draws once per cycle see the same noise.

@@ -31,13 +31,15 @@ class ForceProfile:
         object.__setattr__(self, "forces", tuple(forces.tolist()))
 
     def __call__(self, t):
-        """u at the times t (an array or a float)."""
+        """Return u at the times t (an array or a float)."""
         times, forces = np.asarray(self.times), np.asarray(self.forces)
         t = np.asarray(t, dtype=float)
         i = np.clip(np.searchsorted(times, t, side="right") - 1, 0, times.size - 1)
         j = np.minimum(i + 1, times.size - 1)
         span = times[j] - times[i]
-        s = np.where(span > 0, np.clip((t - times[i]) / np.where(span > 0, span, 1.0), 0.0, 1.0), 0.0)
+        s = np.where(
+            span > 0, np.clip((t - times[i]) / np.where(span > 0, span, 1.0), 0.0, 1.0), 0.0
+        )
         before = t < times[0]
         return np.where(before, forces[0], forces[i] + (forces[j] - forces[i]) * s)
 

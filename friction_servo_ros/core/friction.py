@@ -10,8 +10,8 @@ dependent term opposes motion, which is what the paper means.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import astuple, dataclass, fields, replace
+import math
 
 import numpy as np
 
@@ -81,14 +81,17 @@ MODEL_NAMES = tuple(MODELS)
 
 def model_code(model: str) -> int:
     if model not in MODELS:
-        raise ValueError(f"unknown friction model {model!r}; choose one of {', '.join(MODEL_NAMES)}")
+        raise ValueError(
+            f"unknown friction model {model!r}; choose one of {', '.join(MODEL_NAMES)}"
+        )
     return MODEL_NAMES.index(model)
 
 
 @kernel
 def breakaway_level(code, c):
     """Largest force the friction holds at rest (the plant's Karnopp stiction level): fs for
-    the models that stick above the Coulomb level, nothing for pure viscous and drag."""
+    the models that stick above the Coulomb level, nothing for pure viscous and drag.
+    """
     if code == VISCOUS or code == DRAG:
         return 0.0
     if code == COULOMB or code == LIP or code == COMPLETE:
@@ -150,8 +153,10 @@ def _curve(code, v, x, c, band, out):
 def friction_curve(model: str, velocity, c: FrictionCoefficients = FrictionCoefficients(),
                    position=0.0,
                    zero_velocity_band: float = DEFAULT_ZERO_VELOCITY_BAND) -> np.ndarray:
-    """Kinetic friction force over arrays of velocity (and position), for plots and identification."""
-    v, x = np.broadcast_arrays(np.asarray(velocity, dtype=float), np.asarray(position, dtype=float))
+    """Return the kinetic friction over arrays of velocity (and position), as plots need."""
+    v, x = np.broadcast_arrays(
+        np.asarray(velocity, dtype=float), np.asarray(position, dtype=float)
+    )
     out = np.empty(v.size)
     _curve(model_code(model), np.ascontiguousarray(v).ravel(), np.ascontiguousarray(x).ravel(),
            c.as_array(), zero_velocity_band, out)

@@ -18,12 +18,12 @@ dynamic  the force as input (no controller): a slow ramp gives the pre-sliding s
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 
 import numpy as np
 from scipy import stats
-from scipy.optimize import least_squares
+from scipy.optimize import OptimizeResult, least_squares
 
 from .force_profile import ForceProfile, ProfileBuilder
 from .friction import MODEL_NAMES, FrictionCoefficients, friction_curve
@@ -131,7 +131,8 @@ class Plateau:
 def find_plateaus(s: Signals, mass: float, min_duration: float = 0.4, tolerance: float = 0.05,
                   settle: float = 0.5) -> list[Plateau]:
     """Constant-velocity stretches of at least ``min_duration``, each after its first ``settle``
-    fraction; the velocity of a stretch stays within ``tolerance`` of its start (plus noise)."""
+    fraction; the velocity of a stretch stays within ``tolerance`` of its start (plus noise).
+    """
     w = s.samples(0.05)
     if s.t.size <= 2 * w + 1:
         return []
@@ -201,14 +202,17 @@ class StaticFit:
 
 def fit_static_model(model: str, v, force, std=None) -> StaticFit:
     """Weighted least squares of one model's map to the plateau points, each weighted by the
-    inverse of its uncertainty ``std`` (several starts where one could end in a local minimum)."""
+    inverse of its uncertainty ``std`` (several starts where one could end in a local minimum).
+    """
     v, force = np.asarray(v, dtype=float), np.asarray(force, dtype=float)
     weight = 1.0 / np.asarray(std if std is not None else np.ones_like(v), dtype=float)
     names = STATIC_MODELS[model]
-    best = None
+    best: OptimizeResult | None = None
     for start in _starts(model, v, force, std):
         x0 = np.array([start[p] for p in names])
-        low = np.array([_BOUNDS.get(p, (1e-12 if p in _POSITIVE else 0.0, np.inf))[0] for p in names])
+        low = np.array(
+            [_BOUNDS.get(p, (1e-12 if p in _POSITIVE else 0.0, np.inf))[0] for p in names]
+        )
         high = np.array([_BOUNDS.get(p, (0.0, np.inf))[1] for p in names])
         x0 = np.clip(x0, low + 1e-15, np.where(np.isfinite(high), high - 1e-12, np.inf))
 
@@ -219,6 +223,7 @@ def fit_static_model(model: str, v, force, std=None) -> StaticFit:
                                ftol=1e-15, gtol=1e-15, max_nfev=2000)
         if best is None or result.cost < best.cost:
             best = result
+    assert best is not None   # _starts gives at least one start
     n, k = v.size, len(names)
     chi2 = float(2 * best.cost)
     dof = max(n - k, 1)
@@ -235,7 +240,11 @@ def _starts(model: str, v, force, std):
     speed, level = np.abs(v), np.abs(force)
     order = np.argsort(speed)
     speed, level = speed[order], level[order]
-    fv = max((level[-1] - level[-2]) / (speed[-1] - speed[-2]), 0.0) if speed[-1] > speed[-2] else 0.0
+    fv = (
+        max((level[-1] - level[-2]) / (speed[-1] - speed[-2]), 0.0)
+        if speed[-1] > speed[-2]
+        else 0.0
+    )
     sliding = level - fv * speed
     fc = float(np.min(sliding))
     fs = float(max(sliding[0], fc))
@@ -255,7 +264,9 @@ def _starts(model: str, v, force, std):
     # the second break: a bump of the residual of the Gaussian fit, tried at each level
     gaussian = fit_static_model("gaussian", v, force, std)
     bump = level - np.abs(gaussian(speed))
-    at = np.unique(np.searchsorted(speed, np.geomspace(speed[0], speed[-1], 8)).clip(0, speed.size - 1))
+    at = np.unique(
+        np.searchsorted(speed, np.geomspace(speed[0], speed[-1], 8)).clip(0, speed.size - 1)
+    )
     return [{**base, **gaussian.values, "fs2": max(float(bump[i]), 1e-3), "v20": float(speed[i]),
              "vs2": float(speed[i]) / 2} for i in at]
 
@@ -270,7 +281,8 @@ NESTED = {"exponential": (("gaussian", {"beta": 2.0}), ("tustin", {"beta": 1.0})
 
 def rank_static_models(v, force, std=None, models=tuple(STATIC_MODELS)) -> list[StaticFit]:
     """Every model fitted, best first: lowest BIC, except that a model whose fit is a special
-    case of the best one (NESTED) goes before it."""
+    case of the best one (NESTED) goes before it.
+    """
     ranking = sorted((fit_static_model(m, v, force, std) for m in models), key=lambda f: f.bic)
     by_name = {f.model: f for f in ranking}
     best = ranking[0]
@@ -329,7 +341,8 @@ class Presliding:
 
 def fit_presliding(s: Signals, level: float, stribeck_velocity: float) -> Presliding:
     """sigma0 from the ramp: in pre-sliding LuGre gives F = G (1 - exp(-sigma0 dx / G)) with G the
-    friction level at rest, so dx = -(G / sigma0) ln(1 - u / G); fitted up to u = 0.7 G."""
+    friction level at rest, so dx = -(G / sigma0) ln(1 - u / G); fitted up to u = 0.7 G.
+    """
     ramp = find_ramp(s.u)
     k0 = ramp.start
     u = s.u[k0:ramp.end] - s.u[k0]
@@ -343,13 +356,18 @@ def fit_presliding(s: Signals, level: float, stribeck_velocity: float) -> Presli
     cov = np.linalg.pinv(design.T @ design) * float(resid @ resid) / dof
     compliance, se = float(coef[1]), float(math.sqrt(max(cov[1, 1], 0.0)))
     moving = _smoothed(s.v, 5)[k0:ramp.end]
-    threshold = max(stribeck_velocity, 5.0 * float(np.std(s.v[max(k0 - s.samples(0.1), 0):k0] if k0 else s.v[:10])))
+    threshold = max(
+        stribeck_velocity,
+        5.0 * float(np.std(s.v[max(k0 - s.samples(0.1), 0) : k0] if k0 else s.v[:10])),
+    )
     broke = np.flatnonzero(np.abs(moving) > threshold)
     breakaway = float(s.u[k0 + broke[0]]) if broke.size else float("nan")
     if not compliance > 5 * se:   # no displacement that the noise could not explain
         return Presliding(None, float("nan"), breakaway, (k0, k0 + int(use.sum())))
     sigma0 = 1.0 / compliance
-    return Presliding(sigma0, sigma0 * 1.96 * se / compliance, breakaway, (k0, k0 + int(use.sum())))
+    return Presliding(
+        sigma0, sigma0 * 1.96 * se / compliance, breakaway, (k0, k0 + int(use.sum()))
+    )
 
 
 def _smoothed(a, n: int):
@@ -369,7 +387,8 @@ class BristleRing:
 
 def step_response(tau, omega, zeta):
     """Unit step response of x'' + 2 zeta omega x' + omega^2 x = omega^2 (any damping), and its
-    derivative: (h, h')."""
+    derivative: (h, h').
+    """
     zeta = zeta if abs(zeta - 1.0) > 1e-9 else 1.0 + 1e-9
     root = omega * np.sqrt(complex(zeta * zeta - 1.0))
     p1, p2 = -zeta * omega + root, -zeta * omega - root
@@ -380,7 +399,8 @@ def step_response(tau, omega, zeta):
 
 def fit_bristle_ring(s: Signals, level: float, window_time: float = 0.04) -> BristleRing:
     """The small steps from rest (|u| < 0.3 G after a stretch of zero command): the sampled
-    positions after each, fitted together to a second-order step response (one offset each)."""
+    positions after each, fitted together to a second-order step response (one offset each).
+    """
     n = s.samples(window_time)
     runs = constant_runs(s.u)
     steps = [r for prev, r in zip(runs, runs[1:])
@@ -405,7 +425,7 @@ def fit_bristle_ring(s: Signals, level: float, window_time: float = 0.04) -> Bri
         return np.concatenate((((x - p[3:, None] - gain * h[None, :]) * wx).ravel(),
                                ((v - gain * h_dot[None, :]) * wv).ravel()))
     guess_stiffness = abs(forces[0]) / max(np.ptp(x[0]), 1e-12)
-    best = None
+    best: OptimizeResult | None = None
     for omega0 in (100.0, 300.0, 1000.0):
         p0 = np.concatenate(([math.log(omega0), 0.5, math.log(1.0 / guess_stiffness)], x[:, 0]))
         r = least_squares(residual, p0, bounds=([-np.inf, 0.01, -np.inf] + [-np.inf] * len(steps),
@@ -413,6 +433,7 @@ def fit_bristle_ring(s: Signals, level: float, window_time: float = 0.04) -> Bri
                           x_scale="jac", max_nfev=5000)
         if best is None or r.cost < best.cost:
             best = r
+    assert best is not None
     omega, zeta, compliance = math.exp(best.x[0]), float(best.x[1]), math.exp(best.x[2])
     responses = (x - best.x[3:, None]) / forces[:, None]
     return BristleRing(omega, zeta, zeta * omega, len(steps), n, responses,
@@ -420,8 +441,11 @@ def fit_bristle_ring(s: Signals, level: float, window_time: float = 0.04) -> Bri
 
 
 def fit_mass(s: Signals, static: StaticFit, stribeck_velocity: float, level: float) -> float:
-    """m from the pulses and the coasting after them: over each stretch of held command while
-    sliding, m (x'(b) - x'(a)) = sum (u - F(x')) T (velocities averaged over 5 samples)."""
+    """Estimate m from the pulses and the coasting after them.
+
+    Over each stretch of held command while sliding, m (x'(b) - x'(a)) = sum (u - F(x')) T
+    (velocities averaged over 5 samples).
+    """
     skip = s.samples(0.02)
     moving = np.abs(s.v) > 20.0 * stribeck_velocity
     impulses, changes = [], []
@@ -442,8 +466,8 @@ def fit_mass(s: Signals, static: StaticFit, stribeck_velocity: float, level: flo
         changes.append(float(vb - va))
     if not changes:
         raise ValueError("no sliding stretch of held command to weigh the axis with")
-    changes, impulses = np.array(changes), np.array(impulses)
-    return float(changes @ impulses / (changes @ changes))
+    dv, j = np.array(changes), np.array(impulses)
+    return float(dv @ j / (dv @ dv))
 
 
 # --- the whole identification --------------------------------------------------------------------
@@ -464,7 +488,8 @@ class Identification:
     @property
     def model(self) -> str:
         """LuGre where the axis shows pre-sliding motion (its steady state is the Gaussian
-        map), otherwise the best static model."""
+        map), otherwise the best static model.
+        """
         dynamic = self.presliding is not None and self.presliding.sigma0 is not None
         return "lugre" if dynamic else self.static.model
 
@@ -480,11 +505,13 @@ class Identification:
 
     def parameters(self) -> dict:
         """The plant's own parameter names: a --params-file for the plant or the compensators."""
-        out = {"mass": self.mass, "friction.model": self.model}
+        out: dict[str, float | str] = {"mass": self.mass, "friction.model": self.model}
         if self.model == "lugre":
             g = self.lugre_source.values
             out.update({f"friction.{k}": g[k] for k in ("fc", "fs", "vs", "fv")})
-            out["friction.sigma0"] = self.presliding.sigma0
+            sigma0 = self.presliding.sigma0 if self.presliding is not None else None
+            assert sigma0 is not None     # the model is lugre only with a fitted sigma0
+            out["friction.sigma0"] = sigma0
             if self.sigma1 is not None:
                 out["friction.sigma1"] = self.sigma1
         else:
@@ -494,7 +521,8 @@ class Identification:
 
 def identify_static(s: Signals, mass: float = 0.0) -> tuple[list, list]:
     """(plateaus, ranking) of a static experiment; ``mass`` corrects F for the small residual
-    acceleration of the plateaus (0 before the mass is known)."""
+    acceleration of the plateaus (0 before the mass is known).
+    """
     plateaus = find_plateaus(s, mass)
     if len(plateaus) < 6 or len({p.velocity > 0 for p in plateaus}) < 2:
         raise ValueError(f"found {len(plateaus)} constant-velocity plateaus; a static map needs "
@@ -506,7 +534,8 @@ def identify_static(s: Signals, mass: float = 0.0) -> tuple[list, list]:
 
 def identify_static_map(static: Signals, mass: float | None = None) -> Identification:
     """The static experiment's fits; the mass, where not given, is 0 until add_dynamic weighs
-    the axis (it only corrects for the plateaus' small residual acceleration)."""
+    the axis (it only corrects for the plateaus' small residual acceleration).
+    """
     plateaus, ranking = identify_static(static, mass or 0.0)
     return Identification(mass=mass or 0.0, mass_given=mass is not None, plateaus=plateaus,
                           ranking=ranking)
@@ -515,7 +544,8 @@ def identify_static_map(static: Signals, mass: float | None = None) -> Identific
 def add_dynamic(result: Identification, static: Signals, dynamic: Signals) -> Identification:
     """The force experiment's fits into ``result``: the mass (unless given; then the plateaus
     again with m a taken off, where that is not lost in their noise), sigma0, the breakaway
-    force and sigma1."""
+    force and sigma1.
+    """
     level = float(result.static(np.array([1e-9]))[0])       # the friction at rest, G(0)
     vs = result.static.values.get("vs", STATIC_LOWEST)
     if not result.mass_given:
@@ -528,7 +558,9 @@ def add_dynamic(result: Identification, static: Signals, dynamic: Signals) -> Id
     return result
 
 
-def identify(static: Signals, dynamic: Signals | None = None, mass: float | None = None) -> Identification:
+def identify(
+    static: Signals, dynamic: Signals | None = None, mass: float | None = None
+) -> Identification:
     """Everything from the recordings of both experiments (or of the static one, with the mass)."""
     if dynamic is None and mass is None:
         raise ValueError("without the dynamic experiment the mass must be given")

@@ -10,8 +10,9 @@ try:
     from numba import njit as _njit
     from numba import prange
 except ImportError:  # pragma: no cover - exercised only where numba is missing
-    _njit = None
-    prange = range
+    # the plain-Python stand-ins of numba's names, which mypy sees as numba's types
+    _njit = None  # type: ignore[assignment]
+    prange = range  # type: ignore[misc]
 
 AVAILABLE = _njit is not None
 
@@ -30,7 +31,8 @@ def kernel(function=None, *, parallel: bool = False):
 
 def set_threads(count: int) -> None:
     """Threads of the parallel kernels called from this thread: one where something else
-    (a Dask worker per core) already uses the cores."""
+    (a Dask worker per core) already uses the cores.
+    """
     if _njit is not None:
         from numba import set_num_threads
         set_num_threads(count)

@@ -10,17 +10,29 @@ State arrays have one entry per axis, so a batch of closed loops advances in one
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 
 import numpy as np
 
 from .disturbance import Disturbance, MeasurementNoise
-from .friction import (DEFAULT_ZERO_VELOCITY_BAND, FC, FS, FV, LUGRE, SIGMA0, SIGMA1, VS,
-                       FrictionCoefficients, breakaway_level, kinetic_friction, model_code)
+from .friction import (
+    DEFAULT_ZERO_VELOCITY_BAND,
+    FC,
+    FS,
+    FV,
+    LUGRE,
+    SIGMA0,
+    SIGMA1,
+    VS,
+    FrictionCoefficients,
+    breakaway_level,
+    kinetic_friction,
+    model_code,
+)
 from .jit import kernel
 
-NEWTON_TOLERANCE = 1e-13    # a velocity correction below this, relative to 1 m/s + |x'|, ends Newton
+NEWTON_TOLERANCE = 1e-13  # a velocity correction below this, relative to 1 m/s + |x'|, ends Newton
 NEWTON_MAX_ITERATIONS = 50
 DEFAULT_MAX_SUBSTEP = 1e-4  # s: longest plant sub-step; 10 per period at 1 kHz
 
@@ -51,7 +63,8 @@ class PlantConfig:
 @kernel
 def drifted(c, fc_drift, t):
     """The coefficients over the period from t: fC drifted to fC + rate t (a copy), as
-    temperature moves it; the others as they are."""
+    temperature moves it; the others as they are.
+    """
     if fc_drift == 0.0:
         return c
     out = c.copy()
@@ -125,8 +138,7 @@ class ServoPlant:
 
     def __init__(self, config: PlantConfig = PlantConfig(), batch: int = 1,
                  position: float = 0.0, velocity: float = 0.0):
-        self.config = None
-        self.reconfigure(config)
+        self._take(config, previous=None)
         self.t = 0.0
         self.x = np.full(batch, float(position))
         self.v = np.full(batch, float(velocity))
@@ -134,8 +146,11 @@ class ServoPlant:
         self.friction = np.zeros(batch)
 
     def reconfigure(self, config: PlantConfig) -> None:
-        """Take a new configuration and keep the state; the seeded signals restart only if changed."""
-        previous, self.config = self.config, config
+        """Take a new configuration and keep the state; seeded signals restart only if changed."""
+        self._take(config, previous=self.config)
+
+    def _take(self, config: PlantConfig, previous: PlantConfig | None) -> None:
+        self.config = config
         # What the compiled kernels take: model code, mass, coefficients, band.
         self.kernel_parameters = (model_code(config.friction_model), config.mass,
                                   config.friction.as_array(), config.zero_velocity_band)
@@ -145,7 +160,7 @@ class ServoPlant:
             self._noise = config.noise.source()
 
     def disturbance_samples(self, t0, period: float) -> np.ndarray:
-        """d at the end of each sub-step of the periods starting at t0: shape t0.shape + (substeps,).
+        """Return d at the end of each sub-step of the periods from t0: t0.shape + (substeps,).
 
         Backward Euler evaluates the force at the end of its step.
         """
@@ -164,7 +179,8 @@ class ServoPlant:
         ``t`` is when the period starts, for a caller that counts time exactly (the lockstep
         plant, from its stamps: t_k = k T as the offline loop has it); by default the plant's
         own clock, the sum of the periods so far, which drifts from k T in the last bits and
-        would sample d(t) at other times than the offline loop."""
+        would sample d(t) at other times than the offline loop.
+        """
         u = np.asarray(u, dtype=float)
         if u.shape != self.x.shape:      # one force for every axis (what a node passes)
             u = np.broadcast_to(u, self.x.shape)

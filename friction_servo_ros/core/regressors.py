@@ -76,6 +76,7 @@ class Regressor:
     centres: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
     width_sq: float = RBF_WIDTH_SQ
     zero_velocity_band: float = DEFAULT_ZERO_VELOCITY_BAND
+    codes: np.ndarray = field(init=False, repr=False, compare=False)  # terms as kernel codes
 
     def __post_init__(self):
         unknown = [t for t in self.terms if t not in BASIS_TERMS]
@@ -94,8 +95,9 @@ class Regressor:
         """RBF network with centres on a regular grid over the (low, high) ranges."""
         if int(nodes_position) < 1 or int(nodes_velocity) < 1:
             raise ValueError("an RBF grid needs at least one node along each axis")
-        xs = np.linspace(*position_range, int(nodes_position))
-        vs = np.linspace(*velocity_range, int(nodes_velocity))
+        (x_low, x_high), (v_low, v_high) = position_range, velocity_range
+        xs = np.linspace(x_low, x_high, int(nodes_position))
+        vs = np.linspace(v_low, v_high, int(nodes_velocity))
         return cls(centres=np.array([(x, v) for x in xs for v in vs]), width_sq=width_sq)
 
     @classmethod
@@ -107,7 +109,9 @@ class Regressor:
     @cached_property
     def basis(self) -> Basis:
         """What the kernels take; built once, the regressor being frozen."""
-        return Basis(self.codes, self.centres, float(self.width_sq), float(self.zero_velocity_band))
+        return Basis(
+            self.codes, self.centres, float(self.width_sq), float(self.zero_velocity_band)
+        )
 
     @property
     def size(self) -> int:

@@ -1,8 +1,8 @@
 """Many configurations of one regressor set in one batched run: a k1 x Gamma grid."""
 from __future__ import annotations
 
-import itertools
 from dataclasses import replace
+import itertools
 
 import numpy as np
 
@@ -19,7 +19,9 @@ def sweep(plant: PlantConfig, controller: ControllerConfig, regressor: Regressor
 
     Each Gamma value is used for every entry of [m^; P^], as in section 4.
     """
-    grid = list(itertools.product(np.atleast_1d(k1).astype(float), np.atleast_1d(gamma).astype(float)))
+    grid = list(
+        itertools.product(np.atleast_1d(k1).astype(float), np.atleast_1d(gamma).astype(float))
+    )
     if not grid:
         raise ValueError("an empty sweep: give at least one k1 and one gamma")
     k1s, gammas = (np.array(column) for column in zip(*grid))

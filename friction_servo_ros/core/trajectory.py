@@ -53,7 +53,7 @@ class Quintic:
 
 @dataclass(frozen=True)
 class ConstantVelocitySweep:
-    """Velocity held at each of ``velocities`` for ``segment`` s, the steps smoothed over ``ramp`` s.
+    """Velocity held at each of ``velocities`` for ``segment`` s, steps smoothed over ``ramp`` s.
 
     Holding each velocity long enough to reach steady sliding, and reading the force the axis
     needs there, is how one measures a Stribeck curve. The first ramp starts from rest.
@@ -68,7 +68,9 @@ class ConstantVelocitySweep:
         if len(self.velocities) == 0:
             raise ValueError("a sweep needs at least one velocity")
         if not 0 < self.ramp <= self.segment:
-            raise ValueError(f"need 0 < ramp <= segment, got ramp={self.ramp}, segment={self.segment}")
+            raise ValueError(
+                f"need 0 < ramp <= segment, got ramp={self.ramp}, segment={self.segment}"
+            )
 
     def __call__(self, t):
         t = np.asarray(t, dtype=float)
@@ -95,7 +97,8 @@ def carried(reference, dt: float):
     """The reference point (xd, xd', xd'') carried ``dt`` s along its own derivatives, by the
     second-order Taylor step: a point sampled some time before (or after) the state it is
     compared with. Over one period of 1 ms on section 4's sinusoid it is off by jerk dt^3 / 6,
-    2e-8 m."""
+    2e-8 m.
+    """
     xd, vd, ad = reference
     return xd + dt * (vd + 0.5 * dt * ad), vd + dt * ad, ad
 

@@ -4,28 +4,35 @@ Nothing here knows about friction or control; it is the ROS glue around ``parame
 """
 from __future__ import annotations
 
+from collections import Counter, deque
 import math
 import signal
 import sys
 import threading
 import time
-from collections import Counter, deque
 
-import numpy as np
-
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
+import numpy as np
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.duration import Duration
-from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterUninitializedException)
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterUninitializedException,
+)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -73,8 +80,9 @@ def descriptor(p: P.Parameter) -> ParameterDescriptor:
     d = ParameterDescriptor(name=p.name, type=_TYPES[p.type], description=p.description,
                             read_only=p.read_only, additional_constraints=p.range_text())
     if p.type == P.DOUBLE:
-        d.floating_point_range = [FloatingPointRange(from_value=float(p.low), to_value=float(p.high),
-                                                     step=0.0)]
+        d.floating_point_range = [
+            FloatingPointRange(from_value=float(p.low), to_value=float(p.high), step=0.0)
+        ]
     elif p.type == P.INTEGER:
         d.integer_range = [IntegerRange(from_value=int(max(p.low, -_INT_LIMIT)),
                                         to_value=int(min(p.high, _INT_LIMIT)), step=0)]
@@ -83,7 +91,8 @@ def descriptor(p: P.Parameter) -> ParameterDescriptor:
 
 def widened(p: P.Parameter, given: Parameter) -> Parameter:
     """``given`` as a value of ``p``'s declared type where it is an integer (array) for a
-    double (array); otherwise unchanged, for rclpy and the table to accept or refuse."""
+    double (array); otherwise unchanged, for rclpy and the table to accept or refuse.
+    """
     kind = _WIDENED.get((p.type, given.type_))
     return given if kind is None else Parameter(given.name, kind, p.coerce(plain(given.value)))
 
@@ -142,7 +151,8 @@ class ParameterGate:
 
     def __init__(self, node, table, builder, build: bool = True):
         """``build=False`` leaves building to ``rebuild()`` (a lifecycle node's configure):
-        then a bad combination in a --params-file fails that, not the start."""
+        then a bad combination in a --params-file fails that, not the start.
+        """
         self._table = table
         self._by_name = {p.name: p for p in table}
         self._builder = builder
@@ -155,7 +165,9 @@ class ParameterGate:
         node.add_on_set_parameters_callback(self._on_set)
 
     def _widen(self, changes):
-        return [widened(self._by_name[c.name], c) if c.name in self._by_name else c for c in changes]
+        return [
+            widened(self._by_name[c.name], c) if c.name in self._by_name else c for c in changes
+        ]
 
     def _build(self, values):
         P.validate(self._table, values)
@@ -216,7 +228,8 @@ def period_ns(rate: float) -> int:
 
 def acknowledged(publishers, seconds: float) -> bool:
     """Wait up to ``seconds`` for each publisher's reliable subscribers to acknowledge all it
-    sent (an exiting process takes its writers' history with it); whether all of them did."""
+    sent (an exiting process takes its writers' history with it); whether all of them did.
+    """
     timeout = Duration(seconds=seconds)
     return all([publisher.wait_for_all_acked(timeout) for publisher in publishers])
 
@@ -228,14 +241,16 @@ def finite(values) -> bool:
 class CommandPublisher:
     """The effort command in the node's ``command_format``: a stamped JointState of this joint,
     or a Float64MultiArray over ``command_joints`` (ros2_control's group effort controller)
-    with the force at this joint's entry and 0 at the others."""
+    with the force at this joint's entry and 0 at the others.
+    """
 
     def __init__(self, node, values: dict, qos):
         self.joints = P.joint_order(values, "command_joints")
         self.multi_array = values["command_format"] == "float64_multi_array"
         self.joint, self.frame = values["joint_name"], values["frame_id"]
-        self.publisher = node.create_publisher(Float64MultiArray if self.multi_array else JointState,
-                                               values["topics.command"], qos)
+        self.publisher = node.create_publisher(
+            Float64MultiArray if self.multi_array else JointState, values["topics.command"], qos
+        )
 
     def message(self, u: float, stamp):
         if self.multi_array:
@@ -250,9 +265,12 @@ class CommandPublisher:
 
 def axis_state(node, msg) -> tuple[float, float] | None:
     """(x, x') of ``node.joint`` in a JointState, or None after ``node.health`` counted why the
-    message was dropped (no such joint, no position or velocity, NaN or Inf)."""
+    message was dropped (no such joint, no position or velocity, NaN or Inf).
+    """
     if node.joint not in msg.name:
-        return node.health.count("dropped_wrong_joint", f"state without joint '{node.joint}' dropped")
+        return node.health.count(
+            "dropped_wrong_joint", f"state without joint '{node.joint}' dropped"
+        )
     i = msg.name.index(node.joint)
     if len(msg.position) <= i or len(msg.velocity) <= i:
         return node.health.count("dropped_empty", "state without position or velocity dropped")
@@ -265,7 +283,8 @@ def axis_state(node, msg) -> tuple[float, float] | None:
 class AxisNode(Node):
     """A node of the loop (plant, trajectory, controller): its parameters, declared from its
     table (which starts with P.COMMON), and what that common part fixes for the whole run.
-    A subclass that is also a LifecycleNode (the controller) gets its lifecycle interface."""
+    A subclass that is also a LifecycleNode (the controller) gets its lifecycle interface.
+    """
 
     def __init__(self, name: str, table, build, build_now: bool = True):
         super().__init__(name)
@@ -320,9 +339,12 @@ class Health:
                           (DiagnosticStatus.WARN, "dropped or missed messages") if worst else
                           (DiagnosticStatus.OK, "ok"))
         status = DiagnosticStatus(
-            level=level, name=self._node.get_fully_qualified_name(), hardware_id="friction_servo_ros",
+            level=level,
+            name=self._node.get_fully_qualified_name(),
+            hardware_id="friction_servo_ros",
             message=message,
-            values=[KeyValue(key=k, value=v) for k, v in self.figures().items()])
+            values=[KeyValue(key=k, value=v) for k, v in self.figures().items()],
+        )
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = rclpy.clock.Clock().now().to_msg()
         self.publisher.publish(msg)
@@ -330,12 +352,15 @@ class Health:
 
 def make_executor(kind: str, node):
     """The executor the ``executor`` parameter names; SingleThreadedExecutor where this rclpy
-    has no EventsExecutor (before Kilted), with a warning."""
+    has no EventsExecutor (before Kilted), with a warning.
+    """
     if kind == "events":
         try:
             from rclpy.experimental import EventsExecutor
         except ImportError:
-            node.get_logger().warning("this rclpy has no EventsExecutor: using SingleThreadedExecutor")
+            node.get_logger().warning(
+                "this rclpy has no EventsExecutor: using SingleThreadedExecutor"
+            )
         else:
             return EventsExecutor()
     return SingleThreadedExecutor()
@@ -379,7 +404,8 @@ def run(*node_classes, args=None) -> int:
     else:
         kinds = {node.params.values["executor"] for node in nodes}
         if len(kinds) > 1:
-            failure = f"invalid parameters: executor: the nodes of one process share one, not {sorted(kinds)}"
+            failure = ("invalid parameters: executor: the nodes of one process share one, "
+                       f"not {sorted(kinds)}")
     if failure:
         print(failure, file=sys.stderr)
         for node in nodes:
@@ -392,7 +418,9 @@ def run(*node_classes, args=None) -> int:
     try:
         while not stop and all(node.exit_status is None for node in nodes):
             executor.spin_once(timeout_sec=0.1)
-        drained = [node for node in nodes if getattr(node, "DRAIN", 0) and node.exit_status is None]
+        drained = [
+            node for node in nodes if getattr(node, "DRAIN", 0) and node.exit_status is None
+        ]
         for node in nodes:      # the others have ended: their callbacks must not run again
             if node not in drained:
                 executor.remove_node(node)
@@ -403,9 +431,12 @@ def run(*node_classes, args=None) -> int:
     finally:
         for node in nodes:
             health = getattr(node, "health", None)
-            if health is not None:   # the figures of the run, for whoever reads the log
-                print(f"{node.get_name()}: " + ", ".join(f"{k}={v}" for k, v in health.figures().items()),
-                      flush=True)
+            if health is not None:  # the figures of the run, for whoever reads the log
+                print(
+                    f"{node.get_name()}: "
+                    + ", ".join(f"{k}={v}" for k, v in health.figures().items()),
+                    flush=True,
+                )
             node.destroy_node()
         rclpy.try_shutdown()
     return next((node.exit_status for node in nodes if node.exit_status), 0)

@@ -59,10 +59,21 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import parameters as P
-from ..core.controller import E, OUTPUTS, U, AdaptiveController, carry_over
+from ..core.controller import OUTPUTS, AdaptiveController, E, U, carry_over
 from ..core.trajectory import carried
-from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, axis_state,
-                     CommandPublisher, finite, run, stamp_ns, time_msg)
+from .common import (
+    LATEST_QOS,
+    LOCKSTEP_QOS,
+    REFERENCE_QOS,
+    AxisNode,
+    CommandPublisher,
+    Health,
+    axis_state,
+    finite,
+    run,
+    stamp_ns,
+    time_msg,
+)
 from .ticker import claim_collector, claim_thread, collect_due, release_collector, release_thread
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
@@ -117,7 +128,9 @@ class ControllerNode(AxisNode, LifecycleNode):
         v = self.params.values
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
         self.command_pub = CommandPublisher(self, v, qos)
-        self.state_pub = self.create_publisher(JointState, v["topics.controller_state"], LOCKSTEP_QOS)
+        self.state_pub = self.create_publisher(
+            JointState, v["topics.controller_state"], LOCKSTEP_QOS
+        )
         self.configured = (
             [self.command_pub.publisher, self.state_pub],
             [self.create_subscription(JointState, v["topics.state"], self.on_state, qos),
@@ -179,7 +192,8 @@ class ControllerNode(AxisNode, LifecycleNode):
 
     def raise_cycle_thread(self) -> None:
         """On the wall clock, the thread that runs the cycles (the executor's, found at the
-        first one) at wall_clock.priority while active."""
+        first one) at wall_clock.priority while active.
+        """
         self.cycles_raised = True
         self.real_time_thread = claim_thread(self.params.values["wall_clock.priority"],
                                              self.get_logger().warning)
@@ -187,7 +201,8 @@ class ControllerNode(AxisNode, LifecycleNode):
     def end_wall_clock_cycles(self) -> None:
         """Inactive, nothing runs the collector after a cycle: it goes back to the automatic
         policy (unless another node of the process still keeps it out); the cycles' thread
-        lets go of its priority."""
+        lets go of its priority.
+        """
         if self.collector is not None:
             release_collector()
             self.collector = None
@@ -230,7 +245,8 @@ class ControllerNode(AxisNode, LifecycleNode):
 
     def reference_at(self, stamp: int):
         """Wall clock: the newest message's last point at or before the state's ``stamp`` (its
-        first, if all come after), carried to that stamp."""
+        first, if all come after), carried to that stamp.
+        """
         i = max(bisect.bisect_right(self.newest_points, stamp, key=lambda point: point[0]) - 1, 0)
         point_ns, reference = self.newest_points[i]
         dt = (stamp - point_ns) / 1e9
@@ -241,7 +257,9 @@ class ControllerNode(AxisNode, LifecycleNode):
 
     def on_reference(self, msg: JointTrajectory) -> None:
         if self.joint not in msg.joint_names:
-            return self.health.count("dropped_wrong_joint", f"reference without joint '{self.joint}' dropped")
+            return self.health.count(
+                "dropped_wrong_joint", f"reference without joint '{self.joint}' dropped"
+            )
         i = msg.joint_names.index(self.joint)
         points = []
         for point in msg.points:
@@ -266,8 +284,11 @@ class ControllerNode(AxisNode, LifecycleNode):
             response.success, response.message = False, "not configured: nothing to reset"
             return response
         self.reset_requested = True
-        response.success, response.message = True, "theta^ and the integral reset at the next cycle" + (
-            "; commanding again" if self.health.error else "")
+        response.success, response.message = (
+            True,
+            "theta^ and the integral reset at the next cycle"
+            + ("; commanding again" if self.health.error else ""),
+        )
         return response
 
     # --- the cycle -----------------------------------------------------------------------------
@@ -319,7 +340,8 @@ class ControllerNode(AxisNode, LifecycleNode):
 
     def halt(self, stamp: int, out) -> None:
         """The law diverged: command nothing from now on (the plant's timeout and decay take
-        over, as for a controller that died) and say why, until ~/reset."""
+        over, as for a controller that died) and say why, until ~/reset.
+        """
         self.health.error = (f"the law diverged at t = {stamp / 1e9:.6f} s (u = {out[U]:.6g}, "
                              f"e = {out[E]:.6g}, theta^ finite: {finite(self.law.theta[0])}): "
                              "not commanding until ~/reset")
@@ -328,7 +350,8 @@ class ControllerNode(AxisNode, LifecycleNode):
 
     def elapsed(self, stamp: int) -> float:
         """The period the law integrates over: fixed in lockstep; on the wall clock the time
-        since the last state it answered, as states may be skipped (within ten periods)."""
+        since the last state it answered, as states may be skipped (within ten periods).
+        """
         if self.lockstep or self.last_cycle < 0:
             return self.period
         return min(max((stamp - self.last_cycle) / 1e9, 0.0), 10 * self.period)

@@ -14,7 +14,16 @@ import sys
 from sensor_msgs.msg import JointState
 
 from .. import parameters as P
-from .common import LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, axis_state, CommandPublisher, run, stamp_ns
+from .common import (
+    LATEST_QOS,
+    LOCKSTEP_QOS,
+    AxisNode,
+    CommandPublisher,
+    Health,
+    axis_state,
+    run,
+    stamp_ns,
+)
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
 

@@ -21,10 +21,10 @@ arrival, is the delay the loop really has; /diagnostics reports it (``command_de
 """
 from __future__ import annotations
 
+from collections import deque
 import math
 import sys
 import time
-from collections import deque
 
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -32,8 +32,17 @@ from std_msgs.msg import Float64MultiArray
 
 from .. import parameters as P
 from ..core.plant import ServoPlant
-from .common import (LATEST_QOS, LOCKSTEP_QOS, AxisNode, Health, acknowledged, finite, run, stamp_ns,
-                     time_msg)
+from .common import (
+    LATEST_QOS,
+    LOCKSTEP_QOS,
+    AxisNode,
+    Health,
+    acknowledged,
+    finite,
+    run,
+    stamp_ns,
+    time_msg,
+)
 from .ticker import DeadlineTicker, claim_collector, claim_thread, collect_due
 
 FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
@@ -41,7 +50,13 @@ MATCH_SETTLE = 0.2      # s from the plant seeing its listeners to the first sta
 MAX_COAST_STEPS = 100   # periods a coasting plant catches up in one timer callback at most
 
 # Counters that mean the loop did not run as configured.
-MISSES = ("missed_commands", "dropped_nan", "dropped_wrong_joint", "dropped_empty", "stale_commands")
+MISSES = (
+    "missed_commands",
+    "dropped_nan",
+    "dropped_wrong_joint",
+    "dropped_empty",
+    "stale_commands",
+)
 
 
 class PlantNode(AxisNode):
@@ -88,7 +103,8 @@ class PlantNode(AxisNode):
         """Lockstep: the state stamped t_k first (the controller waits for it), then /clock.
 
         Sample k is measured once: a state offered again (while the plant waits for its first
-        command) is the same measurement, so the noise of sample k is the offline loop's."""
+        command) is the same measurement, so the noise of sample k is the offline loop's.
+        """
         if self.measured is None or self.measured[0] != self.k:
             self.measured = (self.k, *self.plant.measure())
         stamp = time_msg(self.t_ns)
@@ -136,8 +152,10 @@ class PlantNode(AxisNode):
                 return self.health.count("stale_commands", "command while coasting: the "
                                          "present state offered for the next one")
         if stamp != self.t_ns:
-            self.health.count("stale_commands",
-                              f"command for t = {stamp / 1e9:.6f} s ignored at t = {self.t_ns / 1e9:.6f} s")
+            self.health.count(
+                "stale_commands",
+                f"command for t = {stamp / 1e9:.6f} s ignored at t = {self.t_ns / 1e9:.6f} s",
+            )
             return
         if not self.started:
             self.started, self.first_command = True, time.monotonic()
@@ -156,11 +174,15 @@ class PlantNode(AxisNode):
                 return None
         else:
             if self.joint not in msg.name:
-                self.health.count("dropped_wrong_joint", f"command without joint '{self.joint}' dropped")
+                self.health.count(
+                    "dropped_wrong_joint", f"command without joint '{self.joint}' dropped"
+                )
                 return None
             values, i = msg.effort, msg.name.index(self.joint)
             if len(values) <= i:
-                self.health.count("dropped_empty", "command without an effort for our joint dropped")
+                self.health.count(
+                    "dropped_empty", "command without an effort for our joint dropped"
+                )
                 return None
         if not finite([values[i]]):
             self.health.count("dropped_nan", "command with NaN or Inf dropped")
@@ -212,7 +234,8 @@ class PlantNode(AxisNode):
 
     def coast(self) -> None:
         """The periods that wall time has run through since the coasting began, each a miss;
-        the current state offered once per command_timeout."""
+        the current state offered once per command_timeout.
+        """
         due = int((time.monotonic() - self.coasting_since) / self.period) - self.coasted
         for _ in range(min(due, MAX_COAST_STEPS)):
             self.health.count("missed_commands", "no command: coasting in real time, the held "
@@ -272,10 +295,15 @@ class PlantNode(AxisNode):
         axis moves on under the command in force meanwhile. Of a stall longer than
         command_timeout, when the held command would begin to fade, only that much is
         integrated and plant time falls behind by the rest: a process stopped for seconds does
-        not come back to an axis flung by its last command."""
+        not come back to an axis flung by its last command.
+        """
         if self.exit_status is not None:
-            return              # the run is over; the ticker thread may tick once more
-        if not self.k and self.state_pub.get_subscription_count() < self.params.values["wait_for_subscribers"]:
+            return  # the run is over; the ticker thread may tick once more
+        if (
+            not self.k
+            and self.state_pub.get_subscription_count()
+            < self.params.values["wait_for_subscribers"]
+        ):
             return              # the run starts when its controller (and recorder) listen
         # The stamp is read with the time the plant is advanced to: a tick held up between
         # the two (a stall of the machine) must not stamp the state later than it is for.
@@ -303,7 +331,8 @@ class PlantNode(AxisNode):
     def advance_wall(self, now: float, elapsed: float) -> None:
         """Advance to ``now``, each command held from its arrival (zero-order hold between
         arrivals); ``applied`` is the command in force at the end. A stall is one step with
-        the command in force, of command_timeout at most."""
+        the command in force, of command_timeout at most.
+        """
         start = now - min(elapsed, self.params.values["command_timeout"])
         while self.arrivals and self.arrivals[0][0] <= now:
             arrival, u = self.arrivals.popleft()
@@ -327,7 +356,9 @@ class PlantNode(AxisNode):
             return
         changed, _, config = taken
         self.plant.reconfigure(config)
-        self.get_logger().info(f"applied at t = {self.t_ns / 1e9:.6f} s: {', '.join(sorted(changed))}")
+        self.get_logger().info(
+            f"applied at t = {self.t_ns / 1e9:.6f} s: {', '.join(sorted(changed))}"
+        )
 
 
 def main(args=None) -> int:

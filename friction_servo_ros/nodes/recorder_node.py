@@ -13,10 +13,10 @@ from __future__ import annotations
 import importlib
 import sys
 
-import yaml
 from rclpy.clock import Clock
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+import yaml
 
 from .. import parameters as P
 from ..recording.bag import BagError, BagWriter
@@ -61,7 +61,8 @@ def qos_for(topic: str, offered) -> QoSProfile:
     """What to ask of a topic's publishers: the recorder's own profile, lowered only where a
     publisher cannot serve it (best effort for a best-effort publisher, volatile for a
     volatile one where the topic is taken transient local), so a compatible topic is never
-    subscribed again."""
+    subscribed again.
+    """
     base = LATCHED_QOS if topic in LATCHED else RECORD_QOS
     reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in offered)
     latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in offered)
@@ -98,8 +99,10 @@ class RecorderNode(Node):
         self.timers_to_stop = [self.create_timer(DISCOVERY_PERIOD, self.discover, clock=self.wall),
                                self.create_timer(v["flush_period"], self.flush, clock=self.wall)]
         self.discover()
-        self.get_logger().info(f"recording to {v['output']}: {', '.join(self.subscriptions_by_topic)}"
-                               + (f"; waiting for {', '.join(self.pending)}" if self.pending else ""))
+        self.get_logger().info(
+            f"recording to {v['output']}: {', '.join(self.subscriptions_by_topic)}"
+            + (f"; waiting for {', '.join(self.pending)}" if self.pending else "")
+        )
 
     def discover(self) -> None:
         """Subscribe to every pending topic whose type is known (the run's own topics are known
@@ -110,12 +113,16 @@ class RecorderNode(Node):
         type they publish, where they are up before it subscribes (a /command of
         Float64MultiArray, for a group effort controller), and reliability and durability that
         every publisher can serve (a volatile /reference of the wall-clock trajectory is taken
-        volatile, not asked for transient local)."""
+        volatile, not asked for transient local).
+        """
         graph = dict(self.get_topic_names_and_types())
         for topic in list(self.subscriptions_by_topic):
             if self.adapt(topic, self.get_publishers_info_by_topic(topic)):
                 continue
-            if topic not in self.matched and self.subscriptions_by_topic[topic].get_publisher_count() > 0:
+            if (
+                topic not in self.matched
+                and self.subscriptions_by_topic[topic].get_publisher_count() > 0
+            ):
                 self.matched.add(topic)
                 self.get_logger().info(f"matched {topic}")
         for topic in list(self.pending):
@@ -143,7 +150,8 @@ class RecorderNode(Node):
         """Subscribe again where the publishers' QoS differs from what the subscription asks
         for; True if it did. Only before the first message. A publisher of another type cannot
         be followed (a participant holds one type per topic): that is said once, and the topic
-        is not recorded; starting the recorder after the publishers avoids it."""
+        is not recorded; starting the recorder after the publishers avoids it.
+        """
         if not offered or topic in self.bag.topics:
             return False
         types = {i.topic_type for i in offered}
@@ -157,8 +165,10 @@ class RecorderNode(Node):
         qos, wanted = self.qos[topic], qos_for(topic, offered)
         if wanted.reliability == qos.reliability and wanted.durability == qos.durability:
             return False
-        self.get_logger().info(f"{topic}: following its publishers: {wanted.reliability.name.lower()}, "
-                               f"{wanted.durability.name.lower()}")
+        self.get_logger().info(
+            f"{topic}: following its publishers: {wanted.reliability.name.lower()}, "
+            f"{wanted.durability.name.lower()}"
+        )
         self.destroy_subscription(self.subscriptions_by_topic.pop(topic))
         self.subscribe(topic, self.types[topic], wanted)
         return True

@@ -41,7 +41,8 @@ SWITCH_INTERVAL = 2e-4  # s another thread may hold the GIL while a tick waits f
 class DeadlineTicker:
     def __init__(self, period: float, tick, gc_between_ticks: bool, priority: int = 0, warn=print):
         """``priority``: SCHED_FIFO priority of the tick's thread (0: the normal scheduler);
-        ``warn`` is told why, if the system refuses it."""
+        ``warn`` is told why, if the system refuses it.
+        """
         self.period = period
         self._tick = tick
         self._gc = gc_between_ticks
@@ -88,7 +89,8 @@ _threads: dict[int, list[int]] = {}            # native thread id: the prioritie
 def claim_collector() -> tuple[int, int, int]:
     """Keep the collector out for one more claimant: at the first claim, collect and freeze
     what exists (the start-up's objects) and turn automatic collection off. The thresholds
-    automatic collection had, for ``collect_due``."""
+    automatic collection had, for ``collect_due``.
+    """
     with _claims:
         if not _collector:
             thresholds = gc.get_threshold()
@@ -111,7 +113,8 @@ def release_collector() -> None:
 
 def collect_due(thresholds) -> None:
     """The collection the automatic policy would run by now, if any: the oldest generation
-    whose count has reached its threshold."""
+    whose count has reached its threshold.
+    """
     counts = gc.get_count()
     for generation in (2, 1, 0):
         if thresholds[generation] and counts[generation] >= thresholds[generation]:
@@ -122,7 +125,8 @@ def collect_due(thresholds) -> None:
 def claim_thread(priority: int, warn) -> int | None:
     """The calling thread at ``priority`` (0: left as it is) for as long as this claim holds;
     ``warn`` is told if the system refuses. The thread's native id, for ``release_thread``, or
-    None where nothing was claimed."""
+    None where nothing was claimed.
+    """
     if not priority:
         return None
     thread_id = threading.get_native_id()
@@ -137,7 +141,8 @@ def claim_thread(priority: int, warn) -> int | None:
 
 def release_thread(thread_id: int | None, priority: int) -> None:
     """One claim of ``priority`` on the thread ``thread_id`` less: the thread at the highest
-    priority still claimed on it, or under the normal scheduler."""
+    priority still claimed on it, or under the normal scheduler.
+    """
     if thread_id is None:
         return
     with _claims:
@@ -150,7 +155,8 @@ def release_thread(thread_id: int | None, priority: int) -> None:
 
 def real_time(priority: int, thread_id: int = 0) -> str | None:
     """Run the thread ``thread_id`` (0: the calling one) under SCHED_FIFO at ``priority``, or
-    under the normal scheduler again for 0. None when done, else why not."""
+    under the normal scheduler again for 0. None when done, else why not.
+    """
     try:
         if priority:
             os.sched_setscheduler(thread_id, os.SCHED_FIFO, os.sched_param(priority))
@@ -158,7 +164,9 @@ def real_time(priority: int, thread_id: int = 0) -> str | None:
             os.sched_setscheduler(thread_id, os.SCHED_OTHER, os.sched_param(0))
         return None
     except (OSError, AttributeError) as error:     # AttributeError: not Linux
-        return (f"real-time priority {priority} (SCHED_FIFO) refused: {error}; running under "
-                f"the normal scheduler. Allow it as for ros2_control: an rtprio limit for the user, "
-                f"e.g. '@realtime - rtprio 99' in /etc/security/limits.conf, or "
-                f"wall_clock.priority:=0 to ask for none.")
+        return (
+            f"real-time priority {priority} (SCHED_FIFO) refused: {error}; running under "
+            f"the normal scheduler. Allow it as for ros2_control: an rtprio limit for the user, "
+            f"e.g. '@realtime - rtprio 99' in /etc/security/limits.conf, or "
+            f"wall_clock.priority:=0 to ask for none."
+        )

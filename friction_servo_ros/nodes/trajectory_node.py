@@ -16,15 +16,24 @@ from __future__ import annotations
 import sys
 import time
 
-import numpy as np
 from builtin_interfaces.msg import Duration
+import numpy as np
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .. import parameters as P
-from .common import (LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS, AxisNode, Health, run, stamp_ns,
-                     time_msg, use_sim_time)
+from .common import (
+    LATEST_QOS,
+    LOCKSTEP_QOS,
+    REFERENCE_QOS,
+    AxisNode,
+    Health,
+    run,
+    stamp_ns,
+    time_msg,
+    use_sim_time,
+)
 from .ticker import claim_thread
 
 # Larger messages (some 600 points, 30 kB) were seen never to arrive over this transport.
@@ -53,7 +62,10 @@ class TrajectoryNode(AxisNode):
 
     def keep_ahead(self, now_ns: int) -> None:
         horizon = now_ns + self.params.values["lookahead"] * self.period_ns
-        if now_ns + self.period_ns < self.next_ns - self.params.values["lookahead"] * self.period_ns:
+        if (
+            now_ns + self.period_ns
+            < self.next_ns - self.params.values["lookahead"] * self.period_ns
+        ):
             self.next_ns = now_ns - now_ns % self.period_ns      # sim time went back: a new run
         while self.next_ns <= horizon:
             count = min((horizon - self.next_ns) // self.period_ns + 1, POINTS_PER_MESSAGE)
@@ -83,7 +95,8 @@ class TrajectoryNode(AxisNode):
 
     def on_wall_tick(self) -> None:
         """The points from the present period on, two batches of them: the next message comes a
-        batch later, late at times, and the controller must still hold the point of each state."""
+        batch later, late at times, and the controller must still hold the point of each state.
+        """
         now = self.get_clock().now().nanoseconds - self.start_ns
         first = now - now % self.period_ns
         self.publish([first + j * self.period_ns
@@ -92,7 +105,8 @@ class TrajectoryNode(AxisNode):
 
     def publish(self, times: list[int], origin_ns: int = 0) -> None:
         """Points at trajectory times ``times`` (ns), stamped ``origin_ns`` + time: in lockstep
-        sim time is the trajectory's time; on the wall clock it starts at ``start_ns``."""
+        sim time is the trajectory's time; on the wall clock it starts at ``start_ns``.
+        """
         taken = self.params.take()
         if taken is not None:
             self.get_logger().info(f"reference changed from t = {times[0] / 1e9:.6f} s: "
@@ -103,9 +117,16 @@ class TrajectoryNode(AxisNode):
         points = []
         for t_ns, x, v, a in zip(times, xd, vd, ad):
             offset = t_ns - times[0]
-            points.append(JointTrajectoryPoint(
-                positions=[x], velocities=[v], accelerations=[a],
-                time_from_start=Duration(sec=offset // 1_000_000_000, nanosec=offset % 1_000_000_000)))
+            points.append(
+                JointTrajectoryPoint(
+                    positions=[x],
+                    velocities=[v],
+                    accelerations=[a],
+                    time_from_start=Duration(
+                        sec=offset // 1_000_000_000, nanosec=offset % 1_000_000_000
+                    ),
+                )
+            )
         msg = JointTrajectory(joint_names=[self.joint], points=points)
         msg.header.stamp, msg.header.frame_id = time_msg(origin_ns + times[0]), self.frame
         self.publisher.publish(msg)

@@ -15,7 +15,6 @@ from .. import parameters as P
 from ..core.metrics import tracking_metrics
 from .bag import BagError, mcap_file, read_messages
 
-
 PARAMS_COPY = "params.yaml"     # the run's --params-file, kept beside its bag by experiment
 OVERRIDES_COPY = "controller_overrides.yaml"   # and the controller's -p overrides
 
@@ -99,7 +98,8 @@ def load_run(path) -> RecordedRun:
 
 def figures(runs: list[RecordedRun], directory) -> list[Path]:
     """PNG figures like the paper's, every run overlaid: tracking, error, control, estimates,
-    estimated vs true friction, and the friction-velocity phase plot."""
+    estimated vs true friction, and the friction-velocity phase plot.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

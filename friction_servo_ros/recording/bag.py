@@ -8,19 +8,19 @@ chunk. No ROS client library here: the definitions come from the installed ``.ms
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 import os
+from pathlib import Path
 import re
 import sys
 import warnings
-from contextlib import contextmanager
-from dataclasses import dataclass, field
-from pathlib import Path
 
-import yaml
 from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import NonSeekingReader
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
+import yaml
 
 CHUNK_SIZE = 64 * 1024          # bytes: what a SIGKILL can lose at most
 MAGIC = b"\x89MCAP0\r\n"
@@ -35,7 +35,8 @@ class BagError(ValueError):
 
 class BagCutShort(UserWarning):
     """A bag file that ends before its footer (a killed recorder, a full disk, a partial copy):
-    what was read is every message of its whole chunks."""
+    what was read is every message of its whole chunks.
+    """
 
 
 def _msg_file(type_name: str) -> Path:
@@ -109,7 +110,9 @@ class BagWriter:
             self._stream = open(self.directory / self.file_name, "wb")
         except OSError as error:
             raise BagError(f"cannot write a bag in {self.directory}: {error.strerror}") from error
-        self._writer = Writer(self._stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        self._writer = Writer(
+            self._stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD
+        )
         self._writer.start(profile="ros2", library="friction_servo_ros")
         self._schemas: dict[str, int] = {}
         self.start_ns = self.end_ns = None
@@ -118,7 +121,8 @@ class BagWriter:
     @contextmanager
     def _disk(self):
         """A failed write (a full disk, a quota, a vanished mount) as a BagError with the reason;
-        the file stays readable up to its last complete chunk."""
+        the file stays readable up to its last complete chunk.
+        """
         try:
             yield
         except OSError as error:
@@ -154,7 +158,8 @@ class BagWriter:
 
     def close(self) -> None:
         """Finish the MCAP and write metadata.yaml. When the disk fails here, the bag is left
-        as a killed recorder leaves it (no metadata.yaml) and BagError says why."""
+        as a killed recorder leaves it (no metadata.yaml) and BagError says why.
+        """
         if self.closed:
             return
         self.closed = True
@@ -170,7 +175,7 @@ class BagWriter:
 
     def _close_quietly(self) -> None:
         try:
-            self._stream.close()        # flushes what is buffered, which fails again on a full disk
+            self._stream.close()  # flushes what is buffered, which fails again on a full disk
         except OSError:
             pass
 
@@ -239,7 +244,8 @@ class _WholeReads:
 
 def _records(path, topics=None, decoder_factories=()):
     """(schema, channel, message) in file order. A file cut short, at any byte, ends at its last
-    whole chunk with a BagCutShort warning; a file that is not MCAP raises BagError."""
+    whole chunk with a BagCutShort warning; a file that is not MCAP raises BagError.
+    """
     file = mcap_file(path)
     with open(file, "rb") as stream:
         if not MAGIC.startswith(stream.read(len(MAGIC))):
@@ -251,8 +257,13 @@ def _records(path, topics=None, decoder_factories=()):
         try:
             yield from reader.iter_messages(topics=topics, log_time_order=False)
         except EndOfFile:
-            warnings.warn(BagCutShort(f"{file} is cut short: it ends inside a record, at byte "
-                                      f"{whole.size}; read up to its last whole chunk"), stacklevel=2)
+            warnings.warn(
+                BagCutShort(
+                    f"{file} is cut short: it ends inside a record, at byte "
+                    f"{whole.size}; read up to its last whole chunk"
+                ),
+                stacklevel=2,
+            )
         except McapError as error:
             raise BagError(f"{file} is damaged: {error}") from error
 

@@ -22,7 +22,8 @@ def load_signals(path, joint: str | None = None, state_topic: str = "/joint_stat
     """Signals of ``joint`` (default: the first joint of the first state) from one bag.
 
     ``command_joints`` is the joint order of a Float64MultiArray command; it may be left out
-    when the array holds one value."""
+    when the array holds one value.
+    """
     states, commands = {}, {}
     latest = None           # the stamp of the last state, which an unstamped command answers
     for topic, _, msg in read_messages(path, topics=[state_topic, command_topic]):

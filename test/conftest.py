@@ -1,0 +1,29 @@
+"""What the tests share: the observer fixture and the ``ros`` marker's meaning.
+
+Markers are registered in pyproject.toml. ``ros``: the test starts the package's nodes or a
+DDS participant (ros_harness); ``make test-fast`` runs the rest, the ROS-free suite.
+``observe(topic, ...)``: the topics the ``observer`` records besides ``controller_state``
+(a module sets it for all its tests with ``pytestmark``).
+"""
+import pytest
+
+TYPES = {
+    "controller_state": "sensor_msgs.msg.JointState",
+    "joint_states": "sensor_msgs.msg.JointState",
+    "/diagnostics": "diagnostic_msgs.msg.DiagnosticArray",
+}
+
+
+@pytest.fixture
+def observer(request):
+    """A test-side node that records ``controller_state`` and the topics marked ``observe``."""
+    from importlib import import_module
+
+    from ros_harness import Observer
+    marker = request.node.get_closest_marker("observe")
+    obs = Observer()
+    for topic in ("controller_state", *(marker.args if marker else ())):
+        module, name = TYPES[topic].rsplit(".", 1)
+        obs.record(getattr(import_module(module), name), topic)
+    yield obs
+    obs.close()
