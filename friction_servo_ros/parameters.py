@@ -102,7 +102,7 @@ _SIN, _QUINTIC, _SWEEP = Sinusoid(), Quintic(), ConstantVelocitySweep()
 _NONNEG = {"low": 0.0}
 _POS = {"low": 0.0, "positive": True}
 
-# Every node: which rclpy executor spins it (run() in nodes/common.py reads it).
+# Every node: which rclpy executor spins it (run() in nodes/spin.py reads it).
 EXECUTOR = _p("executor", STRING, "events", "rclpy executor: events (the C++ "
               "rclpy.experimental.EventsExecutor of Kilted, 1.4 to 1.6x the lockstep throughput "
               "of three processes here) or single (SingleThreadedExecutor; used anyway where "
@@ -484,12 +484,10 @@ CONTROLLER = (
             "law",
             STRING,
             _MC.law,
-            "Friction compensation: adaptive (the paper's S^T P^ with the "
-            "regressor, Gamma, sigma, theta0), static_feedforward (the fixed map of "
-            "friction.model "
-            "at feedforward_velocity) or lugre_observer (Canudas de Wit et al. 1995). The "
-            "model-based "
-            "laws use mass and friction.* (an identified.yaml) and no adaptation.",
+            "Friction compensation: adaptive (the paper's S^T P^ with the regressor, Gamma, "
+            "sigma, theta0), static_feedforward (the fixed map of friction.model at "
+            "feedforward_velocity) or lugre_observer (Canudas de Wit et al. 1995). The "
+            "model-based laws use mass and friction.* (an identified.yaml) and no adaptation.",
             choices=LAWS,
         ),
         _p(

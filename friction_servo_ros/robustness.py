@@ -124,12 +124,12 @@ class Law:
 
 @dataclass(frozen=True)
 class Batch:
-    law: int                    # index into the study's laws
+    law_index: int              # into the study's laws
     start: int                  # plants [start, stop)
     stop: int
 
     def file_name(self, study: RobustnessStudy) -> str:
-        return f"{study.laws[self.law].name}-{self.start:07d}-{self.stop:07d}.parquet"
+        return f"{study.laws[self.law_index].name}-{self.start:07d}-{self.stop:07d}.parquet"
 
 
 @dataclass(frozen=True)
@@ -312,7 +312,7 @@ def run_batch(study: RobustnessStudy, batch: Batch, threads: int | None = None,
     import pyarrow as pa
     if threads is not None:
         set_threads(threads)
-    law = study.laws[batch.law]
+    law = study.laws[batch.law_index]
     if drawn is None:
         drawn = batch_samples(study.samples_table(), batch)
     plants = [

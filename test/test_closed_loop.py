@@ -27,7 +27,7 @@ def test_a_batch_equals_its_entries_run_alone():
     batch = simulate(PlantConfig(), replace(CASE3, k1=gains), S3, Sinusoid(), 1.0, batch=3)
     for b, k1 in enumerate(gains):
         alone = simulate(PlantConfig(), replace(CASE3, k1=k1), S3, Sinusoid(), 1.0)
-        np.testing.assert_array_equal(batch.law[:, b], alone.law[:, 0])
+        np.testing.assert_array_equal(batch.outputs[:, b], alone.outputs[:, 0])
         np.testing.assert_array_equal(batch.theta[:, b], alone.theta[:, 0])
 
 
@@ -46,7 +46,7 @@ def test_a_diverging_entry_is_flagged_and_stopped_while_the_rest_goes_on():
     config = ControllerConfig(k1=10.0, gamma=np.array([[100.0], [0.0]]))  # paper NN gains at 1 kHz
     run = simulate(PlantConfig(), config, nn, Sinusoid(), 0.5, rate=1000.0, batch=2)
     assert run.diverged.tolist() == [True, False]
-    assert np.all(np.isfinite(run.law)) and np.all(np.isfinite(run.x))
+    assert np.all(np.isfinite(run.outputs)) and np.all(np.isfinite(run.x))
     assert run_metrics(run, 0)["diverged"] and not run_metrics(run, 1)["diverged"]
 
 
@@ -145,7 +145,7 @@ def test_a_batch_of_plants_is_each_plant_run_alone_bit_for_bit():
     assert batch.theta.shape == (1, 3, S3.size + 1)
     for b, plant in enumerate(plants):
         alone = simulate(plant, control, S3, Sinusoid(), 0.3)
-        np.testing.assert_array_equal(batch.law[:, b], alone.law[:, 0])
+        np.testing.assert_array_equal(batch.outputs[:, b], alone.outputs[:, 0])
         np.testing.assert_array_equal(batch.friction[:, b], alone.friction[:, 0])
         np.testing.assert_array_equal(batch.theta[-1, b], alone.theta[-1, 0])
     assert len({float(batch.u[-1, b]) for b in range(3)}) == 3     # the plants differ

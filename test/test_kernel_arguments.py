@@ -99,7 +99,7 @@ def configured(cls, base, **change):
 
 def through_simulate(plant, controller, regressor):
     run = simulate(plant, controller, regressor, REFERENCE, DURATION)
-    return np.concatenate([run.law.ravel(), run.theta.ravel(), run.x.ravel()])
+    return np.concatenate([run.outputs.ravel(), run.theta.ravel(), run.x.ravel()])
 
 
 def through_the_controller(controller, regressor, period=1e-3):

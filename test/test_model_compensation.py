@@ -110,7 +110,7 @@ def test_the_offline_loop_runs_the_model_based_laws_as_the_sample_by_sample_cont
         x, v = plant.measure()
         out = law.update(x, v, run.xd[k], run.vd[k], run.ad[k], run.t[1])[0]
         plant.step(out[OUTPUTS.index("u")], run.t[1], tk)
-        assert out.tolist() == run.law[k, 0].tolist()
+        assert out.tolist() == run.outputs[k, 0].tolist()
 
 
 def test_a_live_switch_to_a_model_based_law_takes_the_model_s_mass_and_keeps_the_bristles():

@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from friction_servo_ros import parameters as P
-from friction_servo_ros.nodes.common import time_msg
+from friction_servo_ros.nodes.messages import time_msg
 
 from ros_harness import CONFIG, ENV, Loop, NodeProcess, executable, figures
 from test_nodes_lockstep import controller_series

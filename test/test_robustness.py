@@ -72,7 +72,7 @@ def test_the_plants_are_seeded_within_their_bounds_and_the_same_for_every_law(tm
     # every law gets every plant, in batches no larger than asked
     batches = study.batches()
     for law in range(len(study.laws)):
-        covered = [i for b in batches if b.law == law for i in range(b.start, b.stop)]
+        covered = [i for b in batches if b.law_index == law for i in range(b.start, b.stop)]
         assert covered == list(range(256))
     assert max(b.stop - b.start for b in batches) == 3
 
@@ -132,6 +132,9 @@ def test_a_killed_study_resumes_with_only_the_missing_batches(tmp_path, capsys):
         start_new_session=True,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        # not the repository: python -m would import its source tree, whose numba cache may
+        # be cold (or stale mid-edit), and compiling there has outlasted the deadline below
+        cwd=tmp_path,
     )
     try:
         deadline = time.monotonic() + 120

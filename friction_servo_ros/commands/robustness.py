@@ -97,7 +97,7 @@ def execute(study, results: Results, pending, workers: int, scheduler: str | Non
 
     # The time left counts samples, not runs: an RBF run at 5 kHz is several of case 3's.
     def work(batch):
-        return (batch.stop - batch.start) * study.laws[batch.law].rate
+        return (batch.stop - batch.start) * study.laws[batch.law_index].rate
     total_work = sum(work(b) for b in pending)
     bar = Progress(total)
     start = time.monotonic()

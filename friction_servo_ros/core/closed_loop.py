@@ -31,16 +31,16 @@ class Run:
     x: np.ndarray             # (K, B) measured position and velocity
     v: np.ndarray
     friction: np.ndarray      # (K, B) true friction force of the plant at t_k
-    law: np.ndarray           # (K, B, len(OUTPUTS)) every term of the law, see controller.OUTPUTS
+    outputs: np.ndarray       # (K, B, len(OUTPUTS)) every term of the law, see controller.OUTPUTS
     theta: np.ndarray         # (K, B, n) estimates [m^; P^] after the update of sample k, or
                               # (1, B, n), the final one only (simulate's keep_theta=False)
     diverged: np.ndarray      # (B,) bool
     labels: tuple[str, ...]   # names of theta's entries
 
     def __getattr__(self, name):
-        """``run.e``, ``run.u``, ``run.u_friction``... : one column of ``law``, shape (K, B)."""
+        """``run.e``, ``run.u``, ``run.u_friction``... : one column of ``outputs``, (K, B)."""
         if name in OUTPUTS:
-            return self.law[:, :, OUTPUTS.index(name)]
+            return self.outputs[:, :, OUTPUTS.index(name)]
         raise AttributeError(name)
 
 
@@ -56,13 +56,13 @@ class PlantBatch(NamedTuple):
     noise: np.ndarray           # (K, B, 2) measurement noise on x and x'
 
 
-class Outputs(NamedTuple):
+class RunArrays(NamedTuple):
     """What the loop writes, each entry's block contiguous (a Run shows them time first)."""
 
     x: np.ndarray               # (B, K) measured position
     v: np.ndarray               # (B, K) measured velocity
     friction: np.ndarray        # (B, K) true friction at t_k
-    law: np.ndarray             # (B, K, len(OUTPUTS))
+    outputs: np.ndarray         # (B, K, len(OUTPUTS))
     theta: np.ndarray           # (B, K or 1, n)
     diverged: np.ndarray        # (B,) bool
 
@@ -180,10 +180,10 @@ def simulate(
     plant = _plant_batch(plants, batch, t, period)
     axes = controller_config.law_axes(regressor, batch)
     x, v, friction = (np.empty((batch, steps)) for _ in range(3))
-    out = Outputs(x, v, friction, law=np.empty((batch, steps, len(OUTPUTS))),
+    out = RunArrays(x, v, friction, outputs=np.empty((batch, steps, len(OUTPUTS))),
                   theta=np.empty((batch, steps if keep_theta else 1, regressor.size + 1)),
                   diverged=np.zeros(batch, dtype=np.bool_))
     _loop(t, (xd, vd, ad), period, plant, axes, *controller_config.law_model(regressor), out)
     return Run(t=t, xd=xd, vd=vd, ad=ad, x=out.x.T, v=out.v.T, friction=out.friction.T,
-               law=out.law.swapaxes(0, 1), theta=out.theta.swapaxes(0, 1), diverged=out.diverged,
-               labels=("m",) + regressor.labels)
+               outputs=out.outputs.swapaxes(0, 1), theta=out.theta.swapaxes(0, 1),
+               diverged=out.diverged, labels=("m",) + regressor.labels)

@@ -55,7 +55,7 @@ DEFAULT_OBSERVER_GAIN = 0.1
 class Compensation(NamedTuple):
     """A fixed-model law as the kernels take it (``ModelCompensation.kernel``)."""
 
-    law: int                # ADAPTIVE, STATIC_FEEDFORWARD or LUGRE_OBSERVER
+    code: int               # the law: ADAPTIVE, STATIC_FEEDFORWARD or LUGRE_OBSERVER
     model: int              # friction model code, friction.MODEL_NAMES
     friction: np.ndarray    # the model's coefficients, FrictionCoefficients.as_array()
     band: float             # zero-velocity band of the model
@@ -113,10 +113,10 @@ def observer_step(z, v, r, period, ko, c):
 def estimate(compensation, x, v, vd, r, period, state):
     """F^ of the law for this sample; advances the observer state ``state[0]`` in place."""
     c = compensation.friction
-    if compensation.law == STATIC_FEEDFORWARD:
+    if compensation.code == STATIC_FEEDFORWARD:
         return kinetic_friction(compensation.model, v if compensation.measured else vd, x, c,
                                 compensation.band)
-    if compensation.law == LUGRE_OBSERVER:
+    if compensation.code == LUGRE_OBSERVER:
         z1, z_dot = observer_step(state[0], v, r, period, compensation.ko, c)
         state[0] = z1
         return c[SIGMA0] * z1 + c[SIGMA1] * z_dot + c[FV] * v

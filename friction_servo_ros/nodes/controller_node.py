@@ -9,8 +9,8 @@ reference message at or just before its stamp, carried to the stamp along the po
 and acceleration: the trajectory's timer and the plant's tick are not in phase, and half a
 period between them is 1.5 mm of e at 3 m/s. A state beyond the points sent (the trajectory,
 or the whole machine, stalled: 60 ms seen here) meets the last of them carried as far; a
-point more than MAX_REFERENCE_OFFSET from the state is on another clock (a replayed bag, a
-source that stamps trajectory time) and is used as it is.
+point more than MAX_REFERENCE_OFFSET (core/pairing.py) from the state is on another clock (a
+replayed bag, a source that stamps trajectory time) and is used as it is.
 
 ``controller_state`` is a sensor_msgs/JointState whose ``name[i]`` labels ``position[i]``:
 the reference (xd, xd_dot, xd_ddot), the feedback (x, x_dot), e, e_dot, r, xr_ddot, u and each
@@ -48,7 +48,6 @@ it with status 2; without, it waits unconfigured for a lifecycle manager.
 """
 from __future__ import annotations
 
-import bisect
 import sys
 import time
 
@@ -60,34 +59,22 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .. import parameters as P
 from ..core.controller import OUTPUTS, AdaptiveController, E, U, carry_over
-from ..core.trajectory import carried
-from .common import (
-    LATEST_QOS,
-    LOCKSTEP_QOS,
-    REFERENCE_QOS,
-    AxisNode,
-    CommandPublisher,
-    Health,
-    axis_state,
-    finite,
-    run,
-    stamp_ns,
-    time_msg,
-)
+from ..core.pairing import StampPairing, reference_at
+from .axis_node import AxisNode
+from .health import Health
+from .messages import CommandPublisher, axis_state, finite, stamp_ns, time_msg
+from .qos import LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS
+from .spin import run
 from .ticker import claim_collector, claim_thread, collect_due, release_collector, release_thread
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
-PENDING_STATES = 1000       # states waiting for their reference; older ones are discarded
-# s between a wall-clock state and the reference point carried to it: the second-order step
-# is off by jerk dt^3 / 6, 1.3 mm over 40 ms on the paper's sinusoid (0.12 m as it was).
-MAX_REFERENCE_OFFSET = 0.1
 REPEAT_HOLDOFF = 0.25       # s after a command in which an unstamped one is not sent again
 
 
 class ControllerNode(AxisNode, LifecycleNode):
     def __init__(self):
         super().__init__("controller", P.CONTROLLER, P.controller, build_now=False)
-        self.law = None
+        self.controller = None
         self.active = False
         self.configured = ([], [])        # publishers, subscriptions: configure's, for cleanup
         self.collector = None             # the collector's thresholds while cycles run it
@@ -116,8 +103,7 @@ class ControllerNode(AxisNode, LifecycleNode):
         # laws then meet a start-up error that winds m^ up beyond recovery.
         AdaptiveController(config, regressor).update(0.0, 0.0, 0.0, 0.0, 0.0, self.period)
         self.use(AdaptiveController(config, regressor))
-        self.states: dict[int, tuple[float, float]] = {}
-        self.references: dict[int, tuple[float, float, float]] = {}     # lockstep, by stamp
+        self.pairing = StampPairing()   # lockstep: states and references by stamp
         self.newest_points: list[tuple[int, tuple[float, float, float]]] = []   # wall clock
         self.last_cycle = -1
         self.last_command = None        # the command sent for last_cycle, and when
@@ -136,9 +122,9 @@ class ControllerNode(AxisNode, LifecycleNode):
             [self.create_subscription(JointState, v["topics.state"], self.on_state, qos),
              self.create_subscription(JointTrajectory, v["topics.reference"], self.on_reference,
                                       REFERENCE_QOS if self.lockstep else LATEST_QOS)])
-        law = (f"regressor {v['regressor']} ({self.law.regressor.size} terms)"
-               if v["law"] == "adaptive" else f"{v['law']} on a {v['friction.model']} model")
-        self.get_logger().info(f"controller: {law}, k1 {v['k1']:g}, {v['rate']:g} Hz")
+        which = (f"regressor {v['regressor']} ({self.controller.regressor.size} terms)"
+                 if v["law"] == "adaptive" else f"{v['law']} on a {v['friction.model']} model")
+        self.get_logger().info(f"controller: {which}, k1 {v['k1']:g}, {v['rate']:g} Hz")
         self.health.values["lifecycle"] = "inactive"
         return super().on_configure(state)
 
@@ -154,14 +140,14 @@ class ControllerNode(AxisNode, LifecycleNode):
         if self.lockstep and waiting is not None and waiting[0] > self.last_cycle:
             # The lockstep plant offered it while this controller was inactive and waits for
             # its command (until its command_timeout, then it coasts and offers again).
-            self.states[waiting[0]] = waiting[1]
+            self.pairing.add_state(*waiting)
             self.try_cycle(waiting[0])
         return super().on_activate(state)
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
         self.active = False
         self.end_wall_clock_cycles()
-        self.states.clear()
+        self.pairing.clear_states()
         self.health.values["lifecycle"] = "inactive"
         self.get_logger().info("inactive: not commanding; theta^ and the integral kept")
         return super().on_deactivate(state)
@@ -188,7 +174,7 @@ class ControllerNode(AxisNode, LifecycleNode):
             self.destroy_publisher(publisher)
         for subscription in subscriptions:
             self.destroy_subscription(subscription)
-        self.configured, self.law = ([], []), None
+        self.configured, self.controller = ([], []), None
 
     def raise_cycle_thread(self) -> None:
         """On the wall clock, the thread that runs the cycles (the executor's, found at the
@@ -217,7 +203,7 @@ class ControllerNode(AxisNode, LifecycleNode):
         x, v = state
         stamp = stamp_ns(msg.header.stamp)
         if not self.active:            # inactive: no command; the reference is kept from now on
-            self.forget_before(stamp)
+            self.pairing.forget_before(stamp)
             self.waiting = (stamp, (x, v))
         elif self.lockstep and stamp == self.last_cycle and self.health.error:
             self.health.count("halted_cycles")    # halted: not even the last command again
@@ -235,25 +221,16 @@ class ControllerNode(AxisNode, LifecycleNode):
                               "again: its command sent again")
             self.command_pub.publish(self.last_command)
         elif self.lockstep:
-            self.states[stamp] = (x, v)
+            self.pairing.add_state(stamp, (x, v))
             self.try_cycle(stamp)
         elif self.newest_points:
             if not self.cycles_raised:
                 self.raise_cycle_thread()
-            self.cycle(stamp, (x, v), self.reference_at(stamp))
+            reference, aligned = reference_at(self.newest_points, stamp)
+            if not aligned:
+                self.health.counts["unaligned_references"] += 1
+            self.cycle(stamp, (x, v), reference)
             self.last_cycle = stamp
-
-    def reference_at(self, stamp: int):
-        """Wall clock: the newest message's last point at or before the state's ``stamp`` (its
-        first, if all come after), carried to that stamp.
-        """
-        i = max(bisect.bisect_right(self.newest_points, stamp, key=lambda point: point[0]) - 1, 0)
-        point_ns, reference = self.newest_points[i]
-        dt = (stamp - point_ns) / 1e9
-        if abs(dt) > MAX_REFERENCE_OFFSET:
-            self.health.counts["unaligned_references"] += 1
-            return reference
-        return carried(reference, dt)
 
     def on_reference(self, msg: JointTrajectory) -> None:
         if self.joint not in msg.joint_names:
@@ -275,12 +252,12 @@ class ControllerNode(AxisNode, LifecycleNode):
         if not self.lockstep:
             self.newest_points = points
             return
-        self.references.update(points)
+        self.pairing.add_references(points)
         for stamp, _ in points:
             self.try_cycle(stamp)
 
     def on_reset(self, request, response):
-        if self.law is None:
+        if self.controller is None:
             response.success, response.message = False, "not configured: nothing to reset"
             return response
         self.reset_requested = True
@@ -295,33 +272,26 @@ class ControllerNode(AxisNode, LifecycleNode):
     def try_cycle(self, stamp: int) -> None:
         if not self.active:
             return
-        if stamp > self.last_cycle and stamp in self.states and stamp in self.references:
-            self.cycle(stamp, self.states.pop(stamp), self.references.pop(stamp))
+        pair = self.pairing.take(stamp, after=self.last_cycle)
+        if pair is not None:
+            self.cycle(stamp, *pair)
             self.last_cycle = stamp
-            self.forget_before(stamp)
-        elif len(self.states) > PENDING_STATES:   # states without a reference: keep the newest
-            del self.states[min(self.states)]
-
-    def forget_before(self, stamp: int) -> None:
-        """Drop what is older than ``stamp``; both arrive in time order, so from the front."""
-        for pending in (self.states, self.references):
-            while pending and (oldest := next(iter(pending))) < stamp:
-                del pending[oldest]
 
     def cycle(self, stamp: int, state, reference) -> None:
         started = time.perf_counter()
         self.apply_parameter_changes()
         if self.reset_requested:
-            self.law.reset()
+            self.controller.reset()
             self.reset_requested = False
             self.health.error = None
             self.get_logger().info(f"estimates reset at t = {stamp / 1e9:.6f} s")
         if self.health.error:         # diverged: no command until ~/reset
             return self.health.count("halted_cycles")
-        out = self.law.update(np.array([state[0]]), np.array([state[1]]), *reference,
-                              self.elapsed(stamp))[0]
+        out = self.controller.update(np.array([state[0]]), np.array([state[1]]), *reference,
+                                     self.elapsed(stamp))[0]
         limit = self.params.values["following_error_limit"]
-        if not (finite(out) and finite(self.law.theta[0])) or (limit > 0 and abs(out[E]) >= limit):
+        estimates_finite = finite(self.controller.theta[0])
+        if not (finite(out) and estimates_finite) or (limit > 0 and abs(out[E]) >= limit):
             return self.halt(stamp, out)
         header_stamp = time_msg(stamp)
         command = self.command_pub.message(float(out[U]), header_stamp)
@@ -333,7 +303,7 @@ class ControllerNode(AxisNode, LifecycleNode):
             collect_due(self.collector)
         if not self.state_pub.get_subscription_count():   # a side topic: only for listeners
             return
-        values = [*reference, *state, *out.tolist(), *self.law.theta[0].tolist()]
+        values = [*reference, *state, *out.tolist(), *self.controller.theta[0].tolist()]
         controller_state = JointState(name=self.state_labels, position=values)
         controller_state.header.stamp, controller_state.header.frame_id = header_stamp, self.frame
         self.state_pub.publish(controller_state)
@@ -343,8 +313,8 @@ class ControllerNode(AxisNode, LifecycleNode):
         over, as for a controller that died) and say why, until ~/reset.
         """
         self.health.error = (f"the law diverged at t = {stamp / 1e9:.6f} s (u = {out[U]:.6g}, "
-                             f"e = {out[E]:.6g}, theta^ finite: {finite(self.law.theta[0])}): "
-                             "not commanding until ~/reset")
+                             f"e = {out[E]:.6g}, theta^ finite: "
+                             f"{finite(self.controller.theta[0])}): not commanding until ~/reset")
         self.get_logger().error(self.health.error)
         self.health.count("halted_cycles")
 
@@ -356,20 +326,20 @@ class ControllerNode(AxisNode, LifecycleNode):
             return self.period
         return min(max((stamp - self.last_cycle) / 1e9, 0.0), 10 * self.period)
 
-    def use(self, law: AdaptiveController) -> None:
-        """Make ``law`` the one that runs, and label the controller state for it."""
-        self.law = law
+    def use(self, controller: AdaptiveController) -> None:
+        """Make ``controller`` the one that runs, and label the controller state for it."""
+        self.controller = controller
         self.state_labels = ["xd", "xd_dot", "xd_ddot", "x", "x_dot", *OUTPUTS,
-                             *(f"theta.{label}" for label in law.labels)]
+                             *(f"theta.{label}" for label in controller.labels)]
 
     def apply_parameter_changes(self) -> None:
         taken = self.params.take()
         if taken is None:
             return
         changed, _, (config, regressor) = taken
-        law = AdaptiveController(config, regressor)
-        carry_over(self.law, law)
-        self.use(law)
+        controller = AdaptiveController(config, regressor)
+        carry_over(self.controller, controller)
+        self.use(controller)
         self.get_logger().info(f"applied: {', '.join(sorted(changed))}")
 
 

@@ -14,16 +14,11 @@ import sys
 from sensor_msgs.msg import JointState
 
 from .. import parameters as P
-from .common import (
-    LATEST_QOS,
-    LOCKSTEP_QOS,
-    AxisNode,
-    CommandPublisher,
-    Health,
-    axis_state,
-    run,
-    stamp_ns,
-)
+from .axis_node import AxisNode
+from .health import Health
+from .messages import CommandPublisher, axis_state, stamp_ns
+from .qos import LATEST_QOS, LOCKSTEP_QOS
+from .spin import run
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
 

@@ -21,7 +21,6 @@ arrival, is the delay the loop really has; /diagnostics reports it (``command_de
 """
 from __future__ import annotations
 
-from collections import deque
 import math
 import sys
 import time
@@ -31,18 +30,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from .. import parameters as P
+from ..core.command_hold import HeldCommand
 from ..core.plant import ServoPlant
-from .common import (
-    LATEST_QOS,
-    LOCKSTEP_QOS,
-    AxisNode,
-    Health,
-    acknowledged,
-    finite,
-    run,
-    stamp_ns,
-    time_msg,
-)
+from .axis_node import AxisNode
+from .health import Health
+from .messages import acknowledged, finite, stamp_ns, time_msg
+from .qos import LATEST_QOS, LOCKSTEP_QOS
+from .spin import run
 from .ticker import DeadlineTicker, claim_collector, claim_thread, collect_due
 
 FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
@@ -50,31 +44,21 @@ MATCH_SETTLE = 0.2      # s from the plant seeing its listeners to the first sta
 MAX_COAST_STEPS = 100   # periods a coasting plant catches up in one timer callback at most
 
 # Counters that mean the loop did not run as configured.
-MISSES = (
-    "missed_commands",
-    "dropped_nan",
-    "dropped_wrong_joint",
-    "dropped_empty",
-    "stale_commands",
-)
+MISSES = ("missed_commands", "dropped_nan", "dropped_wrong_joint", "dropped_empty",
+          "stale_commands")
 
 
 class PlantNode(AxisNode):
+    """The axis, its messages and its parameters; ``clock`` advances it, in lockstep or not."""
+
     def __init__(self):
         super().__init__("plant", P.PLANT, P.plant_config)
         v = self.params.values
         self.plant = ServoPlant(self.params.built)
-        self.k = 0
-        self.u = 0.0                 # command held over the current period
+        self.k = 0                   # samples taken so far
+        self.hold = HeldCommand()    # the command in force, and those arriving
         self.applied = 0.0           # command held over the period that ended at t_k
-        self.started = False         # a first command has arrived
-        self.measured = None         # (k, measured x, measured v) of the lockstep sample k
-        self.coasting_since = None   # wall time the lockstep plant began to coast, the
-        self.coasted = 0             # periods it has coasted since, and when it last
-        self.offered = None          # offered its state
         self.health = Health(self, MISSES)
-        self.ticker = None           # the wall-clock tick's own thread
-        self.arrivals = deque()      # wall clock: (arrival time, command) since the last tick
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
         self.state_pub = self.create_publisher(JointState, v["topics.state"], qos)
         self.friction_pub = self.create_publisher(JointState, v["topics.friction"], LOCKSTEP_QOS)
@@ -83,35 +67,15 @@ class PlantNode(AxisNode):
         self.state_joints = P.joint_order(v, "state_joints")
         self.create_subscription(Float64MultiArray if self.multi_array else JointState,
                                  v["topics.command"], self.on_command, qos)
-        if self.lockstep:
-            self.clock_pub = self.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
-            self.waiting_since = -math.inf     # offer t_0 at the first look
-            self.listened_since = None         # when the state first had its subscribers
-            self.next_clock_ns = 0
-            self.create_timer(min(0.01, v["command_timeout"] / 4), self.watch_command)
-        else:
-            self.start_wall_clock()
+        self.clock: LockstepClock | WallClock = (LockstepClock(self) if self.lockstep
+                                                 else WallClock(self))
         self.get_logger().info(f"plant: {v['friction.model']} friction, {v['rate']:g} Hz, "
                                f"{'lockstep on /clock' if self.lockstep else 'wall clock'}")
 
-    # --- lockstep ------------------------------------------------------------------------
     @property
     def t_ns(self) -> int:
+        """The lockstep sample time t_k = k T, exact in integer nanoseconds."""
         return self.k * self.period_ns
-
-    def publish_state(self) -> None:
-        """Lockstep: the state stamped t_k first (the controller waits for it), then /clock.
-
-        Sample k is measured once: a state offered again (while the plant waits for its first
-        command) is the same measurement, so the noise of sample k is the offline loop's.
-        """
-        if self.measured is None or self.measured[0] != self.k:
-            self.measured = (self.k, *self.plant.measure())
-        stamp = time_msg(self.t_ns)
-        self.publish_measurement(stamp, self.measured[1:])
-        if self.t_ns >= self.next_clock_ns:
-            self.clock_pub.publish(Clock(clock=stamp))
-            self.next_clock_ns = self.t_ns + round(self.params.values["clock_period"] * 1e9)
 
     def publish_measurement(self, stamp, measurement) -> None:
         x, v = measurement
@@ -129,40 +93,8 @@ class PlantNode(AxisNode):
 
     def on_command(self, msg) -> None:
         u = self.command_value(msg)
-        if u is None:
-            return
-        if not self.lockstep:
-            # Applied from its arrival on, as a drive applies it, not from the next tick: the
-            # loop then has the delay it really has (the round trip), not a tick's worth.
-            now = time.monotonic()
-            if not self.multi_array:    # stamped with the state it answers
-                self.health.time("command_delay", (self.get_clock().now().nanoseconds
-                                                   - stamp_ns(msg.header.stamp)) / 1e9)
-            self.arrivals.append((now, u))
-            self.last_command, self.started = now, True
-            return
-        # An unstamped command (Float64MultiArray) is for the state it follows.
-        stamp = self.t_ns if self.multi_array else stamp_ns(msg.header.stamp)
-        if self.coasting_since is not None:      # a controller is up: offer it the present
-            self.coasting_since = None
-            self.waiting_since = time.monotonic()
-            if self.multi_array or stamp != self.t_ns:
-                self.publish_state()
-            if self.multi_array:        # unstamped: it answered some earlier state
-                return self.health.count("stale_commands", "command while coasting: the "
-                                         "present state offered for the next one")
-        if stamp != self.t_ns:
-            self.health.count(
-                "stale_commands",
-                f"command for t = {stamp / 1e9:.6f} s ignored at t = {self.t_ns / 1e9:.6f} s",
-            )
-            return
-        if not self.started:
-            self.started, self.first_command = True, time.monotonic()
-        self.u = u
-        started = time.perf_counter()
-        self.advance()
-        self.health.time("compute", time.perf_counter() - started)   # command in to state out
+        if u is not None:
+            self.clock.on_command(msg, u)
 
     def command_value(self, msg):
         """The force for our joint, or None (counted) for a message that must not be applied."""
@@ -174,46 +106,138 @@ class PlantNode(AxisNode):
                 return None
         else:
             if self.joint not in msg.name:
-                self.health.count(
-                    "dropped_wrong_joint", f"command without joint '{self.joint}' dropped"
-                )
+                self.health.count("dropped_wrong_joint",
+                                  f"command without joint '{self.joint}' dropped")
                 return None
             values, i = msg.effort, msg.name.index(self.joint)
             if len(values) <= i:
-                self.health.count(
-                    "dropped_empty", "command without an effort for our joint dropped"
-                )
+                self.health.count("dropped_empty",
+                                  "command without an effort for our joint dropped")
                 return None
         if not finite([values[i]]):
             self.health.count("dropped_nan", "command with NaN or Inf dropped")
             return None
         return float(values[i])
 
+    def fade_held_command(self) -> None:
+        self.hold.fade(self.period, self.params.values["command_decay"])
+
+    def finish(self, duration: float, wall: float) -> None:
+        """End the run: say what it took, and wait for the last messages to arrive."""
+        self.get_logger().info(f"run of {duration:g} s complete: {self.k} cycles in {wall:.3f} s "
+                               f"wall ({self.k / wall:.0f} cycles/s, {duration / wall:.2f}x real "
+                               f"time); missed commands: {self.health.counts['missed_commands']}")
+        self.health.publish()       # the run's final counts: wait for them to arrive too
+        publishers = [self.state_pub, self.friction_pub, self.health.publisher]
+        acknowledged(publishers + self.clock.publishers, FINAL_ACK_TIMEOUT)
+        self.exit_status = 0
+
+    def destroy_node(self):
+        self.clock.stop()           # no tick may publish on a destroyed node
+        return super().destroy_node()
+
+    def apply_parameter_changes(self) -> None:
+        taken = self.params.take()
+        if taken is None:
+            return
+        changed, _, config = taken
+        self.plant.reconfigure(config)
+        self.get_logger().info(
+            f"applied at t = {self.t_ns / 1e9:.6f} s: {', '.join(sorted(changed))}")
+
+
+class LockstepClock:
+    """Sim time: one period per command, /clock from the plant, coasting when commands stop.
+
+    Until the first command arrives the state t_0 is offered again and again (the other
+    nodes may still be starting). Afterwards a command missing for ``command_timeout`` wall
+    seconds starts the coasting: one period per period of wall time, each a miss, with the
+    held command fading, and the present state offered once per timeout. Any valid command,
+    also a stale one, ends it: the present state is offered and lockstep resumes.
+    """
+
+    def __init__(self, node: PlantNode):
+        self.node = node
+        v = node.params.values
+        self.clock_pub = node.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
+        self.publishers = [self.clock_pub]
+        self.started = False            # a first command has arrived, at first_command
+        self.first_command = math.nan
+        self.measured = None            # (k, measured x, measured v) of sample k
+        self.waiting_since = -math.inf  # wall time of the last state offered: t_0 at once
+        self.listened_since = None      # when the state first had its subscribers
+        self.next_clock_ns = 0
+        self.coasting_since = None      # wall time the coasting began, the periods coasted
+        self.coasted = 0                # since, and when the state was last offered
+        self.offered = math.nan
+        node.create_timer(min(0.01, v["command_timeout"] / 4), self.watch_command)
+
+    def stop(self) -> None:
+        pass                            # its timer goes with the node
+
+    def publish_state(self) -> None:
+        """The state stamped t_k first (the controller waits for it), then /clock.
+
+        Sample k is measured once: a state offered again (while the plant waits for its first
+        command) is the same measurement, so the noise of sample k is the offline loop's.
+        """
+        node = self.node
+        if self.measured is None or self.measured[0] != node.k:
+            self.measured = (node.k, *node.plant.measure())
+        stamp = time_msg(node.t_ns)
+        node.publish_measurement(stamp, self.measured[1:])
+        if node.t_ns >= self.next_clock_ns:
+            self.clock_pub.publish(Clock(clock=stamp))
+            self.next_clock_ns = node.t_ns + round(node.params.values["clock_period"] * 1e9)
+
+    def on_command(self, msg, u: float) -> None:
+        node = self.node
+        # An unstamped command (Float64MultiArray) is for the state it follows.
+        stamp = node.t_ns if node.multi_array else stamp_ns(msg.header.stamp)
+        if self.coasting_since is not None:      # a controller is up: offer it the present
+            self.coasting_since = None
+            self.waiting_since = time.monotonic()
+            if node.multi_array or stamp != node.t_ns:
+                self.publish_state()
+            if node.multi_array:        # unstamped: it answered some earlier state
+                return node.health.count("stale_commands", "command while coasting: the "
+                                         "present state offered for the next one")
+        if stamp != node.t_ns:
+            node.health.count("stale_commands", f"command for t = {stamp / 1e9:.6f} s ignored "
+                              f"at t = {node.t_ns / 1e9:.6f} s")
+            return
+        if not self.started:
+            self.started, self.first_command = True, time.monotonic()
+        node.hold.u = u
+        started = time.perf_counter()
+        self.advance()
+        node.health.time("compute", time.perf_counter() - started)   # command in to state out
+
     def advance(self, publish: bool = True) -> None:
         """One period with the command held; then the state of the next sample, if ``publish``."""
-        self.apply_parameter_changes()
-        self.plant.step(self.u, self.period, self.t_ns / 1e9)
-        self.applied = self.u
-        self.k += 1
-        self.health.counts["cycles"] += 1
-        duration = self.params.values["duration"]
-        if duration > 0 and self.t_ns >= round(duration * 1e9):
+        node = self.node
+        node.apply_parameter_changes()
+        node.plant.step(node.hold.u, node.period, node.t_ns / 1e9)
+        node.applied = node.hold.u
+        node.k += 1
+        node.health.counts["cycles"] += 1
+        duration = node.params.values["duration"]
+        if duration > 0 and node.t_ns >= round(duration * 1e9):
             self.publish_state()
-            return self.finish(duration, time.monotonic() - self.first_command)
+            return node.finish(duration, time.monotonic() - self.first_command)
         self.waiting_since = time.monotonic()
         if publish:
             self.publish_state()
 
     def watch_command(self) -> None:
+        node, v = self.node, self.node.params.values
         if self.coasting_since is not None:
             self.coast()
             return
-        waited = time.monotonic() - self.waiting_since
-        if waited < self.params.values["command_timeout"]:
+        if time.monotonic() - self.waiting_since < v["command_timeout"]:
             return
         if not self.started:           # the controller is not up yet: offer t_0 again
-            v = self.params.values
-            if self.state_pub.get_subscription_count() >= v["wait_for_subscribers"] and \
+            if node.state_pub.get_subscription_count() >= v["wait_for_subscribers"] and \
                     self.clock_pub.get_subscription_count() >= v["wait_for_clock_subscribers"]:
                 now = time.monotonic()
                 self.listened_since = self.listened_since or now
@@ -225,9 +249,9 @@ class PlantNode(AxisNode):
                     self.waiting_since = now
                     self.publish_state()
             return
-        self.health.count("missed_commands", f"no command for t = {self.t_ns / 1e9:.6f} s within "
-                          f"{self.params.values['command_timeout']:g} s: coasting in real time, "
-                          f"the held {self.u:.4g} N fading")
+        node.health.count("missed_commands", f"no command for t = {node.t_ns / 1e9:.6f} s "
+                          f"within {v['command_timeout']:g} s: coasting in real time, the held "
+                          f"{node.hold.u:.4g} N fading")
         self.coasting_since, self.coasted = time.monotonic(), 0
         self.offered = self.coasting_since
         self.advance_without_command(publish=True)
@@ -236,60 +260,79 @@ class PlantNode(AxisNode):
         """The periods that wall time has run through since the coasting began, each a miss;
         the current state offered once per command_timeout.
         """
-        due = int((time.monotonic() - self.coasting_since) / self.period) - self.coasted
+        node = self.node
+        due = int((time.monotonic() - self.coasting_since) / node.period) - self.coasted
         for _ in range(min(due, MAX_COAST_STEPS)):
-            self.health.count("missed_commands", "no command: coasting in real time, the held "
+            node.health.count("missed_commands", "no command: coasting in real time, the held "
                               "command fading")
             self.advance_without_command(publish=False)
-            if self.exit_status is not None:
+            if node.exit_status is not None:
                 return
-        if time.monotonic() - self.offered >= self.params.values["command_timeout"]:
+        if time.monotonic() - self.offered >= node.params.values["command_timeout"]:
             self.offered = time.monotonic()
             self.publish_state()
 
     def advance_without_command(self, publish: bool) -> None:
         self.coasted += 1
-        self.u *= self.decay_factor()
+        self.node.fade_held_command()
         self.advance(publish)
 
-    def decay_factor(self) -> float:
-        tau = self.params.values["command_decay"]
-        return math.exp(-self.period / tau) if tau > 0 else 1.0
 
-    # --- wall clock ------------------------------------------------------------------------
-    def finish(self, duration: float, wall: float) -> None:
-        """End the run: say what it took, and wait for the last messages to arrive."""
-        self.get_logger().info(f"run of {duration:g} s complete: {self.k} cycles in {wall:.3f} s "
-                               f"wall ({self.k / wall:.0f} cycles/s, {duration / wall:.2f}x real "
-                               f"time); missed commands: {self.health.counts['missed_commands']}")
-        self.health.publish()       # the run's final counts: wait for them to arrive too
-        publishers = [self.state_pub, self.friction_pub, self.health.publisher]
-        acknowledged(publishers + ([self.clock_pub] if self.lockstep else []), FINAL_ACK_TIMEOUT)
-        self.exit_status = 0
+class WallClock:
+    """Wall time: a tick at ``rate`` advances the axis by the time since the last one.
 
-    def start_wall_clock(self) -> None:
+    Each command is applied from the moment it arrived (held until the next one, and fading
+    once none came for ``command_timeout``). By default the tick runs in its own thread on
+    absolute deadlines, at a real-time priority, with the garbage collector run between ticks
+    (``wall_clock.*``, nodes/ticker.py).
+    """
+
+    def __init__(self, node: PlantNode):
+        self.node = node
+        self.publishers: list = []
+        self.started = False            # a first command has arrived, the last at last_command
+        self.last_command = math.nan
+        self.first_tick = self.last_tick = math.nan
+        self.ticker: DeadlineTicker | None = None   # the tick's own thread
+        self.start()
+
+    def start(self) -> None:
         """The tick, in its own thread or on an executor timer, at wall_clock.priority."""
-        v = self.params.values
+        node, v = self.node, self.node.params.values
         # The kernels load (or compile) on their first call: on a scratch plant here, not in
         # the first tick (late by that much) nor in a real-time tick thread, whose priority
         # the threads a library starts on its first use (scipy's BLAS) would inherit.
-        ServoPlant(self.params.built).step(0.0, self.period, 0.0)
+        ServoPlant(node.params.built).step(0.0, node.period, 0.0)
         between_ticks = v["wall_clock.gc"] == "between_ticks"
         if v["wall_clock.timer"] == "thread":
-            self.ticker = DeadlineTicker(self.period, self.wall_tick, between_ticks,
-                                         v["wall_clock.priority"], self.get_logger().warning)
+            self.ticker = DeadlineTicker(node.period, self.tick, between_ticks,
+                                         v["wall_clock.priority"], node.get_logger().warning)
             return
         thresholds = claim_collector() if between_ticks else None
         # The timer runs in the executor's thread: run()'s, which creates the node.
-        claim_thread(v["wall_clock.priority"], self.get_logger().warning)
+        claim_thread(v["wall_clock.priority"], node.get_logger().warning)
 
         def tick():
-            self.wall_tick()
+            self.tick()
             if thresholds:
                 collect_due(thresholds)
-        self.create_timer(self.period, tick)
+        node.create_timer(node.period, tick)
 
-    def wall_tick(self) -> None:
+    def stop(self) -> None:
+        if self.ticker is not None:
+            self.ticker.stop()
+
+    def on_command(self, msg, u: float) -> None:
+        # Applied from its arrival on, as a drive applies it, not from the next tick: the
+        # loop then has the delay it really has (the round trip), not a tick's worth.
+        node, now = self.node, time.monotonic()
+        if not node.multi_array:    # stamped with the state it answers
+            node.health.time("command_delay", (node.get_clock().now().nanoseconds
+                                               - stamp_ns(msg.header.stamp)) / 1e9)
+        node.hold.arrive(now, u)
+        self.last_command, self.started = now, True
+
+    def tick(self) -> None:
         """Advance by the wall time since the last tick, so plant time keeps up with wall time
         when the timer fires late (a late tick: over 1.5 periods) or the machine stalls: a real
         axis moves on under the command in force meanwhile. Of a stall longer than
@@ -297,68 +340,36 @@ class PlantNode(AxisNode):
         integrated and plant time falls behind by the rest: a process stopped for seconds does
         not come back to an axis flung by its last command.
         """
-        if self.exit_status is not None:
-            return  # the run is over; the ticker thread may tick once more
-        if (
-            not self.k
-            and self.state_pub.get_subscription_count()
-            < self.params.values["wait_for_subscribers"]
-        ):
+        node, v = self.node, self.node.params.values
+        if node.exit_status is not None:
+            return              # the run is over; the ticker thread may tick once more
+        if not node.k and node.state_pub.get_subscription_count() < v["wait_for_subscribers"]:
             return              # the run starts when its controller (and recorder) listen
         # The stamp is read with the time the plant is advanced to: a tick held up between
         # the two (a stall of the machine) must not stamp the state later than it is for.
-        now, stamp = time.monotonic(), self.get_clock().now().to_msg()
-        elapsed = self.period
-        if self.k:
+        now, stamp = time.monotonic(), node.get_clock().now().to_msg()
+        elapsed = node.period
+        if node.k:
             elapsed = now - self.last_tick
-            self.health.time("period", elapsed)
-            self.health.counts["late_ticks"] += elapsed > 1.5 * self.period
+            node.health.time("period", elapsed)
+            node.health.counts["late_ticks"] += elapsed > 1.5 * node.period
         else:
             self.first_tick = now
         self.last_tick = now
-        if self.started and now - self.last_command > self.params.values["command_timeout"]:
-            self.health.count("missed_commands", "no fresh command: fading the held one")
-            self.u *= self.decay_factor()
-        self.apply_parameter_changes()
-        self.advance_wall(now, elapsed)
-        self.k += 1
-        self.health.counts["cycles"] += 1
-        self.publish_measurement(stamp, self.plant.measure())
-        duration = self.params.values["duration"]
-        if duration > 0 and self.plant.t >= duration:       # plant time: long stalls left out
-            self.finish(duration, now - self.first_tick)
-
-    def advance_wall(self, now: float, elapsed: float) -> None:
-        """Advance to ``now``, each command held from its arrival (zero-order hold between
-        arrivals); ``applied`` is the command in force at the end. A stall is one step with
-        the command in force, of command_timeout at most.
-        """
-        start = now - min(elapsed, self.params.values["command_timeout"])
-        while self.arrivals and self.arrivals[0][0] <= now:
-            arrival, u = self.arrivals.popleft()
-            if arrival > start:
-                self.plant.step(self.u, arrival - start)
-                start = arrival
-            self.u = u
-        if now > start:
-            self.plant.step(self.u, now - start)
-        self.applied = self.u
-
-    def destroy_node(self):
-        if self.ticker is not None:     # no tick may publish on a destroyed node
-            self.ticker.stop()
-        return super().destroy_node()
-
-    # --- live parameters ---------------------------------------------------------------------
-    def apply_parameter_changes(self) -> None:
-        taken = self.params.take()
-        if taken is None:
-            return
-        changed, _, config = taken
-        self.plant.reconfigure(config)
-        self.get_logger().info(
-            f"applied at t = {self.t_ns / 1e9:.6f} s: {', '.join(sorted(changed))}"
-        )
+        if self.started and now - self.last_command > v["command_timeout"]:
+            node.health.count("missed_commands", "no fresh command: fading the held one")
+            node.fade_held_command()
+        node.apply_parameter_changes()
+        # A stall is one stretch with the command in force, of command_timeout at most.
+        for duration, u in node.hold.stretches(now - min(elapsed, v["command_timeout"]), now):
+            node.plant.step(u, duration)
+        node.applied = node.hold.u
+        node.k += 1
+        node.health.counts["cycles"] += 1
+        node.publish_measurement(stamp, node.plant.measure())
+        duration = v["duration"]
+        if duration > 0 and node.plant.t >= duration:       # plant time: long stalls left out
+            node.finish(duration, now - self.first_tick)
 
 
 def main(args=None) -> int:

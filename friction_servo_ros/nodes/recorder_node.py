@@ -20,7 +20,8 @@ import yaml
 
 from .. import parameters as P
 from ..recording.bag import BagError, BagWriter
-from .common import ParameterGate, run
+from .node_parameters import ParameterGate
+from .spin import run
 
 # Deep enough that a burst never overflows while the recorder writes.
 RECORD_QOS = QoSProfile(depth=100000, reliability=ReliabilityPolicy.RELIABLE)

@@ -21,8 +21,11 @@ from rclpy.node import Node
 
 from .. import parameters as P
 from ..recording.bag import BagError, read_raw
-from .common import LOCKSTEP_QOS, REFERENCE_QOS, ParameterGate, acknowledged, run
+from .messages import acknowledged
+from .node_parameters import ParameterGate
+from .qos import LOCKSTEP_QOS, REFERENCE_QOS
 from .recorder_node import message_class
+from .spin import run
 
 TICK = 0.001    # s of wall time between looks at the schedule
 

@@ -26,10 +26,10 @@ import sys
 
 from rclpy.utilities import remove_ros_args
 
-from .common import run
 from .controller_node import ControllerNode
 from .plant_node import PlantNode
 from .recorder_node import RecorderNode
+from .spin import run
 from .trajectory_node import TrajectoryNode
 
 # Subscribers first: the plant's first state then finds every one of them matched.

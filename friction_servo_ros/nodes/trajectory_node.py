@@ -23,17 +23,12 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .. import parameters as P
-from .common import (
-    LATEST_QOS,
-    LOCKSTEP_QOS,
-    REFERENCE_QOS,
-    AxisNode,
-    Health,
-    run,
-    stamp_ns,
-    time_msg,
-    use_sim_time,
-)
+from .axis_node import AxisNode
+from .health import Health
+from .messages import stamp_ns, time_msg
+from .node_parameters import use_sim_time
+from .qos import LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS
+from .spin import run
 from .ticker import claim_thread
 
 # Larger messages (some 600 points, 30 kB) were seen never to arrive over this transport.

@@ -1,0 +1,78 @@
+"""Which state meets which reference: the controller's bookkeeping of stamps, free of ROS.
+
+In lockstep a cycle runs when the state and the reference of one stamp have both arrived, in
+whichever order. On the wall clock each state meets the newest reference message's point at or
+just before its stamp, carried to the stamp along the point's velocity and acceleration: the
+trajectory's timer and the plant's tick are not in phase, and half a period between them is
+1.5 mm of e at 3 m/s.
+"""
+from __future__ import annotations
+
+import bisect
+
+from .trajectory import carried
+
+PENDING_STATES = 1000       # states waiting for their reference; older ones are discarded
+# s between a wall-clock state and the reference point carried to it: the second-order step
+# is off by jerk dt^3 / 6, 1.3 mm over 40 ms on the paper's sinusoid (0.12 m as it was). A
+# point farther away is on another clock (a replayed bag, a source that stamps trajectory
+# time) and is used as it is.
+MAX_REFERENCE_OFFSET = 0.1
+
+State = tuple[float, float]                  # (x, x')
+Reference = tuple[float, float, float]       # (xd, xd', xd'')
+
+
+class StampPairing:
+    """States and references waiting by stamp (ns) until both of one stamp are in."""
+
+    def __init__(self, limit: int = PENDING_STATES):
+        self.states: dict[int, State] = {}
+        self.references: dict[int, Reference] = {}
+        self.limit = limit
+
+    def add_state(self, stamp: int, state: State) -> None:
+        self.states[stamp] = state
+
+    def add_references(self, points) -> None:
+        """``points``: (stamp, reference) pairs, in time order."""
+        self.references.update(points)
+
+    def take(self, stamp: int, after: int) -> tuple[State, Reference] | None:
+        """Return the state and reference of ``stamp`` when both are in and it comes later than
+        ``after`` (the last cycle), removing them and everything older.
+
+        Otherwise None; beyond ``limit`` states without a reference, the oldest is dropped.
+        """
+        if stamp > after and stamp in self.states and stamp in self.references:
+            pair = self.states.pop(stamp), self.references.pop(stamp)
+            self.forget_before(stamp)
+            return pair
+        if len(self.states) > self.limit:
+            del self.states[min(self.states)]
+        return None
+
+    def forget_before(self, stamp: int) -> None:
+        """Drop what is older than ``stamp``; both arrive in time order, so from the front."""
+        for pending in (self.states, self.references):
+            while pending and (oldest := next(iter(pending))) < stamp:
+                del pending[oldest]
+
+    def clear_states(self) -> None:
+        self.states.clear()
+
+
+def reference_at(points, stamp: int,
+                 max_offset: float = MAX_REFERENCE_OFFSET) -> tuple[Reference, bool]:
+    """Return the reference for a state stamped ``stamp`` and whether it was carried to it.
+
+    ``points`` are one message's (stamp, reference) pairs in time order: the last at or before
+    ``stamp`` (the first, if all come after) is carried to ``stamp``, unless it lies more than
+    ``max_offset`` seconds away, where it is returned as it is.
+    """
+    i = max(bisect.bisect_right(points, stamp, key=lambda point: point[0]) - 1, 0)
+    point_ns, reference = points[i]
+    dt = (stamp - point_ns) / 1e9
+    if abs(dt) > max_offset:
+        return reference, False
+    return carried(reference, dt), True

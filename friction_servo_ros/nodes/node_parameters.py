@@ -1,0 +1,170 @@
+"""The parameter tables on a node: declared with descriptors, widened, validated live, applied
+between cycles.
+"""
+from __future__ import annotations
+
+import threading
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    ParameterUninitializedException,
+)
+from rclpy.parameter import Parameter
+
+from .. import parameters as P
+
+_TYPES = {P.DOUBLE: ParameterType.PARAMETER_DOUBLE, P.INTEGER: ParameterType.PARAMETER_INTEGER,
+          P.STRING: ParameterType.PARAMETER_STRING, P.BOOL: ParameterType.PARAMETER_BOOL,
+          P.DOUBLES: ParameterType.PARAMETER_DOUBLE_ARRAY,
+          P.STRINGS: ParameterType.PARAMETER_STRING_ARRAY}
+_RCLPY_TYPES = {P.DOUBLES: Parameter.Type.DOUBLE_ARRAY, P.STRINGS: Parameter.Type.STRING_ARRAY}
+# An integer given for a double is that number: people type k1:=10 and `ros2 param set
+# /controller k1 80`, and the CLI sends those as INTEGER. rclpy refuses a value of another type
+# than a statically typed parameter's, so the nodes widen it first.
+_WIDENED = {(P.DOUBLE, Parameter.Type.INTEGER): Parameter.Type.DOUBLE,
+            (P.DOUBLES, Parameter.Type.INTEGER_ARRAY): Parameter.Type.DOUBLE_ARRAY}
+_INT_LIMIT = 2 ** 62
+
+
+def descriptor(p: P.Parameter) -> ParameterDescriptor:
+    """The rcl_interfaces descriptor ``ros2 param describe`` shows for a table entry."""
+    d = ParameterDescriptor(name=p.name, type=_TYPES[p.type], description=p.description,
+                            read_only=p.read_only, additional_constraints=p.range_text())
+    if p.type == P.DOUBLE:
+        d.floating_point_range = [
+            FloatingPointRange(from_value=float(p.low), to_value=float(p.high), step=0.0)
+        ]
+    elif p.type == P.INTEGER:
+        d.integer_range = [IntegerRange(from_value=int(max(p.low, -_INT_LIMIT)),
+                                        to_value=int(min(p.high, _INT_LIMIT)), step=0)]
+    return d
+
+
+def widened(p: P.Parameter, given: Parameter) -> Parameter:
+    """``given`` as a value of ``p``'s declared type where it is an integer (array) for a
+    double (array); otherwise unchanged, for rclpy and the table to accept or refuse.
+    """
+    kind = _WIDENED.get((p.type, given.type_))
+    return given if kind is None else Parameter(given.name, kind, p.coerce(plain(given.value)))
+
+
+def declare(node, table) -> dict:
+    """Declare every parameter of ``table`` on ``node``; return the values in force."""
+    for p in table:
+        try:
+            _declare(node, p)
+        except InvalidParameterTypeException:
+            # rclpy refused the override's type. rclpy runs no pre-set callback at declaration
+            # and has no public view of the overrides, so read it through a dynamically typed
+            # declaration, and declare again with it widened where an integer stands for a double.
+            node.declare_parameter(p.name, None, ParameterDescriptor(dynamic_typing=True))
+            given = node.get_parameter(p.name)
+            node.undeclare_parameter(p.name)
+            value = widened(p, given)
+            if value is given:
+                raise
+            node.declare_parameter(p.name, value.value, descriptor(p), ignore_override=True)
+    return current_values(node, table)
+
+
+def _declare(node, p: P.Parameter) -> None:
+    if p.type in _RCLPY_TYPES and not p.default:
+        # An empty list says nothing of its type: declare by type, then give the default
+        # (before the descriptor turns read-only, which would refuse it).
+        writable = descriptor(p)
+        writable.read_only = False
+        node.declare_parameter(p.name, _RCLPY_TYPES[p.type], writable)
+        try:
+            node.get_parameter(p.name)      # given by --params-file or -p
+        except ParameterUninitializedException:
+            node.set_parameters([Parameter(p.name, _RCLPY_TYPES[p.type], [])])
+        node.set_descriptor(p.name, descriptor(p))
+    else:
+        node.declare_parameter(p.name, p.default, descriptor(p))
+
+
+def plain(value):
+    """A parameter value as the tables take it: rclpy's arrays become lists."""
+    return value if isinstance(value, (bool, int, float, str)) else list(value)
+
+
+def current_values(node, table) -> dict:
+    return {p.name: plain(node.get_parameter(p.name).value) for p in table}
+
+
+class ParameterGate:
+    """Validates live changes against the table and a builder, and holds them until applied.
+
+    ``builder(values)`` builds the node's core objects and raises ValueError on an inconsistent
+    combination, so a change is accepted only if the node could run with it. Accepted changes
+    wait in ``pending`` until the node takes them at the start of its next cycle.
+    """
+
+    def __init__(self, node, table, builder, build: bool = True):
+        """``build=False`` leaves building to ``rebuild()`` (a lifecycle node's configure):
+        then a bad combination in a --params-file fails that, not the start.
+        """
+        self._table = table
+        self._by_name = {p.name: p for p in table}
+        self._builder = builder
+        self.values = declare(node, table)
+        self.pending: dict = {}
+        # a wall-clock tick takes changes in its own thread while the executor accepts them
+        self._lock = threading.Lock()
+        self.built = self._build(self.values) if build else None   # raises on a bad file
+        node.add_pre_set_parameters_callback(self._widen)
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def _widen(self, changes):
+        return [
+            widened(self._by_name[c.name], c) if c.name in self._by_name else c for c in changes
+        ]
+
+    def _build(self, values):
+        P.validate(self._table, values)
+        return self._builder(values)
+
+    def _on_set(self, changes) -> SetParametersResult:
+        # Parameters outside the table (use_sim_time, qos overrides...) belong to rclpy.
+        update = {c.name: plain(c.value) for c in changes if c.name in self._by_name}
+        if not update:
+            return SetParametersResult(successful=True, reason="")
+        with self._lock:
+            try:
+                self._build({**self.values, **self.pending, **update})
+            except ValueError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+            self.pending.update(update)
+        return SetParametersResult(successful=True, reason="")
+
+    def rebuild(self):
+        """Take what is pending and build from all values; raises ValueError with the reason."""
+        with self._lock:
+            values = {**self.values, **self.pending}
+            self.built = self._build(values)
+            self.values, self.pending = values, {}
+            return self.built
+
+    def take(self):
+        """(changed names, the new values, the built objects), or None when nothing is pending."""
+        if not self.pending:
+            return None
+        with self._lock:
+            changed, self.pending = self.pending, {}
+            self.values = {**self.values, **changed}
+            self.built = self._builder(self.values)
+            return set(changed), self.values, self.built
+
+
+def use_sim_time(node) -> None:
+    """Lockstep runs on the plant's /clock: switch the node's clock to it."""
+    result = node.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])[0]
+    if not result.successful:
+        raise RuntimeError(f"cannot switch to sim time: {result.reason}")

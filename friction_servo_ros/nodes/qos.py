@@ -1,0 +1,23 @@
+"""The QoS of the loop's topics: lockstep traffic, the reference, and the newest sample only."""
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# Lockstep traffic must not be dropped: reliable, and deep. The loop itself has one message in
+# flight, but a keep-last writer drops the oldest sample when its history is full, acknowledged
+# or not, so a recorder or monitor that falls behind loses messages beyond the depth: 1000 is
+# a second of slack at 1 kHz (at 50, a test observer lost NN controller states once the
+# loop ran faster).
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+# The reference is published ahead of time, so a subscriber that joins late (a controller that
+# starts after the trajectory, or is restarted) must still get what was sent: transient local,
+# and deep enough to hold the whole lookahead (at least one point per message).
+REFERENCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Without lockstep only the newest sample matters: a backlog would be a delay in the loop.
+LATEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)

@@ -1,0 +1,61 @@
+"""The controller's stamp bookkeeping, without ROS: lockstep pairs and the wall-clock reference."""
+import pytest
+
+from friction_servo_ros.core.pairing import MAX_REFERENCE_OFFSET, StampPairing, reference_at
+from friction_servo_ros.core.trajectory import carried
+
+MS = 1_000_000      # ns
+
+
+def test_a_cycle_comes_when_both_of_one_stamp_are_in_in_either_order():
+    pairing = StampPairing()
+    pairing.add_state(1 * MS, (0.1, 0.2))
+    assert pairing.take(1 * MS, after=-1) is None           # its reference is not in yet
+    pairing.add_references([(1 * MS, (1.0, 2.0, 3.0)), (2 * MS, (4.0, 5.0, 6.0))])
+    assert pairing.take(1 * MS, after=-1) == ((0.1, 0.2), (1.0, 2.0, 3.0))
+    assert pairing.take(2 * MS, after=1 * MS) is None        # reference first, state later
+    pairing.add_state(2 * MS, (0.3, 0.4))
+    assert pairing.take(2 * MS, after=1 * MS) == ((0.3, 0.4), (4.0, 5.0, 6.0))
+    assert not pairing.states and not pairing.references
+
+
+def test_a_stamp_not_after_the_last_cycle_never_cycles_and_older_ones_are_forgotten():
+    pairing = StampPairing()
+    pairing.add_references([(k * MS, (float(k), 0.0, 0.0)) for k in range(5)])
+    for k in (0, 1, 3):
+        pairing.add_state(k * MS, (float(k), 0.0))
+    assert pairing.take(3 * MS, after=3 * MS) is None        # already answered: no second cycle
+    assert pairing.take(3 * MS, after=2 * MS) == ((3.0, 0.0), (3.0, 0.0, 0.0))
+    assert list(pairing.states) == [] and list(pairing.references) == [4 * MS]
+    pairing.add_state(5 * MS, (5.0, 0.0))
+    pairing.forget_before(5 * MS)
+    assert list(pairing.states) == [5 * MS] and not pairing.references
+
+
+def test_states_without_a_reference_keep_the_newest_up_to_the_limit():
+    pairing = StampPairing(limit=3)
+    for k in range(6):
+        pairing.add_state(k * MS, (float(k), 0.0))
+        assert pairing.take(k * MS, after=-1) is None
+    assert sorted(pairing.states) == [k * MS for k in (3, 4, 5)]
+    pairing.clear_states()
+    assert not pairing.states
+
+
+POINTS = [(10 * MS, (0.0, 1.0, 2.0)), (20 * MS, (0.01, 1.02, 2.0)), (30 * MS, (0.02, 1.04, 2.0))]
+
+
+@pytest.mark.parametrize("stamp,point", [(25 * MS, 1), (20 * MS, 1), (35 * MS, 2), (5 * MS, 0)],
+                         ids=["between", "on-a-point", "after-the-last", "before-the-first"])
+def test_a_wall_clock_state_meets_the_last_point_at_or_before_it_carried_to_its_stamp(stamp,
+                                                                                    point):
+    reference, aligned = reference_at(POINTS, stamp)
+    point_ns, values = POINTS[point]
+    assert aligned and reference == pytest.approx(carried(values, (stamp - point_ns) / 1e9))
+
+
+def test_a_point_on_another_clock_is_used_as_it_is():
+    far = 30 * MS + round(1e9 * MAX_REFERENCE_OFFSET) + 1
+    assert reference_at(POINTS, far) == (POINTS[2][1], False)
+    assert reference_at(POINTS, 10 * MS - round(1e9 * MAX_REFERENCE_OFFSET) - 1) == (POINTS[0][1],
+                                                                                     False)
