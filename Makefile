@@ -20,8 +20,10 @@ $(VENV)/.requirements: requirements.txt
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
 	touch $@
 
+# The old install goes first, with the numba cache beside its sources: numba unpickles a stale
+# cache index before it checks the stamp, and fails on a class the new sources no longer have.
 $(VENV)/.installed: $(VENV)/.requirements $(SOURCES)
-	rm -rf build
+	rm -rf build $(VENV)/lib/python*/site-packages/friction_servo_ros
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
 		--force-reinstall .
 	touch $@
@@ -41,12 +43,14 @@ lint: venv
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 
-# The package built and tested as a ROS 2 workspace does (colcon from PyPI, no numba): .ci/colcon-check.
+# The package built and tested as a ROS 2 workspace on Ubuntu 24.04 does (colcon from PyPI,
+# Ubuntu's numerics, no numba): .ci/colcon-check.
 COLCON_VENV := .colcon/venv
 
 $(COLCON_VENV)/.installed: requirements.txt .ci/colcon-requirements.txt
 	test -x $(COLCON_VENV)/bin/python || $(PYTHON) -m venv $(COLCON_VENV)
-	grep -vE '^(setuptools|numba|llvmlite)==' requirements.txt > .colcon/ros-requirements.txt
+	grep -vE '^(setuptools|numba|llvmlite|numpy|scipy|matplotlib|PyYAML|pytest)==' requirements.txt \
+		> .colcon/ros-requirements.txt
 	$(COLCON_VENV)/bin/python -m pip install --quiet --disable-pip-version-check \
 		-r .ci/colcon-requirements.txt -r .colcon/ros-requirements.txt
 	touch $@

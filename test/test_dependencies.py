@@ -28,9 +28,11 @@ NOT_ROS = {
     "pytest": ("python3-pytest", "pytest"),
     "rosbags": (None, "rosbags"),
 }
-# Declared though no module imports them, and why (none today: std_msgs, whose Header.msg the
-# recorder reads, is imported for Float64MultiArray since the ros2_control command format).
-NOT_IMPORTED: dict[str, str] = {}
+# Declared though no module imports them (rosdep key or pip requirement), and why.
+NOT_IMPORTED: dict[str, str] = {
+    "python3-pytest-timeout": "a pytest plugin: pytest loads it for pyproject.toml's timeout",
+    "pytest-timeout": "the same plugin, from pip",
+}
 
 
 def imported_modules(paths) -> dict[str, set[str]]:
@@ -117,7 +119,7 @@ def test_nothing_is_declared_that_nothing_imports():
     requirements = {NOT_ROS[m][1] for m in modules if m in NOT_ROS}
     install, extras = setup_requirements()
     stale_xml = set().union(*xml.values()) - rosdep_keys - set(NOT_IMPORTED)
-    stale_pip = (install | set().union(*extras.values())) - requirements
+    stale_pip = (install | set().union(*extras.values())) - requirements - set(NOT_IMPORTED)
     assert (stale_xml, stale_pip) == (set(), set())
 
 

@@ -14,7 +14,7 @@ import pytest
 
 from ros_harness import ENV, PACKAGE, PREFIX, ament_prefix_path, command, executable
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.install]
 
 EXECUTABLES = ["study", "servo_loop", "identify"]
 NODES = ["plant_node", "trajectory_node", "controller_node", "recorder_node", "replay_node",

@@ -14,7 +14,7 @@ import pytest
 
 from ros_harness import CONFIG, PACKAGE, NodeProcess, figures
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.install]
 
 pytest.importorskip("launch")
 pytest.importorskip("launch_ros")

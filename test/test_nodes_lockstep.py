@@ -11,11 +11,16 @@ from oracle import reference
 from ros_harness import CONFIG, Loop
 from test_oracle_agreement import FEATURE_DURATION, FEATURES, feature_file_values, full_values
 
-DURATION, CASES = load_study()
+_, CASES = load_study()
 # The PID-type runs differ only in k1, which reaches the law the same way for every value: the
 # lowest and the highest of the study's gains stand for all six (the offline study runs them all).
 RUNS = [(case, k1) for case in CASES for k1 in case.runs()
         if k1 is None or k1 in (min(case.runs()), max(case.runs()))]
+# Bit for bit over the first second, every path of the law has run (the adaptation transient
+# is there); the study's 5 s only repeat them. A feature whose effect comes later runs longer:
+# the quintic moves at 3.7-4.9 s, the sweep's second level starts at 2.5 s.
+DURATION = 1.0
+FEATURE_DURATIONS = {"quintic": FEATURE_DURATION, "sweep": FEATURE_DURATION}
 
 
 pytestmark = pytest.mark.ros
@@ -115,8 +120,9 @@ def test_each_feature_through_the_nodes_equals_the_offline_core(feature, observe
     values = {n: {**base.get(n, {}), **NODE_FEATURES[feature].get(n, {})}
               for n in ("plant", "controller", "trajectory")}
     params = P.write_params_file(tmp_path / f"{feature}.yaml", values)
-    ros, _ = run_loop(observer, tmp_path, params, FEATURE_DURATION)
-    core = offline(params, FEATURE_DURATION)
+    duration = FEATURE_DURATIONS.get(feature, DURATION)
+    ros, _ = run_loop(observer, tmp_path, params, duration)
+    core = offline(params, duration)
     assert_equals_core(ros, core)
     steps = core.t.size
     if feature == "sweep":       # the oracle has no sweep: its levels and start by hand

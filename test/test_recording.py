@@ -197,7 +197,9 @@ def test_an_unwritable_output_is_a_clear_error(tmp_path):
     assert done.returncode == 2 and "cannot write a bag" in done.stderr
 
 
-@pytest.mark.parametrize("composed", [(), ("--composed",)], ids=["processes", "composed"])
+@pytest.mark.parametrize("composed",
+                         [pytest.param((), marks=pytest.mark.install), ("--composed",)],
+                         ids=["processes", "composed"])
 def test_experiment_runs_records_and_analyses(composed, tmp_path):
     out = tmp_path / "run"
     done = command(
