@@ -49,7 +49,8 @@ COLCON_VENV := .colcon/venv
 
 $(COLCON_VENV)/.installed: requirements.txt .ci/colcon-requirements.txt
 	test -x $(COLCON_VENV)/bin/python || $(PYTHON) -m venv $(COLCON_VENV)
-	grep -vE '^(setuptools|numba|llvmlite|numpy|scipy|matplotlib|PyYAML|pytest)==' requirements.txt \
+	grep -vE '^(setuptools|numba|llvmlite|numpy|scipy|matplotlib|PyYAML|pytest|pyarrow)==' \
+		requirements.txt \
 		> .colcon/ros-requirements.txt
 	$(COLCON_VENV)/bin/python -m pip install --quiet --disable-pip-version-check \
 		-r .ci/colcon-requirements.txt -r .colcon/ros-requirements.txt

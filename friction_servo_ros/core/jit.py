@@ -6,15 +6,19 @@ works on floats or numpy arrays; compiled, the whole 5 s loop takes milliseconds
 are plain Python either way, so the package still runs, only slower, without numba (e.g. on a
 ROS install that lacks python3-numba).
 """
-try:
-    from numba import njit as _njit
-    from numba import prange
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    # the plain-Python stand-ins of numba's names, which mypy sees as numba's types
-    _njit = None  # type: ignore[assignment]
-    prange = range  # type: ignore[misc]
+import importlib
+from types import ModuleType
 
-AVAILABLE = _njit is not None
+# Imported by name, so that the module's type is the same (ModuleType) with numba and without.
+_numba: ModuleType | None
+try:
+    _numba = importlib.import_module("numba")
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    _numba = None
+
+AVAILABLE = _numba is not None
+# numba's parallel range where the kernels are compiled, the built-in one where they are not
+prange = _numba.prange if _numba is not None else range
 
 
 def kernel(function=None, *, parallel: bool = False):
@@ -24,15 +28,15 @@ def kernel(function=None, *, parallel: bool = False):
     """
     if function is None:
         return lambda f: kernel(f, parallel=parallel)
-    if _njit is None:
+    if _numba is None:
         return function
-    return _njit(cache=True, nogil=True, parallel=parallel)(function)
+    return _numba.njit(cache=True, nogil=True, parallel=parallel)(function)
 
 
 def set_threads(count: int) -> None:
     """Threads of the parallel kernels called from this thread: one where something else
     (a Dask worker per core) already uses the cores.
     """
-    if _njit is not None:
+    if _numba is not None:
         from numba import set_num_threads
         set_num_threads(count)
