@@ -23,6 +23,7 @@ import time
 from ament_index_python.packages import get_package_prefix
 
 PACKAGE = "friction_servo_ros"
+RESEND = 2.0                    # s without an answer before an idempotent request is sent again
 
 
 def ament_prefix_path(environ=os.environ, python_prefix: str = sys.prefix) -> str:
@@ -199,14 +200,35 @@ class Observer:
             time.sleep(0.02)
         raise TimeoutError(f"waited {timeout} s for {what}")
 
-    def call(self, srv_type, service: str, request, timeout: float = 10.0):
+    def call(self, srv_type, service: str, request, timeout: float = 10.0,
+             idempotent: bool = False):
+        """The answer of ``service`` to ``request``.
+
+        A server can drop its answer when it sends it before its response writer has matched
+        the new client's reader (Fast DDS waits for that match only briefly; one CI run lost a
+        describe_parameters answer so). A request that may be repeated is therefore sent again
+        every ``RESEND`` seconds until an answer comes, as a user would repeat ``ros2 param``.
+        """
         client = self.node.create_client(srv_type, service)
-        if not client.wait_for_service(timeout_sec=timeout):
-            raise TimeoutError(f"service {service} not available")
-        future = client.call_async(request)
-        self.wait_for(future.done, timeout, f"an answer from {service}")
-        self.node.destroy_client(client)
-        return future.result()
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise TimeoutError(f"service {service} not available")
+            futures = [client.call_async(request)]
+            deadline = time.monotonic() + timeout
+            while True:
+                remaining = deadline - time.monotonic()
+                try:
+                    self.wait_for(lambda: any(future.done() for future in futures),
+                                  min(RESEND, remaining) if idempotent else remaining, service)
+                    break
+                except TimeoutError:
+                    if not idempotent or time.monotonic() >= deadline:
+                        raise TimeoutError(
+                            f"waited {timeout} s for an answer from {service}") from None
+                    futures.append(client.call_async(request))
+            return next(future for future in futures if future.done()).result()
+        finally:
+            self.node.destroy_client(client)
 
     def change_state(self, transition: int, node: str = "/controller") -> bool:
         """One lifecycle transition (a lifecycle_msgs Transition id) through the service that
@@ -222,18 +244,20 @@ class Observer:
         from rclpy.parameter import Parameter
         request = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg()
                                                     for k, v in values.items()])
-        return self.call(SetParameters, f"/{node}/set_parameters", request).results
+        return self.call(SetParameters, f"/{node}/set_parameters", request,
+                         idempotent=True).results
 
     def get_parameters(self, node: str, *names: str):
         """The ParameterValue messages ``ros2 param get`` shows."""
         from rcl_interfaces.srv import GetParameters
         return self.call(GetParameters, f"/{node}/get_parameters",
-                         GetParameters.Request(names=list(names))).values
+                         GetParameters.Request(names=list(names)), idempotent=True).values
 
     def describe_parameters(self, node: str, *names: str):
         from rcl_interfaces.srv import DescribeParameters
         return self.call(DescribeParameters, f"/{node}/describe_parameters",
-                         DescribeParameters.Request(names=list(names))).descriptors
+                         DescribeParameters.Request(names=list(names)),
+                         idempotent=True).descriptors
 
     def diagnostics(self, node_name: str) -> dict:
         """The latest /diagnostics key-values of a node (requires record of /diagnostics)."""
