@@ -14,7 +14,7 @@ from pathlib import Path
 import yaml
 
 from .core.closed_loop import DIVERGENCE_LIMIT
-from .core.controller import ADAPTATIONS, ROBUST_TERMS, ControllerConfig
+from .core.controller import ADAPTATIONS, ENGAGE_DURATION, ROBUST_TERMS, ControllerConfig
 from .core.disturbance import Disturbance, MeasurementNoise
 from .core.force_profile import ForceProfile
 from .core.friction import MODEL_NAMES, FrictionCoefficients
@@ -466,9 +466,20 @@ CONTROLLER = (
             STRING,
             _C.adaptation,
             "The theta^ step per sample: gradient (the paper's "
-            "(33)/(42)) or normalized, theta^ += T Gamma phi r / (1 + T^2 phi^T Gamma phi), a "
-            "different discretisation that bounds the step at any rate (not the paper's law).",
+            "(33)/(42)) or normalized, theta^ += T Gamma phi r / (1 + T phi^T Gamma phi), a "
+            "different discretisation whose step changes u by less than r for any regressor "
+            "and rate (not the paper's law).",
             choices=ADAPTATIONS,
+        ),
+        _p(
+            "engage.duration",
+            DOUBLE,
+            ENGAGE_DURATION,
+            "Time over which the law joins the reference from the measured position at start, "
+            "activation and ~/reset: it tracks xd + (x0 - xd0) h(t / duration), h a quintic "
+            "from 1 to 0, so the position error starts at 0; 0 = start on the error, s.",
+            **_NONNEG,
+            read_only=True,
         ),
         _p(
             "following_error_limit",
@@ -667,6 +678,7 @@ def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
                               u_max=v["u_max"], adaptation=v["adaptation"],
                               mass_min=v["mass_min"] if adaptive else 0.0,
                               mass_max=v["mass_max"] if adaptive else 0.0,
+                              engage=v["engage.duration"],
                               compensation=compensation)
     config.batch_arrays(s.size + 1, 1)   # raises if gamma or theta0 do not fit the regressor
     return config, s

@@ -335,7 +335,8 @@ ADAPTIVE_LEVERS = [
     ("sigma-modification, sigma = 1", False, {"sigma": 1.0}, {}),
     ("projection of m^ onto [0.1, 5] kg", False, PROJECTION, {}),
     ("the same, normal scheduler", False, {**PROJECTION, "wall_clock.priority": 0}, {}),
-    ("normalised step", False, {"adaptation": "normalized"}, {}),
+    ("normalised step (it needs m^ >= 0.1 kg)", False,
+     {"adaptation": "normalized", "mass_min": 0.1}, {}),
     ("projection and normalised step", False, {**PROJECTION, "adaptation": "normalized"}, {}),
     ("projection onto [0.1, 2] kg and normalised step", False, NARROW, {}),
     (

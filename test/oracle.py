@@ -8,6 +8,11 @@ code does not cancel out. The law is evaluated continuously, the adaptation and 
 r are states (and so is z^ of the LuGre observer): no sampling, no hold, no sub-steps. It is
 what the sampled core must approach as its rate rises. The LuGre plant only, which is what
 section 4 runs; no random signals.
+
+The package's own additions are written here again too: engagement (the law tracks
+xd + p0 h(t / D) from the start, p0 = x(0) - xd(0), h the quintic from 1 to 0) and, with an
+output limit, conditional integration (theta^ and the integral of r stand still while u is on
+the limit and r pushes it further; here that test takes the present u, not the last sample's).
 """
 from __future__ import annotations
 
@@ -74,6 +79,23 @@ def reference(tr: dict):
     raise ValueError(f"the oracle has no {tr['profile']} profile")
 
 
+def engaged(ref, duration: float):
+    """``ref`` as the law tracks it from an axis at rest at 0: from xd(0) = 0 (section 4's
+    start) unchanged, from anywhere else joined over ``duration`` seconds.
+    """
+    p0 = -ref(0.0)[0]
+    if duration <= 0 or p0 == 0:
+        return ref
+
+    def joined(t):
+        xd, vd, ad = ref(t)
+        s = min(t / duration, 1.0)
+        return (xd + p0 * (1 - 10 * s ** 3 + 15 * s ** 4 - 6 * s ** 5),
+                vd + p0 / duration * (-30 * s ** 2 + 60 * s ** 3 - 30 * s ** 4),
+                ad + p0 / duration ** 2 * (-60 * s + 180 * s ** 2 - 120 * s ** 3))
+    return joined
+
+
 def lugre(v, z, coefficients):
     """(z', F) of LuGre (23)-(25) at velocity v and bristle state z."""
     fc, fs, vs, sigma0, sigma1, fv = coefficients
@@ -122,7 +144,7 @@ def oracle_run(values: dict, duration: float, sample_rate: float, rtol: float = 
     adaptive = c["law"] == "adaptive"
     S, size = regressor(c) if adaptive else (lambda x, v: np.empty(0), 0)
     n = size + 1
-    ref = reference(values["trajectory"])
+    ref = engaged(reference(values["trajectory"]), c["engage.duration"])
     lam, k1, ki, k2, eps = c["lambda"], c["k1"], c["ki"], c["k2"], c["eps_r"]
     # a model-based law: the mass feedforward fixed at the model's mass, no adaptation
     gamma = np.broadcast_to(np.asarray(c["gamma"] if adaptive else 0.0, dtype=float), (n,))
@@ -143,26 +165,42 @@ def oracle_run(values: dict, duration: float, sample_rate: float, rtol: float = 
                   "saturation": min(max(r / eps, -1.0), 1.0)}[c["robust"]]
         f_hat, z_hat_dot = model(x, v, vd, r, z_hat)
         u = phi @ theta + f_hat + k1 * r + k2 * robust + ki * integral
+        # on the limit with r pushing further: the adaptation and the integral stand still
+        frozen = c["u_max"] > 0 and abs(u) > c["u_max"] and u * r > 0
         if c["u_max"] > 0:
             u = min(max(u, -c["u_max"]), c["u_max"])
-        return u, r, phi, e, z_hat_dot
+        return u, r, phi, e, z_hat_dot, frozen
 
-    def rhs(t, y):
+    def rhs(t, y, frozen):
         v, z, theta = y[1], y[2], y[3:3 + n]
-        u, r, phi, _, z_hat_dot = law(t, y)
+        u, r, phi, _, z_hat_dot, _ = law(t, y)
+        held = 0.0 if frozen else 1.0
         # the drift of fC, held over each control period as the sampled plant holds it
         fc_t = fc + p["drift.fc"] * np.floor(t * sample_rate + 1e-9) / sample_rate
         z_dot, f = lugre(v, z, (fc_t, fs, vs, sigma0, sigma1, fv))
         return np.concatenate(([v, (u - f - disturbance(t)) / m, z_dot],
-                               gamma * phi * r - c["sigma"] * theta, [r, z_hat_dot]))
+                               held * (gamma * phi * r - c["sigma"] * theta),
+                               [held * r, z_hat_dot]))
 
     steps = int(round(duration * sample_rate))
     t_eval = np.arange(steps) / sample_rate
     y0 = np.concatenate(([0.0, 0.0, 0.0], theta0, [0.0, 0.0]))
-    sol = solve_ivp(
-        rhs, (0.0, t_eval[-1]), y0, method="LSODA", t_eval=t_eval, rtol=rtol, atol=atol
-    )
-    if not sol.success:
-        raise RuntimeError(f"oracle failed: {sol.message}")
-    u, e = np.array([law(t, y)[0:4:3] for t, y in zip(sol.t, sol.y.T)]).T
-    return OracleRun(t=sol.t, e=e, u=u, theta=sol.y[3:3 + n].T)
+    if c["u_max"] <= 0:
+        sol = solve_ivp(rhs, (0.0, t_eval[-1]), y0, method="LSODA", t_eval=t_eval, rtol=rtol,
+                        atol=atol, args=(False,))
+        if not sol.success:
+            raise RuntimeError(f"oracle failed: {sol.message}")
+        times, states = sol.t, sol.y.T
+    else:
+        # The freeze decided at each sample and held over its period: decided continuously, the
+        # loop slides along |u| = u_max, the freeze switching on and off, and the solver crawls.
+        states = [y0]
+        for t0, t1 in zip(t_eval[:-1], t_eval[1:]):
+            sol = solve_ivp(rhs, (t0, t1), states[-1], method="LSODA", rtol=rtol, atol=atol,
+                            args=(law(t0, states[-1])[5],))
+            if not sol.success:
+                raise RuntimeError(f"oracle failed: {sol.message}")
+            states.append(sol.y[:, -1])
+        times, states = t_eval, np.array(states)
+    u, e = np.array([law(t, y)[0:4:3] for t, y in zip(times, states)]).T
+    return OracleRun(t=times, e=e, u=u, theta=states[:, 3:3 + n])

@@ -132,10 +132,10 @@ def test_basis_terms_survive_beside_a_changed_network():
     np.testing.assert_array_equal(new.theta[0], [old.theta[0, 0], old.theta[0, 1], THETA0])
 
 
-def test_the_normalized_step_is_the_gradient_step_divided_by_one_plus_t2_phi_gamma_phi():
+def test_the_normalized_step_is_the_gradient_step_divided_by_one_plus_t_phi_gamma_phi():
     from friction_servo_ros import parameters as P
     values = {"regressor": "case2", "gamma": [5.0, 3.0, 2.0], "theta0": [0.5, 0.2, 0.1],
-              "sigma": 0.3}
+              "sigma": 0.3, "mass_min": 0.1, "engage.duration": 0.0}
     plain = AdaptiveController(*P.controller(values))
     normed = AdaptiveController(*P.controller({**values, "adaptation": "normalized"}))
     x, v, xd, vd, ad, period = 0.01, 0.4, 0.02, 0.5, 3.0, 2e-3
@@ -145,7 +145,7 @@ def test_the_normalized_step_is_the_gradient_step_divided_by_one_plus_t2_phi_gam
     r = e_dot + 50.0 * e
     phi = np.array([ad + 50.0 * e_dot, 1.0, v])
     gamma, theta0 = np.array([5.0, 3.0, 2.0]), np.array([0.5, 0.2, 0.1])
-    scale = 1.0 / (1.0 + period ** 2 * np.sum(gamma * phi ** 2))
+    scale = 1.0 / (1.0 + period * np.sum(gamma * phi ** 2))
     np.testing.assert_allclose(
         normed.theta[0], theta0 + period * (scale * gamma * phi * r - 0.3 * theta0), rtol=1e-13
     )

@@ -21,7 +21,7 @@ from friction_servo_ros.core.regressors import Regressor
 from friction_servo_ros.core.trajectory import Sinusoid
 
 DURATION = 0.3     # s: through xd' = 0 at 0.25 s, where the zero-velocity bands act
-REFERENCE = Sinusoid()
+REFERENCE = Sinusoid(offset=0.02)      # off the axis at the start: something to engage from
 # Everything on, so that each gain has something to act on: the integral, the robust term,
 # leakage, a nonzero theta^(0); a boundary layer wide enough not to saturate tanh.
 CONTROLLER = ControllerConfig(k1=30.0, ki=5.0, k2=0.5, eps_r=1.0, gamma=1.0, sigma=0.1, theta0=0.5)
@@ -46,9 +46,10 @@ FIELDS = {
     (ControllerConfig, "sigma"): [(CONTROLLER, 0.5)],
     (ControllerConfig, "theta0"): [(CONTROLLER, 0.7)],
     (ControllerConfig, "u_max"): [(CONTROLLER, 2.0)],
-    (ControllerConfig, "adaptation"): [(CONTROLLER, "normalized")],
+    (ControllerConfig, "adaptation"): [(replace(CONTROLLER, mass_min=0.1), "normalized")],
     (ControllerConfig, "mass_min"): [(CONTROLLER, 2.0)],
     (ControllerConfig, "mass_max"): [(CONTROLLER, 0.1)],
+    (ControllerConfig, "engage"): [(CONTROLLER, 0.5), (replace(CONTROLLER, engage=0.5), 0.1)],
     (ControllerConfig, "compensation"): [(CONTROLLER, SF)],
     (ModelCompensation, "law"): [(ModelCompensation(), "lugre_observer"), (SF, "lugre_observer")],
     (ModelCompensation, "model"): [(SF, "coulomb")],

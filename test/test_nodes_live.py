@@ -484,7 +484,8 @@ def test_a_state_offered_again_gets_the_same_command_again(observer, tmp_path):
             30,
             "the controller's subscriptions",
         )
-        point = JointTrajectoryPoint(positions=[0.1], velocities=[0.0], accelerations=[0.0],
+        # moving: the law engages on the position, so a reference at rest would get u = 0
+        point = JointTrajectoryPoint(positions=[0.1], velocities=[0.5], accelerations=[0.0],
                                      time_from_start=Duration())
         reference.publish(JointTrajectory(joint_names=["axis"], points=[point]))
         offer = JointState(name=["axis"], position=[0.0], velocity=[0.0], effort=[0.0])

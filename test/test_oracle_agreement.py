@@ -96,10 +96,10 @@ def test_the_paper_rbf_gains_diverge_at_1khz_which_is_why_nn_runs_faster():
     assert not core_run(values, 0.05, rate).diverged[0]
 
 
-def test_the_normalized_step_holds_the_rbf_gains_at_1khz_and_tends_to_the_continuous_law():
-    """The paper's step diverges there (above); the normalised one stays bounded. Its factor
-    1 / (1 + T^2 phi^T Gamma phi) tends to 1 as T does, so at a high rate it is the paper's law:
-    at 20 kHz the two steps give the continuous loop's error alike.
+def test_the_normalized_step_holds_the_rbf_gains_at_1khz():
+    """The paper's step diverges there (above); the normalised one stays bounded and tracks.
+    It is not compared with the continuous law: its factor 1 / (1 + T phi^T Gamma phi) tends
+    to 1 only in proportion to T, and at 20 kHz it still divides the start's step by 100.
     """
     normalized = next(c for c in CASES if c.case == "nn_normalized")
     values = full_values(normalized.node_parameters())
@@ -108,13 +108,7 @@ def test_the_normalized_step_holds_the_rbf_gains_at_1khz_and_tends_to_the_contin
     assert not run.diverged[0]
     last = run.t >= DURATION - 1.0
     assert rms(run.e[last, 0]) < 2e-3
-    oracle = oracle_run(values, 1.0, sample_rate=1000.0)
-    fast = core_run(values, 1.0, 20000.0)
-    gradient = core_run(
-        {**values, "controller": {**values["controller"], "adaptation": "gradient"}}, 1.0, 20000.0
-    )
-    assert gaps(fast, oracle, every=20)["e run"] < 0.05
-    assert abs(rms(fast.e[:, 0]) - rms(gradient.e[:, 0])) < 0.01 * rms(gradient.e[:, 0])
+    assert run.theta[:, 0, 0].min() >= values["controller"]["mass_min"]
 
 
 # Features off the section-4 path, each on case 3 (the node tests run the same configurations).
@@ -157,7 +151,12 @@ def feature_file_values(feature: str) -> dict:
 def test_each_feature_off_the_section_4_path_agrees_with_the_oracle(feature):
     values = full_values(feature_file_values(feature))
     at_default, faster = compare(values, FEATURE_DURATION, values["controller"]["rate"])
-    assert_agrees_and_converges(at_default, faster)
+    if feature == "u_max":
+        # The anti-windup freeze is decided once a sample, in the oracle too (oracle.py): the
+        # core at four times the rate decides it more often, and so does not come closer.
+        assert max(at_default.values()) < AGREEMENT, at_default
+    else:
+        assert_agrees_and_converges(at_default, faster)
     # and the feature changes the run: it is not a parameter the core ignores
     base = full_values(feature_file_values("ki"), ki=0.0)
     plain = core_run(base, FEATURE_DURATION, values["controller"]["rate"])

@@ -8,6 +8,10 @@
                                identify-and-compensate against adapt: the model-based laws with
                                the identified axis and the paper's laws, on the nominal plant,
                                the plant changed after identification, and a disturbed one
+    study --region [--output DIR]
+                               the region of attraction of every law (friction_servo_ros/
+                               region.py) at 1 kHz and 500 Hz, engaged or not, with each
+                               adaptation step: DIR/region.md, DIR/figures/region.png
 
 A study that names an identified model (``identified: identify``) first identifies its nominal
 plant: through the nodes (DIR/identify/, as ``identify`` does) or, with --offline, in the core.
@@ -53,7 +57,11 @@ def main(argv=None) -> int:
                         help="directory of the ROS study (default: runs/study-<time>)")
     parser.add_argument("--composed", action="store_true",
                         help="run each case's nodes in one process (servo_loop), faster")
+    parser.add_argument("--region", action="store_true",
+                        help="measure the region of attraction of every law instead (offline)")
     args = parser.parse_args(argv)
+    if args.region:
+        return region_study(args)
     try:
         duration, cases = load_study(args.study)
         if args.cases:
@@ -76,6 +84,36 @@ def main(argv=None) -> int:
         return 2
     records = offline if args.offline else ros
     print(json.dumps(records, indent=1) if args.json else format_table(records))
+    return 0
+
+
+def region_study(args) -> int:
+    """``study --region``: the table on stdout (JSON records with --json), and DIR/region.md
+    with the table and the figure.
+    """
+    from .. import region
+    from .progress import Progress
+    output = Path(args.output or Path("runs") / f"region-{time.strftime('%Y%m%d-%H%M%S')}")
+    rates = (args.rate,) if args.rate else region.RATES
+    try:
+        laws = tuple(args.cases or region.LAWS)
+        bar = Progress(len(region.settings(laws, rates)), interval=0.0)
+        records = region.region(laws, rates, args.duration or region.DURATION,
+                                progress=lambda i, n, what: bar.update(i, f"{i}/{n} {what}"))
+        bar.update(len(records), f"{len(records)}/{len(records)} done", final=True)
+    except (ValueError, FileNotFoundError) as error:
+        print(f"study: {error}", file=sys.stderr)
+        return 2
+    figure = region.figure(records, output / "figures" / "region.png")
+    (output / "region.md").write_text("\n".join([
+        "# The region of attraction of the sampled laws", "",
+        region.method(), "",
+        "Reproduce: `study --region" + (f" --rate {args.rate:g}" if args.rate else "")
+        + (f" --cases {' '.join(laws)}" if args.cases else "") + "`.", "",
+        region.format_table(records, markdown=True), "",
+        f"![region of attraction](figures/{figure.name})", ""]))
+    print(f"report: {output / 'region.md'}", file=sys.stderr)
+    print(json.dumps(records, indent=1) if args.json else region.format_table(records))
     return 0
 
 

@@ -52,6 +52,8 @@ class PlantBatch(NamedTuple):
     coefficients: np.ndarray    # (B, 14) FrictionCoefficients.as_array()
     band: float                 # zero-velocity band, shared
     fc_drift: np.ndarray        # (B,) N/s
+    x0: np.ndarray              # (B,) initial position and velocity, the bristles at rest
+    v0: np.ndarray
     disturbance: np.ndarray     # (K, B, substeps) d at the end of each sub-step
     noise: np.ndarray           # (K, B, 2) measurement noise on x and x'
 
@@ -75,14 +77,14 @@ def _loop(t, reference, period, plant, axes, basis, compensation, out):
     xd, vd, ad = reference
     x_out, v_out, friction_out, law_out, theta_out, diverged = out
     gains, gamma, theta, memory, phi = axes
-    noise, disturbance, coefficients, fc_drift, mass = (plant.noise, plant.disturbance,
-                                                        plant.coefficients, plant.fc_drift,
-                                                        plant.mass)
+    noise, disturbance, coefficients, fc_drift, mass, x0, v0 = (
+        plant.noise, plant.disturbance, plant.coefficients, plant.fc_drift, plant.mass, plant.x0,
+        plant.v0)
     batch, steps = x_out.shape
     h = period / disturbance.shape[2]
     last_theta = theta_out.shape[1] - 1
     for b in prange(batch):   # the entries of a batch are independent loops
-        x = v = z = friction = 0.0
+        x, v, z, friction = x0[b], v0[b], 0.0, 0.0
         axis = LawAxis(gains[b], gamma[b], theta[b], memory[b], phi[b])
         model = LawModel(basis, compensation)
         for k in range(steps):
@@ -114,7 +116,8 @@ def sample_times(duration: float, rate: float):
     return np.arange(steps, dtype=np.int64) * period_ns / 1e9, period_ns / 1e9
 
 
-def _plant_batch(plants: Sequence[PlantConfig], batch: int, t, period: float) -> PlantBatch:
+def _plant_batch(plants: Sequence[PlantConfig], batch: int, t, period: float,
+                 initial=(0.0, 0.0)) -> PlantBatch:
     """What the loop takes of the plants, per batch entry.
 
     One plant for the whole batch (a gain sweep) is broadcast, its noise drawn for all B entries
@@ -139,10 +142,18 @@ def _plant_batch(plants: Sequence[PlantConfig], batch: int, t, period: float) ->
     def per_entry(values):
         return np.ascontiguousarray(np.broadcast_to(np.array(values, dtype=float),
                                                     (batch,) + np.shape(values[0])))
+    try:
+        x0, v0 = (np.array(np.broadcast_to(np.asarray(a, dtype=float), (batch,)))
+                  for a in initial)
+    except ValueError as error:
+        raise ValueError(f"initial (x(0), x'(0)) must be numbers or {batch} of each: "
+                         f"{error}") from None
+    if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(v0))):
+        raise ValueError("initial (x(0), x'(0)) must be finite")
     return PlantBatch(
         code, per_entry([axis.kernel_parameters[1] for axis in axes]),
         per_entry([axis.kernel_parameters[2] for axis in axes]), float(band),
-        per_entry([plant.fc_drift for plant in plants]),
+        per_entry([plant.fc_drift for plant in plants]), x0, v0,
         np.ascontiguousarray(np.broadcast_to(disturbance, (steps, batch, disturbance.shape[2]))),
         noise)
 
@@ -156,10 +167,14 @@ def simulate(
     rate: float = DEFAULT_RATE,
     batch: int = 1,
     keep_theta: bool = True,
+    initial=(0.0, 0.0),
 ) -> Run:
-    """Run the sampled loop for ``duration`` s from rest at x = 0, for B gain sets at once, on
-    one plant or on B plants (a sequence; its length is the batch; one friction model,
-    zero-velocity band and sub-step for all).
+    """Run the sampled loop for ``duration`` s, for B gain sets at once, on one plant or on B
+    plants (a sequence; its length is the batch; one friction model, zero-velocity band and
+    sub-step for all).
+
+    The axis starts at ``initial`` = (x(0), x'(0)), each one number or one per batch entry
+    (section 4 starts at rest at 0), its bristles relaxed (z = 0).
 
     ``keep_theta=False`` keeps only the final estimate: what a study of metrics needs, and 1/40
     of the memory of a run with the RBF network's 101 estimates.
@@ -177,7 +192,7 @@ def simulate(
     xd, vd, ad = (
         np.ascontiguousarray(np.broadcast_to(a, t.shape), dtype=float) for a in reference(t)
     )
-    plant = _plant_batch(plants, batch, t, period)
+    plant = _plant_batch(plants, batch, t, period, initial)
     axes = controller_config.law_axes(regressor, batch)
     x, v, friction = (np.empty((batch, steps)) for _ in range(3))
     out = RunArrays(x, v, friction, outputs=np.empty((batch, steps, len(OUTPUTS))),

@@ -17,6 +17,35 @@ within 20 % of the continuous loop from 3 kHz on, so its configuration runs at 5
 (omega T = 0.3). The scheme converges to
 the continuous law as the period shrinks; the test oracle checks both.
 
+Engagement. The continuous law converges from any error, the sampled one only from errors that
+keep phi^T Gamma phi r small: a position error e enters r as lambda e, and one step of (33)
+from r = 28 m/s, x''r = 157 m/s^2 (0.5 m off the paper's reference) makes m^ = 44 kg, beyond
+the 2 / (lambda T) = 40 kg at which m^ lambda e' alone is an unstable derivative feedback at
+1 kHz. So a law does not start on a position error: at its first sample (after construction,
+``reset`` or ``engage``) it takes the offset p0 = x - xd and tracks xd + p0 h(s) instead, with
+h(s) = 1 - 10 s^3 + 15 s^4 - 6 s^5 and s the time since engaging over ``engage`` seconds:
+e = 0 at that sample, and h' = h'' = 0 at both ends, so the modified reference joins xd with
+no step in position, velocity or acceleration. This is joint_trajectory_controller's rule of
+planning from the current position, for a reference that is given, not planned. The velocity
+error is left to the law: the paper starts on one (x'(0) = 0, xd'(0) = pi) and the sampled law
+handles it, so its cases, which start on the reference's position, run exactly as before.
+
+Normalised step ("normalized"). The gradient step T Gamma phi r changes u, through phi^T,
+by T phi^T Gamma phi r: with a large regressor that is a gain of far more than k1 per sample.
+Divided by 1 + T phi^T Gamma phi, the change is below r (N per m/s) whatever phi and T are,
+and for a small T phi^T Gamma phi the step is the gradient step. It is the normalised gradient
+of Ioannou & Sun, Robust Adaptive Control, ch. 4.3, with its normalising signal taken over one
+period: a different discretisation of (33), not the paper's. Normalising breaks the exact
+cancellation of the cross term m~ x''r r in the derivative of (33)'s Lyapunov function, and
+with it the guarantee that m^ stays near m: measured here, m^ swung below zero, where
+m^ x''r turns into positive velocity feedback, and the loop diverged. So the normalised step
+needs the projection of m^ onto m^ >= mass_min > 0, and the configuration asks for it.
+
+Anti-windup, with u_max. Conditional integration (clamping): while the command sits on the
+limit and r would push it further, the integral of r and theta^ keep their values, since both
+move u in the direction of r (ki T r and T phi^T Gamma phi r). The saturation the step tests is
+the previous sample's; the first sample on the limit still integrates.
+
 Every gain may differ per batch entry, so a grid of gains runs as one loop.
 """
 from __future__ import annotations
@@ -32,26 +61,34 @@ from .model_compensation import Compensation, ModelCompensation, estimate
 from .regressors import Basis, Regressor, evaluate
 
 ROBUST_TERMS = ("none", "sgn", "tanh", "saturation")   # ur of (30), (38)-(41)
-# The step of theta^ per sample: the paper's gradient law (33)/(42), or normalised by
-# 1 + T^2 phi^T Gamma phi, which bounds the step whatever the rate (not the paper's law).
+# The step of theta^ per sample: the paper's gradient law (33)/(42), or that step divided by
+# 1 + T phi^T Gamma phi (see "Normalised step" above; not the paper's law).
 ADAPTATIONS = ("gradient", "normalized")
+ENGAGE_DURATION = 0.5   # s over which a law joins the reference from the measured position
 NONE, SGN, TANH, SATURATION = range(len(ROBUST_TERMS))
 
 # What one sample of the law reports, in this column order.
+# ``engage_offset`` is what engagement adds to xd (zero once the law has joined the reference):
+# e, e_dot and r are the law's, against xd + engage_offset.
 OUTPUTS = ("u", "e", "e_dot", "r", "xr_ddot", "u_mass", "u_friction", "u_feedback", "u_robust",
-           "u_integral")
-U, E, E_DOT, R, XR_DDOT, U_MASS, U_FRICTION, U_FEEDBACK, U_ROBUST, U_INTEGRAL = range(len(OUTPUTS))
+           "u_integral", "engage_offset")
+(U, E, E_DOT, R, XR_DDOT, U_MASS, U_FRICTION, U_FEEDBACK, U_ROBUST, U_INTEGRAL,
+ ENGAGE_OFFSET) = range(len(OUTPUTS))
 
 # The law's scalar settings as the kernel reads them: one float row per batch entry, under named
 # indices as friction.py's coefficients are, so that a new gain is a name here and a value in
 # ControllerConfig.kernel_gains. The robust term's code and the normalised flag are small
 # integers, exact as floats.
 GAINS = ("k1", "lambda", "ki", "k2", "robust", "eps_r", "sigma", "u_max", "normalized",
-         "mass_min", "mass_max")
-K1, LAMBDA, KI, K2, ROBUST, EPS_R, SIGMA, U_MAX, NORMALIZED, MASS_MIN, MASS_MAX = range(len(GAINS))
-# What the law carries from sample to sample besides theta^, in LawAxis.memory.
-MEMORY = ("integral", "z_hat")      # the integral of r; the observer's bristle state z^
-INTEGRAL, Z_HAT = range(len(MEMORY))
+         "mass_min", "mass_max", "engage")
+(K1, LAMBDA, KI, K2, ROBUST, EPS_R, SIGMA, U_MAX, NORMALIZED, MASS_MIN, MASS_MAX,
+ ENGAGE) = range(len(GAINS))
+# What the law carries from sample to sample besides theta^, in LawAxis.memory: the integral of
+# r; the observer's bristle state z^; whether the law has engaged (0: it engages at its next
+# sample, so that zeroed memory is a fresh law), the position offset it blends out and the time
+# since it engaged; the sign of the last command's saturation (0: not saturated).
+MEMORY = ("integral", "z_hat", "engaged", "offset", "since_engaged", "saturated")
+INTEGRAL, Z_HAT, ENGAGED, OFFSET, SINCE_ENGAGED, SATURATED = range(len(MEMORY))
 
 
 class LawModel(NamedTuple):
@@ -91,6 +128,9 @@ class ControllerConfig:
     adaptation: str = "gradient"    # the theta^ step, see ADAPTATIONS
     mass_min: float = 0.0           # m^ projected onto [mass_min, mass_max] after each step;
     mass_max: float = 0.0           # 0: no bound on that side
+    # s to join the reference from the measured position; 0, the paper's law, starts on the
+    # error (the nodes' engage.duration defaults to ENGAGE_DURATION)
+    engage: float = 0.0
     # a fixed-model friction estimate added to S^T P^ (none for the paper's laws)
     compensation: ModelCompensation = ModelCompensation()
 
@@ -112,6 +152,9 @@ class ControllerConfig:
             "u_max >= 0": self.u_max >= 0,
             "mass_min >= 0": self.mass_min >= 0,
             "mass_max = 0 or >= mass_min": self.mass_max == 0 or self.mass_max >= self.mass_min,
+            "engage >= 0": self.engage >= 0,
+            "mass_min > 0 with the normalized step, which lets m^ through 0 otherwise":
+                self.adaptation != "normalized" or self.mass_min > 0,
             "k1 >= 0": np.all(np.asarray(self.k1) >= 0),
             "gamma >= 0": np.all(np.asarray(self.gamma) >= 0),
         }
@@ -140,6 +183,7 @@ class ControllerConfig:
         gains[:, SIGMA], gains[:, U_MAX] = self.sigma, self.u_max
         gains[:, NORMALIZED] = self.adaptation == "normalized"
         gains[:, MASS_MIN], gains[:, MASS_MAX] = self.mass_min, self.mass_max
+        gains[:, ENGAGE] = self.engage
         return gains
 
     def law_axes(self, regressor: Regressor, batch: int) -> LawAxis:
@@ -159,8 +203,23 @@ def law_step(x, v, reference, period, axis, model, out):
     (model_compensation.py); updates ``axis`` in place and writes OUTPUTS into ``out``.
     """
     xd, vd, ad = reference
-    g, gamma, theta, phi = axis.gains, axis.gamma, axis.theta, axis.phi
+    g, gamma, theta, phi, memory = axis.gains, axis.gamma, axis.theta, axis.phi, axis.memory
     lam, k2, eps_r, u_max = g[LAMBDA], g[K2], g[EPS_R], g[U_MAX]
+    if memory[ENGAGED] == 0.0:
+        memory[ENGAGED], memory[SINCE_ENGAGED] = 1.0, 0.0
+        memory[OFFSET] = x - xd if g[ENGAGE] > 0.0 else 0.0
+    offset = 0.0
+    if memory[OFFSET] != 0.0:
+        s = memory[SINCE_ENGAGED] / g[ENGAGE]
+        if s >= 1.0:
+            memory[OFFSET] = 0.0
+        else:
+            p0, duration = memory[OFFSET], g[ENGAGE]
+            offset = p0 * (1.0 - s * s * s * (10.0 - 15.0 * s + 6.0 * s * s))
+            xd += offset
+            vd -= p0 * 30.0 * s * s * (1.0 - s) * (1.0 - s) / duration
+            ad -= p0 * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (duration * duration)
+            memory[SINCE_ENGAGED] += period
     e = xd - x
     e_dot = vd - v
     r = e_dot + lam * e
@@ -172,10 +231,13 @@ def law_step(x, v, reference, period, axis, model, out):
         weight = 0.0
         for j in range(theta.size):
             weight += gamma[j] * phi[j] * phi[j]
-        scale = 1.0 / (1.0 + period * period * weight)
+        scale = 1.0 / (1.0 + period * weight)
+    # Anti-windup: on the limit, with r pushing further, neither theta^ nor the integral moves.
+    frozen = memory[SATURATED] * r > 0.0
     sigma = g[SIGMA]
     for j in range(theta.size):
-        theta[j] += period * (scale * gamma[j] * phi[j] * r - sigma * theta[j])
+        if not frozen:
+            theta[j] += period * (scale * gamma[j] * phi[j] * r - sigma * theta[j])
     # Projection onto mass_min <= m^ <= mass_max (in the Gamma^-1 metric, for a diagonal Gamma,
     # a clip): while the true mass lies inside, the projected estimate is never farther from
     # it, so the Lyapunov argument of (33) survives; m^ can neither turn negative nor wind up.
@@ -184,9 +246,9 @@ def law_step(x, v, reference, period, axis, model, out):
         theta[0] = mass_min
     if mass_max > 0.0 and theta[0] > mass_max:
         theta[0] = mass_max
-    memory = axis.memory
-    memory[INTEGRAL] += period * r
-    u_friction = estimate(model.compensation, x, v, vd, r, period, memory[Z_HAT:])
+    if not frozen:
+        memory[INTEGRAL] += period * r
+    u_friction = estimate(model.compensation, x, v, vd, r, period, memory[Z_HAT:Z_HAT + 1])
     for j in range(1, theta.size):
         u_friction += phi[j] * theta[j]
     robust = g[ROBUST]
@@ -203,9 +265,12 @@ def law_step(x, v, reference, period, axis, model, out):
     out[E], out[E_DOT], out[R], out[XR_DDOT] = e, e_dot, r, xr_ddot
     out[U_MASS], out[U_FRICTION], out[U_FEEDBACK] = theta[0] * xr_ddot, u_friction, g[K1] * r
     out[U_ROBUST], out[U_INTEGRAL] = u_robust, g[KI] * memory[INTEGRAL]
+    out[ENGAGE_OFFSET] = offset
     u = out[U_MASS] + u_friction + out[U_FEEDBACK] + u_robust + out[U_INTEGRAL]
-    if u_max > 0.0:
-        u = min(u_max, max(-u_max, u))
+    memory[SATURATED] = 0.0
+    if u_max > 0.0 and abs(u) > u_max:
+        memory[SATURATED] = 1.0 if u > 0.0 else -1.0
+        u = u_max * memory[SATURATED]
     out[U] = u
 
 
@@ -249,12 +314,20 @@ class AdaptiveController:
     @property
     def observer(self) -> np.ndarray:
         """(B, 1) the observer's z^; writable."""
-        return self.axes.memory[:, Z_HAT:]
+        return self.axes.memory[:, Z_HAT:Z_HAT + 1]
 
     def reset(self) -> None:
-        """Estimates back to theta^(0), integral of r and the observer's z^ to zero."""
+        """Estimates back to theta^(0), integral of r and the observer's z^ to zero; the law
+        engages again at its next sample.
+        """
         self.axes.theta[:] = self._theta0
         self.axes.memory[:] = 0.0
+
+    def engage(self) -> None:
+        """Join the reference again from the position measured at the next sample, keeping
+        the estimates and the integral: what a resumed law does after a pause.
+        """
+        self.axes.memory[:, ENGAGED] = 0.0
 
     def update(self, x, v, xd: float, vd: float, ad: float, period: float) -> np.ndarray:
         """One sample for every axis: returns (B, len(OUTPUTS)), column U being the command."""

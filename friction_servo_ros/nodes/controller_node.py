@@ -23,23 +23,34 @@ the entries whose label survives (m^ always; a basis term by name; RBF nodes onl
 network is unchanged) and starts the others from theta0. ``~/reset`` puts theta^ back to
 theta0 and the integral of r to zero at the next cycle.
 
+Engagement: at its first cycle, after ``~/reset``, on every activation and, in lockstep, at
+the first cycle after a gap in the samples (the plant coasted on without commands), the law
+joins the reference from the measured position over ``engage.duration`` (core/controller.py):
+it tracks
+xd + engage_offset, the offset starting at x - xd and fading to zero with no step, so that a
+start away from the reference, a resumed pause or a reset does not meet the law with a
+position error it cannot take at its sampling rate.
+
 A divergence guard: a command or estimate that is not finite, or a tracking error of
 ``following_error_limit`` or more (the offline core's divergence limit, 10 m, by default),
 stops the controller. It publishes nothing from then on (no NaN or Inf ever leaves it; the
 plant's command timeout and decay take over, as for a controller that died), logs why and
 reports it as an ERROR on /diagnostics, until ``~/reset`` resumes it from theta0. As with a
-drive's following-error fault, a reset while the error is still beyond the limit trips again.
+drive's following-error fault, the limit applies to the law's error, which a reset engages
+from zero.
 
 A managed (lifecycle) node, as ros2_control's controllers are, driven by the standard
 lifecycle_msgs services (``ros2 lifecycle set /controller configure``):
 * configure builds the law from the parameters (a bad combination fails the transition, with
   the reason in the log) and subscribes; the estimates start from theta0;
 * activate starts commanding: in lockstep with the state the plant waits on (the newest one
-  offered while inactive), otherwise with the next one;
+  offered while inactive), otherwise with the next one, integrated over one period; the law
+  engages from that state;
 * deactivate stops commanding at once: no command, not even a repeat, until activated again.
   In lockstep the plant waits, sim time frozen, and after its ``command_timeout`` its decay
   takes over and it coasts in real time, as for a killed controller. theta^ and the integral
-  of r are kept, and the law goes on from them on activation;
+  of r are kept, and the law goes on from them on activation, engaging from wherever the axis
+  has come to;
 * cleanup drops the law and the subscriptions (a new configure starts again from theta0);
   shutdown does the same from any state and leaves the node finalized until SIGINT.
 With ``autostart`` (the default) the node configures and activates itself at start-up, so
@@ -136,6 +147,9 @@ class ControllerNode(AxisNode, LifecycleNode):
             self.collector = claim_collector()
         self.health.values["lifecycle"] = "active"
         self.get_logger().info("active: commanding from the state the plant waits on")
+        self.controller.engage()
+        if not self.lockstep:       # the pause is not a period to integrate over
+            self.last_cycle = -1
         waiting, self.waiting = self.waiting, None
         if self.lockstep and waiting is not None and waiting[0] > self.last_cycle:
             # The lockstep plant offered it while this controller was inactive and waits for
@@ -287,6 +301,10 @@ class ControllerNode(AxisNode, LifecycleNode):
             self.get_logger().info(f"estimates reset at t = {stamp / 1e9:.6f} s")
         if self.health.error:         # diverged: no command until ~/reset
             return self.health.count("halted_cycles")
+        if self.lockstep and self.last_cycle >= 0 and stamp - self.last_cycle > self.period_ns:
+            # The plant went on without this law (it coasted: a pause, or commands lost), and
+            # the reference with it: the law joins them again from where the axis is now.
+            self.controller.engage()
         out = self.controller.update(np.array([state[0]]), np.array([state[1]]), *reference,
                                      self.elapsed(stamp))[0]
         limit = self.params.values["following_error_limit"]

@@ -1,0 +1,115 @@
+"""The controller through the nodes after what users do: a start away from the reference, a
+lifecycle pause far longer than the plant's command timeout, a large live gain change. The
+core's side of it is test_engagement.py.
+"""
+import time
+
+from lifecycle_msgs.msg import Transition
+import numpy as np
+import pytest
+
+from friction_servo_ros import parameters as P
+
+from ros_harness import CONFIG, Loop
+from test_nodes_live import controller_status, sim_time
+from test_nodes_lockstep import assert_equals_core, controller_series, offline, run_loop
+
+pytestmark = [pytest.mark.ros, pytest.mark.observe("joint_states", "/diagnostics")]
+
+PAUSE = 10.0        # s: twenty times the plant's default command_timeout (0.5 s)
+OFFSET = 0.5        # m between the axis at rest and the reference at the start
+
+
+def rms(a) -> float:
+    return float(np.sqrt(np.mean(np.square(a))))
+
+
+def window(run: dict, start: float, end: float) -> np.ndarray:
+    """Samples from ``start`` to ``end`` s after the first (wall-clock stamps start anywhere)."""
+    t = (run["t_ns"] - run["t_ns"][0]) / 1e9
+    return (t >= start) & (t < end)
+
+
+@pytest.mark.parametrize("case", ["case3", "case4", "nn"])
+def test_a_reference_half_a_metre_from_the_axis_is_joined_and_tracked(case, observer, tmp_path):
+    """Before engagement case 3 and case 4 diverged from 0.5 m at 1 kHz (the RBF case at its
+    5 kHz too). The run is the offline core's, bit for bit, and its last second within 3x of
+    the run from section 4's start.
+    """
+    values = P.load_params_file(CONFIG / f"{case}.yaml")
+    values["trajectory"] = {**values.get("trajectory", {}), "sinusoid.offset": OFFSET}
+    params = P.write_params_file(tmp_path / "offset.yaml", values, f"{case}, {OFFSET} m off")
+    duration = 3.0
+    ros, _ = run_loop(observer, tmp_path, params, duration)
+    core = offline(params, duration)
+    assert_equals_core(ros, core)
+    assert ros["engage_offset"][0] == -OFFSET and ros["engage_offset"][-1] == 0.0
+    nominal = offline(CONFIG / f"{case}.yaml", duration)
+    last = nominal.t >= duration - 1.0
+    assert not core.diverged[0]
+    assert rms(ros["e"][window(ros, duration - 1.0, duration)]) < 3 * rms(nominal.e[last, 0])
+
+
+@pytest.mark.parametrize("lockstep", [True, False], ids=["lockstep", "wall-clock"])
+def test_a_ten_second_pause_then_activate_converges_within_two_seconds(lockstep, observer,
+                                                                        tmp_path):
+    """``ros2 lifecycle set /controller deactivate``, 10 s, ``activate``: before engagement the
+    law met the stopped axis 0.5-1 m off the moving reference and diverged at once ("the law
+    diverged ...: not commanding until ~/reset"). On the wall clock the adaptive law needs the
+    projection and the normalised step to hold at all on this machine (the benchmark's levers),
+    and these run here.
+    """
+    wall = () if lockstep else ("-p", "lockstep:=false")
+    controller = wall if lockstep else (*wall, "-p", "adaptation:=normalized",
+                                        "-p", "mass_min:=0.1", "-p", "mass_max:=5.0")
+    loop = Loop(tmp_path, CONFIG / "case3.yaml", 0.0, plant=wall, controller=controller,
+                trajectory=wall, ready=lambda: observer.wait_matched("controller_state"))
+    try:
+        # counted in cycles: on the wall clock the stamps are the epoch's
+        observer.wait_for(lambda: observer.count("controller_state") >= 2000, 60,
+                          "2 s of control")
+        assert observer.change_state(Transition.TRANSITION_DEACTIVATE)
+        time.sleep(PAUSE)
+        count = observer.count("controller_state")
+        assert observer.change_state(Transition.TRANSITION_ACTIVATE)
+        observer.wait_for(lambda: observer.count("controller_state") >= count + 3000, 60,
+                          "3 s of control after activating")
+    finally:
+        codes = loop.stop()
+    assert codes == [0, 0, 0]
+    assert "diverged" not in loop.controller.output()
+    assert controller_status(observer).level != controller_status(observer).ERROR
+    run = controller_series(observer.received("controller_state"))
+    t = (run["t_ns"] - run["t_ns"][0]) / 1e9
+    gap = int(np.argmax(np.diff(t))) + 1
+    resumed = t[gap]
+    assert resumed - t[gap - 1] > 0.5 * PAUSE            # the axis coasted: sim time went on
+    assert abs(run["engage_offset"][gap]) > 0.05         # and the law met it off the reference
+    before = rms(run["e"][window(run, 1.0, 2.0)])
+    after = rms(run["e"][window(run, resumed + 2.0, resumed + 3.0)])
+    assert after < 3 * before, (before, after)
+
+
+def test_a_live_k1_change_to_500_and_back_stays_bounded(observer, tmp_path):
+    """k1 = 80 -> 500 -> 80 on case 3 in lockstep: k1 T / m = 0.5 at 500, inside the sampled
+    loop's limit of 2, and the law carries its estimates through both changes.
+    """
+    loop = Loop(tmp_path, CONFIG / "case3.yaml", 6.0,
+                ready=lambda: observer.wait_matched("controller_state"))
+    try:
+        observer.wait_for(lambda: sim_time(observer) >= 2.0, 60, "2 s of control")
+        assert observer.set_parameters("controller", k1=500.0)[0].successful
+        observer.wait_for(lambda: sim_time(observer) >= 4.0, 60, "4 s of control")
+        assert observer.set_parameters("controller", k1=80.0)[0].successful
+        assert loop.wait(timeout=120) == 0
+    finally:
+        codes = loop.stop()
+    assert codes == [0, 0, 0]
+    assert "diverged" not in loop.controller.output()
+    run = controller_series(observer.received("controller_state"))
+    gain = np.divide(run["u_feedback"], run["r"], out=np.full_like(run["r"], np.nan),
+                     where=run["r"] != 0)
+    assert np.isclose(gain, 500.0).any() and np.isclose(gain[-100:], 80.0).all()
+    assert np.all(np.isfinite(run["u"])) and np.abs(run["e"]).max() < 0.05
+    nominal = offline(CONFIG / "case3.yaml", 6.0)
+    assert rms(run["e"][window(run, 5.0, 6.0)]) < 3 * rms(nominal.e[nominal.t >= 5.0, 0])
