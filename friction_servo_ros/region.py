@@ -117,14 +117,15 @@ def largest(converged, errors) -> float | None:
     return float(errors[failed[0] - 1] if failed.size else errors[-1])
 
 
-def region(laws=LAWS, rates=RATES, duration: float = DURATION, progress=None) -> list[dict]:
+def region(laws=LAWS, rates=RATES, duration: float = DURATION, progress=None,
+           position_errors=POSITION_ERRORS, velocity_errors=VELOCITY_ERRORS) -> list[dict]:
     """The records of every setting of ``laws`` at ``rates``."""
     chosen = settings(laws, rates)
     records = []
     for i, setting in enumerate(chosen):
         if progress is not None:
             progress(i, len(chosen), f"{setting.law}, {setting.label}")
-        records.append(measure(setting, duration=duration))
+        records.append(measure(setting, position_errors, velocity_errors, duration))
     return records
 
 

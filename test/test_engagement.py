@@ -46,11 +46,11 @@ def test_a_reference_half_a_metre_and_a_metre_off_is_joined_and_tracked(case):
     """
     plant, config, regressor = shipped(case)
     assert config.engage == ENGAGE_DURATION
-    nominal = last_second_rms(simulate(plant, config, regressor, Sinusoid(), 5.0))[0]
+    nominal = last_second_rms(simulate(plant, config, regressor, Sinusoid(), 3.0))[0]
     for offset in (0.5, 1.0):
-        run = simulate(plant, config, regressor, Sinusoid(offset=offset), 5.0)
+        run = simulate(plant, config, regressor, Sinusoid(offset=offset), 3.0)
         assert not run.diverged[0] and last_second_rms(run)[0] < 3 * nominal, offset
-    unengaged = simulate(plant, replace(config, engage=0.0), regressor, Sinusoid(offset=0.5), 5.0)
+    unengaged = simulate(plant, replace(config, engage=0.0), regressor, Sinusoid(offset=0.5), 3.0)
     assert unengaged.diverged[0] or last_second_rms(unengaged)[0] > 1e3 * nominal
 
 
@@ -89,7 +89,7 @@ def test_section_4_s_start_is_the_same_run_with_engagement_or_without():
     np.testing.assert_array_equal(engaged.theta, plain.theta)
 
 
-def paused_run(case: str, engage_on_resume: bool, pause: float = 10.0):
+def paused_run(case: str, engage_on_resume: bool, pause: float = 3.0):
     """2 s of tracking, ``pause`` s with no command (the axis coasts to rest while the
     reference goes on), then the law again, with its estimates: the e of every sample after
     the resume, and the time of each.
@@ -116,7 +116,10 @@ def paused_run(case: str, engage_on_resume: bool, pause: float = 10.0):
 
 
 @pytest.mark.parametrize("case", ["case3", "case4"])
-def test_after_a_ten_second_pause_the_resumed_law_converges_within_two_seconds(case):
+def test_after_a_pause_the_resumed_law_converges_within_two_seconds(case):
+    """The axis coasts to rest, metres from where the reference has gone meanwhile (the node
+    test pauses for 10 s; here 3 s do the same at less cost without numba).
+    """
     plant, config, regressor = shipped(case)
     nominal = last_second_rms(simulate(plant, config, regressor, Sinusoid(), 5.0))[0]
     errors, bounded = paused_run(case, engage_on_resume=True)
@@ -193,11 +196,11 @@ def test_the_region_settings_vary_the_step_only_where_a_law_adapts():
 def test_study_region_writes_the_table_and_the_figure(tmp_path, capsys):
     from friction_servo_ros.commands.study import main
     assert main(["--region", "--cases", "case3", "nn", "--rate", "1000", "--duration", "2",
-                 "--output", str(tmp_path), "--json"]) == 0
+                 "--grid", "2", "2", "--output", str(tmp_path), "--json"]) == 0
     records = __import__("json").loads(capsys.readouterr().out)
     assert len(records) == 8 and {r["law"] for r in records} == {"case3", "nn"}
     report = (tmp_path / "region.md").read_text()
-    assert "`study --region --rate 1000 --cases case3 nn`" in report
+    assert "`study --region --rate 1000 --cases case3 nn --grid 2 2`" in report
     assert "| nn | 1000 Hz | yes | gradient | none | none | 0% | diverged |" in report
     assert (tmp_path / "figures" / "region.png").stat().st_size > 10_000
     assert main(["--region", "--cases", "nosuch", "--output", str(tmp_path)]) == 2

@@ -8,7 +8,7 @@
                                identify-and-compensate against adapt: the model-based laws with
                                the identified axis and the paper's laws, on the nominal plant,
                                the plant changed after identification, and a disturbed one
-    study --region [--output DIR]
+    study --region [--grid NX NV] [--output DIR]
                                the region of attraction of every law (friction_servo_ros/
                                region.py) at 1 kHz and 500 Hz, engaged or not, with each
                                adaptation step: DIR/region.md, DIR/figures/region.png
@@ -23,6 +23,8 @@ import json
 from pathlib import Path
 import sys
 import time
+
+import numpy as np
 
 from ..recording.bag import BagError
 from ..study import (
@@ -59,6 +61,9 @@ def main(argv=None) -> int:
                         help="run each case's nodes in one process (servo_loop), faster")
     parser.add_argument("--region", action="store_true",
                         help="measure the region of attraction of every law instead (offline)")
+    parser.add_argument("--grid", type=int, nargs=2, default=None, metavar=("NX", "NV"),
+                        help="with --region: points along the position and velocity errors "
+                        "(default 11 9)")
     args = parser.parse_args(argv)
     if args.region:
         return region_study(args)
@@ -98,8 +103,15 @@ def region_study(args) -> int:
     try:
         laws = tuple(args.cases or region.LAWS)
         bar = Progress(len(region.settings(laws, rates)), interval=0.0)
+        grid = {}
+        if args.grid:
+            if min(args.grid) < 1:
+                raise ValueError(f"--grid needs at least one point each way, got {args.grid}")
+            grid = {"position_errors": np.linspace(0.0, region.POSITION_ERRORS[-1], args.grid[0]),
+                    "velocity_errors": np.linspace(0.0, region.VELOCITY_ERRORS[-1], args.grid[1])}
         records = region.region(laws, rates, args.duration or region.DURATION,
-                                progress=lambda i, n, what: bar.update(i, f"{i}/{n} {what}"))
+                                progress=lambda i, n, what: bar.update(i, f"{i}/{n} {what}"),
+                                **grid)
         bar.update(len(records), f"{len(records)}/{len(records)} done", final=True)
     except (ValueError, FileNotFoundError) as error:
         print(f"study: {error}", file=sys.stderr)
@@ -109,7 +121,8 @@ def region_study(args) -> int:
         "# The region of attraction of the sampled laws", "",
         region.method(), "",
         "Reproduce: `study --region" + (f" --rate {args.rate:g}" if args.rate else "")
-        + (f" --cases {' '.join(laws)}" if args.cases else "") + "`.", "",
+        + (f" --cases {' '.join(laws)}" if args.cases else "")
+        + (f" --grid {args.grid[0]} {args.grid[1]}" if args.grid else "") + "`.", "",
         region.format_table(records, markdown=True), "",
         f"![region of attraction](figures/{figure.name})", ""]))
     print(f"report: {output / 'region.md'}", file=sys.stderr)
