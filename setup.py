@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """ament_python package: colcon builds it as any ROS 2 Python package, pip installs it as a wheel.
 
 ``ros2 run friction_servo_ros <name>`` runs ``<prefix>/lib/friction_servo_ros/<name>``. colcon

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Friction identification of an axis: the experiments' parameter files, their offline twins,
 and what ``identify`` writes (identified.yaml, identification.md, figures). No ROS here.
 

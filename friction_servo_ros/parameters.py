@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Every parameter of the three nodes, declared once: name, type, default, range, description.
 
 In the spirit of generate_parameter_library's YAML: the nodes declare and validate from these
@@ -304,7 +305,9 @@ TRAJECTORY = COMMON + [
         high=60.0,
         read_only=True,
     ),
-    _p("profile", STRING, "sinusoid", "Reference profile.", choices=tuple(PROFILES)),
+    _p("profile", STRING, "sinusoid", "Reference profile: sinusoid (section 4's), quintic (a "
+       "rest-to-rest move) or sweep (constant-velocity levels), each with its own parameters "
+       "below.", choices=tuple(PROFILES)),
     _p("sinusoid.amplitude", DOUBLE, _SIN.amplitude, "Amplitude of xd (section 4), m."),
     _p(
         "sinusoid.frequency", DOUBLE, _SIN.frequency, "Frequency of xd (section 4), Hz.", **_NONNEG
@@ -775,6 +778,25 @@ def markdown(node: str) -> str:
     return "\n".join(rows)
 
 
+NODES = {"plant": "plant_node", "trajectory": "trajectory_node", "controller": "controller_node",
+         "force_source": "force_source_node", "recorder": "recorder_node",
+         "replay": "replay_node"}
+
+
+def reference() -> str:
+    """The manual's parameter page, doc/parameters.md, from these tables (a test keeps the
+    page equal to it; ``python -m friction_servo_ros.parameters > doc/parameters.md``).
+    """
+    lines = ["# Parameters", "",
+             "Every parameter of every node: its type, default, range and whether it is "
+             "read-only (fixed at start-up; `ros2 param set` refuses it). Generated from "
+             "`friction_servo_ros/parameters.py`, where each is declared once; do not edit by "
+             "hand. `servo_loop` runs the plant, trajectory and controller nodes with their "
+             "own tables.", ""]
+    for node, executable in NODES.items():
+        lines += [f"## `{node}` ({executable})", "", markdown(node), ""]
+    return "\n".join(lines)
+
+
 if __name__ == "__main__":
-    for node_name in TABLES:
-        print(f"### {node_name}\n\n{markdown(node_name)}\n")
+    print(reference(), end="")

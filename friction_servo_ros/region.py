@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The region of attraction of the sampled laws: the initial errors from which a run converges.
 
 The continuous law (33) converges from any initial error; sampled, it converges from a region

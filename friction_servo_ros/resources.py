@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Where the package's data files (config/) are: the source tree, or <prefix>/share installed."""
 
 from __future__ import annotations

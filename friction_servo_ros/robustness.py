@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Robustness over plant uncertainty: every law of a study on the same sampled plants.
 
 A study file (config/robustness.yaml) names the laws (each a --params-file, as the nodes take),

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Studies through the offline core: the simulation study of section 4, and comparisons of
 laws over several plants.
 

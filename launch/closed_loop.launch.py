@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """ros2 launch friction_servo_ros closed_loop.launch.py [params_file:=<yaml>] [duration:=5.0]
                                                         [composed:=true]
 

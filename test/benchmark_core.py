@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark: the section-4 study through the core against the scipy oracle, and a 100-point sweep.
 
     .venv/bin/python test/benchmark_core.py        (or: make bench)

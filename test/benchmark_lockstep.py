@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark: the three node processes over DDS on loopback.
 
     .venv/bin/python test/benchmark_lockstep.py [--seconds 5] [--repeats 3] [--wall-seconds 20]

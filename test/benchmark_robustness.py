@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Throughput of the robustness study: the batched core in one process, and on a Dask
 LocalCluster of 1 and 2 workers, measured in one run (this machine is noisy: compare the
 ratios, not the absolute figures across runs).

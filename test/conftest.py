@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """What the tests share: the observer fixture and the ``ros`` marker's meaning.
 
 Markers are registered in pyproject.toml. ``ros``: the test starts the package's nodes or a

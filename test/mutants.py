@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Plant small bugs in a scratch copy of the package, one at a time, and run the ROS-free tests.
 
     .venv/bin/python test/mutants.py [--jobs 2] [--only NAME ...]        (or: make mutants)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Test oracle: the closed loop of the paper as one continuous-time ODE, solved by scipy.
 
 Independent of the package on purpose: it shares nothing with it but parameter values (plain

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Start the package's nodes as separate processes, as ``ros2 run`` would, and talk to them.
 
 The package is found the ROS way, through the ament index on AMENT_PREFIX_PATH, and its

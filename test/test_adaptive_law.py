@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The sampled law (30) with (33)/(42): one sample against a hand calculation, and its parts."""
 from dataclasses import replace
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """A recorded bag cut at any byte reads up to its last whole chunk, with the cut-short warning.
 
 A killed recorder, a full disk or a partial copy can end a file anywhere. The recorded file is

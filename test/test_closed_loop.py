@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The offline loop: batching, divergence handling, seeded noise, the pure-Python fallback."""
 from dataclasses import replace
 import json

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The command a drive holds between arrivals, and its fade, without ROS."""
 import math
 

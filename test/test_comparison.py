@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Identify-and-compensate against adapt: the comparison over plants (config/comparison.yaml)."""
 
 import json

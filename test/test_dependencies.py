@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Every module the package imports is declared, for rosdep (package.xml) and for pip (setup.py).
 
 A ROS user gets the package's dependencies from ``rosdep install``, which reads package.xml, and

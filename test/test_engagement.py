@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The law from wherever the axis is: engagement, the normalised step, anti-windup and the
 region of attraction, in the core (test_recovery.py takes the same cases through the nodes).
 """

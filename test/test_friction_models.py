@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The friction models of section 2.2 and LuGre's steady state, evaluated over arrays."""
 import numpy as np
 import pytest

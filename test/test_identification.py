@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Friction identification from the sampled signals alone, on plants whose truth is known."""
 import numpy as np
 import pytest

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``identify`` as a user runs it: both experiments through the nodes, recorded, then fitted;
 and the same fit from the bags alone.
 """

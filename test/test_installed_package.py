@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The installed package as ``ros2 run`` sees it, and the ``study`` executable it finds there.
 
 Both installs count: the pip ``.venv`` (a ROS-style prefix that is also this Python's) and a

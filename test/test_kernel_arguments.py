@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Every field of the configurations reaches the compiled kernels, on both paths into them.
 
 The kernels take bundles (the law's gain rows, its model, the plant batch), so a field that a

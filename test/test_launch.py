@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``ros2 launch friction_servo_ros closed_loop.launch.py``, run by launch itself.
 
 The launch process is what ``ros2 launch`` runs (a LaunchService over the installed launch file,

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The controller as a managed node, driven through the lifecycle_msgs services that
 `ros2 lifecycle` calls: a bad configuration fails configure with the reason, and a live
 deactivate / activate in the middle of a lockstep run stops commanding at once and resumes with

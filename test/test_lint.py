@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Lint and types, as the ament_python templates run flake8 and pep257 from the test suite.
 
 ruff applies the rules of ament_flake8 and ament_pep257 (pyproject.toml says which); mypy checks

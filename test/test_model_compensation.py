@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The model-based laws: the static feedforward and the LuGre observer of Canudas de Wit et al."""
 import math
 

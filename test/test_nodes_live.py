@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Live behaviour of the nodes: parameter services, a controller killed and restarted, bad input,
 the wall-clock mode, and clear errors for bad parameter files.
 """

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The three nodes as separate processes over real DDS on loopback, in sim-time lockstep."""
 
 import numpy as np

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The sampled core against the continuous-time loop (scipy LSODA) for every section-4 case.
 
 The oracle (test/oracle.py) owns its friction, regressor, reference and law and gets only the

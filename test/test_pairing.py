@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The controller's stamp bookkeeping, without ROS: lockstep pairs and the wall-clock reference."""
 import pytest
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The parameter tables, the paper's parameter files, and the objects built from them."""
 import math
 from pathlib import Path
@@ -121,3 +122,13 @@ def test_a_params_file_written_by_the_package_has_no_yaml_aliases(tmp_path):
     text = path.read_text()
     assert "&" not in text and "*" not in text
     assert P.load_params_file(path)["controller"]["command_joints"] == joints
+
+
+def test_the_manual_s_parameter_page_is_generated_from_the_tables():
+    page = (CONFIG.parent / "doc" / "parameters.md").read_text()
+    assert page == P.reference(), ("doc/parameters.md is stale: "
+                                   "python -m friction_servo_ros.parameters > doc/parameters.md")
+    assert set(P.NODES) == set(P.TABLES)
+    undescribed = [f"{node}.{p.name}" for node, table in P.TABLES.items() for p in table
+                   if len(p.description.split()) < 3]
+    assert not undescribed, undescribed

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """What enters and leaves the plant, each on its own, against a response derived by hand.
 
 The axis runs open loop here (a law with every gain zero commands u = 0), so what moves it is the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Physics of the simulated axis: Stribeck curve, pre-sliding, breakaway, integrator accuracy."""
 
 import numpy as np

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The progress report: a bar redrawn in place on a terminal, lines at intervals otherwise."""
 
 import io

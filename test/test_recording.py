@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Recording a lockstep run to MCAP and reading it with two independent readers; analysis."""
 import json
 import re

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The controller through the nodes after what users do: a start away from the reference, a
 lifecycle pause far longer than the plant's command timeout, a large live gain change. The
 core's side of it is test_engagement.py.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Regressors S(x, x'): the section-4 sets, the complete model (18), the RBF network (20)."""
 import numpy as np
 import pytest

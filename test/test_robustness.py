@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The robustness study: sampled plants, batches on Dask equal to the serial run, a killed
 study resumed, and every bad input refused with its reason.
 """

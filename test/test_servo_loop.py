@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``servo_loop``: the plant, trajectory and controller composed in one process, recording."""
 
 import numpy as np

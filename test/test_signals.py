@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """What identification reads from a bag: a JointState command, or a ros2_control group effort
 controller's unstamped Float64MultiArray paired with the state it follows.
 """

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The wall-clock tick's thread: its real-time priority, and what it says where that is refused."""
 import gc
 import os

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """References: analytic velocity and acceleration agree with the derivatives of the position."""
 import numpy as np
 import pytest

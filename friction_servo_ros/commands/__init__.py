@@ -1,1 +1,2 @@
+# SPDX-License-Identifier: Apache-2.0
 """Command-line entry points that run studies and experiments on top of the other layers."""

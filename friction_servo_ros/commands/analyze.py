@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``analyze``: metrics, parameter changes and the paper's figures from recorded bags.
 
     analyze BAG [BAG ...] [--json] [--figures DIR]

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``experiment``: one recorded closed-loop run of the ROS nodes, then its analysis.
 
     experiment [--params-file FILE] [--duration S] [--output DIR] [--composed]

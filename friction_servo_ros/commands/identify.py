@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``identify``: identify an axis's friction, the way it is done on a real axis.
 
     identify [--params-file PLANT.yaml] [--output DIR] [--mass KG] [--offline]

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Progress of a long command on stderr: a bar redrawn in place on a terminal, else lines.
 
 A log file or a CI job gets one line at most every ``interval`` seconds (and the last one), not

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``robustness``: every law of a study on the same sampled plants, spread over Dask.
 
     robustness                          config/robustness.yaml on a LocalCluster, a worker a core

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``study``: the simulation study of section 4, as one table or as JSON records.
 
     study --offline            every case through the ROS-free core, printed as a table

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The offline closed loop: plant, reference and sampled controller in one process.
 
 Per sample k: measure x(t_k), evaluate the law at t_k, hold u_k over [t_k, t_k + T] while the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The force a drive applies between commands, free of ROS.
 
 Each command acts from its arrival on and is held until the next (a zero-order hold); while

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The unified adaptive law of Ge, Lee & Ren (2001), sampled at the control rate.
 
     e = xd - x,  r = e' + lambda e,  x''r = x''d + lambda e'                      (26)-(29)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The bounded disturbance d(t) of (1) and the measurement noise of the axis, both seeded.
 
 Random signals are drawn on a fixed time grid of their own, so a run gives the same numbers

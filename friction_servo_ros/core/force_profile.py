@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """An open-loop force u(t): what an identification experiment applies in place of a controller.
 
 Piecewise linear through knots (times[i], forces[i]) and held at the last force; a knot time

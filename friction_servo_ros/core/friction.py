@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Friction models of Ge, Lee & Ren (2001), section 2.2, and the LuGre model (23)-(25).
 
 ``kinetic_friction`` is the sliding force of every static model, and LuGre's steady-state

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Friction identification from sampled signals alone: stamps, measured state and command.
 
 Nothing here knows the plant's parameters, so the same fits work on a recording of any axis

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Compile the per-sample kernels with numba when it is installed; run them as Python otherwise.
 
 The closed loop is a sequence of small scalar updates (one Newton solve per plant sub-step, one

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Tracking metrics of a run, the columns of the study table (names kept stable)."""
 from __future__ import annotations
 

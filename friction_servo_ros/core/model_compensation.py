@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Model-based friction compensation with fixed (identified) parameters.
 
 The classic anchors beside the paper's adaptive law; both add a friction estimate F^ to the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Which state meets which reference: the controller's bookkeeping of stamps, free of ROS.
 
 In lockstep a cycle runs when the state and the reference of one stamp have both arrived, in

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The servo axis m x'' + f(x, x') + d(t) = u of (1), advanced one control period at a time.
 
 LuGre's bristle state is very stiff (time constant g(x')/|x'|, about 1e-5 s at 0.3 m/s), so the

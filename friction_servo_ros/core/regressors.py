@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Friction regressors S(x, x') of the unified law (30): f^ = S^T P^.
 
 A regressor is a list of named basis terms of the complete model (18), followed by the nodes of

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Many configurations of one regressor set in one batched run: a k1 x Gamma grid."""
 from __future__ import annotations
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Reference trajectories with analytic velocity and acceleration, evaluated at any times t.
 
 Each profile is a callable ``profile(t) -> (xd, xd', xd'')``; t may be a float or an array.

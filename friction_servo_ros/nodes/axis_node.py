@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The base of the loop's nodes: their parameters, and what the common part fixes for the run."""
 from __future__ import annotations
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``controller_node``: the adaptive law (30) with (33)/(42) on the axis, or a model-based law
 (``law``: static feedforward or the LuGre observer, core/model_compensation.py).
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``force_source_node``: an open-loop force u(t) in place of the controller.
 
 Answers each state of the axis with the command u(t_k) of its piecewise-linear profile

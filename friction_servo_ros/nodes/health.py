@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """What a node drops or misses, counted, warned about (throttled) and reported on /diagnostics."""
 from __future__ import annotations
 

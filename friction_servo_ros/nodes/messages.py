@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Stamps and the loop's messages: times, the effort command, the axis state read and checked."""
 from __future__ import annotations
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The parameter tables on a node: declared with descriptors, widened, validated live, applied
 between cycles.
 """

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``plant_node``: the simulated servo axis.
 
 Publishes, stamped t_k, the measured state on ``joint_states`` (position, velocity, and as

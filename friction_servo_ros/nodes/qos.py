@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The QoS of the loop's topics: lockstep traffic, the reference, and the newest sample only."""
 from __future__ import annotations
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``recorder_node``: records the run's topics into a rosbag2-compatible MCAP bag directory.
 
 Subscribes with ``raw=True``, so each message is stored as the exact CDR bytes that arrived,

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``replay_node``: republishes a recorded bag's topics with their recorded timing.
 
     replay_node --ros-args -p bag:=runs/nn-.../bag [-p speed:=0.5] [-p topics:="[/reference]"]

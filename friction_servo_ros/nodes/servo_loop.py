@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``servo_loop``: the plant, trajectory and controller nodes in one process (ROS 2 manual
 composition), optionally with the recorder.
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """A node's process: its executor, the spin loop, a clean end on SIGINT or SIGTERM, draining."""
 from __future__ import annotations
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """A wall-clock tick on absolute deadlines, in its own thread, at a real-time priority, with the
 garbage collector kept out of the ticks.
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``trajectory_node``: the reference xd with its velocity and acceleration.
 
 Publishes ``reference`` as trajectory_msgs/JointTrajectory: each point's ``positions``,

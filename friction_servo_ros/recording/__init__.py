@@ -1,1 +1,2 @@
+# SPDX-License-Identifier: Apache-2.0
 """Recording runs to rosbag2-compatible MCAP, and reading them back; no ROS client library."""

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """From a recorded bag: the study's metrics, the moments parameters changed, the paper's figures.
 
 Works on what the controller published (``controller_state``: every term of the law per cycle)

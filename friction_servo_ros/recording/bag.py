@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """rosbag2-layout bags in MCAP: a directory with ``<name>_0.mcap`` and ``metadata.yaml``.
 
 Written with the ``mcap`` library: profile ``ros2``, one ``ros2msg`` schema per type holding the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """An axis's sampled signals from a bag: the state and the effort commanded for it, by stamp.
 
 What identification reads, and all it reads: ``sensor_msgs/JointState`` on the state topic
