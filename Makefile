@@ -11,7 +11,7 @@ BIN := $(VENV)/bin
 SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
 	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' \) 2>/dev/null)
 
-.PHONY: venv run test test-fast lint colcon mutants bench bench-ros bench-robustness clean
+.PHONY: venv run test test-fast lint docs colcon mutants bench bench-ros bench-robustness clean
 
 venv: $(VENV)/.installed
 
@@ -42,6 +42,11 @@ test-fast: venv
 lint: venv
 	$(BIN)/ruff check .
 	$(BIN)/mypy
+
+# The manual, built by rosdoc2 as index.ros.org builds a package's documentation (offline, no
+# intersphinx); any Sphinx warning fails it. test/test_docs.py does the same in the suite.
+docs: venv
+	$(BIN)/python test/test_docs.py build-docs
 
 # The package built and tested as a ROS 2 workspace on Ubuntu 24.04 does (colcon from PyPI,
 # Ubuntu's numerics, no numba): .ci/colcon-check.
@@ -74,4 +79,4 @@ bench-robustness: venv
 	$(BIN)/python test/benchmark_robustness.py --full
 
 clean:
-	rm -rf $(VENV) .colcon build *.egg-info
+	rm -rf $(VENV) .colcon build build-docs *.egg-info

@@ -2,9 +2,10 @@
 """Every parameter of the three nodes, declared once: name, type, default, range, description.
 
 In the spirit of generate_parameter_library's YAML: the nodes declare and validate from these
-tables, the offline study builds the same core objects from the same values, and the tests
-check config/*.yaml and the README against them. Defaults that come from the paper are taken
-from the named defaults of the core, so each number is written once. No ROS import here.
+tables, the offline study builds the same core objects from the same values, the manual's
+parameter page (doc/parameters.md) is generated from them, and the tests check config/*.yaml
+against them. Defaults that come from the paper are taken from the named defaults of the core,
+so each number is written once. No ROS import here.
 """
 from __future__ import annotations
 
@@ -761,7 +762,7 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
 
 
 def markdown(node: str) -> str:
-    """The README's table of one node's parameters (a test keeps the README equal to it)."""
+    """The manual's table of one node's parameters (doc/parameters.md, ``reference``)."""
     def shown(value):
         if isinstance(value, list):
             return "[" + ", ".join(shown(v) for v in value) + "]"

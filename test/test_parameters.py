@@ -88,12 +88,6 @@ def test_friction_parameters_cover_every_coefficient():
     assert {f"friction.{n}" for n in FrictionCoefficients.names()} <= names
 
 
-def test_the_readme_shows_every_parameter_table_as_declared():
-    readme = (CONFIG.parent / "README.md").read_text()
-    for node in P.TABLES:
-        assert P.markdown(node) in readme, f"README's {node} table is out of date"
-
-
 def test_integers_for_doubles_are_those_numbers_and_nothing_else_is_widened(tmp_path):
     path = tmp_path / "integers.yaml"
     path.write_text("/**:\n  ros__parameters:\n    rate: 500\n"

@@ -299,7 +299,7 @@ class AdaptiveController:
 
     @property
     def labels(self) -> tuple[str, ...]:
-        """Names of the entries of theta^: the mass, then one per regressor term."""
+        """The names of theta^'s entries, the mass first, then one per regressor term."""
         return ("m",) + self.regressor.labels
 
     @property

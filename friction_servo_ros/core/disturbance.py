@@ -42,7 +42,7 @@ class _HeldNoise:
 
 @dataclass(frozen=True)
 class Disturbance:
-    """d(t) = constant + amplitude sin(2 pi f t) + band-limited noise, clipped to |d| <= bound.
+    """d(t) = constant + amplitude sin(2 pi f t) + band-limited noise, clipped to abs(d) <= bound.
 
     ``bound`` is b_d of (1); zero means no clipping. Theorem 1 asks k2 >= b_d.
     """

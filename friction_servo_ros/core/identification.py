@@ -399,7 +399,7 @@ def step_response(tau, omega, zeta):
 
 
 def fit_bristle_ring(s: Signals, level: float, window_time: float = 0.04) -> BristleRing:
-    """The small steps from rest (|u| < 0.3 G after a stretch of zero command): the sampled
+    """The small steps from rest (abs(u) < 0.3 G after a stretch of zero command): the sampled
     positions after each, fitted together to a second-order step response (one offset each).
     """
     n = s.samples(window_time)

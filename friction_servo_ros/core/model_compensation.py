@@ -2,22 +2,23 @@
 """Model-based friction compensation with fixed (identified) parameters.
 
 The classic anchors beside the paper's adaptive law; both add a friction estimate F^ to the
-same mass feedforward and feedback, u = m x''r + F^ + k1 r + ur + ki integral(r):
+same mass feedforward and feedback, u = m x''r + F^ + k1 r + ur + ki integral(r)::
 
-static_feedforward  F^ = F(x'ff), the identified static map (any section-2.2 model, or LuGre's
-                    steady-state curve g(x') sgn(x') + sigma2 x') at the desired or the
-                    measured velocity.
-lugre_observer      Canudas de Wit, Olsson, Astrom & Lischinsky (1995): a copy of the LuGre
-                    bristle dynamics corrected by the tracking error,
-                        z^' = x' - sigma0 |x'| z^ / g(x') + k_o r,
-                        F^ = sigma0 z^ + sigma1 z^' + sigma2 x'.
-                    With e = xd - x the correction enters with +k_o r: then z~ = z - z^ obeys
-                    z~' = -sigma0 |x'| z~ / g - k_o r, and V = m r^2 / 2 + sigma0 z~^2 / (2 k_o)
-                    cancels the sigma0 z~ r cross term of m r' = -k1 r + sigma0 z~ + sigma1 z~'.
+    static_feedforward
+        F^ = F(x'ff), the identified static map (any section-2.2 model, or LuGre's
+        steady-state curve g(x') sgn(x') + sigma2 x') at the desired or the measured velocity.
+    lugre_observer
+        Canudas de Wit, Olsson, Astrom & Lischinsky (1995): a copy of the LuGre bristle
+        dynamics corrected by the tracking error,
+            z^' = x' - sigma0 abs(x') z^ / g(x') + k_o r,
+            F^ = sigma0 z^ + sigma1 z^' + sigma2 x'.
+        With e = xd - x the correction enters with +k_o r: then z~ = z - z^ obeys
+        z~' = -sigma0 abs(x') z~ / g - k_o r, and V = m r^2 / 2 + sigma0 z~^2 / (2 k_o)
+        cancels the sigma0 z~ r cross term of m r' = -k1 r + sigma0 z~ + sigma1 z~'.
 
-Discretisation of the observer. Sliding, its rate sigma0 |x'| / g(x') is about 1e5 1/s, so an
+Discretisation of the observer. Sliding, its rate sigma0 abs(x') / g(x') is about 1e5 1/s, so an
 explicit step at 1 kHz is unstable by two orders of magnitude. With x' and r held over the
-period, z^' = a - b z^ is linear with constant a = x' + k_o r and b = sigma0 |x'| / g(x') >= 0,
+period, z^' = a - b z^ is linear with constant a = x' + k_o r and b = sigma0 abs(x') / g(x') >= 0,
 and its exact solution z^(T) = z^ + (a - b z^) (1 - exp(-bT)) / b is stable for every b. As in
 the adaptive law, each sample first advances the observer over the period and then computes u
 from the advanced state.

@@ -1,8 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The servo axis m x'' + f(x, x') + d(t) = u of (1), advanced one control period at a time.
 
-LuGre's bristle state is very stiff (time constant g(x')/|x'|, about 1e-5 s at 0.3 m/s), so the
-LuGre axis takes backward-Euler sub-steps on (x', z) with a Newton solve each: L-stable, so any
+LuGre's bristle state is very stiff (time constant g(x') / abs(x'), about 1e-5 s at 0.3 m/s), so
+the LuGre axis takes backward-Euler sub-steps on (x', z) with a Newton solve each: L-stable, so any
 sub-step is stable and the stiff mode settles onto its quasi-steady state instead of ringing.
 Static models stick by Karnopp's rule: inside a small velocity band the axis holds still while
 the applied force stays below the breakaway force.

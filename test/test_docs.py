@@ -1,0 +1,66 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The manual builds with rosdoc2, as index.ros.org builds it, without one warning.
+
+``python test/test_docs.py DIR`` (``make docs``) builds it into DIR and prints where the landing
+page is; the test builds it into a scratch folder. rosdoc2 runs Sphinx on doc/ (its conf.py:
+MyST pages, nitpicky, no intersphinx, so nothing is fetched) and sphinx-apidoc on the package.
+"""
+import os
+from pathlib import Path
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+TOP = Path(__file__).resolve().parent.parent
+PROBLEM = re.compile(r"\b(WARNING|ERROR|CRITICAL)\b")
+
+
+def build(folder: Path) -> tuple[Path, list[str]]:
+    """(the landing page, the log's warning and error lines) of a build into ``folder``."""
+    rosdoc2 = shutil.which("rosdoc2", path=str(Path(sys.executable).parent))
+    if rosdoc2 is None:
+        raise FileNotFoundError("rosdoc2 is not installed beside this Python")
+    shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir(parents=True)
+    # rosdoc2 runs sphinx-apidoc and sphinx-build from PATH; autodoc imports the package as
+    # this Python does (on a colcon workspace through PYTHONPATH)
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}:{os.environ.get('PATH', '')}"}
+    done = subprocess.run(
+        [rosdoc2, "build", "--package-path", str(TOP), "--output-directory", str(folder / "out"),
+         "--doc-build-directory", str(folder / "build"),
+         "--cross-reference-directory", str(folder / "xref")],
+        capture_output=True, text=True, env=env, timeout=600)
+    log = done.stdout + done.stderr
+    (folder / "rosdoc2.log").write_text(log)
+    if done.returncode:
+        raise RuntimeError(f"rosdoc2 failed ({done.returncode}):\n{log[-3000:]}")
+    return folder / "out" / "friction_servo_ros" / "index.html", [
+        line for line in log.splitlines() if PROBLEM.search(line)]
+
+
+def test_the_manual_builds_without_a_warning(tmp_path):
+    if shutil.which("rosdoc2", path=str(Path(sys.executable).parent)) is None:
+        pytest.skip("rosdoc2 is not installed here (requirements.txt pins it for the .venv)")
+    index, problems = build(tmp_path)
+    assert not problems, "\n".join(problems)
+    landing = index.read_text()
+    pages = ["install", "tutorial", "nodes", "tuning", "ros2_control", "parameters", "study",
+             "identification", "model_based", "robustness", "theory", "testing",
+             "development", "benchmarks", "api"]
+    for page in pages:
+        assert f'href="{page}.html"' in landing, page
+        assert (index.parent / f"{page}.html").is_file(), page
+    parameters = (index.parent / "parameters.html").read_text()
+    assert "engage.duration" in parameters and "following_error_limit" in parameters
+    api = (index.parent / "friction_servo_ros.core.controller.html").read_text()
+    assert "law_step" in api and "ControllerConfig" in api
+
+
+if __name__ == "__main__":
+    landing, found = build(Path(sys.argv[1]).resolve())
+    print("\n".join(found), file=sys.stderr)
+    print(f"manual: {landing}" + (f" ({len(found)} warnings)" if found else ""))
+    sys.exit(1 if found else 0)
