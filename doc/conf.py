@@ -25,9 +25,10 @@ exclude_patterns = ["friction_servo_ros.rst", "modules.rst", "friction_servo_ros
                     "friction_servo_ros.robustness.rst", "friction_servo_ros.study.rst",
                     "sphinx_output", "standard_docs", "__readme_include.rst", "standards.rst"]
 # rosdoc2 also copies doc/ into user_docs/ for packages without a Sphinx project of their own.
-exclude_patterns += ["user_docs", "user_docs.rst"]
+exclude_patterns += ["user_docs", "user_docs.rst", "user_docs_*.rst"]
 # Types of other libraries, which this offline build has no inventory for, and the string
 # annotations of a dataclass's generated __init__, which autodoc shows unparsed.
 nitpick_ignore_regex = [("py:class", r"(numpy|np|numpy\.typing|collections\.abc)\..*"),
                         ("py:class", r"'.*")]
 exclude_patterns += ["api_usage.md"]    # included by api.rst
+copyright = "the friction_servo_ros authors; Apache-2.0"

@@ -15,6 +15,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import benchmark_record  # noqa: E402
+
 from friction_servo_ros import parameters as P  # noqa: E402
 from friction_servo_ros.core.closed_loop import simulate  # noqa: E402
 from friction_servo_ros.core.metrics import run_metrics, tracking_metrics  # noqa: E402
@@ -34,6 +36,7 @@ def timed(function, repeat=1):
 
 
 def main():
+    print(benchmark_record.header(), flush=True)
     print(f"{'case':8} {'k1':>5} {'core s':>8} {'oracle s':>9} {'ratio':>7} "
           f"{'RMS e core':>11} {'RMS e oracle':>12} {'last 1 s core':>13} {'last 1 s oracle':>15}")
     totals = np.zeros(2)

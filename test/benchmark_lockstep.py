@@ -40,6 +40,9 @@ import textwrap
 import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import benchmark_record  # noqa: E402
+
 from ros_harness import CONFIG, ENV, Loop, NodeProcess, executable, figures  # noqa: E402
 
 EXECUTORS = ("single", "events")
@@ -376,6 +379,7 @@ def main():
     parser.add_argument("--adaptive-only", action="store_true",
                         help="only the wall-clock runs of case 3")
     args = parser.parse_args()
+    print(benchmark_record.header(), flush=True)
     log_dir = Path("/tmp") / f"friction_servo_ros-bench-{time.monotonic_ns()}"
     log_dir.mkdir()
     if not args.adaptive_only:

@@ -23,6 +23,9 @@ import time
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "test"))
+
+import benchmark_record  # noqa: E402
 
 from friction_servo_ros import robustness as R  # noqa: E402
 from friction_servo_ros.commands.robustness import dask_client, execute  # noqa: E402
@@ -116,6 +119,7 @@ def main() -> int:
         "--full", action="store_true", help="also time 10,000 plants x the five section-4 laws"
     )
     args = parser.parse_args()
+    print(benchmark_record.header(), flush=True)
     print(f"machine: {os.cpu_count()} cores")
     study = R.load_study()
     for law, samples in PLANTS.items():

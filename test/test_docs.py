@@ -53,6 +53,9 @@ def test_the_manual_builds_without_a_warning(tmp_path):
     for page in pages:
         assert f'href="{page}.html"' in landing, page
         assert (index.parent / f"{page}.html").is_file(), page
+    for node in ("controller_node", "plant_node", "trajectory_node", "recorder_node",
+                 "replay_node", "force_source_node"):
+        assert f'href="nodes/{node}.html"' in landing, node
     parameters = (index.parent / "parameters.html").read_text()
     assert "engage.duration" in parameters and "following_error_limit" in parameters
     api = (index.parent / "friction_servo_ros.core.controller.html").read_text()

@@ -23,10 +23,21 @@ def test_one_license_declared_everywhere_and_named_in_license():
     assert "Apache-2.0" in (TOP / "LICENSE").read_text()
 
 
+def sources() -> list[str]:
+    """The package's Python files: git's list in a checkout, else those of a source copy (a
+    colcon workspace's src/ may be one, without .git).
+    """
+    if (TOP / ".git").exists():
+        return subprocess.run(["git", "ls-files", "*.py"], cwd=TOP, capture_output=True,
+                              text=True, check=True).stdout.split()
+    return ["setup.py"] + [str(p.relative_to(TOP)) for folder in
+                           ("friction_servo_ros", "test", "launch", "doc")
+                           for p in sorted((TOP / folder).rglob("*.py"))]
+
+
 def test_every_python_source_carries_the_spdx_identifier():
-    files = subprocess.run(["git", "ls-files", "*.py"], cwd=TOP, capture_output=True,
-                           text=True, check=True).stdout.split()
-    assert files
+    files = sources()
+    assert len(files) > 50
     missing = [f for f in files if SPDX not in (TOP / f).read_text().split("\n")[:2]]
     assert not missing, missing
 

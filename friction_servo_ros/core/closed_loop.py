@@ -170,15 +170,39 @@ def simulate(
     keep_theta: bool = True,
     initial=(0.0, 0.0),
 ) -> Run:
-    """Run the sampled loop for ``duration`` s, for B gain sets at once, on one plant or on B
-    plants (a sequence; its length is the batch; one friction model, zero-velocity band and
-    sub-step for all).
+    """Run the sampled loop for ``duration`` s, for B gain sets or B plants at once.
 
-    The axis starts at ``initial`` = (x(0), x'(0)), each one number or one per batch entry
-    (section 4 starts at rest at 0), its bristles relaxed (z = 0).
+    Parameters
+    ----------
+    plant_config
+        One plant for every entry, or a sequence of B plants (one friction model, zero-velocity
+        band and sub-step for all).
+    controller_config
+        The law's gains; ``k1`` and ``gamma`` may vary over the batch.
+    regressor
+        The regressor S of (30).
+    reference
+        A profile ``reference(t) -> (xd, xd', xd'')`` (core/trajectory.py).
+    duration, rate
+        Seconds of sim time, and samples per second.
+    batch
+        B, the number of entries (the plants' count where several are given).
+    keep_theta
+        False keeps only the final estimate: what a study of metrics needs, and 1/40 of the
+        memory of a run with the RBF network's 101 estimates.
+    initial
+        (x(0), x'(0)), each one number or one per entry; section 4 starts at rest at 0. The
+        bristles start relaxed (z = 0).
 
-    ``keep_theta=False`` keeps only the final estimate: what a study of metrics needs, and 1/40
-    of the memory of a run with the RBF network's 101 estimates.
+    Returns
+    -------
+    Run
+        Every sample's state, friction and term of the law, time first and the batch second.
+
+    References
+    ----------
+    S. S. Ge, T. H. Lee, S. X. Ren, Adaptive friction compensation of servo mechanisms,
+    Int. J. Systems Science 32(4), 2001, section 4.
     """
     if not rate > 0 or not duration > 0:
         raise ValueError(f"rate and duration must be > 0, got rate={rate}, duration={duration}")

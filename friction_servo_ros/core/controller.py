@@ -287,7 +287,22 @@ def law_steps(x, v, reference, period, axes, model, out):
 
 
 class AdaptiveController:
-    """The law (30) with (33)/(42) for a regressor S and a batch of B gain sets."""
+    """The law (30) with (33)/(42) for a regressor S and a batch of B gain sets.
+
+    Parameters
+    ----------
+    config
+        The gains, the adaptation step, the projection, engagement and the fixed-model term.
+    regressor
+        The regressor S of (30): basis terms (18) and/or an RBF network (20).
+    batch
+        B, the number of laws run side by side (``update`` takes one state per law).
+
+    References
+    ----------
+    S. S. Ge, T. H. Lee, S. X. Ren, Adaptive friction compensation of servo mechanisms,
+    Int. J. Systems Science 32(4), 2001, equations (26)-(33) and (42).
+    """
 
     def __init__(self, config: ControllerConfig, regressor: Regressor, batch: int = 1):
         self.config = config
@@ -331,7 +346,22 @@ class AdaptiveController:
         self.axes.memory[:, ENGAGED] = 0.0
 
     def update(self, x, v, xd: float, vd: float, ad: float, period: float) -> np.ndarray:
-        """One sample for every axis: returns (B, len(OUTPUTS)), column U being the command."""
+        """One sample for every law.
+
+        Parameters
+        ----------
+        x, v
+            The measured position and velocity: one value, or one per law.
+        xd, vd, ad
+            The reference and its first two derivatives at the sample.
+        period
+            The time the estimates integrate over, s.
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, len(OUTPUTS)): every term of the law, column ``U`` the command.
+        """
         x, v = np.asarray(x, dtype=float), np.asarray(v, dtype=float)
         if x.shape != (self.batch,) or v.shape != (self.batch,):
             # one value for every axis; broadcast_to alone cost a node 6 % of its CPU

@@ -154,7 +154,28 @@ def _curve(code, v, x, c, band, out):
 def friction_curve(model: str, velocity, c: FrictionCoefficients = FrictionCoefficients(),
                    position=0.0,
                    zero_velocity_band: float = DEFAULT_ZERO_VELOCITY_BAND) -> np.ndarray:
-    """Return the kinetic friction over arrays of velocity (and position), as plots need."""
+    """Return the kinetic friction over arrays of velocity (and position), as plots need.
+
+    Parameters
+    ----------
+    model
+        A name of MODEL_NAMES: a static model of section 2.2 or LuGre's steady state.
+    velocity, position
+        Arrays (or numbers) broadcast together.
+    c
+        The coefficients.
+    zero_velocity_band
+        The band of delta(x') in the stiction terms, m/s.
+
+    Returns
+    -------
+    numpy.ndarray
+        The friction force, of the broadcast shape.
+
+    References
+    ----------
+    Ge, Lee & Ren (2001), section 2.2, equations (5)-(19).
+    """
     v, x = np.broadcast_arrays(
         np.asarray(velocity, dtype=float), np.asarray(position, dtype=float)
     )

@@ -562,7 +562,22 @@ def add_dynamic(result: Identification, static: Signals, dynamic: Signals) -> Id
 def identify(
     static: Signals, dynamic: Signals | None = None, mass: float | None = None
 ) -> Identification:
-    """Everything from the recordings of both experiments (or of the static one, with the mass)."""
+    """Everything from the recordings of both experiments, or of the static one with the mass.
+
+    Parameters
+    ----------
+    static
+        The constant-velocity experiment's signals (the static map, the mass from them).
+    dynamic
+        The force experiment's signals (pre-sliding, the bristle ring, the mass), or None.
+    mass
+        The mass, where the dynamic experiment is not given.
+
+    Returns
+    -------
+    Identification
+        The ranked static fits and, with the dynamic experiment, sigma0, sigma1 and the mass.
+    """
     if dynamic is None and mass is None:
         raise ValueError("without the dynamic experiment the mass must be given")
     result = identify_static_map(static, mass)

@@ -135,7 +135,22 @@ def advance_axis(code, x, v, z, u, disturbance, h, m, c, band):
 
 
 class ServoPlant:
-    """One axis, or a batch of identical axes driven by different commands."""
+    """One axis, or a batch of identical axes driven by different commands.
+
+    Parameters
+    ----------
+    config
+        Mass, friction model and coefficients, disturbance, noise and sub-step.
+    batch
+        The number of identical axes.
+    position, velocity
+        The initial state; the bristles start relaxed.
+
+    References
+    ----------
+    C. Canudas de Wit, H. Olsson, K. J. Astrom, P. Lischinsky, A new model for control of
+    systems with friction, IEEE Trans. Automatic Control 40(3), 1995 (LuGre).
+    """
 
     def __init__(self, config: PlantConfig = PlantConfig(), batch: int = 1,
                  position: float = 0.0, velocity: float = 0.0):

@@ -2,61 +2,12 @@
 """``controller_node``: the adaptive law (30) with (33)/(42) on the axis, or a model-based law
 (``law``: static feedforward or the LuGre observer, core/model_compensation.py).
 
-In lockstep the controller runs a cycle when the state and the reference for the same stamp
-have both arrived: it applies accepted parameter changes (and a requested reset), evaluates the
-law, and publishes ``command`` (sensor_msgs/JointState, effort = u) and ``controller_state``
-with the same stamp. Without lockstep each state is answered with the point of the newest
-reference message at or just before its stamp, carried to the stamp along the point's velocity
-and acceleration: the trajectory's timer and the plant's tick are not in phase, and half a
-period between them is 1.5 mm of e at 3 m/s. A state beyond the points sent (the trajectory,
-or the whole machine, stalled: 60 ms seen here) meets the last of them carried as far; a
-point more than MAX_REFERENCE_OFFSET (core/pairing.py) from the state is on another clock (a
-replayed bag, a source that stamps trajectory time) and is used as it is.
-
-``controller_state`` is a sensor_msgs/JointState whose ``name[i]`` labels ``position[i]``:
-the reference (xd, xd_dot, xd_ddot), the feedback (x, x_dot), e, e_dot, r, xr_ddot, u and each
-of its terms (u_mass, u_friction = f^, u_feedback, u_robust, u_integral), then theta.<label>
-for every entry of theta^ = [m^; P^].
-
-Live changes are validated against the parameter table and against the regressor they imply
-(a Gamma or theta0 of the wrong length is refused). When the regressor changes, theta^ keeps
-the entries whose label survives (m^ always; a basis term by name; RBF nodes only if the
-network is unchanged) and starts the others from theta0. ``~/reset`` puts theta^ back to
-theta0 and the integral of r to zero at the next cycle.
-
-Engagement: at its first cycle, after ``~/reset``, on every activation and, in lockstep, at
-the first cycle after a gap in the samples (the plant coasted on without commands), the law
-joins the reference from the measured position over ``engage.duration`` (core/controller.py):
-it tracks
-xd + engage_offset, the offset starting at x - xd and fading to zero with no step, so that a
-start away from the reference, a resumed pause or a reset does not meet the law with a
-position error it cannot take at its sampling rate.
-
-A divergence guard: a command or estimate that is not finite, or a tracking error of
-``following_error_limit`` or more (the offline core's divergence limit, 10 m, by default),
-stops the controller. It publishes nothing from then on (no NaN or Inf ever leaves it; the
-plant's command timeout and decay take over, as for a controller that died), logs why and
-reports it as an ERROR on /diagnostics, until ``~/reset`` resumes it from theta0. As with a
-drive's following-error fault, the limit applies to the law's error, which a reset engages
-from zero.
-
-A managed (lifecycle) node, as ros2_control's controllers are, driven by the standard
-lifecycle_msgs services (``ros2 lifecycle set /controller configure``):
-* configure builds the law from the parameters (a bad combination fails the transition, with
-  the reason in the log) and subscribes; the estimates start from theta0;
-* activate starts commanding: in lockstep with the state the plant waits on (the newest one
-  offered while inactive), otherwise with the next one, integrated over one period; the law
-  engages from that state;
-* deactivate stops commanding at once: no command, not even a repeat, until activated again.
-  In lockstep the plant waits, sim time frozen, and after its ``command_timeout`` its decay
-  takes over and it coasts in real time, as for a killed controller. theta^ and the integral
-  of r are kept, and the law goes on from them on activation, engaging from wherever the axis
-  has come to;
-* cleanup drops the law and the subscriptions (a new configure starts again from theta0);
-  shutdown does the same from any state and leaves the node finalized until SIGINT.
-With ``autostart`` (the default) the node configures and activates itself at start-up, so
-``ros2 run friction_servo_ros controller_node`` controls at once, and a bad configuration ends
-it with status 2; without, it waits unconfigured for a lifecycle manager.
+A lifecycle node: each cycle pairs a state with the reference for its time (by stamp in
+lockstep, carried to the stamp on the wall clock), applies accepted parameter changes and a
+requested reset, runs the law (which engages from the measured position at start, after a
+reset, on activation and after a gap in the lockstep samples) and publishes the command and
+``controller_state``; a divergence guard stops it until ``~/reset``. Its topics, services,
+lifecycle and behaviour: doc/nodes/controller_node.md.
 """
 from __future__ import annotations
 

@@ -1,12 +1,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """``force_source_node``: an open-loop force u(t) in place of the controller.
 
-Answers each state of the axis with the command u(t_k) of its piecewise-linear profile
-(``profile.times``, ``profile.forces``; core/force_profile.py), stamped t_k like the
-controller's, so the lockstep plant advances exactly as it does under control. This is the
-force input of the dynamic identification experiment (pre-sliding ramp, small steps, mass
-pulses): ``identify`` writes the profile into a parameter file for it. A state offered again
-gets the same command again, as u depends on the stamp alone.
+Answers each state with u(t_k) of its piecewise-linear profile, stamped t_k, so the lockstep
+plant advances as under control: the force input of ``identify``'s dynamic experiment.
+Its topics: doc/nodes/force_source_node.md.
 """
 from __future__ import annotations
 

@@ -1,24 +1,11 @@
 # SPDX-License-Identifier: Apache-2.0
 """``plant_node``: the simulated servo axis.
 
-Publishes, stamped t_k, the measured state on ``joint_states`` (position, velocity, and as
-effort the force applied over the period that ended at t_k) and the true friction force on
-``friction`` (effort). In lockstep it also publishes ``/clock`` = t_k and advances one period
-when the command stamped t_k arrives. Until the first command arrives it repeats state t_0 (the
-other nodes may still be starting); afterwards a command missing for ``command_timeout`` wall
-seconds is counted, warned about, and replaced by the held command, fading with
-``command_decay``, and the plant coasts: it advances one period per period of wall time (each
-period a missed command), so an axis whose controller died comes to rest in real time rather
-than one period per timeout. While coasting it offers its current state once per
-``command_timeout``, as at the start: a controller that comes up meets no backlog of states it
-cannot command (adapting on those winds its estimates up). Any valid command, also a stale one,
-ends the coasting: the plant offers its current state and lockstep resumes with the command for
-it. Without lockstep a wall-clock tick advances the plant at ``rate``, each command applied from
-the moment it arrived (held until the next one, and fading once none came for
-``command_timeout``): by default the tick runs in its own thread on absolute deadlines, at a
-real-time priority, with the garbage collector run between ticks (``wall_clock.*``,
-nodes/ticker.py). A stamped command's delay, from the stamp of the state it answers to its
-arrival, is the delay the loop really has; /diagnostics reports it (``command_delay``).
+Publishes the measured state on ``joint_states`` and the true friction on ``friction``. In
+lockstep it publishes ``/clock`` and advances one period per command for the state it offered,
+and coasts in real time, offering its state once per ``command_timeout``, when commands stop;
+on the wall clock a tick advances it at ``rate``, each command applied from its arrival. Its
+topics and behaviour: doc/nodes/plant_node.md.
 """
 from __future__ import annotations
 

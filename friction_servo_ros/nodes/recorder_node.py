@@ -1,13 +1,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """``recorder_node``: records the run's topics into a rosbag2-compatible MCAP bag directory.
 
-Subscribes with ``raw=True``, so each message is stored as the exact CDR bytes that arrived,
-stamped with the receive time (log time). A topic's type comes from the ROS graph once it has a
-publisher; its publishers' QoS are stored as ``offered_qos_profiles``. The file is flushed every
-``flush_period``; SIGINT (or SIGTERM) makes it take what is still queued, then close the bag
-(footer and metadata.yaml); a SIGKILL leaves a file
-readable up to its last flushed chunk. An unwritable output or a full disk ends the node with
-status 2 and the reason.
+Each message is stored as the exact CDR bytes of a raw subscription, stamped with its receive
+time; SIGINT drains what is queued and closes the bag, a SIGKILL leaves it readable up to its
+last flushed chunk. Its topics and behaviour: doc/nodes/recorder_node.md.
 """
 from __future__ import annotations
 

@@ -3,14 +3,8 @@
 
     replay_node --ros-args -p bag:=runs/nn-.../bag [-p speed:=0.5] [-p topics:="[/reference]"]
 
-Messages go out as the exact recorded bytes, each at its recorded log time scaled by ``speed``
-(2.0 replays twice as fast), on publishers of the recorded type. A selection of ``topics``
-replays part of a run: ``/reference`` alone makes a recorded reference drive a live controller
-and plant (the reference is published transient local, ahead of time, as the trajectory node
-does); ``/clock`` is replayed as recorded. A replay is quick, and what a publisher that has
-exited sent is lost to subscribers that had not matched it yet, so ``wait_for_subscribers``
-holds the start until every replayed topic has that many, and the node waits for reliable
-subscribers to acknowledge everything (``final_ack_timeout``) before it exits.
+The exact recorded bytes, at the recorded log times scaled by ``speed``; ``/reference`` alone
+drives a live controller and plant. Its behaviour: doc/nodes/replay_node.md.
 """
 from __future__ import annotations
 

@@ -1,16 +1,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """``trajectory_node``: the reference xd with its velocity and acceleration.
 
-Publishes ``reference`` as trajectory_msgs/JointTrajectory: each point's ``positions``,
-``velocities`` and ``accelerations`` are xd, xd' and xd'' at the header stamp plus the point's
-``time_from_start``. In lockstep (sim time, which lockstep switches on) the node keeps the
-reference ``lookahead`` periods ahead of ``/clock``, one message per clock tick, so the
-controller never waits for it. A live change of the reference applies from the first period
-not yet published. Without lockstep a wall timer publishes, every ``wall_clock.batch`` periods,
-the points of the next two batches of periods, each stamped with the ROS time it is for (a live
-change applies after those), and the trajectory's time is counted from the first state of the plant
-that came ``start_delay`` after the reference had ``wait_for_subscribers`` subscribers (so a run
-starts on the reference, as in lockstep).
+Publishes ``reference`` (trajectory_msgs/JointTrajectory), ``lookahead`` periods ahead of
+``/clock`` in lockstep, in stamped batches on the wall clock, starting with the plant's first
+state. Its topics and behaviour: doc/nodes/trajectory_node.md.
 """
 from __future__ import annotations
 
