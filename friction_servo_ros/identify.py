@@ -1,6 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Friction identification of an axis: the experiments' parameter files, their offline twins,
-and what ``identify`` writes (identified.yaml, identification.md, figures). No ROS here.
+"""Friction identification of an axis: the experiments and what ``identify`` writes.
+
+The experiments' parameter files, their offline twins, and identified.yaml,
+identification.md and the figures. No ROS here.
 
 The experiments are defined once, as the nodes' parameter values: the static one is the loop
 of plant, trajectory (a constant-velocity sweep) and a stiff PID controller; the dynamic one is
@@ -27,7 +29,7 @@ DYNAMIC_MARGIN = 0.2        # s the dynamic run goes on after its profile's last
 
 
 def plant_values(params_file=None) -> dict:
-    """The plant node's values of a --params-file (its section and /**); {} for the defaults."""
+    """Return the plant node's values of a --params-file (its section and /**); {} for none."""
     return P.load_params_file(params_file)["plant"] if params_file else {}
 
 
@@ -63,7 +65,7 @@ def run_static_offline(values: dict, duration: float) -> ID.Signals:
 
 
 def run_dynamic_offline(values: dict, duration: float) -> ID.Signals:
-    """The plant under the force profile, sample by sample as the lockstep nodes run it."""
+    """Run the plant under the force profile, sample by sample as the lockstep nodes run it."""
     profile = P.force_profile(values["force_source"])
     plant = ServoPlant(P.plant_config(values["plant"]))
     t, period = sample_times(duration, values["plant"].get("rate", P.defaults(P.PLANT)["rate"]))
@@ -86,14 +88,14 @@ def identify_offline(plant: dict, mass: float | None = None) -> tuple[ID.Identif
 
 
 def rest_level(fit: ID.StaticFit) -> float:
-    """The friction of a fitted map just above zero velocity: what scales the force profile."""
+    """Return the friction of a fitted map just above zero velocity: the force profile's scale."""
     return float(fit(np.array([1e-9]))[0])
 
 
 # --- the truth and the report ----------------------------------------------------------------
 
 def truth(plant: dict) -> dict:
-    """The plant's parameters in identified.yaml's names: what the simulator knows."""
+    """Return the plant's parameters in identified.yaml's names: what the simulator knows."""
     v = {**P.defaults(P.PLANT), **plant}
     return {"mass": v["mass"], "friction.model": v["friction.model"],
             **{k: v[k] for k in v if k.startswith("friction.") and k != "friction.model"}}

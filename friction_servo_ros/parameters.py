@@ -43,10 +43,12 @@ class Parameter:
     positive: bool = False         # strictly > low
 
     def coerce(self, value):
-        """``value`` as this parameter's type where that loses nothing: an integer given for a
-        double (``k1:=10``, ``ros2 param set /controller k1 80``, ``k1: 10`` in a YAML file) is
-        that number as a double, and so is each integer of a double array. Anything else,
-        booleans and strings included, is returned as it is for ``check`` to refuse.
+        """Return ``value`` as this parameter's type where that loses nothing.
+
+        An integer given for a double (``k1:=10``, ``ros2 param set /controller k1 80``,
+        ``k1: 10`` in a YAML file) is that number as a double, and so is each integer of a
+        double array. Anything else, booleans and strings included, is returned as it is for
+        ``check`` to refuse.
         """
         def number(item):
             return float(item) if isinstance(item, int) and not isinstance(item, bool) else item
@@ -81,7 +83,7 @@ class Parameter:
                 raise ValueError(f"{self.name} = {item!r} is not one of {', '.join(self.choices)}")
 
     def range_text(self) -> str:
-        """The limits in words; empty when there are none (a bool, a free string, any number)."""
+        """Return the limits in words; empty when there are none (a bool, a free string, ...)."""
         if self.choices:
             return "one of " + ", ".join(self.choices)
         if self.type not in (DOUBLE, INTEGER, DOUBLES) or (self.low == -INF and self.high == INF):
@@ -176,8 +178,10 @@ _POSITIVE_FRICTION = {"vs", "vs2", "beta", "sigma0"}
 
 
 def _axis_model(mass_text: str, model_text: str) -> list[Parameter]:
-    """``mass``, ``friction.model`` and every ``friction.*`` coefficient: the plant simulates
-    them, the model-based laws compensate with them, so an identified.yaml sets either.
+    """Declare ``mass``, ``friction.model`` and every ``friction.*`` coefficient.
+
+    The plant simulates them and the model-based laws compensate with them, so an
+    identified.yaml sets either.
     """
     return [
         _p("mass", DOUBLE, _PLANT.mass, mass_text, **_POS),
@@ -609,8 +613,9 @@ def _friction(v: dict) -> FrictionCoefficients:
 
 
 def joint_order(v: dict, key: str) -> list[str]:
-    """The joints of ``key`` (command_joints, state_joints), checked to hold this joint; just
-    this joint where the list is empty.
+    """Return the joints of ``key`` (command_joints, state_joints), checked to hold this joint.
+
+    Just this joint where the list is empty.
     """
     joints = list(v[key]) or [v["joint_name"]]
     if v["joint_name"] not in joints or len(set(joints)) != len(joints):
@@ -660,8 +665,10 @@ def regressor(values: dict) -> Regressor:
 
 
 def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
-    """The law of the controller's values. A model-based law keeps the mass feedforward as
-    theta^ = [m] fixed at ``mass``, with no regressor and no adaptation.
+    """Return the law of the controller's values.
+
+    A model-based law keeps the mass feedforward as theta^ = [m] fixed at ``mass``, with no
+    regressor and no adaptation.
     """
     v = {**defaults(CONTROLLER), **values}
     joint_order(v, "command_joints")
@@ -725,8 +732,9 @@ def load_params_file(path) -> dict[str, dict]:
 
 
 def write_params_file(path, values: dict, comment: str = "") -> Path:
-    """A --params-file of ``values`` ({node: {dotted name: value}}), nested as ROS writes it;
-    a node named ``/**`` reaches every node.
+    """Write a --params-file of ``values`` ({node: {dotted name: value}}), nested as ROS does.
+
+    A node named ``/**`` reaches every node.
     """
     document = {}
     for node, flat in values.items():
@@ -762,7 +770,7 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
 
 
 def markdown(node: str) -> str:
-    """The manual's table of one node's parameters (doc/parameters.md, ``reference``)."""
+    """Return the manual's table of one node's parameters (doc/parameters.md, ``reference``)."""
     def shown(value):
         if isinstance(value, list):
             return "[" + ", ".join(shown(v) for v in value) + "]"
@@ -785,8 +793,10 @@ NODES = {"plant": "plant_node", "trajectory": "trajectory_node", "controller": "
 
 
 def reference() -> str:
-    """The manual's parameter page, doc/parameters.md, from these tables (a test keeps the
-    page equal to it; ``python -m friction_servo_ros.parameters > doc/parameters.md``).
+    """Return the manual's parameter page, doc/parameters.md, from these tables.
+
+    A test keeps the page equal to it; ``python -m friction_servo_ros.parameters >
+    doc/parameters.md`` writes it.
     """
     lines = ["# Parameters", "",
              "Every parameter of every node: its type, default, range and whether it is "

@@ -25,7 +25,7 @@ import numpy as np
 from . import parameters
 from .core.closed_loop import simulate
 from .core.controller import ENGAGE_DURATION
-from .core.metrics import LAST_WINDOW
+from .core.metrics import last_window
 from .core.trajectory import Sinusoid
 from .resources import config_file
 from .study import lay_out
@@ -92,7 +92,7 @@ def measure(setting: Setting, position_errors=POSITION_ERRORS, velocity_errors=V
     grid_x, grid_v = np.meshgrid(dx, dv, indexing="ij")
     run = simulate(plant, config, regressor, Sinusoid(), duration, setting.rate,
                    batch=grid_x.size, keep_theta=False, initial=(-grid_x.ravel(), -grid_v.ravel()))
-    last = run.t >= run.t[-1] - LAST_WINDOW + 0.5 / setting.rate
+    last = last_window(run.t)
     rms = np.sqrt(np.mean(run.e[last] ** 2, axis=0))
     nominal = rms[0]
     ok = ~run.diverged & np.isfinite(rms)
@@ -109,8 +109,9 @@ def measure(setting: Setting, position_errors=POSITION_ERRORS, velocity_errors=V
 
 
 def largest(converged, errors) -> float | None:
-    """The largest error up to which every smaller one on the grid converges; None where even
-    the paper's start does not.
+    """Return the largest error up to which every smaller one on the grid converges.
+
+    None where even the paper's start does not.
     """
     if not converged[0]:
         return None
@@ -120,7 +121,7 @@ def largest(converged, errors) -> float | None:
 
 def region(laws=LAWS, rates=RATES, duration: float = DURATION, progress=None,
            position_errors=POSITION_ERRORS, velocity_errors=VELOCITY_ERRORS) -> list[dict]:
-    """The records of every setting of ``laws`` at ``rates``."""
+    """Return the records of every setting of ``laws`` at ``rates``."""
     chosen = settings(laws, rates)
     records = []
     for i, setting in enumerate(chosen):

@@ -20,7 +20,7 @@ def share_candidates():
 
 
 def config_dir() -> Path:
-    """The directory with the paper's parameter files and study.yaml."""
+    """Return the directory with the paper's parameter files and study.yaml."""
     for base in share_candidates():
         if (base / "config" / "study.yaml").is_file():
             return base / "config"
@@ -29,6 +29,6 @@ def config_dir() -> Path:
 
 
 def config_file(name: str) -> Path:
-    """A config file by bare name (``nn.yaml``) or as a path."""
+    """Return a config file by bare name (``nn.yaml``) or as a path."""
     path = Path(name)
     return path if path.is_file() else config_dir() / name

@@ -48,8 +48,10 @@ STUDY_RECORD = "study.json"     # the resolved study a results folder belongs to
 
 @dataclass(frozen=True)
 class Uncertain:
-    """One uncertain plant parameter: uniform or log-uniform on [low, high], or normal with
-    ``mean`` and ``std``, truncated to [low, high] where they are given.
+    """One uncertain plant parameter, uniform, log-uniform or normal.
+
+    Uniform or log-uniform on [low, high], or normal with ``mean`` and ``std``, truncated to
+    [low, high] where they are given.
     """
 
     name: str
@@ -101,7 +103,7 @@ class Uncertain:
                                  f"an unbounded normal leaves the parameter's range")
 
     def values(self, unit: np.ndarray) -> np.ndarray:
-        """The samples of unit-interval design points ``unit`` (inverse CDF)."""
+        """Return the samples of unit-interval design points ``unit`` (inverse CDF)."""
         if self.distribution == "uniform":
             return self.low + (self.high - self.low) * unit
         if self.distribution == "log-uniform":
@@ -113,8 +115,9 @@ class Uncertain:
 
 @dataclass(frozen=True)
 class Law:
-    """One law of the study: its name and the node parameter values of its --params-file
-    (read when the study is loaded, so a worker on another machine needs no files).
+    """One law of the study: its name and the node parameter values of its --params-file.
+
+    They are read when the study is loaded, so a worker on another machine needs no files.
     """
 
     name: str
@@ -163,7 +166,7 @@ class RobustnessStudy:
                 raise ValueError(f"each {kind} appears once, got {items}")
 
     def design_points(self) -> np.ndarray:
-        """(samples, parameters) points in the unit cube, the same for every call."""
+        """Return (samples, parameters) points in the unit cube, the same for every call."""
         from scipy.stats import qmc
         d = len(self.uncertain)
         if self.design == "lhs":
@@ -198,7 +201,7 @@ class RobustnessStudy:
         return self.samples * len(self.laws)
 
     def fingerprint(self) -> str:
-        """A digest of everything that decides the rows: the same study gives the same digest."""
+        """Return a digest of everything that decides the rows: one study, one digest."""
         return hashlib.sha256(json.dumps(self.record(), sort_keys=True).encode()).hexdigest()[:16]
 
     def record(self) -> dict:
@@ -216,7 +219,7 @@ def _json_number(x: float):
 
 
 def _laws(entries, plant: dict, rate: float | None) -> tuple[Law, ...]:
-    """The laws of a study file's ``laws`` list: each {law, params[, model][, set]}.
+    """Return the laws of a study file's ``laws`` list: each {law, params[, model][, set]}.
 
     ``model: nominal`` gives a model-based law the nominal plant's axis (a perfect
     identification), ``model: PATH`` an identified.yaml; ``set`` changes controller values.
@@ -264,8 +267,10 @@ def _uncertain(mapping) -> tuple[Uncertain, ...]:
 
 
 def load_study(path=None, samples: int | None = None) -> RobustnessStudy:
-    """A robustness study file (config/robustness.yaml by default); ``samples`` overrides its
-    number of samples. Every mistake is a ValueError naming the file and the reason.
+    """Load a robustness study file (config/robustness.yaml by default).
+
+    ``samples`` overrides its number of samples. Every mistake is a ValueError naming the file
+    and the reason.
     """
     path = config_file(path or "robustness.yaml")
     try:
@@ -298,13 +303,13 @@ def load_study(path=None, samples: int | None = None) -> RobustnessStudy:
 
 
 def batch_samples(samples: dict[str, np.ndarray], batch: Batch) -> dict[str, np.ndarray]:
-    """The batch's plants out of the study's ``samples_table()``."""
+    """Return the batch's plants out of the study's ``samples_table()``."""
     return {name: column[batch.start:batch.stop] for name, column in samples.items()}
 
 
 def run_batch(study: RobustnessStudy, batch: Batch, threads: int | None = None,
               drawn: dict[str, np.ndarray] | None = None):
-    """The rows of one batch as a pyarrow Table: one per plant, its sampled values and metrics.
+    """Return the rows of one batch as a pyarrow Table: per plant, its values and metrics.
 
     What a worker runs; the whole batch is one call of the compiled loop, on ``threads``
     threads (default: numba's, every core). ``drawn`` is the batch's ``batch_samples``, which a
@@ -412,8 +417,10 @@ SUMMARY_COLUMNS = [
 
 
 def summary(study: RobustnessStudy, table) -> list[dict]:
-    """Per law: the RMS e over the last second (median, p95, max) and max|u| (p95, max) over
-    the runs that stayed bounded, and the fraction that diverged.
+    """Summarise each law over the runs that stayed bounded, and count those that diverged.
+
+    Per law: the RMS e over the last second (median, p95, max) and max|u| (p95, max) over the
+    bounded runs, and the fraction that diverged.
     """
     laws = np.array(table.column("law").to_pylist())
     diverged = table.column("diverged").to_numpy(zero_copy_only=False)
@@ -447,8 +454,10 @@ def format_summary(rows: list[dict], markdown: bool = False) -> str:
 
 
 def figures(study: RobustnessStudy, table, directory) -> list[Path]:
-    """Per law, RMS e (last second) against each uncertain parameter; and the CDF of RMS e with
-    every law overlaid. Diverged runs are drawn in red at the top of each panel.
+    """Draw per law RMS e (last second) against each parameter, and the CDFs overlaid.
+
+    The CDF of RMS e has every law overlaid. Diverged runs are drawn in red at the top of each
+    panel.
     """
     import matplotlib
     matplotlib.use("Agg")

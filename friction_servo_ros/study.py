@@ -1,6 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Studies through the offline core: the simulation study of section 4, and comparisons of
-laws over several plants.
+"""Studies through the offline core: section 4's study, and laws compared over plants.
 
 A study file (config/study.yaml, config/comparison.yaml) names the cases, each with the same
 --params-file the ROS nodes take, so the offline study and a run through the nodes use one set
@@ -41,8 +40,9 @@ class StudyCase:
         return f"{self.case}-{self.plant}" if self.plant else self.case
 
     def node_parameters(self, identified: dict | None = None) -> dict[str, dict]:
-        """The nodes' values: the case file, the plant variant over it, and for a case with
-        ``model`` the identified axis over the controller's.
+        """Return the nodes' values: the case file, and the plant variant over it.
+
+        For a case with ``model``, the identified axis goes over the controller's values.
         """
         values = parameters.load_params_file(self.params_file)
         values["plant"] = vary(values["plant"], self.plant_changes)
@@ -59,8 +59,10 @@ class StudyCase:
 
 
 def vary(plant: dict, changes: dict) -> dict:
-    """``plant``'s values with a variant's changes: ``scale`` multiplies (the table's default
-    where the file gives none), ``set`` replaces; both checked against the plant's table.
+    """Return ``plant``'s values with a variant's changes.
+
+    ``scale`` multiplies (the table's default where the file gives none), ``set`` replaces;
+    both are checked against the plant's table.
     """
     unknown = set(changes) - {"scale", "set"}
     if unknown:
@@ -77,8 +79,9 @@ def vary(plant: dict, changes: dict) -> dict:
 
 
 def load_study(path=None) -> tuple[float, list[StudyCase]]:
-    """(duration, cases) of a study definition; config/study.yaml by default. With plant
-    variants every case is there once per variant, variant by variant.
+    """Load (duration, cases) of a study definition; config/study.yaml by default.
+
+    With plant variants every case is there once per variant, variant by variant.
     """
     path = config_file(path or "study.yaml")
     try:
@@ -97,8 +100,10 @@ def load_study(path=None) -> tuple[float, list[StudyCase]]:
 
 
 def identified_source(path=None) -> str | Path | None:
-    """Where the study's identified model comes from: "identify" (identify its nominal plant
-    first), the path of an identified.yaml, or None (no case uses one).
+    """Say where the study's identified model comes from.
+
+    "identify" (identify its nominal plant first), the path of an identified.yaml, or None (no
+    case uses one).
     """
     path = config_file(path or "study.yaml")
     source = (yaml.safe_load(path.read_text()) or {}).get("identified")
@@ -108,13 +113,13 @@ def identified_source(path=None) -> str | Path | None:
 
 
 def nominal_plant(cases: list[StudyCase]) -> dict:
-    """The plant values of the variant named nominal (the first case's if there is none)."""
+    """Return the plant values of the variant named nominal (else the first case's)."""
     case = next((c for c in cases if c.plant == NOMINAL), cases[0])
     return case.node_parameters({})["plant"]
 
 
 def load_identified(path) -> dict:
-    """The controller's values of an identified.yaml."""
+    """Return the controller's values of an identified.yaml."""
     return parameters.load_params_file(path)["controller"]
 
 
@@ -122,7 +127,7 @@ MODEL_BASED = {"static_feedforward": "static feedforward", "lugre_observer": "Lu
 
 
 def describe(config, regressor) -> dict:
-    """The law and regressor columns of a record."""
+    """Return the law and regressor columns of a record."""
     adaptive = np.any(np.asarray(config.gamma) > 0)
     law = MODEL_BASED.get(config.compensation.law, "adaptive" if adaptive else "PID-type")
     if config.compensation.law != "adaptive":
@@ -171,8 +176,10 @@ COMPARISON_COLUMNS = [COLUMNS[0], ("plant", "plant", "{}"), *COLUMNS[1:4],
 
 
 def format_table(records: list[dict], markdown: bool = False) -> str:
-    """A plain-text (or Markdown) table of study records; long theta^ vectors are abbreviated.
-    Records with a plant (a comparison) get the comparison's columns.
+    """Format study records as a plain-text (or Markdown) table.
+
+    Long theta^ vectors are abbreviated. Records with a plant (a comparison) get the
+    comparison's columns.
     """
     columns = COMPARISON_COLUMNS if records and "plant" in records[0] else COLUMNS
     def cell(record, key, fmt):

@@ -1,12 +1,13 @@
 # SPDX-License-Identifier: Apache-2.0
-"""ros2 launch friction_servo_ros closed_loop.launch.py [params_file:=<yaml>] [duration:=5.0]
-                                                        [composed:=true]
+"""The three nodes of one closed-loop run in sim-time lockstep, each with one --params-file.
 
-The plant, trajectory and controller nodes of one closed-loop run in sim-time lockstep, each
-with the same --params-file (default: the paper's RBF case, config/nn.yaml). The plant ends the
-run after ``duration`` seconds of sim time (0: run until stopped; ``duration:=2`` works as well
-as ``duration:=2.0``). With ``composed:=true`` the three nodes run in one process
-(``servo_loop``), about four times as fast in lockstep.
+    ros2 launch friction_servo_ros closed_loop.launch.py [params_file:=<yaml>] [duration:=5.0]
+                                                         [composed:=true]
+
+The plant, trajectory and controller nodes share the --params-file (default: the paper's RBF
+case, config/nn.yaml). The plant ends the run after ``duration`` seconds of sim time (0: run
+until stopped; ``duration:=2`` works as well as ``duration:=2.0``). With ``composed:=true`` the
+three nodes run in one process (``servo_loop``), about four times as fast in lockstep.
 
 The launch ends with the run: when the plant (or ``servo_loop``) ends it, the other nodes are
 stopped and launch exits 0. A node of the loop that exits with a non-zero status (a bad
@@ -27,8 +28,9 @@ PACKAGE = "friction_servo_ros"
 
 
 def end_the_launch(ends_the_run: bool):
-    """What a node's exit means for the launch: a failure for any node, the end for the one
-    that owns the run.
+    """Say what a node's exit means for the launch.
+
+    A failure for any node, the end for the one that owns the run.
     """
     def on_exit(event, context):
         if context.is_shutdown:            # stopped by the launch itself: no verdict

@@ -19,7 +19,7 @@ from ..study import MODEL_BASED, format_table
 
 
 def records(runs) -> list[dict]:
-    """The study's record per run; k1 and Gamma as the controller declared them at start."""
+    """Return the study's record per run; k1 and Gamma as the controller declared them."""
     out = []
     for run in runs:
         declared = run.controller_parameters

@@ -40,10 +40,11 @@ RUN_COMPLETE = re.compile(r"run of \S+ s complete: (\d+) cycles")
 
 
 def same_package_environment(environ=os.environ) -> dict:
-    """The environment in which ``python -m friction_servo_ros...`` imports this very copy of
-    the package: its directory first on PYTHONPATH, and the working directory not on sys.path
-    (PYTHONSAFEPATH, Python 3.11+). Otherwise a run started from a source checkout would mix
-    the installed experiment with the checkout's nodes.
+    """Return an environment in which ``python -m friction_servo_ros...`` imports this copy.
+
+    That is the package's directory first on PYTHONPATH, and the working directory not on
+    sys.path (PYTHONSAFEPATH, Python 3.11+). Otherwise a run started from a source checkout
+    would mix the installed experiment with the checkout's nodes.
     """
     root = str(Path(__file__).resolve().parents[2])
     entries = [root] + [
@@ -85,9 +86,10 @@ class Process:
 
 
 def wait_until_matched(recorder: Process, topics, timeout: float = MATCH_TIMEOUT) -> None:
-    """Until the recorder says it is matched with a publisher of each topic (it discovered
-    those nodes), so that it misses nothing of the run; the plant's topics are ensured by the
-    plant, which waits for the recorder's subscriptions before its first cycle.
+    """Wait until the recorder says it is matched with a publisher of each topic.
+
+    Then it discovered those nodes and misses nothing of the run; the plant's topics are ensured
+    by the plant, which waits for the recorder's subscriptions before its first cycle.
     """
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -117,9 +119,11 @@ def wait_for_the_run(run: Process, duration: float, rate: float, watch: RunWatch
 
 
 def logged_cycles(log: Path) -> int:
-    """The cycles the finished run's log reports (0 before it ends). The last /diagnostics of a
-    short run can miss the watch: the plant waits for the subscribers it has discovered, and
-    discovery of a late participant takes up to its 3 s announcement period.
+    """Return the cycles the finished run's log reports (0 before it ends).
+
+    The last /diagnostics of a short run can miss the watch: the plant waits for the
+    subscribers it has discovered, and discovery of a late participant takes up to its 3 s
+    announcement period.
     """
     found = RUN_COMPLETE.findall(log.read_text(errors="replace"))
     return int(found[-1]) if found else 0
@@ -191,7 +195,7 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
 
 
 def recorder_types(values: dict) -> list[str]:
-    """The recorder's ``types`` for the run: a group effort command is no JointState."""
+    """Return the recorder's ``types`` for the run: a group effort command is no JointState."""
     if values["controller"].get("command_format") == "float64_multi_array":
         topic = values["controller"].get("topics.command", "command").lstrip("/")
         return ["-p", f"types:=[/{topic}=std_msgs/msg/Float64MultiArray]"]
@@ -212,8 +216,10 @@ def run_processes(common, controller_args, length, bag: Path, logs: Path, wait,
 
 
 def run_recorded(nodes, match, plant_args, bag: Path, logs: Path, wait, recorder_args=()) -> None:
-    """The recorder and ``nodes`` ((module, --ros-args) pairs), then, once the recorder has
-    matched the ``match`` topics, the plant; ``wait(plant)`` until the run is over.
+    """Start the recorder and ``nodes`` ((module, --ros-args) pairs), then the plant.
+
+    The plant starts once the recorder has matched the ``match`` topics; ``wait(plant)`` waits
+    until the run is over.
     """
     names = [module.removesuffix("_node") for module, _ in nodes]
     started = [

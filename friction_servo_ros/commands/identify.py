@@ -90,8 +90,9 @@ def from_bags(bags, mass: float | None, joint: str | None, command_joints=None):
 
 
 def bag_truth(bags) -> dict | None:
-    """The plant's parameters, where the bags were recorded by ``experiment`` (which keeps the
-    run's parameter file beside the bag): the truth of a simulated axis.
+    """Return the plant's parameters where the bags were recorded by ``experiment``.
+
+    ``experiment`` keeps the run's parameter file beside the bag: the truth of a simulated axis.
     """
     for bag in bags:
         copy = Path(bag).parent / PARAMS_COPY

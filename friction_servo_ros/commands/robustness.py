@@ -91,8 +91,9 @@ def main(argv=None) -> int:
 
 
 def execute(study, results: Results, pending, workers: int, scheduler: str | None):
-    """Run the pending batches, writing each as it finishes, with a progress bar: in this process
-    (workers 0) or on Dask. Returns (seconds, runs).
+    """Run the pending batches, writing each as it finishes, with a progress bar.
+
+    They run in this process (workers 0) or on Dask. Returns (seconds, runs).
     """
     total = sum(b.stop - b.start for b in pending)
 
@@ -141,8 +142,9 @@ def execute(study, results: Results, pending, workers: int, scheduler: str | Non
 
 
 class dask_client:
-    """A Client on the given scheduler, or on a LocalCluster of ``workers`` processes of one
-    thread each, which it starts and stops.
+    """A Client on the given scheduler, or on a LocalCluster it starts and stops.
+
+    The cluster has ``workers`` processes of one thread each.
     """
 
     def __init__(self, workers: int, scheduler: str | None):

@@ -94,8 +94,9 @@ def main(argv=None) -> int:
 
 
 def region_study(args) -> int:
-    """``study --region``: the table on stdout (JSON records with --json), and DIR/region.md
-    with the table and the figure.
+    """Run ``study --region``: the table on stdout (JSON records with --json), and region.md.
+
+    DIR/region.md holds the table and the figure.
     """
     from .. import region
     from .progress import Progress
@@ -132,9 +133,10 @@ def region_study(args) -> int:
 
 
 def identification(study, cases, output: Path | None) -> dict | None:
-    """The identified axis the study's model-based cases use (None if none does): from its
-    file, or identified now, through the nodes into output/identify/ (in the core without
-    ``output``).
+    """Return the identified axis the study's model-based cases use (None if none does).
+
+    It comes from its file, or is identified now, through the nodes into output/identify/ (in
+    the core without ``output``).
     """
     if not any(case.model for case in cases):
         return None

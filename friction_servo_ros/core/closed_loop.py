@@ -119,7 +119,7 @@ def sample_times(duration: float, rate: float):
 
 def _plant_batch(plants: Sequence[PlantConfig], batch: int, t, period: float,
                  initial=(0.0, 0.0)) -> PlantBatch:
-    """What the loop takes of the plants, per batch entry.
+    """Take what the loop needs of the plants, per batch entry.
 
     One plant for the whole batch (a gain sweep) is broadcast, its noise drawn for all B entries
     at once as before. Several plants each draw their own signals as if each ran alone, so an

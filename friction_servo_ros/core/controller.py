@@ -175,7 +175,7 @@ class ControllerConfig:
                 shaped(self.theta0, "theta0", (batch, size)))
 
     def kernel_gains(self, k1: np.ndarray) -> np.ndarray:
-        """The (B, len(GAINS)) rows ``law_step`` reads, for the batch's k1 (B,)."""
+        """Return the (B, len(GAINS)) rows ``law_step`` reads, for the batch's k1 (B,)."""
         k1 = np.asarray(k1, dtype=float)
         gains = np.empty((k1.size, len(GAINS)))
         gains[:, K1] = k1
@@ -188,7 +188,7 @@ class ControllerConfig:
         return gains
 
     def law_axes(self, regressor: Regressor, batch: int) -> LawAxis:
-        """A batch of B laws for ``regressor``, each at its theta^(0), integral and z^ zero."""
+        """Make B laws for ``regressor``, each at its theta^(0), integral and z^ zero."""
         k1, gamma, theta0 = self.batch_arrays(regressor.size + 1, batch)
         return LawAxis(self.kernel_gains(k1), gamma, theta0, np.zeros((batch, len(MEMORY))),
                        np.zeros((batch, regressor.size + 1)))
@@ -199,9 +199,11 @@ class ControllerConfig:
 
 @kernel
 def law_step(x, v, reference, period, axis, model, out):
-    """One sample of (30) with (33)/(42) for one axis at the measured (x, x') and the reference
-    (xd, xd', xd''), plus the fixed-model estimate of ``model.compensation``
-    (model_compensation.py); updates ``axis`` in place and writes OUTPUTS into ``out``.
+    """Run one sample of (30) with (33)/(42) for one axis.
+
+    The law acts at the measured (x, x') and the reference (xd, xd', xd''), plus the
+    fixed-model estimate of ``model.compensation`` (model_compensation.py); it updates ``axis``
+    in place and writes OUTPUTS into ``out``.
     """
     xd, vd, ad = reference
     g, gamma, theta, phi, memory = axis.gains, axis.gamma, axis.theta, axis.phi, axis.memory
@@ -215,11 +217,11 @@ def law_step(x, v, reference, period, axis, model, out):
         if s >= 1.0:
             memory[OFFSET] = 0.0
         else:
-            p0, duration = memory[OFFSET], g[ENGAGE]
+            p0 = memory[OFFSET]
             offset = p0 * (1.0 - s * s * s * (10.0 - 15.0 * s + 6.0 * s * s))
             xd += offset
-            vd -= p0 * 30.0 * s * s * (1.0 - s) * (1.0 - s) / duration
-            ad -= p0 * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (duration * duration)
+            vd -= p0 * 30.0 * s * s * (1.0 - s) * (1.0 - s) / g[ENGAGE]
+            ad -= p0 * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (g[ENGAGE] * g[ENGAGE])
             memory[SINCE_ENGAGED] += period
     e = xd - x
     e_dot = vd - v
@@ -235,9 +237,9 @@ def law_step(x, v, reference, period, axis, model, out):
         scale = 1.0 / (1.0 + period * weight)
     # Anti-windup: on the limit, with r pushing further, neither theta^ nor the integral moves.
     frozen = memory[SATURATED] * r > 0.0
-    sigma = g[SIGMA]
-    for j in range(theta.size):
-        if not frozen:
+    if not frozen:
+        sigma = g[SIGMA]
+        for j in range(theta.size):
             theta[j] += period * (scale * gamma[j] * phi[j] * r - sigma * theta[j])
     # Projection onto mass_min <= m^ <= mass_max (in the Gamma^-1 metric, for a diagonal Gamma,
     # a clip): while the true mass lies inside, the projected estimate is never farther from
@@ -277,8 +279,10 @@ def law_step(x, v, reference, period, axis, model, out):
 
 @kernel
 def law_steps(x, v, reference, period, axes, model, out):
-    """``law_step`` for every axis of a batch (``axes`` with a leading batch dimension) at its
-    own (x[b], x'[b]) and one reference: one compiled call, whatever the batch.
+    """Run ``law_step`` for every axis of a batch, in one compiled call.
+
+    ``axes`` has a leading batch dimension; each axis acts at its own (x[b], x'[b]) and all
+    follow one reference.
     """
     gains, gamma, theta, memory, phi = axes
     for b in range(x.size):
@@ -333,15 +337,17 @@ class AdaptiveController:
         return self.axes.memory[:, Z_HAT:Z_HAT + 1]
 
     def reset(self) -> None:
-        """Estimates back to theta^(0), integral of r and the observer's z^ to zero; the law
-        engages again at its next sample.
+        """Set the estimates back to theta^(0), and the integral of r and z^ to zero.
+
+        The law engages again at its next sample.
         """
         self.axes.theta[:] = self._theta0
         self.axes.memory[:] = 0.0
 
     def engage(self) -> None:
-        """Join the reference again from the position measured at the next sample, keeping
-        the estimates and the integral: what a resumed law does after a pause.
+        """Join the reference again from the position measured at the next sample.
+
+        The estimates and the integral are kept: this is what a resumed law does after a pause.
         """
         self.axes.memory[:, ENGAGED] = 0.0
 
@@ -373,11 +379,12 @@ class AdaptiveController:
 
 
 def carry_over(old: AdaptiveController, new: AdaptiveController) -> None:
-    """What a live change of the law keeps from ``old`` in ``new``: the integral of r, m^, the
-    estimate of each basis term present before and after (by name, wherever it stands), the
-    RBF weights only when the network is the same (centres and width), and the observer's z^
-    (the bristles do not jump). Everything else starts from theta^(0); so does m^ of a
-    model-based law, which is the model's mass and not an estimate.
+    """Keep in ``new`` what a live change of the law keeps from ``old``.
+
+    That is the integral of r, m^, the estimate of each basis term present before and after (by
+    name, wherever it stands), the RBF weights only when the network is the same (centres and
+    width), and the observer's z^ (the bristles do not jump). Everything else starts from
+    theta^(0); so does m^ of a model-based law, which is the model's mass and not an estimate.
     """
     new.axes.memory[:] = old.axes.memory
     same_network = (np.array_equal(old.regressor.centres, new.regressor.centres)

@@ -48,7 +48,7 @@ class FrictionCoefficients:
         return replace(self, **changes)
 
     def as_array(self) -> np.ndarray:
-        """The coefficients in field order, as the compiled kernels take them."""
+        """Return the coefficients in field order, as the compiled kernels take them."""
         return np.array(astuple(self), dtype=float)
 
     @classmethod
@@ -90,8 +90,10 @@ def model_code(model: str) -> int:
 
 @kernel
 def breakaway_level(code, c):
-    """Largest force the friction holds at rest (the plant's Karnopp stiction level): fs for
-    the models that stick above the Coulomb level, nothing for pure viscous and drag.
+    """Return the largest force the friction holds at rest (the plant's Karnopp level).
+
+    That is fs for the models that stick above the Coulomb level, nothing for pure viscous and
+    drag.
     """
     if code == VISCOUS or code == DRAG:
         return 0.0

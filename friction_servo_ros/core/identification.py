@@ -51,7 +51,7 @@ STEP_REPEATS = 40       # steps of each sign, fitted together (noise averages ou
 
 def static_velocities(lowest: float = STATIC_LOWEST, highest: float = STATIC_HIGHEST,
                       levels: int = STATIC_LEVELS) -> list[float]:
-    """The plateau velocities in the order run: each level forward, then back."""
+    """Return the plateau velocities in the order run: each level forward, then back."""
     return [s * float(v) for v in np.geomspace(lowest, highest, levels) for s in (1.0, -1.0)]
 
 
@@ -131,8 +131,10 @@ class Plateau:
 
 def find_plateaus(s: Signals, mass: float, min_duration: float = 0.4, tolerance: float = 0.05,
                   settle: float = 0.5) -> list[Plateau]:
-    """Constant-velocity stretches of at least ``min_duration``, each after its first ``settle``
-    fraction; the velocity of a stretch stays within ``tolerance`` of its start (plus noise).
+    """Find the constant-velocity stretches of at least ``min_duration``.
+
+    Each is taken after its first ``settle`` fraction; the velocity of a stretch stays within
+    ``tolerance`` of its start (plus noise).
     """
     w = s.samples(0.05)
     if s.t.size <= 2 * w + 1:
@@ -202,8 +204,10 @@ class StaticFit:
 
 
 def fit_static_model(model: str, v, force, std=None) -> StaticFit:
-    """Weighted least squares of one model's map to the plateau points, each weighted by the
-    inverse of its uncertainty ``std`` (several starts where one could end in a local minimum).
+    """Fit one model's map to the plateau points by weighted least squares.
+
+    Each point is weighted by the inverse of its uncertainty ``std``; several starts are tried
+    where one could end in a local minimum.
     """
     v, force = np.asarray(v, dtype=float), np.asarray(force, dtype=float)
     weight = 1.0 / np.asarray(std if std is not None else np.ones_like(v), dtype=float)
@@ -237,7 +241,7 @@ def fit_static_model(model: str, v, force, std=None) -> StaticFit:
 
 
 def _starts(model: str, v, force, std):
-    """Starting points from the data: slope at the top, level in the middle and at the bottom."""
+    """Return starting points from the data: slope at the top, level in the middle and bottom."""
     speed, level = np.abs(v), np.abs(force)
     order = np.argsort(speed)
     speed, level = speed[order], level[order]
@@ -281,8 +285,10 @@ NESTED = {"exponential": (("gaussian", {"beta": 2.0}), ("tustin", {"beta": 1.0})
 
 
 def rank_static_models(v, force, std=None, models=tuple(STATIC_MODELS)) -> list[StaticFit]:
-    """Every model fitted, best first: lowest BIC, except that a model whose fit is a special
-    case of the best one (NESTED) goes before it.
+    """Fit every model and rank the fits, best first.
+
+    The lowest BIC goes first, except that a model whose fit is a special case of the best one
+    (NESTED) goes before it.
     """
     ranking = sorted((fit_static_model(m, v, force, std) for m in models), key=lambda f: f.bic)
     by_name = {f.model: f for f in ranking}
@@ -313,7 +319,7 @@ def constant_runs(u, minimum: int = 2) -> list[Segment]:
 
 
 def find_ramp(u) -> Segment:
-    """The longest stretch of a command rising by an even amount each sample."""
+    """Find the longest stretch of a command rising by an even amount each sample."""
     du = np.diff(u)
     rising = du > 0
     best, k = None, 0
@@ -341,8 +347,10 @@ class Presliding:
 
 
 def fit_presliding(s: Signals, level: float, stribeck_velocity: float) -> Presliding:
-    """sigma0 from the ramp: in pre-sliding LuGre gives F = G (1 - exp(-sigma0 dx / G)) with G the
-    friction level at rest, so dx = -(G / sigma0) ln(1 - u / G); fitted up to u = 0.7 G.
+    """Fit sigma0 to the ramp.
+
+    In pre-sliding LuGre gives F = G (1 - exp(-sigma0 dx / G)) with G the friction level at
+    rest, so dx = -(G / sigma0) ln(1 - u / G); it is fitted up to u = 0.7 G.
     """
     ramp = find_ramp(s.u)
     k0 = ramp.start
@@ -387,8 +395,9 @@ class BristleRing:
 
 
 def step_response(tau, omega, zeta):
-    """Unit step response of x'' + 2 zeta omega x' + omega^2 x = omega^2 (any damping), and its
-    derivative: (h, h').
+    """Return (h, h'): the unit step response of a second-order system, and its derivative.
+
+    The system is x'' + 2 zeta omega x' + omega^2 x = omega^2, at any damping.
     """
     zeta = zeta if abs(zeta - 1.0) > 1e-9 else 1.0 + 1e-9
     root = omega * np.sqrt(complex(zeta * zeta - 1.0))
@@ -399,8 +408,10 @@ def step_response(tau, omega, zeta):
 
 
 def fit_bristle_ring(s: Signals, level: float, window_time: float = 0.04) -> BristleRing:
-    """The small steps from rest (abs(u) < 0.3 G after a stretch of zero command): the sampled
-    positions after each, fitted together to a second-order step response (one offset each).
+    """Fit the bristles' ring after the small steps from rest.
+
+    The steps are those with abs(u) < 0.3 G after a stretch of zero command; the sampled
+    positions after each are fitted together to a second-order step response (one offset each).
     """
     n = s.samples(window_time)
     runs = constant_runs(s.u)
@@ -419,24 +430,30 @@ def fit_bristle_ring(s: Signals, level: float, window_time: float = 0.04) -> Bri
     wx = 1.0 / max(s.position_noise(), 1e-15)
     wv = 1.0 / max(s.velocity_noise(), 1e-12)
 
-    def residual(p):
+    def ring(p):
+        """Return the positions less the ring, the velocities' misfit and the offsets."""
         omega, zeta, compliance = math.exp(p[0]), p[1], math.exp(p[2])
         h, h_dot = step_response(tau, omega, zeta)
         gain = compliance * forces[:, None]
-        return np.concatenate((((x - p[3:, None] - gain * h[None, :]) * wx).ravel(),
-                               ((v - gain * h_dot[None, :]) * wv).ravel()))
+        rest = x - gain * h[None, :]
+        return rest, v - gain * h_dot[None, :], rest.mean(axis=1)
+
+    def residual(p):
+        # Each step's offset enters linearly: at the optimum it is its window's mean, so it is
+        # projected out (variable projection) and the solver sees three parameters, not 3 + N.
+        rest, misfit, offsets = ring(p)
+        return np.concatenate((((rest - offsets[:, None]) * wx).ravel(), (misfit * wv).ravel()))
     guess_stiffness = abs(forces[0]) / max(np.ptp(x[0]), 1e-12)
     best: OptimizeResult | None = None
     for omega0 in (100.0, 300.0, 1000.0):
-        p0 = np.concatenate(([math.log(omega0), 0.5, math.log(1.0 / guess_stiffness)], x[:, 0]))
-        r = least_squares(residual, p0, bounds=([-np.inf, 0.01, -np.inf] + [-np.inf] * len(steps),
-                                                [np.inf, 20.0, np.inf] + [np.inf] * len(steps)),
+        p0 = np.array([math.log(omega0), 0.5, math.log(1.0 / guess_stiffness)])
+        r = least_squares(residual, p0, bounds=([-np.inf, 0.01, -np.inf], [np.inf, 20.0, np.inf]),
                           x_scale="jac", max_nfev=5000)
         if best is None or r.cost < best.cost:
             best = r
     assert best is not None
     omega, zeta, compliance = math.exp(best.x[0]), float(best.x[1]), math.exp(best.x[2])
-    responses = (x - best.x[3:, None]) / forces[:, None]
+    responses = (x - ring(best.x)[2][:, None]) / forces[:, None]
     return BristleRing(omega, zeta, zeta * omega, len(steps), n, responses,
                        compliance * step_response(tau, omega, zeta)[0])
 
@@ -488,8 +505,9 @@ class Identification:
 
     @property
     def model(self) -> str:
-        """LuGre where the axis shows pre-sliding motion (its steady state is the Gaussian
-        map), otherwise the best static model.
+        """Give the friction model, LuGre where the axis shows pre-sliding motion.
+
+        LuGre's steady state is the Gaussian map; without pre-sliding the best static model.
         """
         dynamic = self.presliding is not None and self.presliding.sigma0 is not None
         return "lugre" if dynamic else self.static.model
@@ -505,7 +523,7 @@ class Identification:
         return 2.0 * self.mass * self.ring.decay_rate - self.lugre_source.values["fv"]
 
     def parameters(self) -> dict:
-        """The plant's own parameter names: a --params-file for the plant or the compensators."""
+        """Return the plant's own parameter names: a --params-file for plant or compensators."""
         out: dict[str, float | str] = {"mass": self.mass, "friction.model": self.model}
         if self.model == "lugre":
             g = self.lugre_source.values
@@ -521,8 +539,10 @@ class Identification:
 
 
 def identify_static(s: Signals, mass: float = 0.0) -> tuple[list, list]:
-    """(plateaus, ranking) of a static experiment; ``mass`` corrects F for the small residual
-    acceleration of the plateaus (0 before the mass is known).
+    """Return (plateaus, ranking) of a static experiment.
+
+    ``mass`` corrects F for the small residual acceleration of the plateaus (0 before the mass
+    is known).
     """
     plateaus = find_plateaus(s, mass)
     if len(plateaus) < 6 or len({p.velocity > 0 for p in plateaus}) < 2:
@@ -534,8 +554,10 @@ def identify_static(s: Signals, mass: float = 0.0) -> tuple[list, list]:
 
 
 def identify_static_map(static: Signals, mass: float | None = None) -> Identification:
-    """The static experiment's fits; the mass, where not given, is 0 until add_dynamic weighs
-    the axis (it only corrects for the plateaus' small residual acceleration).
+    """Fit the static experiment.
+
+    The mass, where not given, is 0 until add_dynamic weighs the axis (it only corrects for the
+    plateaus' small residual acceleration).
     """
     plateaus, ranking = identify_static(static, mass or 0.0)
     return Identification(mass=mass or 0.0, mass_given=mass is not None, plateaus=plateaus,
@@ -543,9 +565,10 @@ def identify_static_map(static: Signals, mass: float | None = None) -> Identific
 
 
 def add_dynamic(result: Identification, static: Signals, dynamic: Signals) -> Identification:
-    """The force experiment's fits into ``result``: the mass (unless given; then the plateaus
-    again with m a taken off, where that is not lost in their noise), sigma0, the breakaway
-    force and sigma1.
+    """Add the force experiment's fits to ``result``.
+
+    These are the mass (unless given; then the plateaus again with m a taken off, where that is
+    not lost in their noise), sigma0, the breakaway force and sigma1.
     """
     level = float(result.static(np.array([1e-9]))[0])       # the friction at rest, G(0)
     vs = result.static.values.get("vs", STATIC_LOWEST)

@@ -23,7 +23,7 @@ prange = _numba.prange if _numba is not None else range
 
 
 def kernel(function=None, *, parallel: bool = False):
-    """Decorator for a numeric kernel: numba-compiled (cached on disk) when available.
+    """Compile a numeric kernel with numba (cached on disk) when numba is available.
 
     ``parallel`` spreads a ``prange`` loop over the cores (independent batch entries).
     """
@@ -35,8 +35,9 @@ def kernel(function=None, *, parallel: bool = False):
 
 
 def set_threads(count: int) -> None:
-    """Threads of the parallel kernels called from this thread: one where something else
-    (a Dask worker per core) already uses the cores.
+    """Set the threads of the parallel kernels called from this thread.
+
+    One, where something else (a Dask worker per core) already uses the cores.
     """
     if _numba is not None:
         from numba import set_num_threads

@@ -7,16 +7,27 @@ import numpy as np
 LAST_WINDOW = 1.0   # s: the "last second" of a run, where the transient is over
 
 
-def tracking_metrics(t, e, u, theta, diverged=False) -> dict:
-    """rms_e, max_abs_e, rms_e_last1s, max_abs_e_last1s, max_abs_u, rms_u (the control
-    effort), theta_final, diverged for one axis.
+def last_window(t) -> np.ndarray:
+    """Return the mask of the samples of ``t`` (K,) in the run's last second.
 
-    t (K,), e (K,), u (K,), theta (K, n). Non-finite samples count as divergence.
+    Half a sample of slack keeps the sample at exactly t[-1] - LAST_WINDOW out, so the window
+    holds LAST_WINDOW / T samples whatever the rounding of t.
+    """
+    t = np.asarray(t, dtype=float)
+    return t >= t[-1] - LAST_WINDOW + 0.5 * (t[1] - t[0] if t.size > 1 else 0.0)
+
+
+def tracking_metrics(t, e, u, theta, diverged=False) -> dict:
+    """Measure how one axis tracked.
+
+    The figures are rms_e, max_abs_e, rms_e_last1s, max_abs_e_last1s, max_abs_u, rms_u (the
+    control effort), theta_final and diverged, from t (K,), e (K,), u (K,) and theta (K, n).
+    Non-finite samples count as divergence.
     """
     t, e, u, theta = (np.asarray(a, dtype=float) for a in (t, e, u, theta))
     if t.size == 0:
         raise ValueError("no samples to compute metrics from")
-    last = t >= t[-1] - LAST_WINDOW + 0.5 * (t[1] - t[0] if t.size > 1 else 0.0)
+    last = last_window(t)
     finite = bool(np.all(np.isfinite(e)) and np.all(np.isfinite(u)))
     return {
         "rms_e": float(np.sqrt(np.mean(e ** 2))),

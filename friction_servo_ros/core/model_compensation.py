@@ -91,8 +91,10 @@ class ModelCompensation:
 
     @cached_property
     def kernel(self) -> Compensation:
-        """What ``estimate`` takes. Computed once (the configuration is frozen): built anew it
-        cost a node's control cycle some 20-30 us, half of the law's update.
+        """Return what ``estimate`` takes.
+
+        It is computed once (the configuration is frozen): built anew it cost a node's control
+        cycle some 20-30 us, half of the law's update.
         """
         return Compensation(LAWS.index(self.law), model_code(self.model), self.friction.as_array(),
                             float(self.zero_velocity_band), self.velocity == "measured",
@@ -101,7 +103,7 @@ class ModelCompensation:
 
 @kernel
 def observer_step(z, v, r, period, ko, c):
-    """The observer over one period with x' and r held: returns z^(T) and z^'(T)."""
+    """Run the observer over one period with x' and r held: return z^(T) and z^'(T)."""
     a = v + ko * r
     b = c[SIGMA0] * abs(v) / lugre_sigma0_g(v, c)
     bt = b * period

@@ -40,10 +40,11 @@ class StampPairing:
         self.references.update(points)
 
     def take(self, stamp: int, after: int) -> tuple[State, Reference] | None:
-        """Return the state and reference of ``stamp`` when both are in and it comes later than
-        ``after`` (the last cycle), removing them and everything older.
+        """Return the state and reference of ``stamp``, removing them and everything older.
 
-        Otherwise None; beyond ``limit`` states without a reference, the oldest is dropped.
+        They are returned when both are in and ``stamp`` comes later than ``after`` (the last
+        cycle); otherwise None. Beyond ``limit`` states without a reference, the oldest is
+        dropped.
         """
         if stamp > after and stamp in self.states and stamp in self.references:
             pair = self.states.pop(stamp), self.references.pop(stamp)

@@ -63,8 +63,9 @@ class PlantConfig:
 
 @kernel
 def drifted(c, fc_drift, t):
-    """The coefficients over the period from t: fC drifted to fC + rate t (a copy), as
-    temperature moves it; the others as they are.
+    """Return the coefficients over the period from t, with fC drifted to fC + rate t.
+
+    A copy, as temperature moves fC; the others as they are.
     """
     if fc_drift == 0.0:
         return c

@@ -95,10 +95,11 @@ class ConstantVelocitySweep:
 
 
 def carried(reference, dt: float):
-    """The reference point (xd, xd', xd'') carried ``dt`` s along its own derivatives, by the
-    second-order Taylor step: a point sampled some time before (or after) the state it is
-    compared with. Over one period of 1 ms on section 4's sinusoid it is off by jerk dt^3 / 6,
-    2e-8 m.
+    """Carry the reference point (xd, xd', xd'') ``dt`` s along its own derivatives.
+
+    The second-order Taylor step gives a point sampled some time before (or after) the state it
+    is compared with. Over one period of 1 ms on section 4's sinusoid it is off by jerk
+    dt^3 / 6, 2e-8 m.
     """
     xd, vd, ad = reference
     return xd + dt * (vd + 0.5 * dt * ad), vd + dt * ad, ad

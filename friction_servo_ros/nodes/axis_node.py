@@ -9,9 +9,11 @@ from .node_parameters import ParameterGate
 
 
 class AxisNode(Node):
-    """A node of the loop (plant, trajectory, controller): its parameters, declared from its
-    table (which starts with P.COMMON), and what that common part fixes for the whole run.
-    A subclass that is also a LifecycleNode (the controller) gets its lifecycle interface.
+    """A node of the loop (plant, trajectory, controller), with its parameters declared.
+
+    They are declared from its table (which starts with P.COMMON), and the common part fixes
+    what holds for the whole run. A subclass that is also a LifecycleNode (the controller) gets
+    its lifecycle interface.
     """
 
     def __init__(self, name: str, table, build, build_now: bool = True):

@@ -1,13 +1,13 @@
 # SPDX-License-Identifier: Apache-2.0
-"""``controller_node``: the adaptive law (30) with (33)/(42) on the axis, or a model-based law
-(``law``: static feedforward or the LuGre observer, core/model_compensation.py).
+"""``controller_node``: the adaptive law (30) with (33)/(42), or a model-based law, on the axis.
 
-A lifecycle node: each cycle pairs a state with the reference for its time (by stamp in
-lockstep, carried to the stamp on the wall clock), applies accepted parameter changes and a
-requested reset, runs the law (which engages from the measured position at start, after a
-reset, on activation and after a gap in the lockstep samples) and publishes the command and
-``controller_state``; a divergence guard stops it until ``~/reset``. Its topics, services,
-lifecycle and behaviour: doc/nodes/controller_node.md.
+The model-based laws (``law``) are static feedforward and the LuGre observer
+(core/model_compensation.py). A lifecycle node: each cycle pairs a state with the reference for
+its time (by stamp in lockstep, carried to the stamp on the wall clock), applies accepted
+parameter changes and a requested reset, runs the law (which engages from the measured
+position at start, after a reset, on activation and after a gap in the lockstep samples) and
+publishes the command and ``controller_state``; a divergence guard stops it until ``~/reset``.
+Its topics, services, lifecycle and behaviour: doc/nodes/controller_node.md.
 """
 from __future__ import annotations
 
@@ -143,17 +143,20 @@ class ControllerNode(AxisNode, LifecycleNode):
         self.configured, self.controller = ([], []), None
 
     def raise_cycle_thread(self) -> None:
-        """On the wall clock, the thread that runs the cycles (the executor's, found at the
-        first one) at wall_clock.priority while active.
+        """Raise the thread that runs the cycles to wall_clock.priority while active.
+
+        On the wall clock that is the executor's thread, found at the first cycle.
         """
         self.cycles_raised = True
         self.real_time_thread = claim_thread(self.params.values["wall_clock.priority"],
                                              self.get_logger().warning)
 
     def end_wall_clock_cycles(self) -> None:
-        """Inactive, nothing runs the collector after a cycle: it goes back to the automatic
-        policy (unless another node of the process still keeps it out); the cycles' thread
-        lets go of its priority.
+        """Give back the collector and the priority when the wall-clock cycles end.
+
+        Inactive, nothing runs the collector after a cycle: it goes back to the automatic
+        policy (unless another node of the process still keeps it out); the cycles' thread lets
+        go of its priority.
         """
         if self.collector is not None:
             release_collector()
@@ -279,8 +282,9 @@ class ControllerNode(AxisNode, LifecycleNode):
         self.state_pub.publish(controller_state)
 
     def halt(self, stamp: int, out) -> None:
-        """The law diverged: command nothing from now on (the plant's timeout and decay take
-        over, as for a controller that died) and say why, until ~/reset.
+        """Stop commanding, since the law diverged, and say why, until ~/reset.
+
+        The plant's timeout and decay take over, as for a controller that died.
         """
         self.health.error = (f"the law diverged at t = {stamp / 1e9:.6f} s (u = {out[U]:.6g}, "
                              f"e = {out[E]:.6g}, theta^ finite: "
@@ -289,8 +293,10 @@ class ControllerNode(AxisNode, LifecycleNode):
         self.health.count("halted_cycles")
 
     def elapsed(self, stamp: int) -> float:
-        """The period the law integrates over: fixed in lockstep; on the wall clock the time
-        since the last state it answered, as states may be skipped (within ten periods).
+        """Return the period the law integrates over.
+
+        It is fixed in lockstep; on the wall clock it is the time since the last state answered,
+        as states may be skipped (within ten periods).
         """
         if self.lockstep or self.last_cycle < 0:
             return self.period

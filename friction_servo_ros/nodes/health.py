@@ -44,7 +44,7 @@ class Health:
         self.timings.setdefault(name, deque(maxlen=TIMING_WINDOW)).append(seconds)
 
     def figures(self) -> dict[str, str]:
-        """The counters, and p50 / p99 of each timing in microseconds."""
+        """Return the counters, and p50 / p99 of each timing in microseconds."""
         figures = {**self.values, **{k: str(v) for k, v in sorted(self.counts.items())}}
         for name, samples in sorted(self.timings.items()):
             if samples:

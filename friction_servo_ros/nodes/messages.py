@@ -21,13 +21,15 @@ def stamp_ns(stamp) -> int:
 
 
 def period_ns(rate: float) -> int:
-    """The control period in integer nanoseconds: stamps are exact multiples of it."""
+    """Return the control period in integer nanoseconds: stamps are exact multiples of it."""
     return round(1e9 / rate)
 
 
 def acknowledged(publishers, seconds: float) -> bool:
-    """Wait up to ``seconds`` for each publisher's reliable subscribers to acknowledge all it
-    sent (an exiting process takes its writers' history with it); whether all of them did.
+    """Wait up to ``seconds`` for the reliable subscribers to acknowledge; whether all did.
+
+    Each publisher's subscribers must acknowledge all it sent: an exiting process takes its
+    writers' history with it.
     """
     timeout = Duration(seconds=seconds)
     return all([publisher.wait_for_all_acked(timeout) for publisher in publishers])
@@ -38,9 +40,11 @@ def finite(values) -> bool:
 
 
 class CommandPublisher:
-    """The effort command in the node's ``command_format``: a stamped JointState of this joint,
-    or a Float64MultiArray over ``command_joints`` (ros2_control's group effort controller)
-    with the force at this joint's entry and 0 at the others.
+    """The effort command in the node's ``command_format``.
+
+    That is a stamped JointState of this joint, or a Float64MultiArray over ``command_joints``
+    (ros2_control's group effort controller) with the force at this joint's entry and 0 at the
+    others.
     """
 
     def __init__(self, node, values: dict, qos):
@@ -63,8 +67,9 @@ class CommandPublisher:
 
 
 def axis_state(node, msg) -> tuple[float, float] | None:
-    """(x, x') of ``node.joint`` in a JointState, or None after ``node.health`` counted why the
-    message was dropped (no such joint, no position or velocity, NaN or Inf).
+    """Return (x, x') of ``node.joint`` in a JointState, or None if the message is dropped.
+
+    ``node.health`` then counts why (no such joint, no position or velocity, NaN or Inf).
     """
     if node.joint not in msg.name:
         return node.health.count(

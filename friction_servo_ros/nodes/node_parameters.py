@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The parameter tables on a node: declared with descriptors, widened, validated live, applied
-between cycles.
+"""The parameter tables on a node: declared, widened, validated live, applied between cycles.
+
+Each is declared with its descriptor.
 """
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ _INT_LIMIT = 2 ** 62
 
 
 def descriptor(p: P.Parameter) -> ParameterDescriptor:
-    """The rcl_interfaces descriptor ``ros2 param describe`` shows for a table entry."""
+    """Return the rcl_interfaces descriptor ``ros2 param describe`` shows for a table entry."""
     d = ParameterDescriptor(name=p.name, type=_TYPES[p.type], description=p.description,
                             read_only=p.read_only, additional_constraints=p.range_text())
     if p.type == P.DOUBLE:
@@ -49,8 +50,10 @@ def descriptor(p: P.Parameter) -> ParameterDescriptor:
 
 
 def widened(p: P.Parameter, given: Parameter) -> Parameter:
-    """``given`` as a value of ``p``'s declared type where it is an integer (array) for a
-    double (array); otherwise unchanged, for rclpy and the table to accept or refuse.
+    """Return ``given`` as a value of ``p``'s declared type, where widening an integer does.
+
+    An integer (array) given for a double (array) is widened; anything else is unchanged, for
+    rclpy and the table to accept or refuse.
     """
     kind = _WIDENED.get((p.type, given.type_))
     return given if kind is None else Parameter(given.name, kind, p.coerce(plain(given.value)))
@@ -92,7 +95,7 @@ def _declare(node, p: P.Parameter) -> None:
 
 
 def plain(value):
-    """A parameter value as the tables take it: rclpy's arrays become lists."""
+    """Return a parameter value as the tables take it: rclpy's arrays become lists."""
     return value if isinstance(value, (bool, int, float, str)) else list(value)
 
 
@@ -109,8 +112,10 @@ class ParameterGate:
     """
 
     def __init__(self, node, table, builder, build: bool = True):
-        """``build=False`` leaves building to ``rebuild()`` (a lifecycle node's configure):
-        then a bad combination in a --params-file fails that, not the start.
+        """Declare the table on ``node``; ``build=False`` leaves building to ``rebuild()``.
+
+        A lifecycle node builds in configure: then a bad combination in a --params-file fails
+        that, not the start.
         """
         self._table = table
         self._by_name = {p.name: p for p in table}
@@ -154,7 +159,7 @@ class ParameterGate:
             return self.built
 
     def take(self):
-        """(changed names, the new values, the built objects), or None when nothing is pending."""
+        """Return (changed names, new values, built objects), or None when nothing is pending."""
         if not self.pending:
             return None
         with self._lock:

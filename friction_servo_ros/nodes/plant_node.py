@@ -85,7 +85,7 @@ class PlantNode(AxisNode):
             self.clock.on_command(msg, u)
 
     def command_value(self, msg):
-        """The force for our joint, or None (counted) for a message that must not be applied."""
+        """Return the force for our joint, or None (counted) for a message not to be applied."""
         if self.multi_array:
             values, i = msg.data, self.command_joints.index(self.joint)
             if len(values) != len(self.command_joints):
@@ -164,7 +164,7 @@ class LockstepClock:
         pass                            # its timer goes with the node
 
     def publish_state(self) -> None:
-        """The state stamped t_k first (the controller waits for it), then /clock.
+        """Publish the state stamped t_k first (the controller waits for it), then /clock.
 
         Sample k is measured once: a state offered again (while the plant waits for its first
         command) is the same measurement, so the noise of sample k is the offline loop's.
@@ -245,8 +245,9 @@ class LockstepClock:
         self.advance_without_command(publish=True)
 
     def coast(self) -> None:
-        """The periods that wall time has run through since the coasting began, each a miss;
-        the current state offered once per command_timeout.
+        """Count the periods wall time has run through since coasting began, each a miss.
+
+        The current state is offered once per command_timeout.
         """
         node = self.node
         due = int((time.monotonic() - self.coasting_since) / node.period) - self.coasted
@@ -285,7 +286,7 @@ class WallClock:
         self.start()
 
     def start(self) -> None:
-        """The tick, in its own thread or on an executor timer, at wall_clock.priority."""
+        """Start the tick, in its own thread or on an executor timer, at wall_clock.priority."""
         node, v = self.node, self.node.params.values
         # The kernels load (or compile) on their first call: on a scratch plant here, not in
         # the first tick (late by that much) nor in a real-time tick thread, whose priority
@@ -321,10 +322,11 @@ class WallClock:
         self.last_command, self.started = now, True
 
     def tick(self) -> None:
-        """Advance by the wall time since the last tick, so plant time keeps up with wall time
-        when the timer fires late (a late tick: over 1.5 periods) or the machine stalls: a real
-        axis moves on under the command in force meanwhile. Of a stall longer than
-        command_timeout, when the held command would begin to fade, only that much is
+        """Advance by the wall time since the last tick, so plant time keeps up with wall time.
+
+        That holds when the timer fires late (a late tick: over 1.5 periods) or the machine
+        stalls: a real axis moves on under the command in force meanwhile. Of a stall longer
+        than command_timeout, when the held command would begin to fade, only that much is
         integrated and plant time falls behind by the rest: a process stopped for seconds does
         not come back to an axis flung by its last command.
         """

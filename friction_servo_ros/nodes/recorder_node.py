@@ -43,7 +43,7 @@ def message_class(type_name: str):
 
 
 def qos_yaml(infos) -> str:
-    """The publishers' QoS as rosbag2 writes ``offered_qos_profiles``."""
+    """Return the publishers' QoS as rosbag2 writes ``offered_qos_profiles``."""
     def duration(d):
         return {"sec": d.nanoseconds // 1_000_000_000, "nsec": d.nanoseconds % 1_000_000_000}
     return yaml.safe_dump([{
@@ -56,10 +56,11 @@ def qos_yaml(infos) -> str:
 
 
 def qos_for(topic: str, offered) -> QoSProfile:
-    """What to ask of a topic's publishers: the recorder's own profile, lowered only where a
-    publisher cannot serve it (best effort for a best-effort publisher, volatile for a
-    volatile one where the topic is taken transient local), so a compatible topic is never
-    subscribed again.
+    """Return what to ask of a topic's publishers: the recorder's profile, lowered if need be.
+
+    It is lowered only where a publisher cannot serve it (best effort for a best-effort
+    publisher, volatile for a volatile one where the topic is taken transient local), so a
+    compatible topic is never subscribed again.
     """
     base = LATCHED_QOS if topic in LATCHED else RECORD_QOS
     reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in offered)
@@ -103,9 +104,11 @@ class RecorderNode(Node):
         )
 
     def discover(self) -> None:
-        """Subscribe to every pending topic whose type is known (the run's own topics are known
-        from the start, so nothing published early is missed) or now seen on the graph; say
-        once per topic when a publisher is matched (experiment waits for that).
+        """Subscribe to every pending topic whose type is known or now seen on the graph.
+
+        The run's own topics are known from the start, so nothing published early is missed.
+        The recorder says once per topic when a publisher is matched (experiment waits for
+        that).
 
         As ``ros2 bag record`` does, a subscription follows what its publishers offer: the
         type they publish, where they are up before it subscribes (a /command of
@@ -145,10 +148,11 @@ class RecorderNode(Node):
             cls, topic, lambda data, t=topic: self.on_message(t, data), qos, raw=True)
 
     def adapt(self, topic: str, offered) -> bool:
-        """Subscribe again where the publishers' QoS differs from what the subscription asks
-        for; True if it did. Only before the first message. A publisher of another type cannot
-        be followed (a participant holds one type per topic): that is said once, and the topic
-        is not recorded; starting the recorder after the publishers avoids it.
+        """Subscribe again where the publishers' QoS differs from what is asked; True if so.
+
+        Only before the first message. A publisher of another type cannot be followed (a
+        participant holds one type per topic): that is said once, and the topic is not
+        recorded; starting the recorder after the publishers avoids it.
         """
         if not offered or topic in self.bag.topics:
             return False
@@ -191,7 +195,7 @@ class RecorderNode(Node):
                 self.fail(error)
 
     def fail(self, error: BagError) -> None:
-        """The bag cannot be written: say why, keep what is on disk, end with status 2."""
+        """End with status 2 when the bag cannot be written: say why, keep what is on disk."""
         self.get_logger().fatal(f"{error}; the bag holds what was written up to its last chunk")
         self.exit_status = 2
 

@@ -1,14 +1,14 @@
 # SPDX-License-Identifier: Apache-2.0
-"""``servo_loop``: the plant, trajectory and controller nodes in one process (ROS 2 manual
-composition), optionally with the recorder.
+"""``servo_loop``: the plant, trajectory and controller nodes in one process.
 
     servo_loop [--record BAG_DIR] [--ros-args ...]
 
-The nodes are those of plant_node, trajectory_node and controller_node, with their names,
-parameters, services and topics, here in one context and on one executor. Their messages to
-one another stay in the process (Fast DDS delivers between the endpoints of one participant
-without a transport, and matches them as they are created), so no cycle waits for a thread of
-another process to wake up: lockstep runs about four times as fast as with three processes
+This is ROS 2 manual composition, optionally with the recorder. The nodes are those of
+plant_node, trajectory_node and controller_node, with their names, parameters, services and
+topics, here in one context and on one executor. Their messages to one another stay in the
+process (Fast DDS delivers between the endpoints of one participant without a transport, and
+matches them as they are created), so no cycle waits for a thread of another process to wake
+up: lockstep runs about four times as fast as with three processes
 (test/benchmark_lockstep.py). Other processes still see every topic, but each message then
 also goes out over the transport, which costs most of that gain: ``--record`` records in the
 process instead (the recorder node, ``output`` = BAG_DIR), and the bag is complete when the

@@ -20,8 +20,10 @@ DRAIN_LIMIT = 8.0               # s a draining node takes messages after SIGINT 
 
 
 def make_executor(kind: str, node):
-    """The executor the ``executor`` parameter names; SingleThreadedExecutor where this rclpy
-    has no EventsExecutor (before Kilted), with a warning.
+    """Return the executor the ``executor`` parameter names.
+
+    SingleThreadedExecutor where this rclpy has no EventsExecutor (before Kilted), with a
+    warning.
     """
     if kind == "events":
         try:
@@ -36,8 +38,10 @@ def make_executor(kind: str, node):
 
 
 def run(*node_classes, args=None) -> int:
-    """Create the node (or the nodes, for one process hosting several), spin until SIGINT or
-    SIGTERM or until a node sets ``exit_status``, shut down cleanly; the exit status.
+    """Create the nodes, spin them until a signal or a node ends the run; the exit status.
+
+    One node, or several for one process hosting them. The run ends on SIGINT or SIGTERM or when
+    a node sets ``exit_status``, and the nodes then shut down cleanly.
 
     Several nodes share the context, hence one DDS participant, and one executor: ROS 2's
     manual composition (``servo_loop``). The run ends when any node ends it; the status is

@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
-"""A wall-clock tick on absolute deadlines, in its own thread, at a real-time priority, with the
-garbage collector kept out of the ticks.
+"""A wall-clock tick on absolute deadlines, in its own thread, at a real-time priority.
+
+The garbage collector is kept out of the ticks.
 
 An executor timer fires when the executor gets round to it, between the callbacks of everything
 else the node has; a thread that sleeps to t0 + k T has only the tick to do and no drift to
@@ -41,7 +42,8 @@ SWITCH_INTERVAL = 2e-4  # s another thread may hold the GIL while a tick waits f
 
 class DeadlineTicker:
     def __init__(self, period: float, tick, gc_between_ticks: bool, priority: int = 0, warn=print):
-        """``priority``: SCHED_FIFO priority of the tick's thread (0: the normal scheduler);
+        """Set up the tick; ``priority`` is its thread's SCHED_FIFO priority (0: normal).
+
         ``warn`` is told why, if the system refuses it.
         """
         self.period = period
@@ -88,9 +90,10 @@ _threads: dict[int, list[int]] = {}            # native thread id: the prioritie
 
 
 def claim_collector() -> tuple[int, int, int]:
-    """Keep the collector out for one more claimant: at the first claim, collect and freeze
-    what exists (the start-up's objects) and turn automatic collection off. The thresholds
-    automatic collection had, for ``collect_due``.
+    """Keep the collector out for one more claimant; return the thresholds it had.
+
+    At the first claim, collect and freeze what exists (the start-up's objects) and turn
+    automatic collection off. The thresholds automatic collection had are for ``collect_due``.
     """
     with _claims:
         if not _collector:
@@ -113,8 +116,9 @@ def release_collector() -> None:
 
 
 def collect_due(thresholds) -> None:
-    """The collection the automatic policy would run by now, if any: the oldest generation
-    whose count has reached its threshold.
+    """Run the collection the automatic policy would run by now, if any.
+
+    That is of the oldest generation whose count has reached its threshold.
     """
     counts = gc.get_count()
     for generation in (2, 1, 0):
@@ -124,9 +128,10 @@ def collect_due(thresholds) -> None:
 
 
 def claim_thread(priority: int, warn) -> int | None:
-    """The calling thread at ``priority`` (0: left as it is) for as long as this claim holds;
-    ``warn`` is told if the system refuses. The thread's native id, for ``release_thread``, or
-    None where nothing was claimed.
+    """Put the calling thread at ``priority`` (0: left as it is) while this claim holds.
+
+    ``warn`` is told if the system refuses. Returns the thread's native id, for
+    ``release_thread``, or None where nothing was claimed.
     """
     if not priority:
         return None
@@ -141,8 +146,9 @@ def claim_thread(priority: int, warn) -> int | None:
 
 
 def release_thread(thread_id: int | None, priority: int) -> None:
-    """One claim of ``priority`` on the thread ``thread_id`` less: the thread at the highest
-    priority still claimed on it, or under the normal scheduler.
+    """Take one claim of ``priority`` off the thread ``thread_id``.
+
+    The thread goes to the highest priority still claimed on it, or under the normal scheduler.
     """
     if thread_id is None:
         return
@@ -155,8 +161,9 @@ def release_thread(thread_id: int | None, priority: int) -> None:
 
 
 def real_time(priority: int, thread_id: int = 0) -> str | None:
-    """Run the thread ``thread_id`` (0: the calling one) under SCHED_FIFO at ``priority``, or
-    under the normal scheduler again for 0. None when done, else why not.
+    """Run the thread ``thread_id`` (0: the calling one) under SCHED_FIFO at ``priority``.
+
+    For 0 it runs under the normal scheduler again. Returns None when done, else why not.
     """
     try:
         if priority:

@@ -83,8 +83,10 @@ class TrajectoryNode(AxisNode):
                           self.on_wall_tick)
 
     def on_wall_tick(self) -> None:
-        """The points from the present period on, two batches of them: the next message comes a
-        batch later, late at times, and the controller must still hold the point of each state.
+        """Publish the points from the present period on, two batches of them.
+
+        The next message comes a batch later, late at times, and the controller must still hold
+        the point of each state.
         """
         now = self.get_clock().now().nanoseconds - self.start_ns
         first = now - now % self.period_ns
@@ -93,8 +95,10 @@ class TrajectoryNode(AxisNode):
                      origin_ns=self.start_ns)
 
     def publish(self, times: list[int], origin_ns: int = 0) -> None:
-        """Points at trajectory times ``times`` (ns), stamped ``origin_ns`` + time: in lockstep
-        sim time is the trajectory's time; on the wall clock it starts at ``start_ns``.
+        """Publish points at trajectory times ``times`` (ns), stamped ``origin_ns`` + time.
+
+        In lockstep sim time is the trajectory's time; on the wall clock it starts at
+        ``start_ns``.
         """
         taken = self.params.take()
         if taken is not None:

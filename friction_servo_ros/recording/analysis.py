@@ -98,8 +98,10 @@ def load_run(path) -> RecordedRun:
 
 
 def figures(runs: list[RecordedRun], directory) -> list[Path]:
-    """PNG figures like the paper's, every run overlaid: tracking, error, control, estimates,
-    estimated vs true friction, and the friction-velocity phase plot.
+    """Draw PNG figures like the paper's, every run overlaid.
+
+    They show tracking, error, control, estimates, estimated vs true friction, and the
+    friction-velocity phase plot.
     """
     import matplotlib
     matplotlib.use("Agg")

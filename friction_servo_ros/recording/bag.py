@@ -35,8 +35,9 @@ class BagError(ValueError):
 
 
 class BagCutShort(UserWarning):
-    """A bag file that ends before its footer (a killed recorder, a full disk, a partial copy):
-    what was read is every message of its whole chunks.
+    """A bag file that ends before its footer (a killed recorder, a full disk, a partial copy).
+
+    What was read is every message of its whole chunks.
     """
 
 
@@ -69,7 +70,7 @@ def _dependencies(text: str, package: str) -> list[str]:
 
 
 def message_definition(type_name: str) -> str:
-    """The concatenated definition of ``pkg/msg/Type`` as rosbag2 stores it in MCAP schemas."""
+    """Return the definition of ``pkg/msg/Type`` as rosbag2 stores it in MCAP schemas."""
     def text_of(name):
         return _msg_file(name).read_text()
     root = text_of(type_name)
@@ -121,8 +122,9 @@ class BagWriter:
 
     @contextmanager
     def _disk(self):
-        """A failed write (a full disk, a quota, a vanished mount) as a BagError with the reason;
-        the file stays readable up to its last complete chunk.
+        """Turn a failed write (a full disk, a quota, a vanished mount) into a BagError.
+
+        The BagError gives the reason; the file stays readable up to its last complete chunk.
         """
         try:
             yield
@@ -158,8 +160,10 @@ class BagWriter:
             os.fsync(self._stream.fileno())
 
     def close(self) -> None:
-        """Finish the MCAP and write metadata.yaml. When the disk fails here, the bag is left
-        as a killed recorder leaves it (no metadata.yaml) and BagError says why.
+        """Finish the MCAP and write metadata.yaml.
+
+        When the disk fails here, the bag is left as a killed recorder leaves it (no
+        metadata.yaml) and BagError says why.
         """
         if self.closed:
             return
@@ -204,7 +208,7 @@ class BagWriter:
 
 
 def mcap_file(path) -> Path:
-    """The MCAP file of a bag directory, or the file itself."""
+    """Return the MCAP file of a bag directory, or the file itself."""
     path = Path(path)
     if path.is_dir():
         files = sorted(path.glob("*.mcap"))
@@ -244,8 +248,10 @@ class _WholeReads:
 
 
 def _records(path, topics=None, decoder_factories=()):
-    """(schema, channel, message) in file order. A file cut short, at any byte, ends at its last
-    whole chunk with a BagCutShort warning; a file that is not MCAP raises BagError.
+    """Yield (schema, channel, message) in file order.
+
+    A file cut short, at any byte, ends at its last whole chunk with a BagCutShort warning; a
+    file that is not MCAP raises BagError.
     """
     file = mcap_file(path)
     with open(file, "rb") as stream:
@@ -270,7 +276,7 @@ def _records(path, topics=None, decoder_factories=()):
 
 
 def read_messages(path, topics=None):
-    """Decoded messages ``(topic, log_time_ns, message)`` in file order.
+    """Yield the decoded messages ``(topic, log_time_ns, message)`` in file order.
 
     Reads sequentially, so a file cut short (a killed recorder) yields everything up to its last
     complete chunk, warns with BagCutShort and stops; a file that is not MCAP raises BagError.
