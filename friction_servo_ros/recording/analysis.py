@@ -85,11 +85,15 @@ def load_run(path) -> RecordedRun:
     path = Path(path)
     name = path.parent.name if path.name in ("bag",) or path.suffix == ".mcap" else path.name
     params_copy = (path if path.is_dir() else path.parent).parent / PARAMS_COPY
-    if not declared and params_copy.is_file():
-        declared = {**P.defaults(P.CONTROLLER), **P.load_params_file(params_copy)["controller"]}
+    if params_copy.is_file():
+        # The recorder may have matched /parameter_events after the controller's first
+        # declarations: what the events lack, the run's parameter file and overrides give.
+        started = {**P.defaults(P.CONTROLLER),
+                   **P.load_params_file(params_copy).get("controller", {})}
         overrides = params_copy.parent / OVERRIDES_COPY
         if overrides.is_file():
-            declared.update(yaml.safe_load(overrides.read_text()) or {})
+            started.update(yaml.safe_load(overrides.read_text()) or {})
+        declared = {**started, **declared}
     return RecordedRun(name=name, t=np.array(stamps) / 1e9, series=series,
                        theta_labels=[n[len("theta."):] for n in names if n.startswith("theta.")],
                        friction_t=np.array(f_stamps) / 1e9,
