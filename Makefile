@@ -32,12 +32,17 @@ $(VENV)/.installed: $(VENV)/.requirements $(SOURCES)
 run: venv
 	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(BIN)/experiment
 
+# Two workers (pytest-xdist; the tests of a module that shares a fixture's runs on one of them,
+# its xdist_group), then, alone, the tests that measure against the wall clock or a throughput.
+PARALLEL := -n 2 --dist loadgroup
+
 test: venv
-	$(BIN)/pytest -q test
+	$(BIN)/pytest -q $(PARALLEL) -m "not serial" test
+	$(BIN)/pytest -q -m serial test
 
 # The tests that start no node (the ``ros`` marker, test/conftest.py), lint included.
 test-fast: venv
-	$(BIN)/pytest -q -m "not ros" test
+	$(BIN)/pytest -q $(PARALLEL) -m "not ros" test
 
 lint: venv
 	$(BIN)/ruff check .
@@ -54,9 +59,8 @@ COLCON_VENV := .colcon/venv
 
 $(COLCON_VENV)/.installed: requirements.txt .ci/colcon-requirements.txt
 	test -x $(COLCON_VENV)/bin/python || $(PYTHON) -m venv $(COLCON_VENV)
-	grep -vE '^(setuptools|numba|llvmlite|numpy|scipy|matplotlib|PyYAML|pytest|pyarrow)==' \
-		requirements.txt \
-		> .colcon/ros-requirements.txt
+	grep -vE '^(setuptools|numba|llvmlite|numpy|scipy|matplotlib|PyYAML|pyarrow)==' requirements.txt \
+		| grep -vE '^(pytest|pytest-xdist|execnet)==' > .colcon/ros-requirements.txt
 	$(COLCON_VENV)/bin/python -m pip install --quiet --disable-pip-version-check \
 		-r .ci/colcon-requirements.txt -r .colcon/ros-requirements.txt
 	touch $@

@@ -127,9 +127,10 @@ CORE_CYCLE = textwrap.dedent("""
 
 
 def core_cycle_us(params_file: Path) -> float:
-    """The package's own work in one cycle, in one process with no ROS: the plant's step and
-    measurement and the law's update, as the nodes call them; what a lockstep cycle costs
-    beyond the messages at the very least.
+    """Time the package's own work in one cycle, in one process with no ROS.
+
+    That is the plant's step and measurement and the law's update, as the nodes call them: what
+    a lockstep cycle costs beyond the messages at the very least.
     """
     out = subprocess.run([sys.executable, "-c", CORE_CYCLE, str(params_file)], capture_output=True,
                          text=True, check=True, timeout=300).stdout
@@ -137,7 +138,7 @@ def core_cycle_us(params_file: Path) -> float:
 
 
 def bare_loop(seconds: float) -> dict:
-    """The timing floor: a Python process doing nothing but sleep to absolute 1 ms deadlines."""
+    """Time the floor: a Python process doing nothing but sleep to absolute 1 ms deadlines."""
     out = subprocess.run([sys.executable, "-c", BARE_LOOP, str(seconds)], capture_output=True,
                          text=True, check=True, timeout=seconds + 60).stdout.split()
     return {
@@ -212,9 +213,10 @@ def composed(seconds: float, log_dir: Path, record: bool):
 
 
 def report(label: str, done, plant, controller) -> int:
-    """One line of a lockstep run, with where a cycle's time goes: in the plant (command in to
-    state out), in the controller (state in to command out), and, the rest, in delivering the
-    two messages.
+    """Print one line of a lockstep run, with where a cycle's time goes.
+
+    That is in the plant (command in to state out), in the controller (state in to command
+    out), and, the rest, in delivering the two messages.
     """
     cycles, wall_s, rate, factor, missed = done.groups()
     nodes = float(plant["compute_p50_us"]) + float(controller["compute_p50_us"])
@@ -272,7 +274,7 @@ def timing(label: str, figures_: dict, floor: dict) -> None:
 
 
 def delay(plant: dict) -> str:
-    """The loop's delay as the plant saw it: state stamp to the arrival of its command."""
+    """Return the loop's delay as the plant saw it: state stamp to the arrival of its command."""
     return (
         f"loop delay p50 {float(plant['command_delay_p50_us']):.0f} us, p99 "
         f"{float(plant['command_delay_p99_us']):.0f} us"
@@ -283,9 +285,10 @@ def delay(plant: dict) -> str:
 
 def adaptive_wall_clock(seconds: float, log_dir: Path, params_file: str, composed: bool = False,
                         trajectory: dict | None = None, **controller) -> str:
-    """Case 3 on the wall clock, recorded by experiment (as processes, or composed): bounded,
-    its last-second RMS e, and the controller's stalls, with the controller's values (and the
-    trajectory's) changed as given.
+    """Run case 3 on the wall clock, recorded by experiment (as processes, or composed).
+
+    Returns whether it stayed bounded, its last-second RMS e, and the controller's stalls, with
+    the controller's values (and the trajectory's) changed as given.
     """
     import numpy as np
 
@@ -396,9 +399,11 @@ def main():
 
 def paired(label: str, executor: str, repeats: int, seconds: float, log_dir: Path,
            record=False) -> tuple[float, float, float]:
-    """Lockstep beside a ping-pong taken just before it, ``repeats`` times: the machine's speed
-    drifts within minutes (a ping-pong here ran 1447 round trips/s, and 3083 minutes later), so
-    each ratio is of neighbours. The medians of cycles/s, of the ratio and of round trips/s.
+    """Run lockstep beside a ping-pong taken just before it, ``repeats`` times.
+
+    The machine's speed drifts within minutes (a ping-pong here ran 1447 round trips/s, and
+    3083 minutes later), so each ratio is of neighbours. Returns the medians of cycles/s, of the
+    ratio and of round trips/s.
     """
     rates, ratios, baselines = [], [], []
     for run in range(1, repeats + 1):

@@ -15,7 +15,7 @@ TOP = Path(__file__).resolve().parent.parent
 
 
 def commit() -> str:
-    """The commit of the tree measured, with ``-dirty`` where it has uncommitted changes."""
+    """Return the commit of the tree measured, with ``-dirty`` for uncommitted changes."""
     try:
         return subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=7"], cwd=TOP,
                               capture_output=True, text=True, check=True).stdout.strip()

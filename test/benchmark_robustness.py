@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Throughput of the robustness study: the batched core in one process, and on a Dask
-LocalCluster of 1 and 2 workers, measured in one run (this machine is noisy: compare the
-ratios, not the absolute figures across runs).
+"""Throughput of the robustness study: in one process, and on 1 and 2 Dask workers.
+
+The batched core runs in one process and on a Dask LocalCluster of 1 and 2 workers, measured in
+one run (this machine is noisy: compare the ratios, not the absolute figures across runs).
 
     .venv/bin/python test/benchmark_robustness.py [--full]      (or: make bench-robustness)
 
@@ -41,8 +42,10 @@ def only(study, law: str, samples: int):
 
 
 def first_call_seconds(law: str) -> float:
-    """A fresh process's first batch of one plant: what each new worker pays (numba's disk cache
-    is warm after the first run of the package, so this is loading, not compiling).
+    """Time a fresh process's first batch of one plant: what each new worker pays.
+
+    numba's disk cache is warm after the first run of the package, so this is loading, not
+    compiling.
     """
     script = (
         "import time; from dataclasses import replace; "
@@ -70,8 +73,9 @@ def one_process(study) -> tuple[float, float]:
 
 
 def on_cluster(study, workers: int) -> tuple[float, float, float]:
-    """(runs/s, seconds, cluster start-up seconds) on a fresh LocalCluster; each worker first
-    runs a one-plant batch so that its cache load is not in the figure.
+    """Return (runs/s, seconds, cluster start-up seconds) on a fresh LocalCluster.
+
+    Each worker first runs a one-plant batch so that its cache load is not in the figure.
     """
     started = time.perf_counter()
     with dask_client(workers, None) as client:

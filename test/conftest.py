@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""What the tests share: the observer fixture and the ``ros`` marker's meaning.
+"""What the tests share: the observer, the default axis identified, the markers' meaning.
 
 Markers are registered in pyproject.toml. ``ros``: the test starts the package's nodes or a
 DDS participant (ros_harness); ``make test-fast`` runs the rest, the ROS-free suite.
@@ -7,6 +7,8 @@ DDS participant (ros_harness); ``make test-fast`` runs the rest, the ROS-free su
 run); ``make colcon`` runs those and the ROS-free suite in a colcon workspace.
 ``observe(topic, ...)``: the topics the ``observer`` records besides ``controller_state``
 (a module sets it for all its tests with ``pytestmark``).
+``nominal_identification``: both experiments on the default axis through the core, and the
+fits, once for all the tests that read them.
 """
 import pytest
 
@@ -19,7 +21,7 @@ TYPES = {
 
 @pytest.fixture
 def observer(request):
-    """A test-side node that records ``controller_state`` and the topics marked ``observe``."""
+    """Yield a test-side node that records ``controller_state`` and the ``observe`` topics."""
     from importlib import import_module
 
     from ros_harness import Observer
@@ -30,3 +32,10 @@ def observer(request):
         obs.record(getattr(import_module(module), name), topic)
     yield obs
     obs.close()
+
+
+@pytest.fixture(scope="session")
+def nominal_identification():
+    """Return ``identify_offline`` of the default axis: (identification, (static, dynamic))."""
+    from friction_servo_ros import identify as I
+    return I.identify_offline({})

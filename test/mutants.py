@@ -289,7 +289,7 @@ MUTANTS = [
 
 
 def prepare(folder: Path, mutant: Mutant | None) -> None:
-    """A copy of the package and its config/ in ``folder``, with ``mutant`` applied."""
+    """Copy the package and its config/ into ``folder``, with ``mutant`` applied."""
     shutil.copytree(ROOT / "friction_servo_ros", folder / "friction_servo_ros",
                     ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copytree(ROOT / "config", folder / "config")

@@ -54,10 +54,11 @@ def regressor(c: dict):
             vs = np.linspace(*c["nn.velocity_range"], c["nn.nodes_velocity"])
             centres = np.array([(x, v) for x in xs for v in vs])
     width_sq = c["nn.width_sq"]
+    cx, cv, functions = centres[:, 0].copy(), centres[:, 1].copy(), [basis[t] for t in terms]
 
     def S(x, v):
-        rbf = np.exp(-((x - centres[:, 0]) ** 2 + (v - centres[:, 1]) ** 2) / width_sq)
-        return np.concatenate(([basis[t](x, v) for t in terms], rbf))
+        rbf = np.exp(-((x - cx) ** 2 + (v - cv) ** 2) / width_sq)
+        return np.concatenate(([f(x, v) for f in functions], rbf)) if functions else rbf
     return S, len(terms) + len(centres)
 
 
@@ -81,8 +82,10 @@ def reference(tr: dict):
 
 
 def engaged(ref, duration: float):
-    """``ref`` as the law tracks it from an axis at rest at 0: from xd(0) = 0 (section 4's
-    start) unchanged, from anywhere else joined over ``duration`` seconds.
+    """Return ``ref`` as the law tracks it from an axis at rest at 0.
+
+    From xd(0) = 0 (section 4's start) it is unchanged; from anywhere else it is joined over
+    ``duration`` seconds.
     """
     p0 = -ref(0.0)[0]
     if duration <= 0 or p0 == 0:
@@ -151,6 +154,9 @@ def oracle_run(values: dict, duration: float, sample_rate: float, rtol: float = 
     gamma = np.broadcast_to(np.asarray(c["gamma"] if adaptive else 0.0, dtype=float), (n,))
     theta0 = np.broadcast_to(np.asarray(c["theta0"] if adaptive else c["mass"], dtype=float), (n,))
     model = model_friction(c)
+    robust_term = {"none": lambda r: 0.0, "sgn": np.sign, "tanh": lambda r: np.tanh(r / eps),
+                   "saturation": lambda r: min(max(r / eps, -1.0), 1.0)}[c["robust"]]
+    u_max, sigma, drift = c["u_max"], c["sigma"], p["drift.fc"]
 
     def disturbance(t):
         d = d0 + da * np.sin(w_d * t)
@@ -162,31 +168,30 @@ def oracle_run(values: dict, duration: float, sample_rate: float, rtol: float = 
         e, e_dot = xd - x, vd - v
         r = e_dot + lam * e
         phi = np.concatenate(([ad + lam * e_dot], S(x, v)))
-        robust = {"none": 0.0, "sgn": np.sign(r), "tanh": np.tanh(r / eps),
-                  "saturation": min(max(r / eps, -1.0), 1.0)}[c["robust"]]
         f_hat, z_hat_dot = model(x, v, vd, r, z_hat)
-        u = phi @ theta + f_hat + k1 * r + k2 * robust + ki * integral
+        u = phi @ theta + f_hat + k1 * r + k2 * robust_term(r) + ki * integral
         # on the limit with r pushing further: the adaptation and the integral stand still
-        frozen = c["u_max"] > 0 and abs(u) > c["u_max"] and u * r > 0
-        if c["u_max"] > 0:
-            u = min(max(u, -c["u_max"]), c["u_max"])
+        frozen = u_max > 0 and abs(u) > u_max and u * r > 0
+        if u_max > 0:
+            u = min(max(u, -u_max), u_max)
         return u, r, phi, e, z_hat_dot, frozen
 
     def rhs(t, y, frozen):
         v, z, theta = y[1], y[2], y[3:3 + n]
         u, r, phi, _, z_hat_dot, _ = law(t, y)
         held = 0.0 if frozen else 1.0
-        # the drift of fC, held over each control period as the sampled plant holds it
-        fc_t = fc + p["drift.fc"] * np.floor(t * sample_rate + 1e-9) / sample_rate
+        # fC drifts continuously; the sampled plant holds it over each period, which differs
+        # by drift T (6e-5 N at 1 kHz) and shrinks with the rate like any sampling effect
+        fc_t = fc + drift * t
         z_dot, f = lugre(v, z, (fc_t, fs, vs, sigma0, sigma1, fv))
         return np.concatenate(([v, (u - f - disturbance(t)) / m, z_dot],
-                               held * (gamma * phi * r - c["sigma"] * theta),
+                               held * (gamma * phi * r - sigma * theta),
                                [held * r, z_hat_dot]))
 
     steps = int(round(duration * sample_rate))
     t_eval = np.arange(steps) / sample_rate
     y0 = np.concatenate(([0.0, 0.0, 0.0], theta0, [0.0, 0.0]))
-    if c["u_max"] <= 0:
+    if u_max <= 0:
         sol = solve_ivp(rhs, (0.0, t_eval[-1]), y0, method="LSODA", t_eval=t_eval, rtol=rtol,
                         atol=atol, args=(False,))
         if not sol.success:
@@ -195,13 +200,24 @@ def oracle_run(values: dict, duration: float, sample_rate: float, rtol: float = 
     else:
         # The freeze decided at each sample and held over its period: decided continuously, the
         # loop slides along |u| = u_max, the freeze switching on and off, and the solver crawls.
-        states = [y0]
-        for t0, t1 in zip(t_eval[:-1], t_eval[1:]):
-            sol = solve_ivp(rhs, (t0, t1), states[-1], method="LSODA", rtol=rtol, atol=atol,
-                            args=(law(t0, states[-1])[5],))
+        # The samples up to the next change of the decision are one piece for the solver:
+        # held alike, they need no restart at each sample. A piece is tried over twice the
+        # samples of the last one that held, and over one sample after a change.
+        states, k, span = [y0], 0, 1
+        while k < steps - 1:
+            frozen = law(t_eval[k], states[-1])[5]
+            end = min(k + span, steps - 1)
+            sol = solve_ivp(rhs, (t_eval[k], t_eval[end]), states[-1], method="LSODA",
+                            t_eval=t_eval[k + 1:end + 1], rtol=rtol, atol=atol, args=(frozen,))
             if not sol.success:
                 raise RuntimeError(f"oracle failed: {sol.message}")
-            states.append(sol.y[:, -1])
+            for k, y in enumerate(sol.y.T, start=k + 1):
+                states.append(y)
+                if law(t_eval[k], y)[5] != frozen:
+                    span = 1
+                    break
+            else:
+                span *= 2
         times, states = t_eval, np.array(states)
     u, e = np.array([law(t, y)[0:4:3] for t, y in zip(times, states)]).T
     return OracleRun(t=times, e=e, u=u, theta=states[:, 3:3 + n])

@@ -28,8 +28,10 @@ RESEND = 2.0                    # s without an answer before an idempotent reque
 
 
 def ament_prefix_path(environ=os.environ, python_prefix: str = sys.prefix) -> str:
-    """AMENT_PREFIX_PATH with ``python_prefix`` in front where the package is installed there
-    and the path does not name it yet; the entries it had are kept, in their order.
+    """Return AMENT_PREFIX_PATH with ``python_prefix`` in front where the package is there.
+
+    ``python_prefix`` goes in front when the package is installed there and the path does not
+    name it yet; the entries the path had are kept, in their order.
     """
     entries = [p for p in environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
     marker = (
@@ -50,7 +52,7 @@ GRACE = 10.0
 
 
 def executable(name: str) -> Path:
-    """The file ``ros2 run friction_servo_ros <name>`` executes."""
+    """Return the file ``ros2 run friction_servo_ros <name>`` executes."""
     path = PREFIX / "lib" / PACKAGE / name
     if not os.access(path, os.X_OK):
         raise FileNotFoundError(f"no executable {path}: is the package installed?")
@@ -65,11 +67,14 @@ def command(name: str, *args, timeout: float = 600) -> subprocess.CompletedProce
 
 class NodeProcess:
     def __init__(self, name: str, *ros_args: str, log_dir: Path, file_size_limit: int = 0,
-                 args=(), command=None):
-        """``args`` come before ``--ros-args``. ``file_size_limit`` > 0: no file the process
+                 args=(), command=None, domain: int | None = None):
+        """Start ``name``'s executable with ``ros_args`` in its own process group.
+
+        ``args`` come before ``--ros-args``. ``file_size_limit`` > 0: no file the process
         writes may grow beyond it (bytes), which to the process is a full disk (writes fail
         with EFBIG; Python ignores SIGXFSZ). ``command`` runs instead of the executable
-        ``name`` (the launch test's launch process).
+        ``name`` (the launch test's launch process). ``domain``: a ROS_DOMAIN_ID of its own
+        instead of the test run's.
         """
         self.name = name
         command = command or [str(executable(name)), *args, "--ros-args", *ros_args]
@@ -84,7 +89,7 @@ class NodeProcess:
             command,
             stdout=self._file,
             stderr=subprocess.STDOUT,
-            env=ENV,
+            env=ENV if domain is None else {**ENV, "ROS_DOMAIN_ID": str(domain)},
             start_new_session=True,
             preexec_fn=limit if file_size_limit else None,
         )
@@ -156,9 +161,10 @@ class Observer:
             self.executor.spin_once(timeout_sec=0.05)
 
     def record(self, msg_type, topic: str):
-        """Keep every message on ``topic``. The spinning thread only stores the raw CDR, so it
-        keeps up with a fast loop (a publisher drops what a reader is too far behind for);
-        ``received`` deserialises.
+        """Keep every message on ``topic``.
+
+        The spinning thread only stores the raw CDR, so it keeps up with a fast loop (a
+        publisher drops what a reader is too far behind for); ``received`` deserialises.
         """
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         qos = QoSProfile(depth=100000, reliability=ReliabilityPolicy.RELIABLE)
@@ -203,7 +209,7 @@ class Observer:
 
     def call(self, srv_type, service: str, request, timeout: float = 10.0,
              idempotent: bool = False):
-        """The answer of ``service`` to ``request``.
+        """Return the answer of ``service`` to ``request``.
 
         A server can drop its answer when it sends it before its response writer has matched
         the new client's reader (Fast DDS waits for that match only briefly; one CI run lost a
@@ -232,8 +238,9 @@ class Observer:
             self.node.destroy_client(client)
 
     def change_state(self, transition: int, node: str = "/controller") -> bool:
-        """One lifecycle transition (a lifecycle_msgs Transition id) through the service that
-        ``ros2 lifecycle set`` calls; whether it succeeded.
+        """Make one lifecycle transition through the service ``ros2 lifecycle set`` calls.
+
+        ``transition`` is a lifecycle_msgs Transition id; returns whether it succeeded.
         """
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
@@ -249,7 +256,7 @@ class Observer:
                          idempotent=True).results
 
     def get_parameters(self, node: str, *names: str):
-        """The ParameterValue messages ``ros2 param get`` shows."""
+        """Return the ParameterValue messages ``ros2 param get`` shows."""
         from rcl_interfaces.srv import GetParameters
         return self.call(GetParameters, f"/{node}/get_parameters",
                          GetParameters.Request(names=list(names)), idempotent=True).values
@@ -261,7 +268,7 @@ class Observer:
                          idempotent=True).descriptors
 
     def diagnostics(self, node_name: str) -> dict:
-        """The latest /diagnostics key-values of a node (requires record of /diagnostics)."""
+        """Return the latest /diagnostics key-values of a node (record /diagnostics first)."""
         for msg in reversed(self.received("/diagnostics")):
             for status in msg.status:
                 if status.name == node_name:
@@ -280,20 +287,55 @@ class Observer:
 
 
 def figures(text: str, node: str) -> dict:
-    """The key=value figures a node prints when it shuts down."""
+    """Return the key=value figures a node prints when it shuts down."""
     line = next(line for line in text.splitlines()[::-1] if line.startswith(f"{node}: "))
     return dict(item.split("=") for item in line[len(node) + 2:].split(", "))
 
 
 def commands_sent(controller: dict) -> int:
-    """Commands a controller published, from its figures: one per cycle, and one per state the
-    plant offered again (the same command again, no cycle).
+    """Count the commands a controller published, from its figures.
+
+    One per cycle, and one per state the plant offered again (the same command again, no cycle).
     """
     return int(controller["cycles"]) + int(controller.get("repeated_commands", 0))
 
 
 def loop_args(params_file: Path | None = None, *extra: str) -> list[str]:
     return (["--params-file", str(params_file)] if params_file else []) + list(extra)
+
+
+# Composed runs side by side: a lockstep run waits on its own messages more than it computes,
+# so three at a time keep this machine's two cores busy. Each has a domain of its own (the
+# trajectory follows /clock), above the 10-99 of the test runs' own domains.
+AT_ONCE = 3
+RUN_TIMEOUT = 300.0
+
+
+def composed_runs(runs: dict, log_dir: Path, at_once: int = AT_ONCE) -> dict:
+    """Run each of ``runs`` ({name: --ros-args}) in ``servo_loop --record``, side by side.
+
+    Returns {name: (exit status, output, bag directory)}; a run still going after
+    ``RUN_TIMEOUT`` s is stopped, with the status "timed out".
+    """
+    pending, running, done = list(runs.items()), {}, {}
+    domains = [100 + (int(DOMAIN_ID) + k) % 100 for k in range(at_once)]
+    while pending or running:
+        while pending and len(running) < at_once:
+            name, ros_args = pending.pop(0)
+            free = next(d for d in domains if d not in {r[1] for r in running.values()})
+            bag = log_dir / f"{name}.bag"
+            process = NodeProcess("servo_loop", *ros_args, log_dir=log_dir,
+                                  args=("--record", str(bag)), domain=free)
+            running[name] = (process, free, bag, time.monotonic())
+        for name, (process, _, bag, started) in list(running.items()):
+            timed_out = time.monotonic() - started > RUN_TIMEOUT
+            if process.process.poll() is None and not timed_out:
+                continue
+            status = process.stop()
+            done[name] = (status if not timed_out else "timed out", process.output(), bag)
+            del running[name]
+        time.sleep(0.05)
+    return done
 
 
 class Loop:

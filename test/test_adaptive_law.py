@@ -87,7 +87,7 @@ def test_bad_gains_are_refused_with_the_rule():
 
 
 def adapted(regressor: Regressor, seed: int = 0) -> AdaptiveController:
-    """A law whose estimates and integral have values no rule would make up."""
+    """Make a law whose estimates and integral have values no rule would make up."""
     law = AdaptiveController(ControllerConfig(gamma=1.0), regressor)
     law.theta[:] = np.random.default_rng(seed).uniform(1.0, 2.0, law.theta.shape)
     law.integral[:] = 0.37
@@ -155,8 +155,9 @@ def test_the_normalized_step_is_the_gradient_step_divided_by_one_plus_t_phi_gamm
 
 
 def test_projection_keeps_the_mass_estimate_above_its_bound_and_nothing_else():
-    """m^ is clipped to mass_min where the step would take it below; the friction estimates
-    and u follow from the projected theta^; above the bound nothing changes.
+    """Clip m^ to mass_min where the step would take it below, and change nothing above.
+
+    The friction estimates and u follow from the projected theta^.
     """
     config = ControllerConfig(k1=80.0, gamma=10.0, theta0=[0.6, 0.0, 0.0], mass_min=0.5)
     law, free = (

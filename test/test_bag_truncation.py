@@ -18,7 +18,8 @@ from friction_servo_ros.recording.bag import MAGIC, BagCutShort, mcap_file, read
 
 from test_recording import record
 
-pytestmark = pytest.mark.ros
+# one worker for the module: its tests share the runs of a module fixture
+pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("test_bag_truncation")]
 
 OPCODES = {0x01: "Header", 0x02: "Footer", 0x03: "Schema", 0x04: "Channel", 0x05: "Message",
            0x06: "Chunk", 0x07: "MessageIndex", 0x08: "ChunkIndex", 0x09: "Attachment",
@@ -39,8 +40,10 @@ def walk(data: bytes) -> list[tuple[int, int, str]]:
 
 
 def indexed_messages(data: bytes, start: int) -> int:
-    """Messages a MessageIndex record lists: channel id (uint16), then a byte-length-prefixed
-    array of (log_time, offset) uint64 pairs.
+    """Count the messages a MessageIndex record lists.
+
+    The record is a channel id (uint16), then a byte-length-prefixed array of (log_time,
+    offset) uint64 pairs.
     """
     (array_bytes,) = struct.unpack_from("<I", data, start + 9 + 2)
     return array_bytes // 16
@@ -107,7 +110,7 @@ def test_a_whole_bag_reads_without_the_warning(recorded, tmp_path):
 
 
 def read_raw_quietly(path, data: bytes):
-    """(the messages read from ``data`` written to ``path``, the BagCutShort warnings)."""
+    """Return (the messages read from ``data`` written to ``path``, the BagCutShort warnings)."""
     path.write_bytes(data)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -98,9 +98,11 @@ def test_the_kernels_give_the_same_numbers_as_plain_python():
 
 
 def test_the_nodes_path_one_sample_at_a_time_is_the_offline_loop():
-    """What the lockstep nodes do, without ROS: the law object updated once per sample
+    """Check that the nodes' path, one sample at a time, is the offline loop bit for bit.
+
+    That is what the lockstep nodes do, without ROS: the law object updated once per sample
     (AdaptiveController.update, keeping its integral and estimates between calls), the plant
-    measured once per sample and stepped from t_k = k T. Every feature on, bit for bit.
+    measured once per sample and stepped from t_k = k T. Every feature on.
     """
     plant_config = PlantConfig(
         disturbance=Disturbance(constant=0.2, amplitude=0.4, frequency=3.0),
@@ -124,8 +126,9 @@ def test_the_nodes_path_one_sample_at_a_time_is_the_offline_loop():
 
 
 def test_a_batch_of_plants_is_each_plant_run_alone_bit_for_bit():
-    """A Monte Carlo batch: every entry its own mass, coefficients, fC drift, disturbance and
-    noise; each entry's run is that plant's run by itself, to the last bit.
+    """Check that each entry of a Monte Carlo batch is that plant's run alone, to the last bit.
+
+    Every entry has its own mass, coefficients, fC drift, disturbance and noise.
     """
     plants = [
         PlantConfig(

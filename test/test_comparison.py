@@ -12,15 +12,16 @@ from friction_servo_ros.study import identified_source, load_study, run_offline,
 
 from ros_harness import command
 
-pytestmark = pytest.mark.ros
+# one worker for the module: its tests share the runs of a module fixture
+pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("test_comparison")]
 
 STUDY = "comparison.yaml"
 
 
 @pytest.fixture(scope="module")
-def records():
+def records(nominal_identification):
     duration, cases = load_study(STUDY)
-    identified = I.identify_offline({})[0].parameters()
+    identified = nominal_identification[0].parameters()
     out = {}
     for case in cases:
         for record in run_offline(case, duration, identified=identified):
@@ -39,9 +40,11 @@ def test_the_comparison_runs_every_law_on_every_plant_with_the_identified_model(
 
 
 def test_what_the_comparison_finds(records):
-    """The finding the README states: with the model it was identified on, the fixed model
-    tracks best; once the axis has changed, the paper's adaptive laws are several times better
-    than either fixed-model law, as the paper argues.
+    """Check the finding the manual states.
+
+    With the model it was identified on, the fixed model tracks best; once the axis has changed,
+    the paper's adaptive laws are several times better than either fixed-model law, as the paper
+    argues.
     """
     assert not any(r["diverged"] for r in records.values())
     last = {key: r["rms_e_last1s"] for key, r in records.items()}
@@ -85,12 +88,13 @@ def test_the_comparison_identifies_its_nominal_plant_first_offline():
                for r in records)
 
 
-def test_the_comparison_through_the_nodes_equals_the_core(tmp_path):
-    """The study's runs through the nodes, with an identified axis from a file (identify
-    through the nodes is tested on its own): each run's metrics are the core's.
+def test_the_comparison_through_the_nodes_equals_the_core(tmp_path, nominal_identification):
+    """Check that each of the study's runs through the nodes has the core's metrics.
+
+    The identified axis comes from a file (identify through the nodes is tested on its own).
     """
     identified_file = I.write_identified(
-        tmp_path / I.IDENTIFIED, I.identify_offline({})[0], "a test"
+        tmp_path / I.IDENTIFIED, nominal_identification[0], "a test"
     )
     study = tmp_path / "comparison.yaml"
     study.write_text(config_file(STUDY).read_text().replace("identified: identify",

@@ -19,7 +19,7 @@ PROBLEM = re.compile(r"\b(WARNING|ERROR|CRITICAL)\b")
 
 
 def build(folder: Path) -> tuple[Path, list[str]]:
-    """(the landing page, the log's warning and error lines) of a build into ``folder``."""
+    """Build into ``folder``; return (the landing page, the log's warning and error lines)."""
     rosdoc2 = shutil.which("rosdoc2", path=str(Path(sys.executable).parent))
     if rosdoc2 is None:
         raise FileNotFoundError("rosdoc2 is not installed beside this Python")

@@ -1,6 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The law from wherever the axis is: engagement, the normalised step, anti-windup and the
-region of attraction, in the core (test_recovery.py takes the same cases through the nodes).
+"""The law from wherever the axis is, in the core.
+
+Engagement, the normalised step, anti-windup and the region of attraction (test_recovery.py
+takes the same cases through the nodes).
 """
 from dataclasses import replace
 
@@ -42,7 +44,9 @@ def last_second_rms(run) -> np.ndarray:
 
 @pytest.mark.parametrize("case", ["case3", "case4"])
 def test_a_reference_half_a_metre_and_a_metre_off_is_joined_and_tracked(case):
-    """Without engagement the paper's step diverges from 0.5 m at 1 kHz (the first step makes
+    """Check that an engaged law joins a reference 0.5 m and 1 m off and tracks it.
+
+    Without engagement the paper's step diverges from 0.5 m at 1 kHz (the first step makes
     m^ = 44 kg); engaged, the last second is the nominal run's to within 3x.
     """
     plant, config, regressor = shipped(case)
@@ -91,9 +95,10 @@ def test_section_4_s_start_is_the_same_run_with_engagement_or_without():
 
 
 def paused_run(case: str, engage_on_resume: bool, pause: float = 3.0):
-    """2 s of tracking, ``pause`` s with no command (the axis coasts to rest while the
-    reference goes on), then the law again, with its estimates: the e of every sample after
-    the resume, and the time of each.
+    """Run 2 s of tracking, ``pause`` s with no command, then the law again, with its estimates.
+
+    The axis coasts to rest while the reference goes on. Returns the e of every sample after the
+    resume, and the time of each.
     """
     plant_config, config, regressor = shipped(case)
     plant, law = ServoPlant(plant_config), AdaptiveController(config, regressor)
@@ -118,8 +123,10 @@ def paused_run(case: str, engage_on_resume: bool, pause: float = 3.0):
 
 @pytest.mark.parametrize("case", ["case3", "case4"])
 def test_after_a_pause_the_resumed_law_converges_within_two_seconds(case):
-    """The axis coasts to rest, metres from where the reference has gone meanwhile (the node
-    test pauses for 10 s; here 3 s do the same at less cost without numba).
+    """Check that the resumed law converges within two seconds of the pause's end.
+
+    The axis coasts to rest, metres from where the reference has gone meanwhile (the node test
+    pauses for 10 s; here 3 s do the same at less cost without numba).
     """
     plant, config, regressor = shipped(case)
     nominal = last_second_rms(simulate(plant, config, regressor, Sinusoid(), 5.0))[0]
@@ -152,9 +159,11 @@ def test_the_normalized_step_asks_for_a_floor_under_the_mass_estimate():
 
 
 def test_on_the_limit_neither_the_integral_nor_the_estimates_wind_up():
-    """A 0.5 m move in 0.3 s asks for 32 N; the limit is 10 N. Without the freeze the
-    integral term reached 1.6 kN and m^ 920 kg, and the axis was 0.15 m off 1.7 s after the
-    move; frozen, both stay small and the axis settles.
+    """Check that on the limit the integral and the estimates stand still.
+
+    A 0.5 m move in 0.3 s asks for 32 N; the limit is 10 N. Without the freeze the integral term
+    reached 1.6 kN and m^ 920 kg, and the axis was 0.15 m off 1.7 s after the move; frozen,
+    both stay small and the axis settles.
     """
     config = ControllerConfig(k1=80.0, gamma=10.0, ki=200.0, u_max=10.0)
     run = simulate(PlantConfig(), config, Regressor.named("case3"), Quintic(0.0, 0.5, 0.0, 0.3),
@@ -171,8 +180,10 @@ def test_on_the_limit_neither_the_integral_nor_the_estimates_wind_up():
 
 
 def test_the_region_of_attraction_of_a_law_from_its_grid():
-    """Engaged, case 3 at 1 kHz converges from every position error; not engaged, only
-    from small ones; the paper's RBF gains at 1 kHz from none.
+    """Check the region of attraction on a law's grid.
+
+    Engaged, case 3 at 1 kHz converges from every position error; not engaged, only from small
+    ones; the paper's RBF gains at 1 kHz from none.
     """
     dx, dv = np.array([0.0, 0.05, 0.5, 1.0]), np.array([0.0, 1.0])
     engaged = region.measure(region.Setting("case3", 1000.0, True, "gradient"), dx, dv, 3.0)

@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
-"""``experiment`` starts its nodes with ``python -m``: they must import the package the command
-itself runs from, never a ``friction_servo_ros`` that happens to be in the working directory.
+"""``experiment`` starts its nodes with ``python -m``: they import the command's own package.
+
+Never a ``friction_servo_ros`` that happens to be in the working directory.
 """
 import os
 from pathlib import Path

@@ -13,8 +13,9 @@ NOISE = {"noise.position_std": 1e-6, "noise.velocity_std": 1e-4, "noise.seed": 3
 STATIC = ("fc", "fs", "vs", "fv")
 
 
-def relative_errors(plant: dict, mass=None):
-    result, _ = I.identify_offline(plant, mass)
+def relative_errors(plant: dict, mass=None, result=None):
+    """Return the identification of ``plant`` (or ``result``, its own) and its errors."""
+    result = result or I.identify_offline(plant, mass)[0]
     found, true = result.parameters(), I.truth(plant)
     # relative errors; absolute for a parameter that is zero (two_breaks' v10)
     return result, {k: abs(v - true[k]) / (abs(true[k]) or 1.0) for k, v in found.items()
@@ -26,9 +27,9 @@ def relative_errors(plant: dict, mass=None):
     (NOISE, 0.10, 0.30),            # and with 1e-6 m, 1e-4 m/s of noise
 ], ids=["noise-free", "noisy"])
 def test_the_default_lugre_axis_is_identified_within_the_targets(
-    plant, static_bound, dynamic_bound
+    plant, static_bound, dynamic_bound, nominal_identification
 ):
-    result, errors = relative_errors(plant)
+    result, errors = relative_errors(plant, result=None if plant else nominal_identification[0])
     assert result.model == "lugre"
     assert result.ranking[0].model == "gaussian"     # LuGre's steady state is the Gaussian map
     assert max(errors[f"friction.{k}"] for k in STATIC) < static_bound, errors
@@ -37,8 +38,10 @@ def test_the_default_lugre_axis_is_identified_within_the_targets(
     assert 0.95 * 1.5 < result.presliding.breakaway <= 1.5 * I.ID.RAMP_TOP
 
 
-def test_each_settled_plateau_measures_the_steady_friction_at_its_velocity():
-    result, _ = I.identify_offline({})
+def test_each_settled_plateau_measures_the_steady_friction_at_its_velocity(
+    nominal_identification
+):
+    result, _ = nominal_identification
     true = P.plant_config({}).friction
     for p in result.plateaus:
         steady = friction_curve("lugre", p.velocity, true)

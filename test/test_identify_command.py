@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
-"""``identify`` as a user runs it: both experiments through the nodes, recorded, then fitted;
-and the same fit from the bags alone.
+"""``identify`` as a user runs it: both experiments through the nodes, recorded, then fitted.
+
+And the same fit from the bags alone.
 """
 import numpy as np
 import pytest
@@ -12,6 +13,9 @@ from friction_servo_ros.recording.signals import load_signals
 from ros_harness import command
 
 pytestmark = pytest.mark.ros
+# Alone, the tests of the recorded experiments: their recorder, in another process, once missed
+# 7 consecutive states of the 16500 under a second worker's load (not understood yet).
+alone = pytest.mark.serial
 
 
 @pytest.fixture(scope="module")
@@ -22,6 +26,7 @@ def identified(tmp_path_factory):
     return output, done
 
 
+@alone
 def test_identify_through_the_nodes_meets_the_targets_and_writes_its_files(identified):
     output, done = identified
     values = P.load_params_file(output / I.IDENTIFIED)["plant"]
@@ -40,6 +45,7 @@ def test_identify_through_the_nodes_meets_the_targets_and_writes_its_files(ident
         assert (output / experiment / "bag" / "metadata.yaml").is_file()
 
 
+@alone
 def test_the_recorded_experiments_are_the_core_s_bit_for_bit(identified):
     output, _ = identified
     for name, run in (("static", I.run_static_offline), ("dynamic", I.run_dynamic_offline)):
@@ -54,6 +60,7 @@ def test_the_recorded_experiments_are_the_core_s_bit_for_bit(identified):
             )
 
 
+@alone
 def test_the_bags_alone_give_the_same_identification_in_either_order(identified, tmp_path):
     output, _ = identified
     done = command("identify", "--bags", output / "dynamic" / "bag", output / "static" / "bag",

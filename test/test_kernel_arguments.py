@@ -105,7 +105,7 @@ def through_simulate(plant, controller, regressor):
 
 
 def through_the_controller(controller, regressor, period=1e-3):
-    """The nodes' path: AdaptiveController.update on a fixed sequence of states."""
+    """Run the nodes' path: AdaptiveController.update on a fixed sequence of states."""
     law = AdaptiveController(controller, regressor)
     t = np.arange(round(DURATION / period)) * period
     x, v = 0.4 * np.sin(2 * np.pi * t) + 0.01, 0.4 * 2 * np.pi * np.cos(2 * np.pi * t)

@@ -1,9 +1,9 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The controller as a managed node, driven through the lifecycle_msgs services that
-`ros2 lifecycle` calls: a bad configuration fails configure with the reason, and a live
-deactivate / activate in the middle of a lockstep run stops commanding at once and resumes with
-the estimates kept, sim time frozen meanwhile; cleanup and configure start them again from
-theta0.
+"""The controller as a managed node, driven through the services `ros2 lifecycle` calls.
+
+A bad configuration fails configure with the reason, and a live deactivate / activate in the
+middle of a lockstep run stops commanding at once and resumes with the estimates kept, sim time
+frozen meanwhile; cleanup and configure start them again from theta0.
 """
 import time
 
@@ -40,9 +40,10 @@ def stamp(msg) -> int:
 
 
 def settled(observer, topic: str, quiet: float = 0.3) -> int:
-    """How many ``topic`` messages the observer has once none came for ``quiet`` s. A loaded
-    observer takes the loop's messages some way behind it (73 commands behind in one CI run),
-    so what was sent before a transition goes on arriving after it.
+    """Count the ``topic`` messages the observer has once none came for ``quiet`` s.
+
+    A loaded observer takes the loop's messages some way behind it (73 commands behind in one
+    CI run), so what was sent before a transition goes on arriving after it.
     """
     count, since = observer.count(topic), time.monotonic()
     while time.monotonic() - since < quiet:
@@ -57,6 +58,7 @@ def cycles_after(observer, count: int, more: int, what: str) -> list:
     return observer.received("controller_state")[count:]
 
 
+@pytest.mark.serial      # the deactivate must settle within the plant's command timeout
 def test_every_transition_through_the_services_in_a_lockstep_run(observer, tmp_path):
     observer.record(JointState, "command")
     case3 = str(CONFIG / "case3.yaml")

@@ -28,6 +28,7 @@ def test_ruff_finds_nothing():
 
 
 def test_mypy_finds_nothing_in_core():
-    done = subprocess.run([*tool("mypy"), "--no-incremental"], cwd=ROOT, capture_output=True,
-                          text=True)
+    # incremental: its cache (.mypy_cache) is checked against the sources and rebuilt for what
+    # changed, so a warm run takes a second and a cold one what --no-incremental takes
+    done = subprocess.run([*tool("mypy")], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stdout + done.stderr

@@ -72,7 +72,7 @@ def test_an_inconsistent_model_based_law_is_refused_with_the_reason(values, mess
 
 
 def nominal_observer_loop(z_hat0: float, duration: float = 2.0):
-    """The nominal plant under the observer law with the true model, the observer started off."""
+    """Run the nominal plant under the observer law with the true model, the observer off."""
     config, regressor = model_law("lugre_observer", k1=80.0)
     law = AdaptiveController(config, regressor)
     law.observer[:] = z_hat0

@@ -1,6 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Live behaviour of the nodes: parameter services, a controller killed and restarted, bad input,
-the wall-clock mode, and clear errors for bad parameter files.
+"""Live behaviour of the nodes: parameter services, restarts, bad input, the wall clock.
+
+A controller killed and restarted, bad messages, the wall-clock mode, and clear errors for bad
+parameter files.
 """
 import math
 import os
@@ -103,11 +105,15 @@ def test_describe_parameters_gives_descriptions_ranges_and_read_only(observer, t
 
 
 def test_switching_the_regressor_live_keeps_the_surviving_estimates(observer, tmp_path):
-    """case2 [coulomb, viscous] to [drag, viscous, coulomb]: the terms change places, so a rule
+    """Check that a live regressor switch keeps the surviving estimates, by name.
+
+    case2 [coulomb, viscous] to [drag, viscous, coulomb]: the terms change places, so a rule
     that kept estimates by position would give drag the Coulomb estimate. The first cycle after
     the switch must be, to rounding, the kept estimates plus one update of the law by hand.
     """
-    loop = start(observer, tmp_path, CONFIG / "case2.yaml", 3.0)
+    # Until stopped: under load the change can take seconds to arrive, and a run of fixed
+    # length could end before it (seen with a second test worker beside it).
+    loop = start(observer, tmp_path, CONFIG / "case2.yaml", 0.0)
     try:
         observer.wait_for(lambda: sim_time(observer) >= 1.0, 60, "1 s of sim time")
         result = observer.set_parameters("controller", regressor="custom",
@@ -117,9 +123,11 @@ def test_switching_the_regressor_live_keeps_the_surviving_estimates(observer, tm
                                       observer.received("controller_state")), 60, "the switch")
         answer = observer.call(Trigger, "/controller/reset", Trigger.Request())
         assert answer.success
-        assert loop.wait(timeout=120) == 0
+        after = sim_time(observer)
+        observer.wait_for(lambda: sim_time(observer) >= after + 0.5, 60, "0.5 s after the reset")
     finally:
-        loop.stop()
+        codes = loop.stop()
+    assert codes == [0, 0, 0]
     states = observer.received("controller_state")
     first_new = next(i for i, m in enumerate(states) if "theta.drag" in m.name)
     old, new = (dict(zip(m.name, m.position)) for m in states[first_new - 1:first_new + 1])
@@ -137,20 +145,25 @@ def test_switching_the_regressor_live_keeps_the_surviving_estimates(observer, tm
 
 
 def coast_bound(v0: float, u0: float, m: float, fc: float, tau: float) -> tuple[float, float]:
-    """(distance, sim time) within which an axis moving at v0 under a held force u0 that fades
-    with time constant tau comes to rest, stopped by Coulomb friction fc (LuGre's sliding
-    friction is at least fc). The fading force gives at most the impulse |u0| tau, so the speed
-    stays below V = |v0| + |u0| tau / m. After t1 = tau ln(max(|u0|, fc) / (0.05 fc)) the force is
-    below 0.05 fc, and friction decelerates the axis by at least 0.95 fc / m until it stops:
-    distance <= V t1 + m V^2 / (1.9 fc), time <= t1 + m V / (0.95 fc).
+    """Return (distance, sim time) within which a coasting axis comes to rest.
+
+    The axis moves at v0 under a held force u0 that fades with time constant tau, and Coulomb
+    friction fc stops it (LuGre's sliding friction is at least fc). The fading force gives at
+    most the impulse |u0| tau, so the speed stays below V = |v0| + |u0| tau / m. After
+    t1 = tau ln(max(|u0|, fc) / (0.05 fc)) the force is below 0.05 fc, and friction decelerates
+    the axis by at least 0.95 fc / m until it stops: distance <= V t1 + m V^2 / (1.9 fc),
+    time <= t1 + m V / (0.95 fc).
     """
     speed = abs(v0) + abs(u0) * tau / m
     t1 = tau * math.log(max(abs(u0), fc) / (0.05 * fc))
     return speed * t1 + m * speed ** 2 / (1.9 * fc), t1 + m * speed / (0.95 * fc)
 
 
+@pytest.mark.serial
 def test_a_killed_controller_leaves_the_axis_at_rest_and_a_new_one_resumes(observer, tmp_path):
-    """SIGKILL, with the default command_timeout (0.5 s) and command_decay (0.02 s): the plant
+    """Check that a killed controller leaves the axis at rest and a new one takes it over.
+
+    SIGKILL, with the default command_timeout (0.5 s) and command_decay (0.02 s): the plant
     coasts in real time with the held command fading, and friction brings the axis to rest
     within the bound derived from the decay and the friction. The PID-type law takes the axis
     over again from wherever it stopped (the adaptive laws' mass estimate does not survive a
@@ -194,7 +207,7 @@ def test_a_killed_controller_leaves_the_axis_at_rest_and_a_new_one_resumes(obser
 
 
 def last_if_quiet(observer):
-    """The last controller state once no new one came for a second (the controller is gone)."""
+    """Return the last controller state once no new one came for a second (it is gone)."""
     count = observer.count("controller_state")
     time.sleep(1.0)
     return (
@@ -257,8 +270,11 @@ def test_bad_messages_are_counted_and_ignored(observer, tmp_path):
     assert np.all(np.isfinite(run["u"])) and np.sqrt(np.mean(run["e"][-1000:] ** 2)) < 1e-3
 
 
+@pytest.mark.serial
 def test_wall_clock_mode_tracks(observer, tmp_path):
-    """The plant on its wall timer, the PID-type law on whatever states reach it, each met with
+    """Check that the wall-clock loop tracks.
+
+    The plant is on its wall timer, the PID-type law on whatever states reach it, each met with
     the reference at its own time. (The adaptive cases on the wall clock, with projection and
     the normalised step, are in the benchmark: a minute's run is no test.)
     """
@@ -321,10 +337,13 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
     assert np.corrcoef(x, xd)[0, 1] > 0.95          # the axis follows the sinusoid
 
 
+@pytest.mark.serial
 def test_a_stall_of_the_machine_is_integrated_as_the_axis_moves_on_through_it(observer, tmp_path):
-    """The wall-clock plant stopped for 0.2 s (SIGSTOP, as a host stalls a guest) under a
-    constant force on a viscous axis: across the gap in its states the axis has moved on for
-    the whole gap, as a real one would, not for a few periods with plant time left behind.
+    """Check that a stalled plant integrates the stall as the axis moves on through it.
+
+    The wall-clock plant stopped for 0.2 s (SIGSTOP, as a host stalls a guest) under a constant
+    force on a viscous axis: across the gap in its states the axis has moved on for the whole
+    gap, as a real one would, not for a few periods with plant time left behind.
     """
     force, fv = 2.0, 1.0            # N, N s/m: v tends to 2 m/s with a 1 s time constant
     plant = NodeProcess(
@@ -344,7 +363,7 @@ def test_a_stall_of_the_machine_is_integrated_as_the_axis_moves_on_through_it(ob
     command = observer.node.create_publisher(JointState, "command", 10)
 
     def drive(seconds: float, until=lambda: False) -> None:
-        """The force, every 10 ms, for ``seconds`` or until ``until()``."""
+        """Publish the force every 10 ms, for ``seconds`` or until ``until()``."""
         end = time.monotonic() + seconds
         while time.monotonic() < end and not until():
             msg = JointState(name=["axis"], effort=[force])
@@ -379,8 +398,10 @@ def test_a_stall_of_the_machine_is_integrated_as_the_axis_moves_on_through_it(ob
 
 
 def test_a_sigint_while_the_node_is_being_built_ends_it_cleanly_once_built(observer, tmp_path):
-    """The plant is on the graph (its publishers made) before it has loaded its kernels and
-    spins: SIGINT then is not lost in the start-up, nor a traceback; the run ends at once.
+    """Check that a SIGINT while the plant is being built ends it cleanly once built.
+
+    The plant is on the graph (its publishers made) before it has loaded its kernels and spins:
+    SIGINT then is not lost in the start-up, nor a traceback; the run ends at once.
     """
     plant = NodeProcess("plant_node", "-p", "lockstep:=false", "-p", "wait_for_subscribers:=0",
                         log_dir=tmp_path)
@@ -459,7 +480,9 @@ def test_an_integer_duration_ends_the_run_after_that_many_seconds(tmp_path):
 
 
 def test_a_state_offered_again_gets_the_same_command_again(observer, tmp_path):
-    """The plant offers t_0 again until a command for it arrives; a command the controller sent
+    """Check that a state offered again gets the same command again.
+
+    The plant offers t_0 again until a command for it arrives; a command the controller sent
     before the plant's subscription had matched it is lost. The controller must then send that
     command again, or both wait for ever (seen once in colcon test). This test plays the plant.
     """
@@ -508,9 +531,11 @@ def test_a_state_offered_again_gets_the_same_command_again(observer, tmp_path):
 def test_a_late_reference_is_carried_to_the_state_and_one_on_another_clock_used_as_it_is(
     observer, tmp_path
 ):
-    """On the wall clock (this test plays the plant and the trajectory): a state 31 ms beyond
-    the last point sent, as after a stall, meets that point carried to its stamp, exactly on
-    a quadratic; a state ten seconds off (another clock) meets it as it is, and is counted.
+    """Check that a late reference is carried to the state, and one on another clock is not.
+
+    On the wall clock (this test plays the plant and the trajectory): a state 31 ms beyond the
+    last point sent, as after a stall, meets that point carried to its stamp, exactly on a
+    quadratic; a state ten seconds off (another clock) meets it as it is, and is counted.
     """
     from builtin_interfaces.msg import Duration
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -560,7 +585,7 @@ def test_a_late_reference_is_carried_to_the_state_and_one_on_another_clock_used_
 
 
 def controller_status(observer):
-    """The latest /diagnostics status of the controller, or None."""
+    """Return the latest /diagnostics status of the controller, or None."""
     for msg in reversed(observer.received("/diagnostics")):
         for status in msg.status:
             if status.name == "/controller":
@@ -569,7 +594,9 @@ def controller_status(observer):
 
 
 def test_a_diverging_law_stops_commanding_says_why_and_resumes_after_reset(observer, tmp_path):
-    """The paper's RBF gains at 1 kHz diverge within milliseconds (see the oracle test): the
+    """Check that a diverging law stops commanding, says why and commands again after reset.
+
+    The paper's RBF gains at 1 kHz diverge within milliseconds (see the oracle test): the
     controller must never publish a non-finite command, must say why, and must command again
     after ~/reset (here with the adaptation turned down first).
     """

@@ -1,15 +1,22 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The three nodes as separate processes over real DDS on loopback, in sim-time lockstep."""
+"""The nodes in sim-time lockstep, bit for bit the offline core.
+
+Every paper case and every feature runs through the nodes composed in one process
+(``servo_loop``, recording in the process), three runs side by side, each in a domain of its
+own; the three nodes as separate processes over real DDS on loopback run both executors and a
+ros2_control-style group command here, and the other node tests run them too.
+"""
 
 import numpy as np
 import pytest
 
 from friction_servo_ros import parameters as P
 from friction_servo_ros.core.closed_loop import simulate
+from friction_servo_ros.recording.bag import read_messages
 from friction_servo_ros.study import load_study
 
 from oracle import reference
-from ros_harness import CONFIG, Loop
+from ros_harness import CONFIG, Loop, composed_runs
 from test_oracle_agreement import FEATURE_DURATION, FEATURES, feature_file_values, full_values
 
 _, CASES = load_study()
@@ -24,7 +31,8 @@ DURATION = 1.0
 FEATURE_DURATIONS = {"quintic": FEATURE_DURATION, "sweep": FEATURE_DURATION}
 
 
-pytestmark = pytest.mark.ros
+# one worker for the module: its tests share the runs of a module fixture
+pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("test_nodes_lockstep")]
 
 
 def controller_series(messages) -> dict:
@@ -65,7 +73,7 @@ def offline(params_file, duration, k1=None):
 
 
 def assert_equals_core(ros: dict, core) -> None:
-    """The run's controller states are the offline core's, bit for bit, for all its steps."""
+    """Assert that the run's controller states are the offline core's, bit for bit."""
     steps = core.t.size
     assert np.array_equal(ros["t_ns"][:steps] / 1e9, core.t)
     np.testing.assert_array_equal(ros["x"][:steps], core.x[:, 0])
@@ -75,11 +83,41 @@ def assert_equals_core(ros: dict, core) -> None:
     np.testing.assert_array_equal(theta, core.theta[:, 0])
 
 
-@pytest.mark.parametrize("case,k1", RUNS, ids=[f"{c.case}-{k or ''}" for c, k in RUNS])
-def test_lockstep_run_of_each_paper_case_equals_the_offline_core(case, k1, observer, tmp_path):
-    extra = ("-p", f"k1:={k1}") if k1 else ()
-    ros, _ = run_loop(observer, tmp_path, case.params_file, DURATION, controller=extra)
-    assert_equals_core(ros, offline(case.params_file, DURATION, k1))
+def recorded_series(result) -> dict:
+    """Return the controller states a composed run recorded, as ``controller_series`` does."""
+    status, output, bag = result
+    assert status == 0, output
+    return controller_series([m for _, _, m in read_messages(bag, ["/controller_state"])])
+
+
+RUN_IDS = [f"{c.case}-{k or ''}" for c, k in RUNS]
+
+
+@pytest.fixture(scope="module")
+def composed(tmp_path_factory):
+    """Run every paper case and every feature through the composed nodes, side by side.
+
+    Returns {run id: (exit status, output, bag)}; the paper cases by ``RUN_IDS``, the features
+    by name, each with its parameter file in ``params``.
+    """
+    folder = tmp_path_factory.mktemp("lockstep")
+    runs, params = {}, {}
+    for (case, k1), name in zip(RUNS, RUN_IDS):
+        params[name] = (case.params_file, DURATION, k1)
+        runs[name] = ["-p", f"k1:={k1}"] if k1 else []
+    for feature in NODE_FEATURES:
+        params[feature] = (feature_params(feature, folder), FEATURE_DURATIONS.get(feature,
+                                                                               DURATION), None)
+        runs[feature] = []
+    args = {name: ["--params-file", str(params[name][0]), "-p", f"duration:={params[name][1]}",
+                   *extra] for name, extra in runs.items()}
+    return {"params": params, **composed_runs(args, folder)}
+
+
+@pytest.mark.parametrize("run_id", RUN_IDS)
+def test_lockstep_run_of_each_paper_case_equals_the_offline_core(run_id, composed):
+    params_file, duration, k1 = composed["params"][run_id]
+    assert_equals_core(recorded_series(composed[run_id]), offline(params_file, duration, k1))
 
 
 def test_two_runs_of_one_configuration_are_identical_with_either_executor(observer, tmp_path):
@@ -114,15 +152,23 @@ NODE_FEATURES = {
 }
 
 
-@pytest.mark.parametrize("feature", NODE_FEATURES)
-def test_each_feature_through_the_nodes_equals_the_offline_core(feature, observer, tmp_path):
+def feature_values(feature: str) -> dict:
+    """Return the parameter values of a feature's run, per node: case 3 with ki 0 under it."""
     base = feature_file_values("ki")
     base["controller"]["ki"] = 0.0
-    values = {n: {**base.get(n, {}), **NODE_FEATURES[feature].get(n, {})}
-              for n in ("plant", "controller", "trajectory")}
-    params = P.write_params_file(tmp_path / f"{feature}.yaml", values)
-    duration = FEATURE_DURATIONS.get(feature, DURATION)
-    ros, _ = run_loop(observer, tmp_path, params, duration)
+    return {n: {**base.get(n, {}), **NODE_FEATURES[feature].get(n, {})}
+            for n in ("plant", "controller", "trajectory")}
+
+
+def feature_params(feature: str, folder):
+    return P.write_params_file(folder / f"{feature}.yaml", feature_values(feature))
+
+
+@pytest.mark.parametrize("feature", NODE_FEATURES)
+def test_each_feature_through_the_nodes_equals_the_offline_core(feature, composed):
+    params, duration, _ = composed["params"][feature]
+    values = feature_values(feature)
+    ros = recorded_series(composed[feature])
     core = offline(params, duration)
     assert_equals_core(ros, core)
     steps = core.t.size
@@ -142,9 +188,11 @@ def test_each_feature_through_the_nodes_equals_the_offline_core(feature, observe
 
 
 def test_a_ros2_control_style_axis_group_effort_commands_and_many_joint_states(observer, tmp_path):
-    """The controller commanding a Float64MultiArray over a group's joints, as for ros2_control's
-    JointGroupEffortController, and picking its joint out of a joint_states of several joints in
-    another order; the plant taking that command: the run is the core's, bit for bit.
+    """Check a group effort command and a many-joint joint_states against the core.
+
+    The controller commands a Float64MultiArray over a group's joints, as for ros2_control's
+    JointGroupEffortController, and picks its joint out of a joint_states of several joints in
+    another order; the plant takes that command: the run is the core's, bit for bit.
     """
     from std_msgs.msg import Float64MultiArray
     observer.record(Float64MultiArray, "command")

@@ -20,7 +20,7 @@ DURATION, CASES = load_study()
 
 
 def paper_law(case) -> bool:
-    """The paper's gradient step; the normalised one is another discretisation (tested below)."""
+    """Tell the paper's gradient step; the normalised one is another discretisation."""
     return case.node_parameters()["controller"].get("adaptation", "gradient") == "gradient"
 
 
@@ -46,8 +46,10 @@ def rms(a) -> float:
 
 
 def gaps(run, oracle, every: int = 1) -> dict:
-    """Relative gaps of e, u (RMS values) and theta^ (sample by sample), over the run and the
-    last second; ``every`` picks the core's samples at the oracle's times.
+    """Return the relative gaps of e, u (RMS values) and theta^ (sample by sample).
+
+    They are over the run and the last second; ``every`` picks the core's samples at the
+    oracle's times.
     """
     e, u, theta = run.e[::every, 0], run.u[::every, 0], run.theta[::every, 0]
     last = oracle.t >= oracle.t[-1] + (oracle.t[1] - oracle.t[0]) - 1.0
@@ -98,9 +100,11 @@ def test_the_paper_rbf_gains_diverge_at_1khz_which_is_why_nn_runs_faster():
 
 
 def test_the_normalized_step_holds_the_rbf_gains_at_1khz():
-    """The paper's step diverges there (above); the normalised one stays bounded and tracks.
-    It is not compared with the continuous law: its factor 1 / (1 + T phi^T Gamma phi) tends
-    to 1 only in proportion to T, and at 20 kHz it still divides the start's step by 100.
+    """Check that the normalised step holds the RBF gains at 1 kHz.
+
+    The paper's step diverges there (above); the normalised one stays bounded and tracks. It is
+    not compared with the continuous law: its factor 1 / (1 + T phi^T Gamma phi) tends to 1
+    only in proportion to T, and at 20 kHz it still divides the start's step by 100.
     """
     normalized = next(c for c in CASES if c.case == "nn_normalized")
     values = full_values(normalized.node_parameters())
@@ -143,7 +147,7 @@ FEATURE_DURATION = 5.0      # as section 4: the last second is past the adaptati
 
 
 def feature_file_values(feature: str) -> dict:
-    """The base case's parameter file with the feature's values over it, per node."""
+    """Return the base case's parameter file with the feature's values over it, per node."""
     values = P.load_params_file(config_file(FEATURE_BASE))
     return {n: {**values.get(n, {}), **FEATURES[feature].get(n, {})} for n in NODES}
 

@@ -24,8 +24,9 @@ def test_one_license_declared_everywhere_and_named_in_license():
 
 
 def sources() -> list[str]:
-    """The package's Python files: git's list in a checkout, else those of a source copy (a
-    colcon workspace's src/ may be one, without .git).
+    """Return the package's Python files: git's list in a checkout, else a source copy's.
+
+    A colcon workspace's src/ may be such a copy, without .git.
     """
     if (TOP / ".git").exists():
         return subprocess.run(["git", "ls-files", "*.py"], cwd=TOP, capture_output=True,

@@ -107,8 +107,9 @@ def test_integers_for_doubles_are_those_numbers_and_nothing_else_is_widened(tmp_
 
 
 def test_a_params_file_written_by_the_package_has_no_yaml_aliases(tmp_path):
-    """Rcl refuses aliases ("Will not support aliasing"): a list shared by two nodes is
-    written twice.
+    """Check that a list shared by two nodes is written twice, not as a YAML alias.
+
+    rcl refuses aliases ("Will not support aliasing").
     """
     joints = ["axis", "other"]
     path = P.write_params_file(tmp_path / "p.yaml", {"plant": {"command_joints": joints},

@@ -102,8 +102,9 @@ def test_each_noise_channel_reaches_only_its_own_signal(position_std, velocity_s
 
 
 def test_max_substep_sets_the_substeps_and_the_accuracy():
-    """Open loop under a force, the LuGre axis converges to the ODE solution as the sub-step
-    shrinks: halving max_substep must change the result, and bring it closer.
+    """Check that the LuGre axis converges to the ODE solution as max_substep shrinks.
+
+    Open loop under a force: halving max_substep must change the result, and bring it closer.
     """
     assert [PlantConfig(max_substep=h).substeps(1e-3) for h in (1e-3, 2.5e-4, 1e-4, 3e-5)] == [
         1,

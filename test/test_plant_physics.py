@@ -13,7 +13,7 @@ PERIOD = 1e-3
 
 
 def hold_velocity(plant, velocity, seconds, gain=3000.0, period=1e-4):
-    """A stiff PI velocity loop around the plant; returns the friction it settles at.
+    """Hold the plant at a velocity with a stiff PI loop; return the friction it settles at.
 
     The gain beats the Stribeck curve's negative slope (about -600 N s/m near x's).
     """

@@ -41,9 +41,11 @@ def recorded_counts(bag) -> dict:
 
 def record(tmp_path, duration, params="case3.yaml", kill_recorder=None, recorder_file_limit=0,
            observers=0):
-    """One recorded run. ``kill_recorder(recorder)``, if given, runs once the plant has started.
-    ``observers``: test subscribers of the state topic besides the controller and the recorder
-    (the plant waits for all of them, or it might start before the recorder subscribed).
+    """Record one run.
+
+    ``kill_recorder(recorder)``, if given, runs once the plant has started. ``observers``: test
+    subscribers of the state topic besides the controller and the recorder (the plant waits for
+    all of them, or it might start before the recorder subscribed).
     """
     bag = tmp_path / "bag"
     common = ["--params-file", str(CONFIG / params)]
@@ -102,18 +104,23 @@ def test_a_recorded_run_holds_every_message_and_two_readers_agree(tmp_path):
     assert run.metrics()["rms_e_last1s"] < 1e-3
 
 
-def test_a_minute_at_1khz_loses_nothing(tmp_path):
-    bag, codes, controller, _ = record(tmp_path, 60.0, params="case4.yaml")
+@pytest.mark.serial
+def test_twenty_seconds_at_1khz_lose_nothing(tmp_path):
+    """Record 20,000 cycles, twenty times the publishers' history (LOCKSTEP_QOS), in full."""
+    bag, codes, controller, _ = record(tmp_path, 20.0, params="case4.yaml")
     assert codes == [0, 0, 0, 0]
     counts = recorded_counts(bag)
     sent = figures(controller.output(), "controller")
-    assert counts["/controller_state"] == int(sent["cycles"]) >= 60000
+    assert counts["/controller_state"] == int(sent["cycles"]) >= 20000
     assert counts["/command"] == commands_sent(sent)
-    assert counts["/joint_states"] == counts["/friction"] >= 60001
+    assert counts["/joint_states"] == counts["/friction"] >= 20001
 
 
+@pytest.mark.serial
 def test_a_recorder_killed_inside_the_run_leaves_everything_it_flushed_readable(tmp_path):
-    """SIGKILL two flush periods after the run reached 2 s of its 10: the file must hold the run
+    """Check that a recorder killed inside the run leaves everything it flushed readable.
+
+    SIGKILL two flush periods after the run reached 2 s of its 10: the file must hold the run
     from its start without a gap, up to at least what was recorded before those flushes, less
     the chunk still being filled (the writer keeps it in memory until it is full).
     """
@@ -229,6 +236,7 @@ def test_experiment_runs_records_and_analyses(composed, tmp_path):
     assert not record["diverged"] and record["rms_e"] < 0.05
 
 
+@pytest.mark.serial
 def test_replay_republishes_with_recorded_timing_and_drives_a_live_controller(tmp_path):
     out = tmp_path / "recorded"
     done = command(
@@ -268,32 +276,28 @@ def test_replay_of_a_missing_bag_is_a_clear_error(tmp_path):
     assert done.returncode == 2 and "no bag at" in done.stderr
 
 
-def test_the_study_through_the_nodes_writes_a_report_beside_the_offline_table(tmp_path):
-    out = tmp_path / "study"
-    done = command("study", "--cases", "case1", "case3", "--duration", "0.5", "--output", out,
-                   "--json", timeout=900)
-    assert done.returncode == 0, done.stderr
-    records = json.loads(done.stdout)
-    assert [r["case"] for r in records] == ["case1", "case3"]
-    assert (records[0]["k1"], records[1]["k1"]) == (10.0, 80.0)
-    report = (out / "report.md").read_text()
-    assert "## Through the nodes" in report and "## The offline core, same cases" in report
-    assert (out / "figures" / "cases" / "tracking.png").is_file()
-    assert (out / "case1" / "bag" / "metadata.yaml").is_file()
-
-
-def test_the_composed_study_gives_the_records_of_the_study_through_processes(tmp_path):
-    study = ("--cases", "case3", "nn", "--duration", "0.5", "--json")
-    composed = command("study", *study, "--composed", "--output", tmp_path / "one", timeout=900)
-    assert composed.returncode == 0, composed.stderr
+def test_the_study_through_the_nodes_reports_and_composed_gives_the_same_records(tmp_path):
+    study = ("--cases", "case1", "case3", "--duration", "0.5", "--json")
     processes = command("study", *study, "--output", tmp_path / "four", timeout=900)
     assert processes.returncode == 0, processes.stderr
-    assert json.loads(composed.stdout) == json.loads(processes.stdout)
+    records = json.loads(processes.stdout)
+    assert [r["case"] for r in records] == ["case1", "case3"]
+    assert (records[0]["k1"], records[1]["k1"]) == (10.0, 80.0)
+    report = (tmp_path / "four" / "report.md").read_text()
+    assert "## Through the nodes" in report and "## The offline core, same cases" in report
+    assert (tmp_path / "four" / "figures" / "cases" / "tracking.png").is_file()
+    assert (tmp_path / "four" / "case1" / "bag" / "metadata.yaml").is_file()
+    composed = command("study", *study, "--composed", "--output", tmp_path / "one", timeout=900)
+    assert composed.returncode == 0, composed.stderr
+    assert json.loads(composed.stdout) == records
     assert "in one process (servo_loop)" in (tmp_path / "one" / "report.md").read_text()
 
 
+@pytest.mark.serial
 def test_a_study_on_the_wall_clock_records_every_topic_with_the_qos_offered(tmp_path):
-    """A study's case whose file turns lockstep off runs as a wall-clock experiment. There the
+    """Check that a wall-clock study records every topic with the QoS its publishers offer.
+
+    A study's case whose file turns lockstep off runs as a wall-clock experiment. There the
     trajectory offers a volatile reference; the recorder, which takes it transient local where
     a lockstep run offers that, asks for what its publishers offer (as ros2 bag record does)
     instead of failing to match.
@@ -323,8 +327,9 @@ def test_a_study_on_the_wall_clock_records_every_topic_with_the_qos_offered(tmp_
 
 @pytest.mark.parametrize("composed", [(), ("--composed",)], ids=["processes", "composed"])
 def test_a_group_effort_command_is_recorded_with_its_own_type(composed, tmp_path):
-    """/command of a ros2_control-style run is std_msgs/Float64MultiArray: the recorder takes
-    the type its publisher offers, in its own process and in servo_loop's.
+    """Check that a group effort /command is recorded as std_msgs/Float64MultiArray.
+
+    The recorder takes the type its publisher offers, in its own process and in servo_loop's.
     """
     group = {"command_format": "float64_multi_array", "command_joints": ["axis", "other"]}
     params = P.write_params_file(

@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The controller through the nodes after what users do: a start away from the reference, a
-lifecycle pause far longer than the plant's command timeout, a large live gain change. The
-core's side of it is test_engagement.py.
+"""The controller through the nodes after what users do.
+
+A start away from the reference, a lifecycle pause far longer than the plant's command
+timeout, a large live gain change. The core's side of it is test_engagement.py.
 """
 import time
 
@@ -26,14 +27,16 @@ def rms(a) -> float:
 
 
 def window(run: dict, start: float, end: float) -> np.ndarray:
-    """Samples from ``start`` to ``end`` s after the first (wall-clock stamps start anywhere)."""
+    """Return the samples from ``start`` to ``end`` s after the first (stamps start anywhere)."""
     t = (run["t_ns"] - run["t_ns"][0]) / 1e9
     return (t >= start) & (t < end)
 
 
 @pytest.mark.parametrize("case", ["case3", "case4", "nn"])
 def test_a_reference_half_a_metre_from_the_axis_is_joined_and_tracked(case, observer, tmp_path):
-    """Before engagement case 3 and case 4 diverged from 0.5 m at 1 kHz (the RBF case at its
+    """Check that a reference 0.5 m from the axis is joined and tracked through the nodes.
+
+    Before engagement case 3 and case 4 diverged from 0.5 m at 1 kHz (the RBF case at its
     5 kHz too). The run is the offline core's, bit for bit, and its last second within 3x of
     the run from section 4's start.
     """
@@ -51,10 +54,13 @@ def test_a_reference_half_a_metre_from_the_axis_is_joined_and_tracked(case, obse
     assert rms(ros["e"][window(ros, duration - 1.0, duration)]) < 3 * rms(nominal.e[last, 0])
 
 
-@pytest.mark.parametrize("lockstep", [True, False], ids=["lockstep", "wall-clock"])
+@pytest.mark.parametrize("lockstep", [True, pytest.param(False, marks=pytest.mark.serial)],
+                         ids=["lockstep", "wall-clock"])
 def test_a_ten_second_pause_then_activate_converges_within_two_seconds(lockstep, observer,
                                                                         tmp_path):
-    """``ros2 lifecycle set /controller deactivate``, 10 s, ``activate``: before engagement the
+    """Check that after a 10 s pause and activate the law converges within two seconds.
+
+    ``ros2 lifecycle set /controller deactivate``, 10 s, ``activate``: before engagement the
     law met the stopped axis 0.5-1 m off the moving reference and diverged at once ("the law
     diverged ...: not commanding until ~/reset"). On the wall clock the adaptive law needs the
     projection and the normalised step to hold at all on this machine (the benchmark's levers),
@@ -92,8 +98,10 @@ def test_a_ten_second_pause_then_activate_converges_within_two_seconds(lockstep,
 
 
 def test_a_live_k1_change_to_500_and_back_stays_bounded(observer, tmp_path):
-    """k1 = 80 -> 500 -> 80 on case 3 in lockstep: k1 T / m = 0.5 at 500, inside the sampled
-    loop's limit of 2, and the law carries its estimates through both changes.
+    """Check that k1 = 80 -> 500 -> 80 on case 3 in lockstep stays bounded.
+
+    k1 T / m = 0.5 at 500, inside the sampled loop's limit of 2, and the law carries its
+    estimates through both changes.
     """
     loop = Loop(tmp_path, CONFIG / "case3.yaml", 6.0,
                 ready=lambda: observer.wait_matched("controller_state"))

@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The robustness study: sampled plants, batches on Dask equal to the serial run, a killed
-study resumed, and every bad input refused with its reason.
+"""The robustness study: sampled plants, Dask batches equal to the serial run, and more.
+
+A killed study is resumed, and every bad input is refused with its reason.
 """
 import os
 from pathlib import Path

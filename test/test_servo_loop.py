@@ -41,6 +41,7 @@ def test_a_composed_run_records_every_message_and_equals_the_offline_core(params
     assert np.any(core.friction != 0)
 
 
+@pytest.mark.serial
 def test_a_recorder_in_another_process_gets_the_whole_composed_run(tmp_path):
     """Slower than recording in the process, but complete."""
     bag = tmp_path / "bag"
@@ -58,8 +59,10 @@ def test_a_recorder_in_another_process_gets_the_whole_composed_run(tmp_path):
 
 
 def test_composed_nodes_take_live_changes_and_sigint_closes_the_bag(tmp_path):
-    """Each node keeps its own parameter services in the shared process; a run stopped by
-    SIGINT leaves a closed bag whose counts agree with what the controller published.
+    """Check live changes on composed nodes and that SIGINT closes the bag.
+
+    Each node keeps its own parameter services in the shared process; a run stopped by SIGINT
+    leaves a closed bag whose counts agree with what the controller published.
     """
     bag = tmp_path / "bag"
     with Observer() as observer:

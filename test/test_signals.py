@@ -1,6 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
-"""What identification reads from a bag: a JointState command, or a ros2_control group effort
-controller's unstamped Float64MultiArray paired with the state it follows.
+"""What identification reads from a bag: a JointState command, or a group effort command.
+
+The ros2_control group effort controller's unstamped Float64MultiArray is paired with the state
+it follows.
 """
 import numpy as np
 import pytest
@@ -29,8 +31,10 @@ def effort(k: int) -> float:
 
 
 def write_bag(path, command_type: str, command_of) -> None:
-    """A lockstep run's order: each state, then its command; the plant offers state 5 twice
-    before its command comes, and the controller repeats its answer to state 9.
+    """Write a bag in a lockstep run's order: each state, then its command.
+
+    The plant offers state 5 twice before its command comes, and the controller repeats its
+    answer to state 9.
     """
     bag = BagWriter(path)
     bag.add_topic("/joint_states", "sensor_msgs/msg/JointState")

@@ -74,8 +74,10 @@ def test_every_quintic_parameter_sets_the_absolute_values():
 
 
 def test_every_sweep_parameter_sets_the_absolute_values():
-    """Each segment covers its previous level over the segment and the step over all but half
-    the ramp (the smoothstep covers half the step over the ramp).
+    """Check that every sweep parameter sets the absolute values.
+
+    Each segment covers its previous level over the segment and the step over all but half the
+    ramp (the smoothstep covers half the step over the ramp).
     """
     levels, segment, ramp, start = (0.01, 0.1, -0.05), 1.0, 0.2, 0.3
     x, v, _ = ConstantVelocitySweep(levels, segment=segment, ramp=ramp, start=start)(
