@@ -208,8 +208,8 @@ MUTANTS = [
         "core/controller.py",
         (
             (
-                "    for j in range(theta.size):\n        theta[j] +=",
-                "    late = theta.copy()\n    for j in range(theta.size):\n        theta[j] +=",
+                "    if not frozen:\n        sigma = g[SIGMA]",
+                "    late = theta.copy()\n    if not frozen:\n        sigma = g[SIGMA]",
             ),
             ("u_friction += phi[j] * theta[j]", "u_friction += phi[j] * late[j]"),
             ("theta[0] * xr_ddot, u_friction", "late[0] * xr_ddot, u_friction"),
@@ -243,7 +243,7 @@ MUTANTS = [
     Mutant(
         "output-limit-one-sided",
         "core/controller.py",
-        (("u = min(u_max, max(-u_max, u))", "u = min(u_max, u)"),),
+        (("if u_max > 0.0 and abs(u) > u_max:", "if u_max > 0.0 and u > u_max:"),),
         "u_max limits only positive forces",
     ),
     Mutant(
