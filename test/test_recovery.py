@@ -91,7 +91,10 @@ def test_a_ten_second_pause_then_activate_converges_within_two_seconds(lockstep,
     gap = int(np.argmax(np.diff(t))) + 1
     resumed = t[gap]
     assert resumed - t[gap - 1] > 0.5 * PAUSE            # the axis coasted: sim time went on
-    assert abs(run["engage_offset"][gap]) > 0.05         # and the law met it off the reference
+    # The law engaged where the axis had come to rest: e = 0 at that sample, the reference
+    # offset by the gap to the axis. How far that gap is depends on where the sinusoid has
+    # gone in the (wall-clock) pause: 0.048 m in one CI run, metres in others.
+    assert run["engage_offset"][gap] != 0.0 and abs(run["e"][gap]) < 1e-9
     before = rms(run["e"][window(run, 1.0, 2.0)])
     after = rms(run["e"][window(run, resumed + 2.0, resumed + 3.0)])
     assert after < 3 * before, (before, after)
