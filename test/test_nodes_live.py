@@ -32,6 +32,24 @@ def sim_time(observer) -> float:
     return states[-1].header.stamp.sec + states[-1].header.stamp.nanosec * 1e-9 if states else -1.0
 
 
+def wait_for_gain(observer, k1: float, then: float) -> float:
+    """Wait for a cycle heard with feedback gain ``k1``, then ``then`` s of sim time after it.
+
+    A successful set_parameters answer means the controller has the value, but the loop runs
+    faster than real time and the observer hears it some way behind: a run of fixed length can
+    end before the change shows (one CI run ended at 6 s with every cycle still at the old
+    gain). So the run goes on until stopped, and this waits for the change itself.
+    """
+    def heard():
+        state = observer.received("controller_state")[-1]
+        u_feedback, r = (state.position[list(state.name).index(n)] for n in ("u_feedback", "r"))
+        return r != 0 and math.isclose(u_feedback / r, k1) and sim_time(observer)
+    applied = observer.wait_for(heard, 60, f"a cycle at k1 = {k1}")
+    observer.wait_for(lambda: sim_time(observer) >= applied + then, 60,
+                      f"{then} s of sim time at k1 = {k1}")
+    return applied
+
+
 def fifo_threads(pid: int) -> list[tuple[int, int]]:
     """(thread id, priority) of each thread of process ``pid`` under SCHED_FIFO."""
     found = []
@@ -57,9 +75,7 @@ def start(observer, tmp_path, params_file, duration, **kwargs) -> Loop:
 def test_live_k1_change_is_applied_between_cycles_and_bad_values_change_nothing(
     observer, tmp_path
 ):
-    # The observer hears the loop some way behind it (in one CI run the change asked at its
-    # 2.0 s landed at 3.97 s): the run goes on long enough after the change to compare.
-    loop = start(observer, tmp_path, CONFIG / "case1.yaml", 8.0)
+    loop = start(observer, tmp_path, CONFIG / "case1.yaml", 0.0)       # runs until stopped
     try:
         observer.wait_for(lambda: sim_time(observer) >= 1.0, 60, "1 s of sim time")
         rejected = observer.set_parameters("controller", k1=-5.0)[0]
@@ -70,15 +86,16 @@ def test_live_k1_change_is_applied_between_cycles_and_bad_values_change_nothing(
         assert not read_only.successful and "read-only" in read_only.reason
         observer.wait_for(lambda: sim_time(observer) >= 2.0, 60, "2 s of sim time")
         assert observer.set_parameters("controller", k1=80.0)[0].successful
-        assert loop.wait(timeout=120) == 0
+        wait_for_gain(observer, 80.0, then=2.5)
     finally:
-        loop.stop()
+        codes = loop.stop()
+    assert codes == [0, 0, 0]
     run = controller_series(observer.received("controller_state"))
     t = run["t_ns"] / 1e9
     gain = np.divide(run["u_feedback"], run["r"], out=np.full_like(t, np.nan), where=run["r"] != 0)
     assert np.isclose(gain, 80.0).any(), "k1 = 80 was never applied within the run"
     switch = np.argmax(np.isclose(gain, 80.0))
-    assert 2.0 <= t[switch] < 6.0                      # applied between two cycles, once
+    assert t[switch] >= 2.0                            # applied between two cycles, once
     assert np.allclose(gain[:switch][run["r"][:switch] != 0], 10.0)
     assert np.allclose(gain[switch:][run["r"][switch:] != 0], 80.0)
     before = np.sqrt(np.mean(run["e"][(t >= 1.0) & (t < 2.0)] ** 2))

@@ -13,7 +13,7 @@ import pytest
 from friction_servo_ros import parameters as P
 
 from ros_harness import CONFIG, Loop
-from test_nodes_live import controller_status, sim_time
+from test_nodes_live import controller_status, sim_time, wait_for_gain
 from test_nodes_lockstep import assert_equals_core, controller_series, offline, run_loop
 
 pytestmark = [pytest.mark.ros, pytest.mark.observe("joint_states", "/diagnostics")]
@@ -106,14 +106,14 @@ def test_a_live_k1_change_to_500_and_back_stays_bounded(observer, tmp_path):
     k1 T / m = 0.5 at 500, inside the sampled loop's limit of 2, and the law carries its
     estimates through both changes.
     """
-    loop = Loop(tmp_path, CONFIG / "case3.yaml", 6.0,
+    loop = Loop(tmp_path, CONFIG / "case3.yaml", 0.0,        # runs until stopped
                 ready=lambda: observer.wait_matched("controller_state"))
     try:
         observer.wait_for(lambda: sim_time(observer) >= 2.0, 60, "2 s of control")
         assert observer.set_parameters("controller", k1=500.0)[0].successful
-        observer.wait_for(lambda: sim_time(observer) >= 4.0, 60, "4 s of control")
+        wait_for_gain(observer, 500.0, then=2.0)
         assert observer.set_parameters("controller", k1=80.0)[0].successful
-        assert loop.wait(timeout=120) == 0
+        wait_for_gain(observer, 80.0, then=2.0)
     finally:
         codes = loop.stop()
     assert codes == [0, 0, 0]
@@ -124,4 +124,5 @@ def test_a_live_k1_change_to_500_and_back_stays_bounded(observer, tmp_path):
     assert np.isclose(gain, 500.0).any() and np.isclose(gain[-100:], 80.0).all()
     assert np.all(np.isfinite(run["u"])) and np.abs(run["e"]).max() < 0.05
     nominal = offline(CONFIG / "case3.yaml", 6.0)
-    assert rms(run["e"][window(run, 5.0, 6.0)]) < 3 * rms(nominal.e[nominal.t >= 5.0, 0])
+    end = (run["t_ns"][-1] - run["t_ns"][0]) / 1e9
+    assert rms(run["e"][window(run, end - 1.0, end)]) < 3 * rms(nominal.e[nominal.t >= 5.0, 0])
