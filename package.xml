@@ -34,6 +34,8 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
+  <!-- a ROS_DOMAIN_ID per test process and per composed run (test/ros_harness.py) -->
+  <test_depend>domain_coordinator</test_depend>
   <!-- rosbags (an independent bag reader for the tests) has no rosdep key either: pip. -->
 
   <export>

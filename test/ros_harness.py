@@ -7,12 +7,13 @@ colcon workspace the install's setup script has put the package's prefix in fron
 install on AMENT_PREFIX_PATH; in the pip ``.venv`` the package is in this Python's prefix,
 which is put in front of whatever AMENT_PREFIX_PATH holds. Nothing is replaced.
 
-Every test run gets its own ROS_DOMAIN_ID and discovery stays on localhost. Each node runs in
-its own process group and is stopped through it: SIGINT, then SIGKILL after a grace period.
+Every test process gets its own ROS_DOMAIN_ID and discovery stays on localhost. Each node runs
+in its own process group and is stopped through it: SIGINT, then SIGKILL after a grace period.
 """
 from __future__ import annotations
 
 import atexit
+from contextlib import ExitStack
 import os
 from pathlib import Path
 import signal
@@ -22,6 +23,7 @@ import threading
 import time
 
 from ament_index_python.packages import get_package_prefix
+from domain_coordinator import domain_id
 
 PACKAGE = "friction_servo_ros"
 RESEND = 2.0                    # s without an answer before an idempotent request is sent again
@@ -43,7 +45,14 @@ def ament_prefix_path(environ=os.environ, python_prefix: str = sys.prefix) -> st
 
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
-DOMAIN_ID = str(10 + (os.getpid() + int(time.time())) % 90)
+# Domains come from domain_coordinator, the ROS tool launch_testing uses for this: each is held
+# (a port bound) while in use, so the two pytest workers, the composed runs and another test run
+# on the machine never share one. Two workers once drew the same domain from the pid and the
+# time. Its domains are 1-100: above 101 the DDS ports are among those Linux hands out as
+# ephemeral, and composed runs in domains 110-199 heard one another (stale commands from
+# another run, runs that were not the core's).
+RESERVED = ExitStack()                  # for the life of this process
+DOMAIN_ID = str(RESERVED.enter_context(domain_id()))
 os.environ.update({"ROS_DOMAIN_ID": DOMAIN_ID, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
                    "AMENT_PREFIX_PATH": ament_prefix_path()})
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -97,6 +106,9 @@ class NodeProcess:
     def wait(self, timeout: float) -> int:
         return self.process.wait(timeout=timeout)
 
+    def running(self) -> bool:
+        return self.process.poll() is None
+
     def kill(self) -> int:
         """SIGKILL to the process group, as a crash would end it; the exit status."""
         os.killpg(self.process.pid, signal.SIGKILL)
@@ -104,7 +116,7 @@ class NodeProcess:
 
     def stop(self) -> int | None:
         """SIGINT to the process group, SIGKILL after the grace period; the exit status."""
-        if self.process.poll() is None:
+        if self.running():
             try:
                 os.killpg(self.process.pid, signal.SIGINT)
                 self.process.wait(timeout=GRACE)
@@ -305,8 +317,8 @@ def loop_args(params_file: Path | None = None, *extra: str) -> list[str]:
 
 
 # Composed runs side by side: a lockstep run waits on its own messages more than it computes,
-# so three at a time keep this machine's two cores busy. Each has a domain of its own (the
-# trajectory follows /clock), above the 10-99 of the test runs' own domains.
+# so three at a time keep this machine's two cores busy. Each has a domain of its own, held
+# while it runs (the trajectory follows /clock).
 AT_ONCE = 3
 RUN_TIMEOUT = 300.0
 
@@ -318,20 +330,21 @@ def composed_runs(runs: dict, log_dir: Path, at_once: int = AT_ONCE) -> dict:
     ``RUN_TIMEOUT`` s is stopped, with the status "timed out".
     """
     pending, running, done = list(runs.items()), {}, {}
-    domains = [100 + (int(DOMAIN_ID) + k) % 100 for k in range(at_once)]
     while pending or running:
         while pending and len(running) < at_once:
             name, ros_args = pending.pop(0)
-            free = next(d for d in domains if d not in {r[1] for r in running.values()})
+            domain = ExitStack()
             bag = log_dir / f"{name}.bag"
             process = NodeProcess("servo_loop", *ros_args, log_dir=log_dir,
-                                  args=("--record", str(bag)), domain=free)
-            running[name] = (process, free, bag, time.monotonic())
-        for name, (process, _, bag, started) in list(running.items()):
+                                  args=("--record", str(bag)),
+                                  domain=domain.enter_context(domain_id()))
+            running[name] = (process, domain, bag, time.monotonic())
+        for name, (process, domain, bag, started) in list(running.items()):
             timed_out = time.monotonic() - started > RUN_TIMEOUT
-            if process.process.poll() is None and not timed_out:
+            if process.running() and not timed_out:
                 continue
             status = process.stop()
+            domain.close()
             done[name] = (status if not timed_out else "timed out", process.output(), bag)
             del running[name]
         time.sleep(0.05)

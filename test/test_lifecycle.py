@@ -144,7 +144,7 @@ def test_every_transition_through_the_services_in_a_lockstep_run(observer, tmp_p
         commands = observer.count("command")
         time.sleep(1.0)
         assert observer.count("command") == commands
-        assert controller.process.poll() is None
+        assert controller.running()
         assert controller.stop() == 0
         assert "configure failed: gamma has 2 entries" in controller.output()
         assert figures(controller.output(), "controller")["lifecycle"] == "finalized"

@@ -202,7 +202,7 @@ def test_a_killed_controller_leaves_the_axis_at_rest_and_a_new_one_resumes(obser
         # coasting in real time: wait until the plant has run past the time bound
         observer.wait_for(lambda: states_after(observer, killed_at + rest_time + 0.2), 60,
                           f"the plant {rest_time:.1f} s of sim time past the kill")
-        assert loop.plant.process.poll() is None, loop.plant.output()
+        assert loop.plant.running(), loop.plant.output()
         rest = states_after(observer, killed_at + rest_time + 0.2)[-1]
         assert abs(rest.velocity[0]) < 1e-3, rest
         assert abs(rest.position[0] - d["x"]) <= distance, (rest.position[0], d["x"], distance)
