@@ -76,7 +76,9 @@ def cut_offsets(size: int, records) -> list[int]:
     return sorted(o for o in offsets if 0 <= o < size)
 
 
-@pytest.fixture(scope="module")
+# session, not module: under xdist a worker can run another module's test between two of
+# these, which ends a module fixture and makes its runs again (it did, twice a run)
+@pytest.fixture(scope="session")
 def recorded(tmp_path_factory):
     """One recorded run: the recorder node, with the loop, as experiment records it."""
     bag, codes, _, _ = record(tmp_path_factory.mktemp("truncation"), 0.6)

@@ -18,7 +18,9 @@ pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("test_comparison")]
 STUDY = "comparison.yaml"
 
 
-@pytest.fixture(scope="module")
+# session, not module: under xdist a worker can run another module's test between two of
+# these, which ends a module fixture and makes its runs again (it did, twice a run)
+@pytest.fixture(scope="session")
 def records(nominal_identification):
     duration, cases = load_study(STUDY)
     identified = nominal_identification[0].parameters()

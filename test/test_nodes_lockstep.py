@@ -93,7 +93,9 @@ def recorded_series(result) -> dict:
 RUN_IDS = [f"{c.case}-{k or ''}" for c, k in RUNS]
 
 
-@pytest.fixture(scope="module")
+# session, not module: under xdist a worker can run another module's test between two of
+# these, which ends a module fixture and makes its runs again (it did, twice a run)
+@pytest.fixture(scope="session")
 def composed(tmp_path_factory):
     """Run every paper case and every feature through the composed nodes, side by side.
 
