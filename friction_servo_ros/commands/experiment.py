@@ -148,10 +148,11 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
     they reach every node, and only the controller declares its own parameters. ``progress``
     reports sim time, wall time and cycles on stderr while the nodes run. ``force_source``
     drives the plant with force_source_node (its section of the file) in place of the
-    controller and the trajectory: an open-loop force experiment.
+    controller and the trajectory: an open-loop force experiment (composed too:
+    ``servo_loop --force-source``).
     """
-    if force_source and (composed or controller_args):
-        raise ValueError("a force experiment runs as separate processes, without a controller")
+    if force_source and controller_args:
+        raise ValueError("a force experiment has no controller to give --ros-args to")
     bag = output / "bag"
     logs = output / "logs"
     logs.mkdir(parents=True, exist_ok=True)
@@ -169,7 +170,8 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
     try:
         if composed:
             loop = Process("servo_loop", [*common, *controller_args, *length],
-                           logs / "servo_loop.log", options=["--record", str(bag)])
+                           logs / "servo_loop.log",
+                           options=["--record", str(bag), *(["--force-source"] * force_source)])
             try:
                 wait_for_the_run(loop, duration, rate, watch)
             finally:

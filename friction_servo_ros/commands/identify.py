@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """``identify``: identify an axis's friction, the way it is done on a real axis.
 
-    identify [--params-file PLANT.yaml] [--output DIR] [--mass KG] [--offline]
+    identify [--params-file PLANT.yaml] [--output DIR] [--mass KG] [--composed | --offline]
     identify --bags STATIC_BAG [DYNAMIC_BAG] [--output DIR] [--mass KG] [--joint NAME]
              [--command-joints J1 J2 ...]
 
@@ -9,7 +9,8 @@ The first form runs the two experiments through the ROS nodes, in lockstep, each
 MCAP like any experiment: constant-velocity plateaus under a stiff PID loop (DIR/static/), then
 the plant under force_source_node (DIR/dynamic/: a ramp, pulses and small steps, scaled by
 the static map's rest level). The plant is the one PLANT.yaml describes (default: the
-package's default plant). --offline runs the same experiments through the core instead.
+package's default plant). --composed runs the nodes of each experiment in one process
+(servo_loop --record), which is faster; --offline runs the same experiments through the core.
 The second form fits bags already recorded, of any axis that publishes sensor_msgs/JointState
 and an effort command: a JointState's effort, or a ros2_control group effort controller's
 std_msgs/Float64MultiArray (in --command-joints order); which bag is which is found from the
@@ -34,8 +35,11 @@ from ..recording.signals import load_signals
 from ..resources import config_file
 
 
-def through_nodes(plant: dict, output: Path, mass: float | None):
-    """Both experiments through the nodes; (identification, dynamic signals, costs)."""
+def through_nodes(plant: dict, output: Path, mass: float | None, composed: bool = False):
+    """Both experiments through the nodes; (identification, dynamic signals, costs).
+
+    ``composed``: the nodes of each experiment in one process, recording there.
+    """
     from .experiment import run_experiment
     costs = []
 
@@ -47,7 +51,7 @@ def through_nodes(plant: dict, output: Path, mass: float | None):
         )
         started = time.monotonic()
         bag = run_experiment(params, duration, output / name, log=lambda _: None, progress=True,
-                             **options)
+                             composed=composed, **options)
         signals = load_signals(bag)
         costs.append(I.Cost(name, duration, time.monotonic() - started, signals.t.size))
         return signals
@@ -110,6 +114,8 @@ def main(argv=None) -> int:
     parser.add_argument("--bags", nargs="+", default=None, help="fit these recorded bags instead")
     parser.add_argument("--output", default=None, help="directory (default: runs/identify-<time>)")
     parser.add_argument("--mass", type=float, default=None, help="the axis's mass, kg, if known")
+    parser.add_argument("--composed", action="store_true",
+                        help="the nodes of each experiment in one process (servo_loop)")
     parser.add_argument("--offline", action="store_true", help="run the experiments in the core")
     parser.add_argument("--joint", default=None, help="joint of the bags (default: the first)")
     parser.add_argument("--command-joints", nargs="+", default=None,
@@ -118,8 +124,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.mass is not None and not args.mass > 0:
         parser.error(f"--mass must be > 0, got {args.mass}")
-    if args.bags and (args.params_file or args.offline):
-        parser.error("--bags fits recordings; --params-file and --offline run experiments")
+    if args.bags and (args.params_file or args.offline or args.composed):
+        parser.error("--bags fits recordings; --params-file, --composed and --offline run "
+                     "experiments")
+    if args.composed and args.offline:
+        parser.error("--composed runs the nodes, --offline the core: one of them")
     output = Path(args.output or Path("runs") / f"identify-{time.strftime('%Y%m%d-%H%M%S')}")
     if (output / I.IDENTIFIED).exists():
         parser.error(f"{output / I.IDENTIFIED} exists already")
@@ -134,7 +143,8 @@ def main(argv=None) -> int:
             if params is not None and not params.is_file():
                 parser.error(f"no parameter file {args.params_file}")
             plant = I.plant_values(params)
-            run = offline if args.offline else (lambda p, m: through_nodes(p, output, m))
+            run = offline if args.offline else (
+                lambda p, m: through_nodes(p, output, m, args.composed))
             result, dynamic, costs = run(plant, args.mass)
             true, source = I.truth(plant), str(params or "the default plant")
     except (ValueError, BagError, RuntimeError) as error:
