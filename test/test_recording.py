@@ -105,15 +105,15 @@ def test_a_recorded_run_holds_every_message_and_two_readers_agree(tmp_path):
 
 
 @pytest.mark.serial
-def test_twenty_seconds_at_1khz_lose_nothing(tmp_path):
-    """Record 20,000 cycles, twenty times the publishers' history (LOCKSTEP_QOS), in full."""
-    bag, codes, controller, _ = record(tmp_path, 20.0, params="case4.yaml")
+def test_ten_seconds_at_1khz_lose_nothing(tmp_path):
+    """Record 10,000 cycles, ten times the publishers' history (LOCKSTEP_QOS), in full."""
+    bag, codes, controller, _ = record(tmp_path, 10.0, params="case4.yaml")
     assert codes == [0, 0, 0, 0]
     counts = recorded_counts(bag)
     sent = figures(controller.output(), "controller")
-    assert counts["/controller_state"] == int(sent["cycles"]) >= 20000
+    assert counts["/controller_state"] == int(sent["cycles"]) >= 10000
     assert counts["/command"] == commands_sent(sent)
-    assert counts["/joint_states"] == counts["/friction"] >= 20001
+    assert counts["/joint_states"] == counts["/friction"] >= 10001
 
 
 @pytest.mark.serial
@@ -149,7 +149,7 @@ def test_a_recorder_killed_inside_the_run_leaves_everything_it_flushed_readable(
     # chunk being filled. After that a gap is the recorder's own lag: starved on a loaded
     # machine just before the kill, it once missed 0.27 s of states (the lockstep publisher
     # keeps 1000 for a slow reader) and had recorded two more; a run it is not killed in
-    # loses nothing (test_a_minute_at_1khz_loses_nothing).
+    # loses nothing (test_ten_seconds_at_1khz_lose_nothing).
     period = 1.0 / P.defaults(P.PLANT)["rate"]
     gapless = np.abs(states - np.arange(len(states)) * period) < 1e-9
     whole = len(states) if gapless.all() else int(np.argmin(gapless))

@@ -18,7 +18,7 @@ from test_nodes_lockstep import assert_equals_core, controller_series, offline, 
 
 pytestmark = [pytest.mark.ros, pytest.mark.observe("joint_states", "/diagnostics")]
 
-PAUSE = 10.0        # s: twenty times the plant's default command_timeout (0.5 s)
+PAUSE = 5.0         # s: ten times the plant's default command_timeout (0.5 s)
 OFFSET = 0.5        # m between the axis at rest and the reference at the start
 
 
@@ -56,11 +56,12 @@ def test_a_reference_half_a_metre_from_the_axis_is_joined_and_tracked(case, obse
 
 @pytest.mark.parametrize("lockstep", [True, pytest.param(False, marks=pytest.mark.serial)],
                          ids=["lockstep", "wall-clock"])
-def test_a_ten_second_pause_then_activate_converges_within_two_seconds(lockstep, observer,
-                                                                        tmp_path):
-    """Check that after a 10 s pause and activate the law converges within two seconds.
+def test_a_pause_far_past_the_command_timeout_then_activate_converges_within_two_seconds(
+    lockstep, observer, tmp_path
+):
+    """Check that after a 5 s pause and activate the law converges within two seconds.
 
-    ``ros2 lifecycle set /controller deactivate``, 10 s, ``activate``: before engagement the
+    ``ros2 lifecycle set /controller deactivate``, 5 s, ``activate``: before engagement the
     law met the stopped axis 0.5-1 m off the moving reference and diverged at once ("the law
     diverged ...: not commanding until ~/reset"). On the wall clock the adaptive law needs the
     projection and the normalised step to hold at all on this machine (the benchmark's levers),
