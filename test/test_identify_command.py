@@ -13,7 +13,8 @@ from friction_servo_ros.recording.signals import load_signals
 
 from ros_harness import command
 
-pytestmark = pytest.mark.ros
+# one worker for the module: its tests share the identification of a session fixture
+pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("test_identify_command")]
 
 
 # session, not module: under xdist a worker can run another module's test between two of
