@@ -120,11 +120,12 @@ def test_ten_seconds_at_1khz_lose_nothing(tmp_path):
 def test_a_recorder_killed_inside_the_run_leaves_everything_it_flushed_readable(tmp_path):
     """Check that a recorder killed inside the run leaves everything it flushed readable.
 
-    SIGKILL two flush periods after the run reached 2 s of its 10: the file must hold the run
+    SIGKILL two flush periods after the run reached 2 s of its 7: the file must hold the run
     from its start without a gap, up to at least what was recorded before those flushes, less
     the chunk still being filled (the writer keeps it in memory until it is full).
     """
-    duration, flush = 10.0, P.defaults(P.RECORDER)["flush_period"]
+    # 7 s: the kill comes 1.5 s of wall time after the 2 s mark, so at 4-5 s of sim time
+    duration, flush = 7.0, P.defaults(P.RECORDER)["flush_period"]
     seen = {}
     with Observer() as observer:
         observer.record(JointState, "joint_states")
