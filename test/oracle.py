@@ -204,8 +204,8 @@ def oracle_run(values: dict, duration: float, sample_rate: float, rtol: float = 
         # held alike, they need no restart at each sample. A piece is tried over twice the
         # samples of the last one that held, and over one sample after a change.
         states, k, span = [y0], 0, 1
+        frozen = law(t_eval[0], y0)[5]
         while k < steps - 1:
-            frozen = law(t_eval[k], states[-1])[5]
             end = min(k + span, steps - 1)
             sol = solve_ivp(rhs, (t_eval[k], t_eval[end]), states[-1], method="LSODA",
                             t_eval=t_eval[k + 1:end + 1], rtol=rtol, atol=atol, args=(frozen,))
@@ -213,8 +213,9 @@ def oracle_run(values: dict, duration: float, sample_rate: float, rtol: float = 
                 raise RuntimeError(f"oracle failed: {sol.message}")
             for k, y in enumerate(sol.y.T, start=k + 1):
                 states.append(y)
-                if law(t_eval[k], y)[5] != frozen:
-                    span = 1
+                decided = law(t_eval[k], y)[5]
+                if decided != frozen:       # the next piece starts here, so decided
+                    frozen, span = decided, 1
                     break
             else:
                 span *= 2

@@ -316,6 +316,13 @@ def loop_args(params_file: Path | None = None, *extra: str) -> list[str]:
     return (["--params-file", str(params_file)] if params_file else []) + list(extra)
 
 
+def servo_loop(log_dir: Path, *ros_args: str, bag: Path | None = None,
+               domain: int | None = None) -> NodeProcess:
+    """Start ``servo_loop``, recording into ``bag`` if given, in ``domain`` if given."""
+    return NodeProcess("servo_loop", *ros_args, log_dir=log_dir,
+                       args=("--record", str(bag)) if bag else (), domain=domain)
+
+
 # Composed runs side by side: a lockstep run waits on its own messages more than it computes,
 # so three at a time keep this machine's two cores busy. Each has a domain of its own, held
 # while it runs (the trajectory follows /clock).
@@ -335,9 +342,8 @@ def composed_runs(runs: dict, log_dir: Path, at_once: int = AT_ONCE) -> dict:
             name, ros_args = pending.pop(0)
             domain = ExitStack()
             bag = log_dir / f"{name}.bag"
-            process = NodeProcess("servo_loop", *ros_args, log_dir=log_dir,
-                                  args=("--record", str(bag)),
-                                  domain=domain.enter_context(domain_id()))
+            process = servo_loop(log_dir, *ros_args, bag=bag,
+                                 domain=domain.enter_context(domain_id()))
             running[name] = (process, domain, bag, time.monotonic())
         for name, (process, domain, bag, started) in list(running.items()):
             timed_out = time.monotonic() - started > RUN_TIMEOUT

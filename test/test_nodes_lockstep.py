@@ -83,11 +83,16 @@ def assert_equals_core(ros: dict, core) -> None:
     np.testing.assert_array_equal(theta, core.theta[:, 0])
 
 
+def bag_series(bag) -> dict:
+    """Return the controller states recorded in ``bag``, as ``controller_series`` does."""
+    return controller_series([m for _, _, m in read_messages(bag, ["/controller_state"])])
+
+
 def recorded_series(result) -> dict:
-    """Return the controller states a composed run recorded, as ``controller_series`` does."""
+    """Return the controller states of a composed run (a ``composed_runs`` result)."""
     status, output, bag = result
     assert status == 0, output
-    return controller_series([m for _, _, m in read_messages(bag, ["/controller_state"])])
+    return bag_series(bag)
 
 
 RUN_IDS = [f"{c.case}-{k or ''}" for c, k in RUNS]
@@ -99,8 +104,8 @@ RUN_IDS = [f"{c.case}-{k or ''}" for c, k in RUNS]
 def composed(tmp_path_factory):
     """Run every paper case and every feature through the composed nodes, side by side.
 
-    Returns {run id: (exit status, output, bag)}; the paper cases by ``RUN_IDS``, the features
-    by name, each with its parameter file in ``params``.
+    Returns (params, runs): {run id: (parameter file, duration, k1)} and {run id: (exit status,
+    output, bag)}; the paper cases by ``RUN_IDS``, the features by name.
     """
     folder = tmp_path_factory.mktemp("lockstep")
     runs, params = {}, {}
@@ -113,13 +118,14 @@ def composed(tmp_path_factory):
         runs[feature] = []
     args = {name: ["--params-file", str(params[name][0]), "-p", f"duration:={params[name][1]}",
                    *extra] for name, extra in runs.items()}
-    return {"params": params, **composed_runs(args, folder)}
+    return params, composed_runs(args, folder)
 
 
 @pytest.mark.parametrize("run_id", RUN_IDS)
 def test_lockstep_run_of_each_paper_case_equals_the_offline_core(run_id, composed):
-    params_file, duration, k1 = composed["params"][run_id]
-    assert_equals_core(recorded_series(composed[run_id]), offline(params_file, duration, k1))
+    params, runs = composed
+    params_file, duration, k1 = params[run_id]
+    assert_equals_core(recorded_series(runs[run_id]), offline(params_file, duration, k1))
 
 
 def test_two_runs_of_one_configuration_are_identical_with_either_executor(observer, tmp_path):
@@ -168,9 +174,10 @@ def feature_params(feature: str, folder):
 
 @pytest.mark.parametrize("feature", NODE_FEATURES)
 def test_each_feature_through_the_nodes_equals_the_offline_core(feature, composed):
-    params, duration, _ = composed["params"][feature]
+    params_files, runs = composed
+    params, duration, _ = params_files[feature]
     values = feature_values(feature)
-    ros = recorded_series(composed[feature])
+    ros = recorded_series(runs[feature])
     core = offline(params, duration)
     assert_equals_core(ros, core)
     steps = core.t.size

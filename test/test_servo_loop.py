@@ -7,16 +7,11 @@ from sensor_msgs.msg import JointState
 
 from friction_servo_ros.recording.bag import read_messages
 
-from ros_harness import CONFIG, NodeProcess, Observer, commands_sent, figures
-from test_nodes_lockstep import assert_equals_core, controller_series, offline
+from ros_harness import CONFIG, NodeProcess, Observer, commands_sent, figures, servo_loop
+from test_nodes_lockstep import assert_equals_core, bag_series, offline
 from test_recording import recorded_counts
 
 pytestmark = pytest.mark.ros
-
-
-def servo_loop(tmp_path, *ros_args, bag=None) -> NodeProcess:
-    return NodeProcess("servo_loop", *ros_args, log_dir=tmp_path,
-                       args=("--record", str(bag)) if bag else ())
 
 
 @pytest.mark.parametrize("params", ["case3.yaml", "nn.yaml"])
@@ -31,7 +26,7 @@ def test_a_composed_run_records_every_message_and_equals_the_offline_core(params
     assert recorded["/controller_state"] == int(controller["cycles"])
     assert recorded["/command"] == commands_sent(controller)
     assert recorded["/joint_states"] == recorded["/friction"] == int(plant["cycles"]) + 1
-    ros = controller_series([m for _, _, m in read_messages(bag, ["/controller_state"])])
+    ros = bag_series(bag)
     core = offline(CONFIG / params, duration)
     assert int(plant["cycles"]) == core.t.size
     assert_equals_core(ros, core)
@@ -83,7 +78,7 @@ def test_composed_nodes_take_live_changes_and_sigint_closes_the_bag(tmp_path):
         finally:
             code = loop.stop()
     assert code == 0, loop.output()
-    run = controller_series([m for _, _, m in read_messages(bag, ["/controller_state"])])
+    run = bag_series(bag)
     gain = np.divide(run["u_feedback"], run["r"], out=np.full_like(run["r"], np.nan),
                      where=run["r"] != 0)
     changed = np.flatnonzero(~np.isclose(gain, 10.0) & (run["r"] != 0))
