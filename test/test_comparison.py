@@ -94,6 +94,8 @@ def test_the_comparison_through_the_nodes_equals_the_core(tmp_path, nominal_iden
     """Check that each of the study's runs through the nodes has the core's metrics.
 
     The identified axis comes from a file (identify through the nodes is tested on its own).
+    Composed: one process a run instead of four; that ``study --composed`` gives the records
+    of separate processes is test_recording's study test.
     """
     identified_file = I.write_identified(
         tmp_path / I.IDENTIFIED, nominal_identification[0], "a test"
@@ -103,7 +105,7 @@ def test_the_comparison_through_the_nodes_equals_the_core(tmp_path, nominal_iden
                                                             f"identified: {identified_file}"))
     out = tmp_path / "comparison"
     done = command("study", "--study", study, "--cases", "lugre_observer", "--duration", "0.5",
-                   "--output", out, "--json", timeout=1200)
+                   "--composed", "--output", out, "--json", timeout=1200)
     assert done.returncode == 0, done.stderr
     ros = json.loads(done.stdout)
     assert [(r["case"], r["plant"]) for r in ros] == [

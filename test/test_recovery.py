@@ -43,7 +43,7 @@ def test_a_reference_half_a_metre_from_the_axis_is_joined_and_tracked(case, obse
     values = P.load_params_file(CONFIG / f"{case}.yaml")
     values["trajectory"] = {**values.get("trajectory", {}), "sinusoid.offset": OFFSET}
     params = P.write_params_file(tmp_path / "offset.yaml", values, f"{case}, {OFFSET} m off")
-    duration = 3.0
+    duration = 2.0          # the last second starts 0.5 s after the engagement ends
     ros, _ = run_loop(observer, tmp_path, params, duration)
     core = offline(params, duration)
     assert_equals_core(ros, core)
