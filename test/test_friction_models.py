@@ -7,6 +7,7 @@ from friction_servo_ros.core.friction import (
     MODEL_NAMES,
     FrictionCoefficients,
     breakaway_force,
+    fitted_curve,
     friction_curve,
 )
 
@@ -42,6 +43,14 @@ def test_curve_matches_its_equation_and_opposes_motion(model):
     np.testing.assert_allclose(friction_curve(model, -V, C, position=0.1), -f, rtol=1e-12)
     if model not in ("viscous", "drag"):
         assert np.all(f * V > 0)
+
+
+@pytest.mark.parametrize("model", MODEL_NAMES)
+def test_the_fits_curve_is_friction_curve_with_those_coefficients_set(model):
+    names = ("fc", "fs", "vs", "beta", "fv", "fs2", "vs2", "v20")
+    values = [getattr(C, name) for name in names]
+    expected = friction_curve(model, V, FrictionCoefficients().replace(**dict(zip(names, values))))
+    np.testing.assert_array_equal(fitted_curve(model, names)(V, values), expected)
 
 
 def test_complete_model_carries_the_presliding_spring_only_at_rest():

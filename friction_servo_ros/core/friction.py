@@ -11,7 +11,7 @@ dependent term opposes motion, which is what the paper means.
 """
 from __future__ import annotations
 
-from dataclasses import astuple, dataclass, fields, replace
+from dataclasses import dataclass, fields, replace
 import math
 
 import numpy as np
@@ -49,13 +49,16 @@ class FrictionCoefficients:
 
     def as_array(self) -> np.ndarray:
         """Return the coefficients in field order, as the compiled kernels take them."""
-        return np.array(astuple(self), dtype=float)
+        # not dataclasses.astuple, which deep-copies each field: the identification's fits
+        # spent a third of their time there
+        return np.array([getattr(self, name) for name in self.names()], dtype=float)
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
+        return _NAMES
 
 
+_NAMES = tuple(f.name for f in fields(FrictionCoefficients))
 # Positions in FrictionCoefficients.as_array(); module constants are compile-time in numba.
 FC, FS, FV, FD, FR, FT, VS, BETA, FS2, VS2, V10, V20, SIGMA0, SIGMA1 = range(14)
 assert FrictionCoefficients.names()[SIGMA1] == "sigma1"
@@ -185,3 +188,22 @@ def friction_curve(model: str, velocity, c: FrictionCoefficients = FrictionCoeff
     _curve(model_code(model), np.ascontiguousarray(v).ravel(), np.ascontiguousarray(x).ravel(),
            c.as_array(), zero_velocity_band, out)
     return out.reshape(v.shape)
+
+
+def fitted_curve(model: str, names):
+    """Return curve(v, values): the friction of ``model`` with the coefficients ``names`` set.
+
+    The others stay at their defaults. ``v`` is a contiguous float array. This is
+    ``friction_curve`` for a fit, which evaluates it thousands of times: the same kernel,
+    without building a FrictionCoefficients for each evaluation.
+    """
+    code, index = model_code(model), [_NAMES.index(name) for name in names]
+    base = FrictionCoefficients().as_array()
+
+    def curve(v: np.ndarray, values) -> np.ndarray:
+        c = base.copy()
+        c[index] = values
+        out = np.empty(v.size)
+        _curve(code, v, np.zeros(v.size), c, DEFAULT_ZERO_VELOCITY_BAND, out)
+        return out
+    return curve

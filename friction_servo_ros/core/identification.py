@@ -27,7 +27,7 @@ from scipy import stats
 from scipy.optimize import OptimizeResult, least_squares
 
 from .force_profile import ForceProfile, ProfileBuilder
-from .friction import MODEL_NAMES, FrictionCoefficients, friction_curve
+from .friction import MODEL_NAMES, FrictionCoefficients, fitted_curve, friction_curve
 
 # --- the experiments -------------------------------------------------------------------------
 
@@ -209,9 +209,10 @@ def fit_static_model(model: str, v, force, std=None) -> StaticFit:
     Each point is weighted by the inverse of its uncertainty ``std``; several starts are tried
     where one could end in a local minimum.
     """
-    v, force = np.asarray(v, dtype=float), np.asarray(force, dtype=float)
+    v, force = np.ascontiguousarray(v, dtype=float), np.asarray(force, dtype=float)
     weight = 1.0 / np.asarray(std if std is not None else np.ones_like(v), dtype=float)
     names = STATIC_MODELS[model]
+    curve = fitted_curve(model, names)
     best: OptimizeResult | None = None
     for start in _starts(model, v, force, std):
         x0 = np.array([start[p] for p in names])
@@ -222,8 +223,7 @@ def fit_static_model(model: str, v, force, std=None) -> StaticFit:
         x0 = np.clip(x0, low + 1e-15, np.where(np.isfinite(high), high - 1e-12, np.inf))
 
         def residual(p):
-            c = FrictionCoefficients().replace(**dict(zip(names, p)))
-            return (friction_curve(model, v, c) - force) * weight
+            return (curve(v, p) - force) * weight
         result = least_squares(residual, x0, bounds=(low, high), x_scale="jac", xtol=1e-15,
                                ftol=1e-15, gtol=1e-15, max_nfev=2000)
         if best is None or result.cost < best.cost:
