@@ -32,19 +32,19 @@ $(VENV)/.installed: $(VENV)/.requirements $(SOURCES)
 run: venv
 	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(BIN)/experiment
 
-# pytest-xdist workers (the tests of a module that shares a fixture's runs on one of them, its
-# xdist_group), then, alone, the tests that measure against the wall clock or a throughput.
-# Three workers on two cores for the whole suite: a node test mostly waits on its processes
-# and their messages (two workers kept the cores 69 % busy), while the ROS-free tests compute.
-PARALLEL := --dist loadgroup
+# Two workers (pytest-xdist; the tests of a module that shares a fixture's runs on one of them,
+# its xdist_group), then, alone, the tests that measure against the wall clock or a throughput.
+# Not three, though two keep this 2-core machine only 69 % busy: with three, a composed
+# lockstep run once went 0.5 s without a command and its plant coasted (command_timeout).
+PARALLEL := -n 2 --dist loadgroup
 
 test: venv
-	$(BIN)/pytest -q -n 3 $(PARALLEL) -m "not serial" test
+	$(BIN)/pytest -q $(PARALLEL) -m "not serial" test
 	$(BIN)/pytest -q -m serial test
 
 # The tests that start no node (the ``ros`` marker, test/conftest.py), lint included.
 test-fast: venv
-	$(BIN)/pytest -q -n 2 $(PARALLEL) -m "not ros" test
+	$(BIN)/pytest -q $(PARALLEL) -m "not ros" test
 
 lint: venv
 	$(BIN)/ruff check .
