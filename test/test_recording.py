@@ -106,7 +106,7 @@ def test_a_recorded_run_holds_every_message_and_two_readers_agree(tmp_path):
 
 @pytest.mark.serial
 def test_ten_seconds_at_1khz_lose_nothing(tmp_path):
-    """Record 10,000 cycles, ten times the publishers' history (LOCKSTEP_QOS), in full."""
+    """Record 10,000 cycles, twice the publishers' history (LOCKSTEP_QOS), in full."""
     bag, codes, controller, _ = record(tmp_path, 10.0, params="case4.yaml")
     assert codes == [0, 0, 0, 0]
     counts = recorded_counts(bag)

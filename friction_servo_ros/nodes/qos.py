@@ -6,10 +6,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 # Lockstep traffic must not be dropped: reliable, and deep. The loop itself has one message in
 # flight, but a keep-last writer drops the oldest sample when its history is full, acknowledged
-# or not, so a recorder or monitor that falls behind loses messages beyond the depth: 1000 is
-# a second of slack at 1 kHz (at 50, a test observer lost NN controller states once the
-# loop ran faster).
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+# or not, so a recorder or monitor that falls behind loses messages beyond the depth: 5000 is
+# a second of slack at the RBF case's 5 kHz (at 1000, a fifth of one, a test observer on a
+# loaded machine lost some of that case's controller states; at 50, it did at 1 kHz).
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 # The reference is published ahead of time, so a subscriber that joins late (a controller that
