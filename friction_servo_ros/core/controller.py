@@ -51,6 +51,7 @@ Every gain may differ per batch entry, so a grid of gains runs as one loop.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 import math
 from typing import NamedTuple
@@ -278,16 +279,17 @@ def law_step(x, v, reference, period, axis, model, out):
 
 
 @kernel
-def law_steps(x, v, reference, period, axes, model, out):
+def law_steps(x, v, references, period, axes, model, out):
     """Run ``law_step`` for every axis of a batch, in one compiled call.
 
-    ``axes`` has a leading batch dimension; each axis acts at its own (x[b], x'[b]) and all
-    follow one reference.
+    ``axes`` has a leading batch dimension; each axis acts at its own (x[b], x'[b]) and
+    follows its own reference row (xd, xd', xd'') = ``references[b]``: the joints of a robot
+    each have theirs.
     """
     gains, gamma, theta, memory, phi = axes
     for b in range(x.size):
-        law_step(x[b], v[b], reference, period, LawAxis(gains[b], gamma[b], theta[b], memory[b],
-                                                        phi[b]), model, out[b])
+        law_step(x[b], v[b], (references[b, 0], references[b, 1], references[b, 2]), period,
+                 LawAxis(gains[b], gamma[b], theta[b], memory[b], phi[b]), model, out[b])
 
 
 class AdaptiveController:
@@ -296,11 +298,14 @@ class AdaptiveController:
     Parameters
     ----------
     config
-        The gains, the adaptation step, the projection, engagement and the fixed-model term.
+        The gains, the adaptation step, the projection, engagement and the fixed-model term;
+        or a sequence of B of them, one per law (the joints of a robot), which must share the
+        fixed-model term: the kernel takes one model per call.
     regressor
         The regressor S of (30): basis terms (18) and/or an RBF network (20).
     batch
-        B, the number of laws run side by side (``update`` takes one state per law).
+        B, the number of laws run side by side (``update`` takes one state per law); with a
+        sequence of configs, their number.
 
     References
     ----------
@@ -308,12 +313,21 @@ class AdaptiveController:
     Int. J. Systems Science 32(4), 2001, equations (26)-(33) and (42).
     """
 
-    def __init__(self, config: ControllerConfig, regressor: Regressor, batch: int = 1):
+    def __init__(self, config: ControllerConfig | Sequence[ControllerConfig], regressor: Regressor,
+                 batch: int = 1):
+        if isinstance(config, ControllerConfig):
+            self.axes = config.law_axes(regressor, batch)
+        else:
+            configs, config = list(config), config[0]
+            if any(c.compensation != config.compensation for c in configs):
+                raise ValueError("the laws of one batch share their fixed-model term")
+            batch = len(configs)
+            rows = [c.law_axes(regressor, 1) for c in configs]
+            self.axes = LawAxis(*(np.concatenate(arrays) for arrays in zip(*rows)))
         self.config = config
         self.regressor = regressor
         self.batch = batch
         self.model = config.law_model(regressor)
-        self.axes = config.law_axes(regressor, batch)
         self._theta0 = self.axes.theta.copy()
 
     @property
@@ -336,13 +350,14 @@ class AdaptiveController:
         """(B, 1) the observer's z^; writable."""
         return self.axes.memory[:, Z_HAT:Z_HAT + 1]
 
-    def reset(self) -> None:
+    def reset(self, law=slice(None)) -> None:
         """Set the estimates back to theta^(0), and the integral of r and z^ to zero.
 
-        The law engages again at its next sample.
+        ``law`` picks the laws (an index, a slice; all by default). They engage again at their
+        next sample.
         """
-        self.axes.theta[:] = self._theta0
-        self.axes.memory[:] = 0.0
+        self.axes.theta[law] = self._theta0[law]
+        self.axes.memory[law] = 0.0
 
     def engage(self) -> None:
         """Join the reference again from the position measured at the next sample.
@@ -351,7 +366,7 @@ class AdaptiveController:
         """
         self.axes.memory[:, ENGAGED] = 0.0
 
-    def update(self, x, v, xd: float, vd: float, ad: float, period: float) -> np.ndarray:
+    def update(self, x, v, xd, vd, ad, period: float) -> np.ndarray:
         """One sample for every law.
 
         Parameters
@@ -359,7 +374,8 @@ class AdaptiveController:
         x, v
             The measured position and velocity: one value, or one per law.
         xd, vd, ad
-            The reference and its first two derivatives at the sample.
+            The reference and its first two derivatives at the sample: one value each, or
+            one per law.
         period
             The time the estimates integrate over, s.
 
@@ -372,21 +388,26 @@ class AdaptiveController:
         if x.shape != (self.batch,) or v.shape != (self.batch,):
             # one value for every axis; broadcast_to alone cost a node 6 % of its CPU
             x, v = (np.ascontiguousarray(np.broadcast_to(a, (self.batch,))) for a in (x, v))
+        references = np.empty((self.batch, 3))
+        references[:, 0], references[:, 1], references[:, 2] = xd, vd, ad
         out = np.empty((self.batch, len(OUTPUTS)))
-        law_steps(x, v, (float(xd), float(vd), float(ad)), float(period), self.axes, self.model,
-                  out)
+        law_steps(x, v, references, float(period), self.axes, self.model, out)
         return out
 
 
-def carry_over(old: AdaptiveController, new: AdaptiveController) -> None:
+def carry_over(old: AdaptiveController, new: AdaptiveController, old_law=slice(None),
+               new_law=slice(None)) -> None:
     """Keep in ``new`` what a live change of the law keeps from ``old``.
+
+    ``old_law`` and ``new_law`` pick the laws (an index, a slice; all by default): a joint's
+    law may move between the batches of a joint group.
 
     That is the integral of r, m^, the estimate of each basis term present before and after (by
     name, wherever it stands), the RBF weights only when the network is the same (centres and
     width), and the observer's z^ (the bristles do not jump). Everything else starts from
     theta^(0); so does m^ of a model-based law, which is the model's mass and not an estimate.
     """
-    new.axes.memory[:] = old.axes.memory
+    new.axes.memory[new_law] = old.axes.memory[old_law]
     same_network = (np.array_equal(old.regressor.centres, new.regressor.centres)
                     and old.regressor.width_sq == new.regressor.width_sq)
     fixed_mass = new.config.compensation.law != "adaptive"
@@ -394,4 +415,4 @@ def carry_over(old: AdaptiveController, new: AdaptiveController) -> None:
         if label == "m" and fixed_mass:
             continue
         if label in old.labels and (not label.startswith("rbf") or same_network):
-            new.theta[:, j] = old.theta[:, old.labels.index(label)]
+            new.theta[new_law, j] = old.theta[old_law, old.labels.index(label)]
