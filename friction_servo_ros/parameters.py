@@ -9,7 +9,7 @@ so each number is written once. No ROS import here.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 import math
 from pathlib import Path
 
@@ -41,6 +41,7 @@ class Parameter:
     choices: tuple = ()            # allowed strings (each entry of a string array)
     read_only: bool = False        # fixed at start-up: a live change makes no sense
     positive: bool = False         # strictly > low
+    per_joint: bool = False        # each joint of a group may have its own, <joint>.<name>
 
     def coerce(self, value):
         """Return ``value`` as this parameter's type where that loses nothing.
@@ -96,6 +97,11 @@ def _p(name, type_, default, description, **limits) -> Parameter:
     return Parameter(name, type_, default, description, **limits)
 
 
+def _per_joint(table: list[Parameter]) -> list[Parameter]:
+    """Mark what a joint of a group may set on its own (its axis, its law, its reference)."""
+    return [replace(p, per_joint=True) for p in table]
+
+
 _F = FrictionCoefficients()
 _D = Disturbance()
 _N = MeasurementNoise()
@@ -113,16 +119,24 @@ EXECUTOR = _p("executor", STRING, "events", "rclpy executor: events (the C++ "
               "rclpy has no EventsExecutor).",
               choices=("events", "single"), read_only=True)
 
+JOINT_NAME = _p("joint_name", STRING, "axis", "Name of the simulated joint in every message "
+                "(without joints).", read_only=True)
 COMMON = [
     EXECUTOR,
     _p("rate", DOUBLE, 1000.0, "Control rate in Hz: one state, reference and command per period.",
        low=1.0, high=100000.0, read_only=True),
     _p("lockstep", BOOL, True, "Sim-time lockstep: the plant publishes /clock and advances one "
        "period per command; false runs the plant on a wall-clock timer.", read_only=True),
-    _p("joint_name", STRING, "axis", "Name of the simulated joint in every message.",
-       read_only=True),
+    JOINT_NAME,
     _p("frame_id", STRING, "axis", "frame_id of the messages' headers.", read_only=True),
 ]
+
+
+JOINTS = _p("joints", STRINGS, [], "The joints of a group, each with its own axis, law or "
+            "reference: every parameter marked per joint is then also declared as "
+            "<joint>.<name> for each (j2.k1, j2.friction.fc), which starts at the plain <name>'s "
+            "value and is the one changed live; the plain names are the joints' defaults, fixed "
+            "at start-up. Empty: joint_name alone, with the plain names live.", read_only=True)
 
 
 def _topic(name, default, what):
@@ -202,7 +216,7 @@ def _axis_model(mass_text: str, model_text: str) -> list[Parameter]:
     ]
 
 PLANT = COMMON + [
-    STATE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS,
+    JOINTS, STATE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS,
     _p("state_joints", STRINGS, [], "Joints of the published joint_states, in this order, as "
        "a robot's joint_state_broadcaster publishes them: the simulated joint and others at rest "
        "(0). Empty: the simulated joint alone.", read_only=True),
@@ -232,7 +246,8 @@ PLANT = COMMON + [
        "run between the node's other callbacks).", choices=("thread", "executor"),
        read_only=True),
     WALL_CLOCK_GC, WALL_CLOCK_PRIORITY,
-] + _axis_model("Moving mass m of (1), kg.", "Plant friction model (section 2.2).") + [
+] + _per_joint(_axis_model("Moving mass m of (1), kg.", "Plant friction model (section 2.2).")
+               + [
     _p("drift.fc", DOUBLE, _PLANT.fc_drift, "Rate at which the Coulomb level fC drifts over "
        "the run, as temperature moves it: fC(t) = friction.fc + rate t, N/s."),
     _p("zero_velocity_band", DOUBLE, _PLANT.zero_velocity_band,
@@ -256,9 +271,10 @@ PLANT = COMMON + [
     _p("noise.velocity_std", DOUBLE, _N.velocity_std, "Std of velocity measurement noise, m/s.",
        **_NONNEG),
     _p("noise.seed", INTEGER, _N.seed, "Seed of the measurement noise.", low=0),
-]
+])
 
 TRAJECTORY = COMMON + [
+    JOINTS,
     REFERENCE_TOPIC,
     STATE_TOPIC,
     WALL_CLOCK_PRIORITY,
@@ -310,6 +326,7 @@ TRAJECTORY = COMMON + [
         high=60.0,
         read_only=True,
     ),
+] + _per_joint([
     _p("profile", STRING, "sinusoid", "Reference profile: sinusoid (section 4's), quintic (a "
        "rest-to-rest move) or sweep (constant-velocity levels), each with its own parameters "
        "below.", choices=tuple(PROFILES)),
@@ -332,13 +349,14 @@ TRAJECTORY = COMMON + [
     _p("sweep.segment", DOUBLE, _SWEEP.segment, "Time each sweep velocity is held, s.", **_POS),
     _p("sweep.ramp", DOUBLE, _SWEEP.ramp, "Smoothing time of each velocity step, s.", **_POS),
     _p("sweep.start", DOUBLE, _SWEEP.start, "Start position of the sweep, m."),
-]
+])
 
 REGRESSORS = tuple(NAMED_SETS) + ("nn", "custom")
 
 CONTROLLER = (
     COMMON
     + [
+        JOINTS,
         STATE_TOPIC,
         REFERENCE_TOPIC,
         COMMAND_TOPIC,
@@ -359,6 +377,8 @@ CONTROLLER = (
             "at once; false leaves it unconfigured for a lifecycle manager (ros2 lifecycle set).",
             read_only=True,
         ),
+    ]
+    + _per_joint([
         _p(
             "regressor",
             STRING,
@@ -528,7 +548,7 @@ CONTROLLER = (
         "Model mass of the model-based laws' feedforward m x''r, kg.",
         "Friction model of the model-based laws (lugre for the observer; for the static "
         "feedforward any model, lugre meaning its steady-state curve).",
-    )
+    ))
 )
 
 FORCE_SOURCE = COMMON + [
@@ -555,7 +575,8 @@ RECORDER = [
     EXECUTOR,
     _p("output", STRING, "", "Bag directory to create (must not exist or be empty).",
        read_only=True),
-    _p("topics", STRINGS, RUN_TOPICS, "Topics to record; each is subscribed once it has a "
+    _p("topics", STRINGS, RUN_TOPICS, "Topics to record, each with the topics below it (a "
+       "group controller's /controller_state/<joint>); each is subscribed once it has a "
        "publisher.", read_only=True),
     _p("flush_period", DOUBLE, 0.5, "Wall time between flushes of the bag file to disk, s.",
        low=0.01, high=60.0, read_only=True),
@@ -583,6 +604,9 @@ REPLAY = [
 
 TABLES = {"plant": PLANT, "trajectory": TRAJECTORY, "controller": CONTROLLER,
           "force_source": FORCE_SOURCE, "recorder": RECORDER, "replay": REPLAY}
+# A joint named as the first part of a dotted parameter would make <joint>.<name> ambiguous.
+_GROUP_PREFIXES = {p.name.split(".")[0] for table in TABLES.values() for p in table
+                   if "." in p.name}
 
 
 def defaults(table) -> dict:
@@ -591,18 +615,66 @@ def defaults(table) -> dict:
 
 def coerce(table, values: dict) -> dict:
     """``values`` with each one given to its parameter's ``coerce``; unknown names kept."""
-    known = {p.name: p for p in table}
+    known = {p.name: p for p in joint_table(table, values)}
     return {name: known[name].coerce(value) if name in known else value
             for name, value in values.items()}
 
 
 def validate(table, values: dict) -> None:
-    """Check names, types and ranges; raise ValueError naming the parameter and its limit."""
-    known = {p.name: p for p in table}
+    """Check names, types and ranges; raise ValueError naming the parameter and its limit.
+
+    A group's ``<joint>.<name>`` entries are checked as their plain ``<name>`` is.
+    """
+    known = {p.name: p for p in joint_table(table, values)}
     for name, value in values.items():
         if name not in known:
             raise ValueError(f"unknown parameter {name!r}")
         known[name].check(value)
+
+
+# --- a group of joints: <joint>.<name> over the plain names ----------------------------------
+
+def joint_names(values: dict) -> list[str]:
+    """Return the joints of a node's values: ``joints``, or ``joint_name`` alone.
+
+    A joint's name must not contain a dot, nor be the first part of a parameter's name
+    (``friction``, ``nn``...): ``<joint>.<name>`` would then be ambiguous.
+    """
+    joints = list(values.get("joints") or []) or [values.get("joint_name", JOINT_NAME.default)]
+    bad = [j for j in joints if not j or "." in j or j in _GROUP_PREFIXES]
+    if bad or len(set(joints)) != len(joints):
+        raise ValueError(f"joints {joints} must be distinct names without a dot and other than "
+                         f"{', '.join(sorted(_GROUP_PREFIXES))}")
+    return joints
+
+
+def joint_table(table, values: dict) -> list[Parameter]:
+    """Return ``table`` as a node with ``values`` declares it.
+
+    With ``joints`` given, each per-joint entry is there once more for every joint, as
+    ``<joint>.<name>`` with the plain value of ``values`` (else the default) as its default;
+    the plain entry is then the joints' default, read-only. Otherwise ``table`` itself.
+    """
+    if not values.get("joints") or not any(p.name == "joints" for p in table):
+        return list(table)
+    joints = joint_names(values)
+    own = [p for p in table if p.per_joint]
+    plain = [replace(p, read_only=True) if p.per_joint else p for p in table]
+    return plain + [replace(p, name=f"{joint}.{p.name}", per_joint=False,
+                            default=values.get(p.name, p.default))
+                    for joint in joints for p in own]
+
+
+def joint_values(values: dict, joint: str) -> dict:
+    """Return one joint's values under the plain names: its ``<joint>.<name>`` over them."""
+    prefix = f"{joint}."
+    own = {name[len(prefix):]: value for name, value in values.items() if name.startswith(prefix)}
+    return {**values, **own, "joint_name": joint}
+
+
+def per_joint(build, values: dict) -> list:
+    """Return ``build``'s object for each joint of ``values``, in joint order."""
+    return [build(joint_values(values, joint)) for joint in joint_names(values)]
 
 
 # --- from parameter values to core objects; these also catch inconsistent combinations -------
@@ -613,15 +685,16 @@ def _friction(v: dict) -> FrictionCoefficients:
 
 
 def joint_order(v: dict, key: str) -> list[str]:
-    """Return the joints of ``key`` (command_joints, state_joints), checked to hold this joint.
+    """Return the joints of ``key`` (command_joints, state_joints), checked to hold ours.
 
-    Just this joint where the list is empty.
+    Those are ``joints``, or ``joint_name``; just them where the list is empty.
     """
-    joints = list(v[key]) or [v["joint_name"]]
-    if v["joint_name"] not in joints or len(set(joints)) != len(joints):
-        raise ValueError(
-            f"{key} {joints} must name joint_name {v['joint_name']!r}, each joint once"
-        )
+    ours = joint_names(v)
+    joints = list(v[key]) or ours
+    missing = [j for j in ours if j not in joints]
+    if missing or len(set(joints)) != len(joints):
+        which = f"joint_name {ours[0]!r}" if not v.get("joints") else f"every joint of {ours}"
+        raise ValueError(f"{key} {joints} must name {which}, each joint once")
     return joints
 
 
@@ -781,7 +854,7 @@ def markdown(node: str) -> str:
         return str(value)
     rows = ["| parameter | type | default | range | description |", "|---|---|---|---|---|"]
     for p in TABLES[node]:
-        flags = " (read-only)" if p.read_only else ""
+        flags = (" (read-only)" if p.read_only else "") + (" (per joint)" if p.per_joint else "")
         rows.append(f"| `{p.name}` | {p.type} | `{shown(p.default)}` | {p.range_text()} | "
                     f"{p.description}{flags} |")
     return "\n".join(rows)
@@ -803,7 +876,13 @@ def reference() -> str:
              "read-only (fixed at start-up; `ros2 param set` refuses it). Generated from "
              "`friction_servo_ros/parameters.py`, where each is declared once; do not edit by "
              "hand. `servo_loop` runs the plant, trajectory and controller nodes with their "
-             "own tables.", ""]
+             "own tables.", "",
+             "A parameter marked *per joint* may differ between the joints of a group "
+             "(`joints`): it is then also declared as `<joint>.<name>` for each joint, starting "
+             "at the plain `<name>`'s value and changed live, while the plain name is the "
+             "joints' default, fixed at start-up. A `--params-file` sets a joint's value "
+             "nested (`j2: {k1: 80.0}`) or dotted (`j2.k1: 80.0`), as ros2_controllers' "
+             "`gains.<joint>.p`.", ""]
     for node, executable in NODES.items():
         lines += [f"## `{node}` ({executable})", "", markdown(node), ""]
     return "\n".join(lines)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from friction_servo_ros.core.closed_loop import sample_times, simulate
-from friction_servo_ros.core.controller import E, OUTPUTS, U, ControllerConfig
+from friction_servo_ros.core.controller import OUTPUTS, ControllerConfig, E, U
 from friction_servo_ros.core.friction import FrictionCoefficients
 from friction_servo_ros.core.joint_group import JointLaws
 from friction_servo_ros.core.model_compensation import ModelCompensation

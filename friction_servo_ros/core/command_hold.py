@@ -29,7 +29,7 @@ class HeldCommand:
         self.arrivals.append((time, u))
 
     def fade(self, period: float, tau: float) -> None:
-        self.u *= decay_factor(period, tau)
+        self.u = self.u * decay_factor(period, tau)   # u may be one per joint, held elsewhere
 
     def stretches(self, start: float, end: float) -> list[tuple[float, float]]:
         """Return the (duration, command) pieces that cover [start, end].

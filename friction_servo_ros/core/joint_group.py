@@ -18,7 +18,7 @@ from .regressors import Regressor
 
 
 def _batch_key(config: ControllerConfig, regressor: Regressor):
-    """What the laws of one batch must share: the regressor S and the fixed-model term."""
+    """Return what the laws of one batch must share: the regressor S and the fixed model."""
     return (regressor.terms, regressor.centres.shape, regressor.centres.tobytes(),
             regressor.width_sq, regressor.zero_velocity_band, config.compensation)
 
@@ -37,23 +37,31 @@ class JointLaws:
             groups.setdefault(_batch_key(config, regressor), []).append(joint)
         self.size = len(laws)
         self.batches: list[tuple[np.ndarray, AdaptiveController]] = []
-        self.where: list[tuple[AdaptiveController, int]] = [None] * self.size  # law, its row
+        self.where: list[tuple[AdaptiveController, int]] = []   # each joint's law, its row
+        place = {}
         for joints in groups.values():
             law = AdaptiveController([laws[j][0] for j in joints], laws[joints[0]][1])
             self.batches.append((np.array(joints), law))
-            for row, joint in enumerate(joints):
-                self.where[joint] = (law, row)
+            place.update({joint: (law, row) for row, joint in enumerate(joints)})
+        self.where = [place[joint] for joint in range(self.size)]
         # One batch of every joint in order (the usual case) takes the arrays as they are.
         self._in_order = len(self.batches) == 1
 
     def labels(self, joint: int) -> tuple[str, ...]:
-        """The names of ``joint``'s theta^ entries, the mass first."""
+        """Return the names of ``joint``'s theta^ entries, the mass first."""
         return self.where[joint][0].labels
 
     def theta(self, joint: int) -> np.ndarray:
-        """``joint``'s theta^ = [m^; P^]; writable."""
+        """Return ``joint``'s theta^ = [m^; P^]; writable."""
         law, row = self.where[joint]
         return law.theta[row]
+
+    def finite(self) -> np.ndarray:
+        """Return (N,) whether each joint's theta^ is finite."""
+        ok = np.empty(self.size, dtype=bool)
+        for joints, law in self.batches:
+            ok[joints] = np.isfinite(law.theta).all(axis=1)
+        return ok
 
     def update(self, x, v, reference, period: float) -> np.ndarray:
         """One sample of every joint's law.
@@ -61,8 +69,9 @@ class JointLaws:
         ``x``, ``v`` are (N,); ``reference`` is (xd, xd', xd''), each (N,). Returns (N,
         len(OUTPUTS)), the rows in joint order.
         """
+        xd, vd, ad = reference
         if self._in_order:
-            return self.batches[0][1].update(x, v, *reference, period)
+            return self.batches[0][1].update(x, v, xd, vd, ad, period)
         out = np.empty((self.size, len(OUTPUTS)))
         x, v = np.asarray(x, dtype=float), np.asarray(v, dtype=float)
         xd, vd, ad = (np.asarray(r, dtype=float) for r in reference)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from rclpy.node import Node
 
+from .. import parameters as P
 from .messages import period_ns
 from .node_parameters import ParameterGate
 
@@ -21,6 +22,7 @@ class AxisNode(Node):
         self.params = ParameterGate(self, table, build, build_now)
         v = self.params.values
         self.joint, self.frame, self.lockstep = v["joint_name"], v["frame_id"], v["lockstep"]
+        self.joints = P.joint_names(v)   # joint_name alone, or a group's joints
         self.period_ns = period_ns(v["rate"])
         self.period = self.period_ns / 1e9
         self.exit_status = None       # set to end the run (see run())

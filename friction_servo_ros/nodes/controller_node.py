@@ -7,10 +7,13 @@ its time (by stamp in lockstep, carried to the stamp on the wall clock), applies
 parameter changes and a requested reset, runs the law (which engages from the measured
 position at start, after a reset, on activation and after a gap in the lockstep samples) and
 publishes the command and ``controller_state``; a divergence guard stops it until ``~/reset``.
+With ``joints`` it runs a group of joints, each with its own law, estimates and divergence
+guard, in one command per cycle; a joint that diverged is commanded 0 until it is reset.
 Its topics, services, lifecycle and behaviour: doc/nodes/controller_node.md.
 """
 from __future__ import annotations
 
+from functools import partial
 import sys
 import time
 
@@ -21,11 +24,12 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import parameters as P
-from ..core.controller import OUTPUTS, AdaptiveController, E, U, carry_over
+from ..core.controller import OUTPUTS, E, U
+from ..core.joint_group import JointLaws
 from ..core.pairing import StampPairing, reference_at
 from .axis_node import AxisNode
 from .health import Health
-from .messages import CommandPublisher, axis_state, finite, stamp_ns, time_msg
+from .messages import CommandPublisher, JointIndex, finite, joint_states, stamp_ns, time_msg
 from .qos import LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS
 from .spin import run
 from .ticker import claim_collector, claim_thread, collect_due, release_collector, release_thread
@@ -36,8 +40,9 @@ REPEAT_HOLDOFF = 0.25       # s after a command in which an unstamped one is not
 
 class ControllerNode(AxisNode, LifecycleNode):
     def __init__(self):
-        super().__init__("controller", P.CONTROLLER, P.controller, build_now=False)
-        self.controller = None
+        super().__init__("controller", P.CONTROLLER, partial(P.per_joint, P.controller),
+                         build_now=False)
+        self.controller: JointLaws | None = None
         self.active = False
         self.configured = ([], [])        # publishers, subscriptions: configure's, for cleanup
         self.collector = None             # the collector's thresholds while cycles run it
@@ -46,7 +51,12 @@ class ControllerNode(AxisNode, LifecycleNode):
         self.configure_error = ""
         self.health = Health(self, DROPS)
         self.health.values["lifecycle"] = "unconfigured"
-        self.create_service(Trigger, "~/reset", self.on_reset)
+        self.joint_index = JointIndex(self.joints)
+        self.grouped = bool(self.params.values["joints"])
+        self.create_service(Trigger, "~/reset", partial(self.on_reset, None))
+        if self.grouped:            # one joint's reset, beside every joint's
+            for j, joint in enumerate(self.joints):
+                self.create_service(Trigger, f"~/{joint}/reset", partial(self.on_reset, j))
         if self.params.values["autostart"]:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 raise ValueError(self.configure_error)
@@ -55,7 +65,7 @@ class ControllerNode(AxisNode, LifecycleNode):
     # --- the lifecycle ---------------------------------------------------------------------------
     def on_configure(self, state) -> TransitionCallbackReturn:
         try:
-            config, regressor = self.params.rebuild()
+            laws = self.params.rebuild()
         except ValueError as error:
             self.configure_error = f"configure failed: {error}"
             self.get_logger().error(self.configure_error)
@@ -64,30 +74,39 @@ class ControllerNode(AxisNode, LifecycleNode):
         # 0.5 s: a call on a scratch copy here keeps that out of the first control cycle. On
         # the wall clock the plant would run on uncommanded for that long, and the adaptive
         # laws then meet a start-up error that winds m^ up beyond recovery.
-        AdaptiveController(config, regressor).update(0.0, 0.0, 0.0, 0.0, 0.0, self.period)
-        self.use(AdaptiveController(config, regressor))
+        zeros = np.zeros(len(laws))
+        JointLaws(laws).update(zeros, zeros, (zeros, zeros, zeros), self.period)
+        self.use(JointLaws(laws))
         self.pairing = StampPairing()   # lockstep: states and references by stamp
         self.newest_points: list[tuple[int, tuple[float, float, float]]] = []   # wall clock
         self.last_cycle = -1
         self.last_command = None        # the command sent for last_cycle, and when
         self.last_command_time = -float("inf")
-        self.reset_requested = False
+        self.reset_requested: set[int | None] = set()   # joints to reset; None: every joint
+        self.halted: dict[int, str] = {}                 # joints that diverged, and how
         self.waiting = None             # the newest state offered while inactive
         self.health.error = None
         v = self.params.values
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
         self.command_pub = CommandPublisher(self, v, qos)
-        self.state_pub = self.create_publisher(
-            JointState, v["topics.controller_state"], LOCKSTEP_QOS
-        )
+        # A group publishes each joint's law on a topic of its own, <topic>/<joint>: every
+        # message keeps one axis's labels (a joint's regressor has its own theta^ entries), so
+        # analyze, a recorder's reader and a plot tool take a joint's topic as a single axis's.
+        topic = v["topics.controller_state"]
+        self.state_pubs = [
+            self.create_publisher(JointState, f"{topic}/{joint}" if self.grouped else topic,
+                                  LOCKSTEP_QOS) for joint in self.joints]
         self.configured = (
-            [self.command_pub.publisher, self.state_pub],
+            [self.command_pub.publisher, *self.state_pubs],
             [self.create_subscription(JointState, v["topics.state"], self.on_state, qos),
              self.create_subscription(JointTrajectory, v["topics.reference"], self.on_reference,
                                       REFERENCE_QOS if self.lockstep else LATEST_QOS)])
-        which = (f"regressor {v['regressor']} ({self.controller.regressor.size} terms)"
-                 if v["law"] == "adaptive" else f"{v['law']} on a {v['friction.model']} model")
-        self.get_logger().info(f"controller: {which}, k1 {v['k1']:g}, {v['rate']:g} Hz")
+        for j, joint in enumerate(self.joints):
+            w = P.joint_values(v, joint)
+            which = (f"regressor {w['regressor']} ({len(self.controller.labels(j)) - 1} terms)"
+                     if w["law"] == "adaptive" else f"{w['law']} on a {w['friction.model']} model")
+            self.get_logger().info(f"controller{f' {joint}' if self.grouped else ''}: {which}, "
+                                   f"k1 {w['k1']:g}, {v['rate']:g} Hz")
         self.health.values["lifecycle"] = "inactive"
         return super().on_configure(state)
 
@@ -166,15 +185,14 @@ class ControllerNode(AxisNode, LifecycleNode):
 
     # --- inputs ------------------------------------------------------------------------------
     def on_state(self, msg: JointState) -> None:
-        state = axis_state(self, msg)
+        state = joint_states(self, msg)
         if state is None:
             return
-        x, v = state
         stamp = stamp_ns(msg.header.stamp)
         if not self.active:            # inactive: no command; the reference is kept from now on
             self.pairing.forget_before(stamp)
-            self.waiting = (stamp, (x, v))
-        elif self.lockstep and stamp == self.last_cycle and self.health.error:
+            self.waiting = (stamp, state)
+        elif self.lockstep and stamp == self.last_cycle and self.all_halted:
             self.health.count("halted_cycles")    # halted: not even the last command again
         elif self.lockstep and stamp == self.last_cycle and self.command_pub.multi_array and \
                 time.monotonic() - self.last_command_time < REPEAT_HOLDOFF:
@@ -190,7 +208,7 @@ class ControllerNode(AxisNode, LifecycleNode):
                               "again: its command sent again")
             self.command_pub.publish(self.last_command)
         elif self.lockstep:
-            self.pairing.add_state(stamp, (x, v))
+            self.pairing.add_state(stamp, state)
             self.try_cycle(stamp)
         elif self.newest_points:
             if not self.cycles_raised:
@@ -198,22 +216,27 @@ class ControllerNode(AxisNode, LifecycleNode):
             reference, aligned = reference_at(self.newest_points, stamp)
             if not aligned:
                 self.health.counts["unaligned_references"] += 1
-            self.cycle(stamp, (x, v), reference)
+            self.cycle(stamp, state, reference)
             self.last_cycle = stamp
 
     def on_reference(self, msg: JointTrajectory) -> None:
-        if self.joint not in msg.joint_names:
+        indices = [msg.joint_names.index(j) if j in msg.joint_names else -1 for j in self.joints]
+        if min(indices) < 0:
+            missing = [j for j, i in zip(self.joints, indices) if i < 0]
             return self.health.count(
-                "dropped_wrong_joint", f"reference without joint '{self.joint}' dropped"
+                "dropped_wrong_joint",
+                f"reference without joint {', '.join(map(repr, missing))} dropped"
             )
-        i = msg.joint_names.index(self.joint)
+        last = max(indices)
         points = []
         for point in msg.points:
-            if min(len(point.positions), len(point.velocities), len(point.accelerations)) <= i:
+            if min(len(point.positions), len(point.velocities), len(point.accelerations)) <= last:
                 return self.health.count("dropped_empty", "reference without position, velocity "
                                          "and acceleration dropped")
-            values = (point.positions[i], point.velocities[i], point.accelerations[i])
-            if not finite(values):
+            # (xd, xd', xd'') of the point, each one value per joint in joint order
+            values = tuple(np.array([a[i] for i in indices])
+                           for a in (point.positions, point.velocities, point.accelerations))
+            if not all(np.isfinite(a).all() for a in values):
                 return self.health.count("dropped_nan", "reference with NaN or Inf dropped")
             points.append((stamp_ns(msg.header.stamp) + stamp_ns(point.time_from_start), values))
         if not points:
@@ -225,17 +248,24 @@ class ControllerNode(AxisNode, LifecycleNode):
         for stamp, _ in points:
             self.try_cycle(stamp)
 
-    def on_reset(self, request, response):
+    def on_reset(self, joint: int | None, request, response):
+        """``~/reset`` (``joint`` None: every joint), or a group's ``~/<joint>/reset``."""
         if self.controller is None:
             response.success, response.message = False, "not configured: nothing to reset"
             return response
-        self.reset_requested = True
+        self.reset_requested.add(joint)
+        halted = self.halted if joint is None else {joint} & set(self.halted)
         response.success, response.message = (
             True,
-            "theta^ and the integral reset at the next cycle"
-            + ("; commanding again" if self.health.error else ""),
+            f"theta^ and the integral{'' if joint is None else ' of ' + self.joints[joint]} "
+            "reset at the next cycle" + ("; commanding again" if halted else ""),
         )
         return response
+
+    @property
+    def all_halted(self) -> bool:
+        """Every joint diverged: no command is sent at all, as a single axis's controller."""
+        return len(self.halted) == len(self.joints)
 
     # --- the cycle -----------------------------------------------------------------------------
     def try_cycle(self, stamp: int) -> None:
@@ -250,46 +280,70 @@ class ControllerNode(AxisNode, LifecycleNode):
         started = time.perf_counter()
         self.apply_parameter_changes()
         if self.reset_requested:
-            self.controller.reset()
-            self.reset_requested = False
-            self.health.error = None
-            self.get_logger().info(f"estimates reset at t = {stamp / 1e9:.6f} s")
-        if self.health.error:         # diverged: no command until ~/reset
+            self.reset(stamp)
+        if self.all_halted:           # diverged: no command until ~/reset
             return self.health.count("halted_cycles")
         if self.lockstep and self.last_cycle >= 0 and stamp - self.last_cycle > self.period_ns:
             # The plant went on without this law (it coasted: a pause, or commands lost), and
             # the reference with it: the law joins them again from where the axis is now.
             self.controller.engage()
-        out = self.controller.update(np.array([state[0]]), np.array([state[1]]), *reference,
-                                     self.elapsed(stamp))[0]
-        limit = self.params.values["following_error_limit"]
-        estimates_finite = finite(self.controller.theta[0])
-        if not (finite(out) and estimates_finite) or (limit > 0 and abs(out[E]) >= limit):
-            return self.halt(stamp, out)
+        x, v = state
+        out = self.controller.update(x, v, reference, self.elapsed(stamp))
+        bad = ~(np.isfinite(out).all(axis=1) & self.controller.finite()) | (
+            (self.limits > 0) & (np.abs(out[:, E]) >= self.limits))
+        for j in np.flatnonzero(bad):
+            if j not in self.halted:
+                self.halt(int(j), stamp, out[j])
+        if self.all_halted:
+            return
+        u = out[:, U]
+        if self.halted:               # a diverged joint gets no force until its reset
+            u = u.copy()
+            u[list(self.halted)] = 0.0
         header_stamp = time_msg(stamp)
-        command = self.command_pub.message(float(out[U]), header_stamp)
+        command = self.command_pub.message(u, header_stamp)
         self.command_pub.publish(command)
         self.last_command, self.last_command_time = command, time.monotonic()
         self.health.time("compute", time.perf_counter() - started)   # state in to command out
         self.health.counts["cycles"] += 1
         if self.collector is not None:
             collect_due(self.collector)
-        if not self.state_pub.get_subscription_count():   # a side topic: only for listeners
-            return
-        values = [*reference, *state, *out.tolist(), *self.controller.theta[0].tolist()]
-        controller_state = JointState(name=self.state_labels, position=values)
-        controller_state.header.stamp, controller_state.header.frame_id = header_stamp, self.frame
-        self.state_pub.publish(controller_state)
+        for j, publisher in enumerate(self.state_pubs):
+            if j in self.halted or not publisher.get_subscription_count():   # only for listeners
+                continue
+            values = [reference[0][j], reference[1][j], reference[2][j], x[j], v[j],
+                      *out[j].tolist(), *self.controller.theta(j).tolist()]
+            controller_state = JointState(name=self.state_labels[j], position=values)
+            controller_state.header.stamp = header_stamp
+            controller_state.header.frame_id = self.frame
+            publisher.publish(controller_state)
 
-    def halt(self, stamp: int, out) -> None:
-        """Stop commanding, since the law diverged, and say why, until ~/reset.
+    def reset(self, stamp: int) -> None:
+        """Reset the laws asked for (``~/reset``: every one); they command again."""
+        joints = (range(len(self.joints)) if None in self.reset_requested
+                  else sorted(self.reset_requested))
+        for j in joints:
+            self.controller.reset(j)
+            self.halted.pop(j, None)
+        self.reset_requested = set()
+        self.health.error = "; ".join(self.halted.values()) or None
+        which = "" if not self.grouped else f" of {', '.join(self.joints[j] for j in joints)}"
+        self.get_logger().info(f"estimates{which} reset at t = {stamp / 1e9:.6f} s")
 
-        The plant's timeout and decay take over, as for a controller that died.
+    def halt(self, joint: int, stamp: int, out) -> None:
+        """Stop commanding ``joint``, since its law diverged, and say why, until it is reset.
+
+        A single axis gets no command at all: the plant's timeout and decay take over, as for
+        a controller that died. A joint of a group is commanded 0 (its drive's torque off)
+        while the others go on; when every joint has diverged, none is commanded.
         """
-        self.health.error = (f"the law diverged at t = {stamp / 1e9:.6f} s (u = {out[U]:.6g}, "
-                             f"e = {out[E]:.6g}, theta^ finite: "
-                             f"{finite(self.controller.theta[0])}): not commanding until ~/reset")
-        self.get_logger().error(self.health.error)
+        name = f"the law of {self.joints[joint]}" if self.grouped else "the law"
+        self.halted[joint] = (
+            f"{name} diverged at t = {stamp / 1e9:.6f} s (u = {out[U]:.6g}, e = {out[E]:.6g}, "
+            f"theta^ finite: {finite(self.controller.theta(joint))}): "
+            f"{'commanded 0' if self.grouped else 'not commanding'} until ~/reset")
+        self.health.error = "; ".join(self.halted.values())
+        self.get_logger().error(self.halted[joint])
         self.health.count("halted_cycles")
 
     def elapsed(self, stamp: int) -> float:
@@ -302,19 +356,23 @@ class ControllerNode(AxisNode, LifecycleNode):
             return self.period
         return min(max((stamp - self.last_cycle) / 1e9, 0.0), 10 * self.period)
 
-    def use(self, controller: AdaptiveController) -> None:
-        """Make ``controller`` the one that runs, and label the controller state for it."""
+    def use(self, controller: JointLaws) -> None:
+        """Make ``controller`` the laws that run, and label each joint's state for them."""
         self.controller = controller
-        self.state_labels = ["xd", "xd_dot", "xd_ddot", "x", "x_dot", *OUTPUTS,
-                             *(f"theta.{label}" for label in controller.labels)]
+        self.state_labels = [["xd", "xd_dot", "xd_ddot", "x", "x_dot", *OUTPUTS,
+                              *(f"theta.{label}" for label in controller.labels(j))]
+                             for j in range(len(self.joints))]
+        v = self.params.values
+        self.limits = np.array([P.joint_values(v, joint)["following_error_limit"]
+                                for joint in self.joints])
 
     def apply_parameter_changes(self) -> None:
         taken = self.params.take()
         if taken is None:
             return
-        changed, _, (config, regressor) = taken
-        controller = AdaptiveController(config, regressor)
-        carry_over(self.controller, controller)
+        changed, _, laws = taken
+        controller = JointLaws(laws)
+        controller.carry_from(self.controller)
         self.use(controller)
         self.get_logger().info(f"applied: {', '.join(sorted(changed))}")
 

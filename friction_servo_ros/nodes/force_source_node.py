@@ -14,7 +14,7 @@ from sensor_msgs.msg import JointState
 from .. import parameters as P
 from .axis_node import AxisNode
 from .health import Health
-from .messages import CommandPublisher, axis_state, stamp_ns
+from .messages import CommandPublisher, JointIndex, joint_states, stamp_ns
 from .qos import LATEST_QOS, LOCKSTEP_QOS
 from .spin import run
 
@@ -27,6 +27,7 @@ class ForceSourceNode(AxisNode):
         v = self.params.values
         self.profile = self.params.built
         self.health = Health(self, DROPS)
+        self.joint_index = JointIndex(self.joints)
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
         self.command_pub = CommandPublisher(self, v, qos)
         self.create_subscription(JointState, v["topics.state"], self.on_state, qos)
@@ -34,10 +35,10 @@ class ForceSourceNode(AxisNode):
                                f"{self.profile.end:g} s")
 
     def on_state(self, msg: JointState) -> None:
-        if axis_state(self, msg) is None:
+        if joint_states(self, msg) is None:
             return
         u = float(self.profile(stamp_ns(msg.header.stamp) / 1e9))
-        self.command_pub.publish(self.command_pub.message(u, msg.header.stamp))
+        self.command_pub.publish(self.command_pub.message([u], msg.header.stamp))
         self.health.counts["cycles"] += 1
 
 

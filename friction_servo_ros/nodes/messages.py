@@ -40,25 +40,30 @@ def finite(values) -> bool:
 
 
 class CommandPublisher:
-    """The effort command in the node's ``command_format``.
+    """The effort command in the node's ``command_format``, for the node's joints.
 
-    That is a stamped JointState of this joint, or a Float64MultiArray over ``command_joints``
-    (ros2_control's group effort controller) with the force at this joint's entry and 0 at the
-    others.
+    That is a stamped JointState of those joints, or a Float64MultiArray over
+    ``command_joints`` (ros2_control's group effort controller) with each joint's force at its
+    entry and 0 at the others.
     """
 
     def __init__(self, node, values: dict, qos):
-        self.joints = P.joint_order(values, "command_joints")
+        self.joints = P.joint_names(values)
+        self.order = P.joint_order(values, "command_joints")
         self.multi_array = values["command_format"] == "float64_multi_array"
-        self.joint, self.frame = values["joint_name"], values["frame_id"]
+        self.frame = values["frame_id"]
+        # where each command_joints entry takes its force from: a joint's index, or none (0)
+        self._entries = [self.joints.index(j) if j in self.joints else -1 for j in self.order]
         self.publisher = node.create_publisher(
             Float64MultiArray if self.multi_array else JointState, values["topics.command"], qos
         )
 
-    def message(self, u: float, stamp):
+    def message(self, u, stamp):
+        """Return the command of the forces ``u``, one per joint in joint order."""
+        u = [float(f) for f in u]
         if self.multi_array:
-            return Float64MultiArray(data=[u if j == self.joint else 0.0 for j in self.joints])
-        command = JointState(name=[self.joint], effort=[u])
+            return Float64MultiArray(data=[u[i] if i >= 0 else 0.0 for i in self._entries])
+        command = JointState(name=self.joints, effort=u)
         command.header.stamp, command.header.frame_id = stamp, self.frame
         return command
 
@@ -66,19 +71,44 @@ class CommandPublisher:
         self.publisher.publish(message)
 
 
-def axis_state(node, msg) -> tuple[float, float] | None:
-    """Return (x, x') of ``node.joint`` in a JointState, or None if the message is dropped.
+class JointIndex:
+    """Where the node's joints are in the messages it takes, looked up once per name list.
 
-    ``node.health`` then counts why (no such joint, no position or velocity, NaN or Inf).
+    A robot's joint_states carries the same names in the same order in every message; its
+    indices are found once, not per joint per cycle.
     """
-    if node.joint not in msg.name:
-        return node.health.count(
-            "dropped_wrong_joint", f"state without joint '{node.joint}' dropped"
-        )
-    i = msg.name.index(node.joint)
-    if len(msg.position) <= i or len(msg.velocity) <= i:
+
+    def __init__(self, joints: list[str]):
+        self.joints = joints
+        self._names: list[str] | None = None
+        self._indices: list[int] | None = None
+
+    def __call__(self, names) -> list[int] | None:
+        """Return each joint's index in ``names``, or None when one of them is missing."""
+        names = list(names)
+        if names != self._names:
+            self._names = names
+            self._indices = ([names.index(j) for j in self.joints]
+                             if all(j in names for j in self.joints) else None)
+        return self._indices
+
+
+def joint_states(node, msg):
+    """Return (x, x') of ``node``'s joints in a JointState, each a tuple in joint order.
+
+    None if the message is dropped; ``node.health`` then counts why (a joint missing, no
+    position or velocity, NaN or Inf).
+    """
+    indices = node.joint_index(msg.name)
+    if indices is None:
+        missing = [j for j in node.joints if j not in msg.name]
+        return node.health.count("dropped_wrong_joint",
+                                 f"state without joint {', '.join(map(repr, missing))} dropped")
+    last = max(indices)
+    if len(msg.position) <= last or len(msg.velocity) <= last:
         return node.health.count("dropped_empty", "state without position or velocity dropped")
-    x, v = msg.position[i], msg.velocity[i]
-    if not finite([x, v]):
+    x = tuple(msg.position[i] for i in indices)
+    v = tuple(msg.velocity[i] for i in indices)
+    if not (finite(x) and finite(v)):
         return node.health.count("dropped_nan", "state with NaN or Inf dropped")
     return x, v

@@ -59,23 +59,39 @@ def widened(p: P.Parameter, given: Parameter) -> Parameter:
     return given if kind is None else Parameter(given.name, kind, p.coerce(plain(given.value)))
 
 
-def declare(node, table) -> dict:
-    """Declare every parameter of ``table`` on ``node``; return the values in force."""
-    for p in table:
-        try:
-            _declare(node, p)
-        except InvalidParameterTypeException:
-            # rclpy refused the override's type. rclpy runs no pre-set callback at declaration
-            # and has no public view of the overrides, so read it through a dynamically typed
-            # declaration, and declare again with it widened where an integer stands for a double.
-            node.declare_parameter(p.name, None, ParameterDescriptor(dynamic_typing=True))
-            given = node.get_parameter(p.name)
-            node.undeclare_parameter(p.name)
-            value = widened(p, given)
-            if value is given:
-                raise
-            node.declare_parameter(p.name, value.value, descriptor(p), ignore_override=True)
-    return current_values(node, table)
+def declare(node, table) -> tuple[list, dict]:
+    """Declare every parameter of ``table`` on ``node``; return (the table, the values in force).
+
+    The table is ``table`` as ``P.joint_table`` makes it for the node's ``joints``: the plain
+    names first, then each joint's ``<joint>.<name>`` from the plain values.
+    """
+    joints = [p for p in table if p.name == "joints"]
+    for p in joints:
+        _declare_widened(node, p)
+    plain = P.joint_table(table, current_values(node, joints))[:len(table)]
+    for p in plain:
+        if p.name != "joints":
+            _declare_widened(node, p)
+    full = P.joint_table(table, current_values(node, plain))
+    for p in full[len(plain):]:
+        _declare_widened(node, p)
+    return full, current_values(node, full)
+
+
+def _declare_widened(node, p: P.Parameter) -> None:
+    try:
+        _declare(node, p)
+    except InvalidParameterTypeException:
+        # rclpy refused the override's type. rclpy runs no pre-set callback at declaration
+        # and has no public view of the overrides, so read it through a dynamically typed
+        # declaration, and declare again with it widened where an integer stands for a double.
+        node.declare_parameter(p.name, None, ParameterDescriptor(dynamic_typing=True))
+        given = node.get_parameter(p.name)
+        node.undeclare_parameter(p.name)
+        value = widened(p, given)
+        if value is given:
+            raise
+        node.declare_parameter(p.name, value.value, descriptor(p), ignore_override=True)
 
 
 def _declare(node, p: P.Parameter) -> None:
@@ -117,10 +133,9 @@ class ParameterGate:
         A lifecycle node builds in configure: then a bad combination in a --params-file fails
         that, not the start.
         """
-        self._table = table
-        self._by_name = {p.name: p for p in table}
+        self._table, self.values = declare(node, table)
+        self._by_name = {p.name: p for p in self._table}
         self._builder = builder
-        self.values = declare(node, table)
         self.pending: dict = {}
         # a wall-clock tick takes changes in its own thread while the executor accepts them
         self._lock = threading.Lock()

@@ -4,15 +4,19 @@
 Publishes the measured state on ``joint_states`` and the true friction on ``friction``. In
 lockstep it publishes ``/clock`` and advances one period per command for the state it offered,
 and coasts in real time, offering its state once per ``command_timeout``, when commands stop;
-on the wall clock a tick advances it at ``rate``, each command applied from its arrival. Its
-topics and behaviour: doc/nodes/plant_node.md.
+on the wall clock a tick advances it at ``rate``, each command applied from its arrival. With
+``joints`` it is a group of independent axes, each with its own mass, friction, disturbance
+and noise (no coupling between them, as joints behind stiff gearboxes to first order), in one
+JointState. Its topics and behaviour: doc/nodes/plant_node.md.
 """
 from __future__ import annotations
 
+from functools import partial
 import math
 import sys
 import time
 
+import numpy as np
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -22,7 +26,7 @@ from ..core.command_hold import HeldCommand
 from ..core.plant import ServoPlant
 from .axis_node import AxisNode
 from .health import Health
-from .messages import acknowledged, finite, stamp_ns, time_msg
+from .messages import JointIndex, acknowledged, stamp_ns, time_msg
 from .qos import LATEST_QOS, LOCKSTEP_QOS
 from .spin import run
 from .ticker import DeadlineTicker, claim_collector, claim_thread, collect_due
@@ -40,12 +44,13 @@ class PlantNode(AxisNode):
     """The axis, its messages and its parameters; ``clock`` advances it, in lockstep or not."""
 
     def __init__(self):
-        super().__init__("plant", P.PLANT, P.plant_config)
+        super().__init__("plant", P.PLANT, partial(P.per_joint, P.plant_config))
         v = self.params.values
-        self.plant = ServoPlant(self.params.built)
+        self.plants = [ServoPlant(config) for config in self.params.built]   # one per joint
         self.k = 0                   # samples taken so far
-        self.hold = HeldCommand()    # the command in force, and those arriving
-        self.applied = 0.0           # command held over the period that ended at t_k
+        self.hold = HeldCommand()    # the commands in force, one per joint, and those arriving
+        self.hold.u = np.zeros(len(self.joints))
+        self.applied = self.hold.u   # commands held over the period that ended at t_k
         self.health = Health(self, MISSES)
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
         self.state_pub = self.create_publisher(JointState, v["topics.state"], qos)
@@ -53,11 +58,19 @@ class PlantNode(AxisNode):
         self.multi_array = v["command_format"] == "float64_multi_array"
         self.command_joints = P.joint_order(v, "command_joints")
         self.state_joints = P.joint_order(v, "state_joints")
+        self.command_entries = [self.command_joints.index(j) for j in self.joints]
+        self.command_index = JointIndex(self.joints)
+        # where each state_joints entry takes its values from: a joint's index, or none (0)
+        self.state_entries = [self.joints.index(j) if j in self.joints else -1
+                              for j in self.state_joints]
         self.create_subscription(Float64MultiArray if self.multi_array else JointState,
                                  v["topics.command"], self.on_command, qos)
         self.clock: LockstepClock | WallClock = (LockstepClock(self) if self.lockstep
                                                  else WallClock(self))
-        self.get_logger().info(f"plant: {v['friction.model']} friction, {v['rate']:g} Hz, "
+        models = ", ".join(f"{joint} {config.friction_model}" if len(self.joints) > 1
+                           else config.friction_model
+                           for joint, config in zip(self.joints, self.params.built))
+        self.get_logger().info(f"plant: {models} friction, {v['rate']:g} Hz, "
                                f"{'lockstep on /clock' if self.lockstep else 'wall clock'}")
 
     @property
@@ -65,17 +78,28 @@ class PlantNode(AxisNode):
         """The lockstep sample time t_k = k T, exact in integer nanoseconds."""
         return self.k * self.period_ns
 
+    def measure(self) -> tuple[list[float], list[float]]:
+        """Return the measured positions and velocities, one per joint, with their noise."""
+        measured = [plant.measure() for plant in self.plants]
+        return [float(x[0]) for x, _ in measured], [float(v[0]) for _, v in measured]
+
+    def step(self, u, period: float, t: float | None = None) -> None:
+        """Advance every joint by ``period`` with its force of ``u`` held."""
+        for plant, force in zip(self.plants, u):
+            plant.step(force, period, t)
+
     def publish_measurement(self, stamp, measurement) -> None:
         x, v = measurement
-        ours = [j == self.joint for j in self.state_joints]
+        entries, applied = self.state_entries, self.applied.tolist()
         state = JointState(name=self.state_joints,
-                           position=[float(x[0]) if o else 0.0 for o in ours],
-                           velocity=[float(v[0]) if o else 0.0 for o in ours],
-                           effort=[self.applied if o else 0.0 for o in ours])
+                           position=[x[i] if i >= 0 else 0.0 for i in entries],
+                           velocity=[v[i] if i >= 0 else 0.0 for i in entries],
+                           effort=[applied[i] if i >= 0 else 0.0 for i in entries])
         state.header.stamp, state.header.frame_id = stamp, self.frame
         self.state_pub.publish(state)
         if self.friction_pub.get_subscription_count():    # a side topic: only for listeners
-            friction = JointState(name=[self.joint], effort=[float(self.plant.friction[0])])
+            friction = JointState(name=self.joints,
+                                  effort=[float(plant.friction[0]) for plant in self.plants])
             friction.header = state.header
             self.friction_pub.publish(friction)
 
@@ -85,27 +109,29 @@ class PlantNode(AxisNode):
             self.clock.on_command(msg, u)
 
     def command_value(self, msg):
-        """Return the force for our joint, or None (counted) for a message not to be applied."""
+        """Return the forces for our joints, or None (counted) for a message not to be applied."""
         if self.multi_array:
-            values, i = msg.data, self.command_joints.index(self.joint)
+            values, indices = msg.data, self.command_entries
             if len(values) != len(self.command_joints):
                 self.health.count("dropped_empty", f"command with {len(values)} values for the "
                                   f"{len(self.command_joints)} command_joints dropped")
                 return None
         else:
-            if self.joint not in msg.name:
-                self.health.count("dropped_wrong_joint",
-                                  f"command without joint '{self.joint}' dropped")
+            values, indices = msg.effort, self.command_index(msg.name)
+            if indices is None:
+                missing = [j for j in self.joints if j not in msg.name]
+                self.health.count("dropped_wrong_joint", "command without joint "
+                                  f"{', '.join(map(repr, missing))} dropped")
                 return None
-            values, i = msg.effort, msg.name.index(self.joint)
-            if len(values) <= i:
+            if len(values) <= max(indices):
                 self.health.count("dropped_empty",
-                                  "command without an effort for our joint dropped")
+                                  "command without an effort for each of our joints dropped")
                 return None
-        if not finite([values[i]]):
+        u = np.array([values[i] for i in indices], dtype=float)
+        if not np.isfinite(u).all():
             self.health.count("dropped_nan", "command with NaN or Inf dropped")
             return None
-        return float(values[i])
+        return u
 
     def fade_held_command(self) -> None:
         self.hold.fade(self.period, self.params.values["command_decay"])
@@ -128,8 +154,9 @@ class PlantNode(AxisNode):
         taken = self.params.take()
         if taken is None:
             return
-        changed, _, config = taken
-        self.plant.reconfigure(config)
+        changed, _, configs = taken
+        for plant, config in zip(self.plants, configs):
+            plant.reconfigure(config)
         self.get_logger().info(
             f"applied at t = {self.t_ns / 1e9:.6f} s: {', '.join(sorted(changed))}")
 
@@ -171,14 +198,14 @@ class LockstepClock:
         """
         node = self.node
         if self.measured is None or self.measured[0] != node.k:
-            self.measured = (node.k, *node.plant.measure())
+            self.measured = (node.k, *node.measure())
         stamp = time_msg(node.t_ns)
         node.publish_measurement(stamp, self.measured[1:])
         if node.t_ns >= self.next_clock_ns:
             self.clock_pub.publish(Clock(clock=stamp))
             self.next_clock_ns = node.t_ns + round(node.params.values["clock_period"] * 1e9)
 
-    def on_command(self, msg, u: float) -> None:
+    def on_command(self, msg, u) -> None:
         node = self.node
         # An unstamped command (Float64MultiArray) is for the state it follows.
         stamp = node.t_ns if node.multi_array else stamp_ns(msg.header.stamp)
@@ -205,7 +232,7 @@ class LockstepClock:
         """One period with the command held; then the state of the next sample, if ``publish``."""
         node = self.node
         node.apply_parameter_changes()
-        node.plant.step(node.hold.u, node.period, node.t_ns / 1e9)
+        node.step(node.hold.u, node.period, node.t_ns / 1e9)
         node.applied = node.hold.u
         node.k += 1
         node.health.counts["cycles"] += 1
@@ -239,7 +266,7 @@ class LockstepClock:
             return
         node.health.count("missed_commands", f"no command for t = {node.t_ns / 1e9:.6f} s "
                           f"within {v['command_timeout']:g} s: coasting in real time, the held "
-                          f"{node.hold.u:.4g} N fading")
+                          f"{', '.join(f'{u:.4g}' for u in node.hold.u)} N fading")
         self.coasting_since, self.coasted = time.monotonic(), 0
         self.offered = self.coasting_since
         self.advance_without_command(publish=True)
@@ -291,7 +318,7 @@ class WallClock:
         # The kernels load (or compile) on their first call: on a scratch plant here, not in
         # the first tick (late by that much) nor in a real-time tick thread, whose priority
         # the threads a library starts on its first use (scipy's BLAS) would inherit.
-        ServoPlant(node.params.built).step(0.0, node.period, 0.0)
+        ServoPlant(node.params.built[0]).step(0.0, node.period, 0.0)
         between_ticks = v["wall_clock.gc"] == "between_ticks"
         if v["wall_clock.timer"] == "thread":
             self.ticker = DeadlineTicker(node.period, self.tick, between_ticks,
@@ -311,7 +338,7 @@ class WallClock:
         if self.ticker is not None:
             self.ticker.stop()
 
-    def on_command(self, msg, u: float) -> None:
+    def on_command(self, msg, u) -> None:
         # Applied from its arrival on, as a drive applies it, not from the next tick: the
         # loop then has the delay it really has (the round trip), not a tick's worth.
         node, now = self.node, time.monotonic()
@@ -352,13 +379,13 @@ class WallClock:
         node.apply_parameter_changes()
         # A stall is one stretch with the command in force, of command_timeout at most.
         for duration, u in node.hold.stretches(now - min(elapsed, v["command_timeout"]), now):
-            node.plant.step(u, duration)
+            node.step(u, duration)
         node.applied = node.hold.u
         node.k += 1
         node.health.counts["cycles"] += 1
-        node.publish_measurement(stamp, node.plant.measure())
+        node.publish_measurement(stamp, node.measure())
         duration = v["duration"]
-        if duration > 0 and node.plant.t >= duration:       # plant time: long stalls left out
+        if duration > 0 and node.plants[0].t >= duration:       # plant time: long stalls left out
             node.finish(duration, now - self.first_tick)
 
 

@@ -87,6 +87,7 @@ class RecorderNode(Node):
         self.wall = Clock()
         self.received, self.exit_status = 0, None
         self.pending = [t if t.startswith("/") else f"/{t}" for t in v["topics"]]
+        self.roots = tuple(f"{t}/" for t in self.pending)   # and the topics below each
         self.known_types = dict(KNOWN_TYPES)
         for pair in v["types"]:
             topic, sep, type_name = pair.partition("=")
@@ -117,6 +118,10 @@ class RecorderNode(Node):
         volatile, not asked for transient local).
         """
         graph = dict(self.get_topic_names_and_types())
+        # A group controller's /controller_state/<joint>: below a topic to record, found on
+        # the graph as its publishers come up.
+        known = {*self.subscriptions_by_topic, *self.pending}
+        self.pending += [t for t in graph if t.startswith(self.roots) and t not in known]
         for topic in list(self.subscriptions_by_topic):
             if self.adapt(topic, self.get_publishers_info_by_topic(topic)):
                 continue

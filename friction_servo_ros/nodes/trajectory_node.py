@@ -3,10 +3,12 @@
 
 Publishes ``reference`` (trajectory_msgs/JointTrajectory), ``lookahead`` periods ahead of
 ``/clock`` in lockstep, in stamped batches on the wall clock, starting with the plant's first
-state. Its topics and behaviour: doc/nodes/trajectory_node.md.
+state. With ``joints``, each joint has its own profile, all in one JointTrajectory. Its topics
+and behaviour: doc/nodes/trajectory_node.md.
 """
 from __future__ import annotations
 
+from functools import partial
 import sys
 import time
 
@@ -31,7 +33,7 @@ POINTS_PER_MESSAGE = 100
 
 class TrajectoryNode(AxisNode):
     def __init__(self):
-        super().__init__("trajectory", P.TRAJECTORY, P.trajectory)
+        super().__init__("trajectory", P.TRAJECTORY, partial(P.per_joint, P.trajectory))
         v = self.params.values
         self.next_ns = 0              # first stamp not yet published
         self.health = Health(self)
@@ -104,23 +106,26 @@ class TrajectoryNode(AxisNode):
         if taken is not None:
             self.get_logger().info(f"reference changed from t = {times[0] / 1e9:.6f} s: "
                                    f"{', '.join(sorted(taken[0]))}")
-        # One vectorised evaluation per message, on t = time / 1e9 as the offline loop has it.
-        xd, vd, ad = (np.broadcast_to(a, len(times)).tolist()
-                      for a in self.params.built(np.array(times, dtype=np.int64) / 1e9))
+        # One vectorised evaluation per joint and message, on t = time / 1e9 as the offline
+        # loop has it: (3, joints, points), then each point's values over the joints.
+        t = np.array(times, dtype=np.int64) / 1e9
+        xd, vd, ad = (values.T.tolist() for values in np.stack(
+            [[np.broadcast_to(a, len(times)) for a in profile(t)]
+             for profile in self.params.built], axis=1))
         points = []
         for t_ns, x, v, a in zip(times, xd, vd, ad):
             offset = t_ns - times[0]
             points.append(
                 JointTrajectoryPoint(
-                    positions=[x],
-                    velocities=[v],
-                    accelerations=[a],
+                    positions=x,
+                    velocities=v,
+                    accelerations=a,
                     time_from_start=Duration(
                         sec=offset // 1_000_000_000, nanosec=offset % 1_000_000_000
                     ),
                 )
             )
-        msg = JointTrajectory(joint_names=[self.joint], points=points)
+        msg = JointTrajectory(joint_names=self.joints, points=points)
         msg.header.stamp, msg.header.frame_id = time_msg(origin_ns + times[0]), self.frame
         self.publisher.publish(msg)
         self.health.counts["points_published"] += len(points)

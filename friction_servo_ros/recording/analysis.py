@@ -31,6 +31,7 @@ class RecordedRun:
     parameter_changes: list = field(default_factory=list)   # (t wall ns, node, name, value)
     controller_parameters: dict = field(default_factory=dict)  # as declared at start
     counts: dict = field(default_factory=dict)
+    joint: str | None = None                # a group's joint; None for a single axis
 
     @property
     def theta(self) -> np.ndarray:
@@ -57,15 +58,40 @@ def _value(parameter_value):
     return value if isinstance(value, (bool, int, float, str)) else list(value)
 
 
-def load_run(path) -> RecordedRun:
-    """Read one bag (directory or .mcap); BagError if it is unreadable or holds no control run."""
-    states, friction, changes, counts, declared = {}, {}, [], {}, {}
+STATE_TOPIC = "/controller_state"    # a group's joints: /controller_state/<joint>
+
+
+def load_run(path, joint: str | None = None) -> RecordedRun:
+    """Read one joint's run from a bag (directory or .mcap): ``joint``, else the first one.
+
+    BagError if it is unreadable or holds no control run (of that joint).
+    """
+    runs = load_runs(path)
+    if joint is None:
+        return runs[0]
+    for run in runs:
+        if run.joint == joint:
+            return run
+    raise BagError(f"{mcap_file(path)} holds no {STATE_TOPIC}/{joint} messages")
+
+
+def load_runs(path) -> list[RecordedRun]:
+    """Read every controlled joint's run from one bag, in the order the bag first has them.
+
+    A single axis's bag (``/controller_state``) gives one run; a joint group's
+    (``/controller_state/<joint>``) one per joint, named ``<bag>/<joint>``, with that joint's
+    entry of ``/friction`` and its own controller parameters. BagError if the bag is
+    unreadable or holds no control run.
+    """
+    states: dict = {}                      # joint (None: single axis) -> stamp -> (names, values)
+    friction, changes, counts, declared = {}, [], {}, {}
     for topic, log_time, msg in read_messages(path):
         counts[topic] = counts.get(topic, 0) + 1
-        if topic == "/controller_state":
-            states[_stamp(msg.header)] = (list(msg.name), list(msg.position))
+        if topic == STATE_TOPIC or topic.startswith(f"{STATE_TOPIC}/"):
+            joint = topic[len(STATE_TOPIC) + 1:] or None
+            states.setdefault(joint, {})[_stamp(msg.header)] = (list(msg.name), list(msg.position))
         elif topic == "/friction":
-            friction[_stamp(msg.header)] = msg.effort[0] if len(msg.effort) else np.nan
+            friction[_stamp(msg.header)] = (list(msg.name), list(msg.effort))
         elif topic == "/parameter_events":
             if msg.node == "/controller":
                 for p in msg.new_parameters:
@@ -74,14 +100,7 @@ def load_run(path) -> RecordedRun:
                 if p.name != "use_sim_time":
                     changes.append((log_time, msg.node, p.name, _value(p.value)))
     if not states:
-        raise BagError(f"{mcap_file(path)} holds no /controller_state messages")
-    stamps = sorted(states)
-    names = states[stamps[0]][0]
-    # A live regressor switch changes the labels: analyse the stretch with the first ones.
-    stamps = [s for s in stamps if states[s][0] == names]
-    values = np.array([states[s][1] for s in stamps])
-    series = {n: values[:, i] for i, n in enumerate(names)}
-    f_stamps = sorted(friction)
+        raise BagError(f"{mcap_file(path)} holds no {STATE_TOPIC} messages")
     path = Path(path)
     name = path.parent.name if path.name in ("bag",) or path.suffix == ".mcap" else path.name
     params_copy = (path if path.is_dir() else path.parent).parent / PARAMS_COPY
@@ -94,11 +113,29 @@ def load_run(path) -> RecordedRun:
         if overrides.is_file():
             started.update(yaml.safe_load(overrides.read_text()) or {})
         declared = {**started, **declared}
+    return [_joint_run(f"{name}/{joint}" if joint else name, joint, by_stamp, friction, changes,
+                       P.joint_values(declared, joint) if joint else declared, counts)
+            for joint, by_stamp in states.items()]
+
+
+def _joint_run(name, joint, states, friction, changes, declared, counts) -> RecordedRun:
+    stamps = sorted(states)
+    names = states[stamps[0]][0]
+    # A live regressor switch changes the labels: analyse the stretch with the first ones.
+    stamps = [s for s in stamps if states[s][0] == names]
+    values = np.array([states[s][1] for s in stamps])
+    series = {n: values[:, i] for i, n in enumerate(names)}
+    f_stamps, f_values = [], []
+    for stamp in sorted(friction):
+        joints, effort = friction[stamp]
+        i = joints.index(joint) if joint in joints else 0 if joint is None else len(effort)
+        f_stamps.append(stamp)
+        f_values.append(effort[i] if i < len(effort) else np.nan)
     return RecordedRun(name=name, t=np.array(stamps) / 1e9, series=series,
                        theta_labels=[n[len("theta."):] for n in names if n.startswith("theta.")],
-                       friction_t=np.array(f_stamps) / 1e9,
-                       friction=np.array([friction[s] for s in f_stamps]),
-                       parameter_changes=changes, controller_parameters=declared, counts=counts)
+                       friction_t=np.array(f_stamps) / 1e9, friction=np.array(f_values),
+                       parameter_changes=changes, controller_parameters=declared, counts=counts,
+                       joint=joint)
 
 
 def figures(runs: list[RecordedRun], directory) -> list[Path]:
