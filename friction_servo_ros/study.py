@@ -139,8 +139,21 @@ def describe(config, regressor) -> dict:
 
 def run_offline(case: StudyCase, duration: float, rate: float | None = None,
                 identified: dict | None = None) -> list[dict]:
-    """All runs of a case through the core (the PID gains as one batch): one record per run."""
+    """All runs of a case through the core (the PID gains as one batch): one record per run.
+
+    A joint group's case runs each joint alone (the joints are independent), as ``case/joint``.
+    """
     values = case.node_parameters(identified)
+    grouped = values["controller"].get("joints")
+    joints = parameters.joint_names(values["controller"]) if grouped else [None]
+    return [record for joint in joints
+            for record in _run_joint(case, values, joint, duration, rate)]
+
+
+def _run_joint(case: StudyCase, values: dict, joint: str | None, duration: float,
+               rate: float | None) -> list[dict]:
+    if joint is not None:
+        values = {node: parameters.joint_values(v, joint) for node, v in values.items()}
     plant = parameters.plant_config(values["plant"])
     reference = parameters.trajectory(values["trajectory"])
     controller, regressor = parameters.controller(values["controller"])
@@ -154,7 +167,8 @@ def run_offline(case: StudyCase, duration: float, rate: float | None = None,
         values["controller"].get("gamma", parameters.defaults(parameters.CONTROLLER)["gamma"])
     )
     plant_column = {"plant": case.plant} if case.plant else {}
-    return [{"case": case.case, **plant_column, **describe(controller, regressor), "k1": k1,
+    name = case.case if joint is None else f"{case.case}/{joint}"
+    return [{"case": name, **plant_column, **describe(controller, regressor), "k1": k1,
              "gamma": gamma[0] if len(gamma) == 1 else gamma, "rate": float(rate),
              **run_metrics(run, b)} for b, k1 in enumerate(gains)]
 

@@ -200,3 +200,36 @@ def test_a_bad_joint_group_is_refused_with_the_reason(node, args, message):
     from ros_harness import command
     done = command(node, "--ros-args", *args, timeout=120)
     assert done.returncode == 2 and message in done.stderr, done.stderr
+
+
+def test_analyze_gives_a_joint_group_s_bag_a_row_and_figures_per_joint(composed_group,
+                                                                         tmp_path):
+    import json
+    from ros_harness import command
+    done = command("analyze", composed_group, "--json", "--figures", tmp_path / "figures")
+    assert done.returncode == 0, done.stderr
+    records = json.loads(done.stdout)
+    assert [r["case"] for r in records] == [f"six.bag/{joint}" for joint in JOINTS]
+    for record, joint in zip(records, JOINTS):
+        alone = joint_alone(joint)
+        # each joint's own row: its peak command (at the start) is its run's alone
+        assert record["max_abs_u"] == np.abs(alone.u[:, 0]).max()
+        assert (tmp_path / "figures" / joint / "tracking.png").is_file()
+
+
+# a recorder in another process: alone, as the other such tests (doc/testing.md)
+@pytest.mark.serial
+def test_an_experiment_of_a_joint_group_through_processes_records_every_joint(tmp_path):
+    """``experiment --params-file six_joints.yaml``: a row per joint, each its run alone."""
+    from ros_harness import command
+    done = command("experiment", "--params-file", SIX, "--duration", "0.5", "--output",
+                   tmp_path / "run", timeout=300)
+    assert done.returncode == 0, done.stderr
+    gains = P.load_params_file(SIX)["controller"]
+    for joint in JOINTS:
+        row = next(line for line in done.stdout.splitlines() if line.startswith(f"run/{joint} "))
+        assert f" {P.joint_values(gains, joint)['k1']:g} " in row, row
+        messages = [m for _, _, m in read_messages(tmp_path / "run" / "bag",
+                                                   [f"/controller_state/{joint}"])]
+        assert_equals_core(controller_series(messages), joint_alone(joint, 0.5))
+        assert (tmp_path / "run" / "figures" / joint / "error.png").is_file()

@@ -11,7 +11,7 @@ from sensor_msgs.msg import JointState
 import yaml
 
 from friction_servo_ros import parameters as P
-from friction_servo_ros.commands.experiment import MATCH_BEFORE_PLANT, wait_until_matched
+from friction_servo_ros.commands.experiment import match_before_plant, wait_until_matched
 from friction_servo_ros.recording.analysis import load_run
 from friction_servo_ros.recording.bag import CHUNK_SIZE, BagCutShort, BagError, read_messages
 
@@ -53,7 +53,7 @@ def record(tmp_path, duration, params="case3.yaml", kill_recorder=None, recorder
                            file_size_limit=recorder_file_limit)
     controller = NodeProcess("controller_node", *common, log_dir=tmp_path)
     trajectory = NodeProcess("trajectory_node", *common, log_dir=tmp_path)
-    wait_until_matched(recorder, MATCH_BEFORE_PLANT)
+    wait_until_matched(recorder, match_before_plant({}))
     plant = NodeProcess(
         "plant_node",
         *common,

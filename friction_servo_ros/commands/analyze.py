@@ -3,8 +3,9 @@
 
     analyze BAG [BAG ...] [--json] [--figures DIR]
 
-BAG is a bag directory (or its .mcap file). The table has the columns of ``study``; with several
-bags the figures overlay them (the six PID gains, cases 1-4).
+BAG is a bag directory (or its .mcap file). The table has the columns of ``study``, a row per
+bag, or per joint of a joint group's bag; with several bags the figures overlay them (the six
+PID gains, cases 1-4), a joint group's in a directory per joint.
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import json
 import sys
 import warnings
 
-from ..recording.analysis import figures, load_run
+from ..recording.analysis import joint_figures, load_runs
 from ..recording.bag import BagCutShort, BagError, is_closed
 from ..study import MODEL_BASED, format_table
 
@@ -49,27 +50,29 @@ def main(argv=None) -> int:
     try:
         with warnings.catch_warnings(record=True) as cut_short:
             warnings.simplefilter("always", BagCutShort)     # one line per bag, not per call site
-            runs = [load_run(bag) for bag in args.bags]
+            by_bag = {bag: load_runs(bag) for bag in args.bags}
         for w in cut_short:
             if issubclass(w.category, BagCutShort):
                 print(f"analyze: {w.message}", file=sys.stderr)
             else:
                 warnings.showwarning(w.message, w.category, w.filename, w.lineno)
-        for bag, run in zip(args.bags, runs):
+        for bag, (run, *_) in by_bag.items():
             if not is_closed(bag):
                 print(f"analyze: {bag} was not closed by its recorder (killed?); analysing the "
                       f"{run.t.size} cycles up to its last complete chunk", file=sys.stderr)
     except BagError as error:
         print(f"analyze: {error}", file=sys.stderr)
         return 2
+    runs = [run for bag_runs in by_bag.values() for run in bag_runs]
     table = records(runs)
     print(json.dumps(table, indent=1) if args.json else format_table(table))
-    for run in runs:
-        for t_ns, node, name, value in run.parameter_changes:
-            print(f"{run.name}: {node} set {name} = {value} at wall time {t_ns / 1e9:.3f} s",
+    for bag_runs in by_bag.values():
+        for t_ns, node, name, value in bag_runs[0].parameter_changes:
+            print(f"{bag_runs[0].name}: {node} set {name} = {value} at wall time "
+                  f"{t_ns / 1e9:.3f} s",
                   file=sys.stderr if args.json else sys.stdout)
     if args.figures:
-        for path in figures(runs, args.figures):
+        for path in joint_figures(runs, args.figures):
             print(f"figure: {path}", file=sys.stderr if args.json else sys.stdout)
     return 0
 

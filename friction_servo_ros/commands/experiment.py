@@ -24,7 +24,7 @@ import time
 import yaml
 
 from .. import parameters as P
-from ..recording.analysis import OVERRIDES_COPY, PARAMS_COPY, figures, load_run
+from ..recording.analysis import OVERRIDES_COPY, PARAMS_COPY, joint_figures, load_runs
 from ..recording.bag import BagError
 from ..resources import config_file
 from ..study import format_table
@@ -34,7 +34,6 @@ from .progress import Progress, RunWatch
 GRACE = 10.0                # s a node gets to exit after SIGINT
 RUN_TIMEOUT = 3600.0        # s of wall time a run may take at most
 MATCH_TIMEOUT = 60.0        # s the recorder may take to discover the controller and trajectory
-MATCH_BEFORE_PLANT = ("/controller_state", "/command", "/reference")
 # The plant's (and servo_loop's) last log line of a finished run, which the final report reads.
 RUN_COMPLETE = re.compile(r"run of \S+ s complete: (\d+) cycles")
 
@@ -188,7 +187,8 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
             else:
                 values = P.load_params_file(params_file)
                 run_processes(common, controller_args, length, bag, logs, wait,
-                              values["plant"].get("lockstep", True), recorder_types(values))
+                              values["plant"].get("lockstep", True), recorder_types(values),
+                              match_before_plant(values["controller"]))
     finally:
         if watch:
             watch.close()
@@ -204,15 +204,27 @@ def recorder_types(values: dict) -> list[str]:
     return []
 
 
+def match_before_plant(controller: dict) -> list[str]:
+    """Return the topics the recorder must hear before the plant starts: the whole run's.
+
+    They are the controller's state (a group's, joint by joint), the command and the reference.
+    """
+    v = {**P.defaults(P.CONTROLLER), **controller}
+    topic = "/" + v["topics.controller_state"].lstrip("/")
+    states = [f"{topic}/{joint}" for joint in v["joints"]] or [topic]
+    return [*states, "/command", "/reference"]
+
+
 def run_processes(common, controller_args, length, bag: Path, logs: Path, wait,
-                  lockstep: bool = True, recorder_args=()) -> None:
+                  lockstep: bool, recorder_args, match) -> None:
     # On the wall clock the trajectory listens to the state too (it starts the reference at
     # the plant's first one): the plant waits for it as for the controller and the recorder.
     # The reference, for its part, waits for the controller and the recorder.
     listeners = 2 if lockstep else 3
     run_recorded([("controller_node", [*common, *controller_args]),
                   ("trajectory_node", [*common, "-p", "wait_for_subscribers:=2"])],
-                 MATCH_BEFORE_PLANT, [*common, *length, "-p", f"wait_for_subscribers:={listeners}",
+                 match,
+                 [*common, *length, "-p", f"wait_for_subscribers:={listeners}",
                                       "-p", "wait_for_clock_subscribers:=2"], bag, logs, wait,
                  recorder_args)
 
@@ -271,12 +283,12 @@ def main(argv=None) -> int:
     try:
         bag = run_experiment(params_file, args.duration, output, composed=args.composed,
                              progress=True)
-        run = load_run(bag)
+        runs = load_runs(bag)
     except (RuntimeError, BagError) as error:
         print(f"experiment: {error}", file=sys.stderr)
         return 2
-    print(format_table(records([run])))
-    for path in figures([run], output / "figures"):
+    print(format_table(records(runs)))
+    for path in joint_figures(runs, output / "figures"):
         print(f"figure: {path}")
     print(f"bag: {bag}")
     return 0

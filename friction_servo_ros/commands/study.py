@@ -164,7 +164,7 @@ def run_through_nodes(cases, duration: float, output: Path, composed: bool = Fal
                       identified: dict | None = None) -> list[dict]:
     """Each run as a recorded experiment, with a progress bar on stderr; their records."""
     from .. import parameters as P
-    from ..recording.analysis import load_run
+    from ..recording.analysis import load_runs
     from .analyze import records
     from .experiment import run_experiment
     from .progress import Progress
@@ -181,11 +181,10 @@ def run_through_nodes(cases, duration: float, output: Path, composed: bool = Fal
                                      f"{case.params_file} with the study's changes: {name}")
         bag = run_experiment(params, duration, output / name, log=lambda _: None,
                              controller_args=extra, composed=composed)
-        run = load_run(bag)
-        results.append((case, run, records([run])[0]))
+        results += [(case, run, records([run])[0]) for run in load_runs(bag)]
     bar.update(len(runs), f"{len(runs)}/{len(runs)} done", final=True)
-    for case, _, record in results:
-        record["case"] = case.case
+    for case, run, record in results:
+        record["case"] = case.case + (f"/{run.joint}" if run.joint else "")
         if case.plant:
             record["plant"] = case.plant
     write_figures(output, results)

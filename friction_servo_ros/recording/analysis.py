@@ -138,6 +138,18 @@ def _joint_run(name, joint, states, friction, changes, declared, counts) -> Reco
                        joint=joint)
 
 
+def joint_figures(runs: list[RecordedRun], directory) -> list[Path]:
+    """Draw ``figures`` of single axes into ``directory``, a group's joint by joint.
+
+    Every joint's runs (of every bag) go overlaid into ``directory/<joint>``.
+    """
+    by_joint: dict = {}
+    for run in runs:
+        by_joint.setdefault(run.joint, []).append(run)
+    return [path for joint, joint_runs in by_joint.items()
+            for path in figures(joint_runs, Path(directory) / (joint or ""))]
+
+
 def figures(runs: list[RecordedRun], directory) -> list[Path]:
     """Draw PNG figures like the paper's, every run overlaid.
 
