@@ -33,27 +33,57 @@ def plant_values(params_file=None) -> dict:
     return P.load_params_file(params_file)["plant"] if params_file else {}
 
 
-def _rate(plant: dict) -> dict:
-    return {"rate": plant["rate"]} if "rate" in plant else {}
+def _common(plant: dict) -> dict:
+    """Return what each node of an experiment takes from the plant: rate, a group's joints."""
+    return {k: plant[k] for k in ("rate", "joints") if k in plant}
+
+
+def joint_plant(plant: dict, joint: str) -> dict:
+    """Return ``joint``'s plant values of a group's, under the plain names: one axis alone."""
+    others = tuple(f"{j}." for j in P.joint_names(plant))
+    return {k: v for k, v in P.joint_values(plant, joint).items()
+            if k not in ("joints", "joint_name") and not k.startswith(others)}
+
+
+def joint_group(plant: dict, joints: list[str]) -> dict:
+    """Return a group's plant values with ``joints`` alone: the joints to identify."""
+    unknown = [j for j in joints if j not in P.joint_names(plant)]
+    if unknown:
+        raise ValueError(f"no joint {', '.join(unknown)} in the plant's joints "
+                         f"{P.joint_names(plant)}")
+    others = tuple(f"{j}." for j in P.joint_names(plant) if j not in joints)
+    return {**{k: v for k, v in plant.items() if not k.startswith(others)}, "joints": joints}
 
 
 def static_experiment(plant: dict, velocities=None) -> tuple[dict, float]:
-    """({node: values}, duration) of the static experiment on the plant ``plant``."""
+    """({node: values}, duration) of the static experiment on the plant ``plant``.
+
+    A group's joints all run it at once, each on the same sweep under the same PID loop.
+    """
     velocities = velocities or ID.static_velocities()
     sweep = {"profile": "sweep", "sweep.velocities": velocities,
              "sweep.segment": ID.STATIC_SEGMENT, "sweep.ramp": ID.STATIC_RAMP}
-    values = {"plant": dict(plant), "trajectory": {**_rate(plant), **sweep},
-              "controller": {**_rate(plant), **ID.STATIC_CONTROLLER}}
+    values = {"plant": dict(plant), "trajectory": {**_common(plant), **sweep},
+              "controller": {**_common(plant), **ID.STATIC_CONTROLLER}}
     return values, ID.static_duration(velocities)
 
 
-def dynamic_experiment(plant: dict, level: float) -> tuple[dict, float]:
-    """({node: values}, duration) of the force experiment, scaled by the friction at rest."""
-    profile = ID.dynamic_profile(level)
-    values = {"plant": dict(plant),
-              "force_source": {**_rate(plant), "profile.times": list(profile.times),
-                               "profile.forces": list(profile.forces)}}
-    return values, profile.end + DYNAMIC_MARGIN
+def dynamic_experiment(plant: dict, level: float | dict) -> tuple[dict, float]:
+    """({node: values}, duration) of the force experiment, scaled by the friction at rest.
+
+    ``level`` is the rest level, or a group's {joint: rest level}: each joint gets its own
+    profile, all at once.
+    """
+    levels = level if isinstance(level, dict) else {None: level}
+    source = _common(plant)
+    end = 0.0
+    for joint, rest in levels.items():
+        profile = ID.dynamic_profile(rest)
+        prefix = f"{joint}." if joint is not None else ""
+        source[f"{prefix}profile.times"] = list(profile.times)
+        source[f"{prefix}profile.forces"] = list(profile.forces)
+        end = max(end, profile.end)
+    return {"plant": dict(plant), "force_source": source}, end + DYNAMIC_MARGIN
 
 
 def run_static_offline(values: dict, duration: float) -> ID.Signals:
@@ -114,12 +144,23 @@ def comparison(found: dict, true: dict | None) -> list[tuple]:
     return rows
 
 
-def write_identified(path: Path, result: ID.Identification, source: str) -> Path:
+def write_identified(path: Path, result: ID.Identification | dict, source: str) -> Path:
+    """Write identified.yaml: one axis's result, or a group's {joint: result}.
+
+    A group's goes in the <joint>.<name> scheme with its ``joints``.
+    """
+    if isinstance(result, dict):
+        models = ", ".join(f"{joint} {r.model}" for joint, r in result.items())
+        values = {"joints": list(result), **{f"{joint}.{name}": value
+                                             for joint, r in result.items()
+                                             for name, value in r.parameters().items()}}
+    else:
+        models, values = result.model, result.parameters()
     comment = (f"Identified by friction_servo_ros identify from {source}.\n"
-               f"Model {result.model}; the plant's own parameter names, so this is a "
+               f"Model {models}; the plant's own parameter names, so this is a "
                "--params-file\nfor plant_node (a simulator of the identified axis) and for "
                "controller_node's\nmodel-based laws (law: static_feedforward or lugre_observer).")
-    return P.write_params_file(path, {"/**": result.parameters()}, comment)
+    return P.write_params_file(path, {"/**": values}, comment)
 
 
 @dataclass

@@ -552,12 +552,13 @@ CONTROLLER = (
 )
 
 FORCE_SOURCE = COMMON + [
-    STATE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS,
+    JOINTS, STATE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS,
+] + _per_joint([
     _p("profile.times", DOUBLES, [0.0], "Knot times of the piecewise-linear force u(t), s; a "
        "time given twice is a step. The force is held after the last knot.", **_NONNEG,
        read_only=True),
     _p("profile.forces", DOUBLES, [0.0], "Force at each knot, N.", read_only=True),
-]
+])
 
 RUN_TOPICS = [
     "/joint_states",
@@ -791,17 +792,14 @@ def load_params_file(path) -> dict[str, dict]:
             raise ValueError(f"{path}: section {key!r} has no ros__parameters")
         by_node[str(key).strip("/")] = _flatten(section["ros__parameters"])
     shared = by_node.pop("**", {})
-    # As in ROS, a wildcard value reaches only the nodes that declare that parameter.
-    return {
-        node: coerce(
-            table,
-            {
-                **{k: v for k, v in shared.items() if k in {p.name for p in table}},
-                **by_node.get(node, {}),
-            },
-        )
-        for node, table in TABLES.items()
-    }
+    # As in ROS, a wildcard value reaches only the nodes that declare that parameter (a
+    # group's <joint>.<name> too).
+    out = {}
+    for node, table in TABLES.items():
+        own = by_node.get(node, {})
+        declared = {p.name for p in joint_table(table, {**shared, **own})}
+        out[node] = coerce(table, {**{k: v for k, v in shared.items() if k in declared}, **own})
+    return out
 
 
 def write_params_file(path, values: dict, comment: str = "") -> Path:

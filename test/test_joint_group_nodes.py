@@ -205,6 +205,7 @@ def test_a_bad_joint_group_is_refused_with_the_reason(node, args, message):
 def test_analyze_gives_a_joint_group_s_bag_a_row_and_figures_per_joint(composed_group,
                                                                          tmp_path):
     import json
+
     from ros_harness import command
     done = command("analyze", composed_group, "--json", "--figures", tmp_path / "figures")
     assert done.returncode == 0, done.stderr

@@ -132,7 +132,9 @@ def test_every_transition_through_the_services_in_a_lockstep_run(observer, tmp_p
             and state(observer) == "unconfigured"
         )
         assert observer.change_state(Transition.TRANSITION_CONFIGURE)
-        count = observer.count("controller_state")
+        # what the run sent before the cleanup may still be arriving (one loaded CI run took a
+        # state of the old law for the first of the new one)
+        count = settled(observer, "controller_state")
         assert observer.change_state(Transition.TRANSITION_ACTIVATE)
         fresh = law(cycles_after(observer, count, 1, "a cycle after configuring again")[0])
         assert fresh["theta.m"] == pytest.approx(PERIOD * GAMMA * fresh["xr_ddot"] * fresh["r"],

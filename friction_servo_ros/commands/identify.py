@@ -4,6 +4,7 @@
     identify [--params-file PLANT.yaml] [--output DIR] [--mass KG] [--composed | --offline]
     identify --bags STATIC_BAG [DYNAMIC_BAG] [--output DIR] [--mass KG] [--joint NAME]
              [--command-joints J1 J2 ...]
+    identify ... --joints [J1 J2 ...]
 
 The first form runs the two experiments through the ROS nodes, in lockstep, each recorded to
 MCAP like any experiment: constant-velocity plateaus under a stiff PID loop (DIR/static/), then
@@ -14,11 +15,16 @@ package's default plant). --composed runs the nodes of each experiment in one pr
 The second form fits bags already recorded, of any axis that publishes sensor_msgs/JointState
 and an effort command: a JointState's effort, or a ros2_control group effort controller's
 std_msgs/Float64MultiArray (in --command-joints order); which bag is which is found from the
-data. Without a dynamic bag the mass must be given.
+data. Without a dynamic bag the mass must be given. --joints identifies each joint of a robot:
+through the nodes every joint of the group runs each experiment at once (one many-joint
+joint_states, one group command), offline each joint runs alone, and from bags each joint is
+fitted from the robot's recordings; without names, every joint of the plant's ``joints`` (of the
+bags' first joint_states).
 
 Writes DIR/identified.yaml (a --params-file in the plant's own names, for plant_node or the
-model-based laws of controller_node), DIR/identification.md (identified against true where the
-truth is known, the ranking of the section-2.2 models, the cost) and DIR/figures/.
+model-based laws of controller_node; a robot's in the <joint>.<name> scheme), DIR/identification.md
+(identified against true where the truth is known, the ranking of the section-2.2 models, the
+cost; a section per joint) and DIR/figures/ (DIR/figures/<joint>/).
 """
 from __future__ import annotations
 
@@ -31,16 +37,19 @@ from .. import identify as I
 from ..core import identification as ID
 from ..recording.analysis import PARAMS_COPY
 from ..recording.bag import BagError
-from ..recording.signals import load_signals
+from ..recording.signals import joint_signals
 from ..resources import config_file
 
 
 def through_nodes(plant: dict, output: Path, mass: float | None, composed: bool = False):
-    """Both experiments through the nodes; (identification, dynamic signals, costs).
+    """Both experiments through the nodes; ({joint: (identification, dynamic signals)}, costs).
 
-    ``composed``: the nodes of each experiment in one process, recording there.
+    A group's joints (``joints`` of ``plant``) run each experiment at once; a single axis's
+    result is under its joint_name. ``composed``: the nodes of each experiment in one process,
+    recording there.
     """
     from .experiment import run_experiment
+    joints = I.P.joint_names(plant) if plant.get("joints") else None
     costs = []
 
     def experiment(name, values, duration, **options):
@@ -52,29 +61,49 @@ def through_nodes(plant: dict, output: Path, mass: float | None, composed: bool 
         started = time.monotonic()
         bag = run_experiment(params, duration, output / name, log=lambda _: None, progress=True,
                              composed=composed, **options)
-        signals = load_signals(bag)
-        costs.append(I.Cost(name, duration, time.monotonic() - started, signals.t.size))
+        signals = joint_signals(bag, joints)
+        samples = sum(s.t.size for s in signals.values())
+        costs.append(I.Cost(name, duration, time.monotonic() - started, samples))
         return signals
-    static = experiment("static", *I.static_experiment(plant))
-    result = ID.identify_static_map(static, mass)
-    values, duration = I.dynamic_experiment(plant, I.rest_level(result.static))
-    dynamic = experiment("dynamic", values, duration, force_source=True)
-    return ID.add_dynamic(result, static, dynamic), dynamic, costs
+    statics = experiment("static", *I.static_experiment(plant))
+    results = {joint: ID.identify_static_map(static, mass) for joint, static in statics.items()}
+    levels = {joint: I.rest_level(result.static) for joint, result in results.items()}
+    values, duration = I.dynamic_experiment(plant, levels if joints else levels.popitem()[1])
+    dynamics = experiment("dynamic", values, duration, force_source=True)
+    return {joint: (ID.add_dynamic(results[joint], statics[joint], dynamics[joint]),
+                    dynamics[joint]) for joint in statics}, costs
 
 
 def offline(plant: dict, mass: float | None):
+    """Both experiments through the core; ({joint: (identification, dynamic)}, costs).
+
+    A group's joints run one at a time, each alone.
+    """
     started = time.monotonic()
-    result, (static, dynamic) = I.identify_offline(plant, mass)
-    wall = time.monotonic() - started
-    sim = static.t[-1] + dynamic.t[-1]
-    costs = [I.Cost("static and dynamic, offline core (wall: with the fits)", sim, wall,
-                    static.t.size + dynamic.t.size)]
-    return result, dynamic, costs
+    joints = I.P.joint_names(plant) if plant.get("joints") else [None]
+    found, samples, sim = {}, 0, 0.0
+    for joint in joints:
+        axis = plant if joint is None else I.joint_plant(plant, joint)
+        result, (static, dynamic) = I.identify_offline(axis, mass)
+        found[joint] = (result, dynamic)
+        samples += static.t.size + dynamic.t.size
+        sim += static.t[-1] + dynamic.t[-1]
+    costs = [I.Cost("static and dynamic, offline core (wall: with the fits)", sim,
+                    time.monotonic() - started, samples)]
+    return found, costs
 
 
-def from_bags(bags, mass: float | None, joint: str | None, command_joints=None):
+def from_bags(bags, mass: float | None, joints: list | None, command_joints=None):
+    """Fit each of ``joints`` (None: the first joint) from the bags; {joint: (result, dynamic)}.
+
+    Each joint's static experiment is the bag with its plateaus in both directions.
+    """
+    signals = [joint_signals(bag, joints, command_joints=command_joints) for bag in bags]
+    return {joint: fit_bags(bags, [s[joint] for s in signals], mass) for joint in signals[0]}
+
+
+def fit_bags(bags, signals, mass: float | None):
     """Which bag is the static experiment: the one with plateaus in both directions."""
-    signals = [load_signals(bag, joint, command_joints=command_joints) for bag in bags]
     static_found = []
     for bag, s in zip(bags, signals):
         try:
@@ -89,20 +118,37 @@ def from_bags(bags, mass: float | None, joint: str | None, command_joints=None):
     if not others:
         if mass is None:
             raise ValueError("with the static experiment alone the mass must be given (--mass)")
-        return result, None, []
-    return ID.add_dynamic(result, static, others[0]), others[0], []
+        return result, None
+    return ID.add_dynamic(result, static, others[0]), others[0]
 
 
-def bag_truth(bags) -> dict | None:
-    """Return the plant's parameters where the bags were recorded by ``experiment``.
+def bag_plant(bags) -> dict | None:
+    """Return the plant's values where the bags were recorded by ``experiment``.
 
     ``experiment`` keeps the run's parameter file beside the bag: the truth of a simulated axis.
     """
     for bag in bags:
         copy = Path(bag).parent / PARAMS_COPY
         if copy.is_file():
-            return I.truth(I.plant_values(copy))
+            return I.plant_values(copy)
     return None
+
+
+def truths(plant: dict | None, joints) -> dict:
+    """Return {joint: the plant's parameters of it} of a known plant, else {joint: None}."""
+    if plant is None:
+        return {joint: None for joint in joints}
+    grouped = plant.get("joints")
+    return {joint: I.truth(I.joint_plant(plant, joint) if grouped and joint in
+                           I.P.joint_names(plant) else plant) for joint in joints}
+
+
+def bag_joints(bags, command_joints) -> list[str]:
+    """Return the joints of the first bag's first joint_states: a robot's every joint."""
+    from ..recording.bag import read_messages
+    for _, _, msg in read_messages(bags[0], topics=["/joint_states"]):
+        return list(msg.name)
+    raise BagError(f"{bags[0]} holds no /joint_states")
 
 
 def main(argv=None) -> int:
@@ -121,6 +167,9 @@ def main(argv=None) -> int:
     parser.add_argument("--command-joints", nargs="+", default=None,
                         help="joint order of a std_msgs/Float64MultiArray command (a ros2_control "
                              "group effort controller's); not needed for one joint")
+    parser.add_argument("--joints", nargs="*", default=None,
+                        help="identify each of these joints of a robot (no names: every joint "
+                             "of the plant's joints, or of the bags' joint_states)")
     args = parser.parse_args(argv)
     if args.mass is not None and not args.mass > 0:
         parser.error(f"--mass must be > 0, got {args.mass}")
@@ -129,33 +178,54 @@ def main(argv=None) -> int:
                      "experiments")
     if args.composed and args.offline:
         parser.error("--composed runs the nodes, --offline the core: one of them")
+    group = args.joints is not None
+    if group and args.joint:
+        parser.error("--joint fits one joint, --joints several: one of them")
+    if group and args.mass is not None:
+        parser.error("--mass is one axis's: with --joints each joint's mass is identified")
     output = Path(args.output or Path("runs") / f"identify-{time.strftime('%Y%m%d-%H%M%S')}")
     if (output / I.IDENTIFIED).exists():
         parser.error(f"{output / I.IDENTIFIED} exists already")
-    output.mkdir(parents=True, exist_ok=True)
     try:
         if args.bags:
-            result, dynamic, costs = from_bags(args.bags, args.mass, args.joint,
-                                               args.command_joints)
-            true, source = bag_truth(args.bags), ", ".join(map(str, args.bags))
+            joints = (args.joints or bag_joints(args.bags, args.command_joints)) if group \
+                else ([args.joint] if args.joint else None)
+            found = from_bags(args.bags, args.mass, joints, args.command_joints)
+            costs: list = []
+            plant, source = bag_plant(args.bags), ", ".join(map(str, args.bags))
         else:
             params = config_file(args.params_file) if args.params_file else None
             if params is not None and not params.is_file():
                 parser.error(f"no parameter file {args.params_file}")
             plant = I.plant_values(params)
+            if group:
+                if not plant.get("joints"):
+                    parser.error("--joints identifies a robot's joints: the --params-file must "
+                                 "give the plant's joints")
+                plant = I.joint_group(plant, args.joints or I.P.joint_names(plant))
+            output.mkdir(parents=True, exist_ok=True)
             run = offline if args.offline else (
                 lambda p, m: through_nodes(p, output, m, args.composed))
-            result, dynamic, costs = run(plant, args.mass)
-            true, source = I.truth(plant), str(params or "the default plant")
+            found, costs = run(plant, args.mass)
+            source = str(params or "the default plant")
+        true = truths(plant, found)
     except (ValueError, BagError, RuntimeError) as error:
         print(f"identify: {error}", file=sys.stderr)
         return 2
-    identified = I.write_identified(output / I.IDENTIFIED, result, source)
-    text = I.report(result, true, costs, source)
-    (output / I.REPORT).write_text(text)
-    print(text.split("\n## ")[0])
-    for path in I.figures(output / "figures", result, dynamic, true):
-        print(f"figure: {path}")
+    output.mkdir(parents=True, exist_ok=True)
+    results = {joint: result for joint, (result, _) in found.items()}
+    identified = I.write_identified(output / I.IDENTIFIED,
+                                    results if group else next(iter(results.values())), source)
+    last = list(found)[-1]
+    sections = [I.report(result, true[joint], costs if joint == last else [],
+                         f"{joint} of {source}" if group else source)
+                for joint, result in results.items()]
+    (output / I.REPORT).write_text("\n".join(sections))
+    for joint, (result, dynamic) in found.items():
+        print(sections[list(found).index(joint)].split("\n## ")[0])
+        folder = output / "figures" / (joint if group else "")
+        for path in I.figures(folder, result, dynamic, true[joint]):
+            print(f"figure: {path}")
     print(f"identified: {identified}")
     print(f"report: {output / I.REPORT}")
     return 0

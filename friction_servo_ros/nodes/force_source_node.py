@@ -2,11 +2,13 @@
 """``force_source_node``: an open-loop force u(t) in place of the controller.
 
 Answers each state with u(t_k) of its piecewise-linear profile, stamped t_k, so the lockstep
-plant advances as under control: the force input of ``identify``'s dynamic experiment.
-Its topics: doc/nodes/force_source_node.md.
+plant advances as under control: the force input of ``identify``'s dynamic experiment. With
+``joints``, each joint has its own profile, all in one command. Its topics:
+doc/nodes/force_source_node.md.
 """
 from __future__ import annotations
 
+from functools import partial
 import sys
 
 from sensor_msgs.msg import JointState
@@ -23,22 +25,24 @@ DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
 
 class ForceSourceNode(AxisNode):
     def __init__(self):
-        super().__init__("force_source", P.FORCE_SOURCE, P.force_profile)
+        super().__init__("force_source", P.FORCE_SOURCE, partial(P.per_joint, P.force_profile))
         v = self.params.values
-        self.profile = self.params.built
+        self.profiles = self.params.built       # one per joint
         self.health = Health(self, DROPS)
         self.joint_index = JointIndex(self.joints)
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS
         self.command_pub = CommandPublisher(self, v, qos)
         self.create_subscription(JointState, v["topics.state"], self.on_state, qos)
-        self.get_logger().info(f"force source: {len(self.profile.times)} knots over "
-                               f"{self.profile.end:g} s")
+        self.get_logger().info(
+            "force source: " + ", ".join(f"{len(p.times)} knots over {p.end:g} s"
+                                         for p in self.profiles))
 
     def on_state(self, msg: JointState) -> None:
         if joint_states(self, msg) is None:
             return
-        u = float(self.profile(stamp_ns(msg.header.stamp) / 1e9))
-        self.command_pub.publish(self.command_pub.message([u], msg.header.stamp))
+        t = stamp_ns(msg.header.stamp) / 1e9
+        u = [float(profile(t)) for profile in self.profiles]
+        self.command_pub.publish(self.command_pub.message(u, msg.header.stamp))
         self.health.counts["cycles"] += 1
 
 

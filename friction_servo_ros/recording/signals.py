@@ -25,24 +25,48 @@ def load_signals(path, joint: str | None = None, state_topic: str = "/joint_stat
     ``command_joints`` is the joint order of a Float64MultiArray command; it may be left out
     when the array holds one value.
     """
-    states, commands = {}, {}
+    return next(iter(joint_signals(path, None if joint is None else [joint], state_topic,
+                                   command_topic, command_joints).values()))
+
+
+def joint_signals(path, joints=None, state_topic: str = "/joint_states",
+                  command_topic: str = "/command", command_joints=None) -> dict[str, Signals]:
+    """Signals of each of ``joints`` (default: the first joint of the first state), read at once.
+
+    A robot's bag (one many-joint state and one group command per cycle) gives every joint's.
+    """
+    states: dict = {}
+    commands: dict = {}
     latest = None           # the stamp of the last state, which an unstamped command answers
+    indices: dict = {}      # joint -> index in the group command
     for topic, _, msg in read_messages(path, topics=[state_topic, command_topic]):
-        if joint is None and topic == state_topic and msg.name:
-            joint = msg.name[0]
+        if joints is None and topic == state_topic and msg.name:
+            joints = [msg.name[0]]
+        if joints is None:
+            continue
         if topic == command_topic and hasattr(msg, "data"):
-            if latest is not None and latest not in commands:
-                commands[latest] = msg.data[_group_index(path, msg, joint, command_joints)]
+            if latest is not None and latest not in commands.get(joints[0], {}):
+                for joint in joints:
+                    if joint not in indices:
+                        indices[joint] = _group_index(path, msg, joint, command_joints)
+                    commands.setdefault(joint, {})[latest] = msg.data[indices[joint]]
             continue
-        if joint is None or joint not in msg.name:
-            continue
-        i = list(msg.name).index(joint)
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if topic == state_topic and len(msg.position) > i and len(msg.velocity) > i:
-            states[stamp] = (msg.position[i], msg.velocity[i])
-            latest = stamp
-        elif topic == command_topic and len(msg.effort) > i:
-            commands[stamp] = msg.effort[i]
+        names = list(msg.name)
+        for joint in joints:
+            if joint not in names:
+                continue
+            i = names.index(joint)
+            if topic == state_topic and len(msg.position) > i and len(msg.velocity) > i:
+                states.setdefault(joint, {})[stamp] = (msg.position[i], msg.velocity[i])
+                latest = stamp
+            elif topic == command_topic and len(msg.effort) > i:
+                commands.setdefault(joint, {})[stamp] = msg.effort[i]
+    return {joint: _signals(path, joint, states.get(joint, {}), commands.get(joint, {}),
+                            state_topic, command_topic) for joint in joints or [None]}
+
+
+def _signals(path, joint, states: dict, commands: dict, state_topic, command_topic) -> Signals:
     stamps = sorted(set(states) & set(commands))
     if len(stamps) < 10:
         raise BagError(f"{mcap_file(path)} has {len(stamps)} stamps with both a state on "
