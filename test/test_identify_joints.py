@@ -10,6 +10,7 @@ import pytest
 from friction_servo_ros import identify as I
 from friction_servo_ros import parameters as P
 from friction_servo_ros.commands import identify as command_identify
+from friction_servo_ros.core import identification as ID
 
 from ros_harness import CONFIG, command
 
@@ -24,6 +25,21 @@ def joint_values(path) -> dict:
     """{joint: its identified values under the plain names} of an identified.yaml."""
     values = P.load_params_file(path)["plant"]
     return {joint: I.joint_plant(values, joint) for joint in P.joint_names(values)}
+
+
+def identified_alone(plant: dict) -> dict:
+    """Identify one joint through the core alone, on the samples its recordings hold.
+
+    A recording holds the plant's last state too, at t = duration: one sample more than the
+    core's run of that duration.
+    """
+    period = 1.0 / P.defaults(P.PLANT)["rate"]
+    values, duration = I.static_experiment(plant)
+    static = I.run_static_offline(values, duration + period)
+    result = ID.identify_static_map(static)
+    values, duration = I.dynamic_experiment(plant, I.rest_level(result.static))
+    dynamic = I.run_dynamic_offline(values, duration + period)
+    return P.coerce(P.PLANT, ID.add_dynamic(result, static, dynamic).parameters())
 
 
 @pytest.fixture(scope="session")
@@ -44,8 +60,7 @@ def test_identify_joints_through_the_nodes_is_each_joint_identified_alone(identi
     assert list(found) == JOINTS
     plant = P.load_params_file(SIX)["plant"]
     for joint in JOINTS:
-        alone, _ = I.identify_offline(I.joint_plant(plant, joint))
-        assert found[joint] == P.coerce(P.PLANT, alone.parameters()), joint
+        assert found[joint] == identified_alone(I.joint_plant(plant, joint)), joint
         true = I.truth(I.joint_plant(plant, joint))
         for name, bound in TARGETS.items():
             key = f"friction.{name}"
