@@ -11,7 +11,7 @@ BIN := $(VENV)/bin
 SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
 	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' \) 2>/dev/null)
 
-.PHONY: venv run test test-fast lint docs colcon mutants bench bench-ros bench-robustness clean
+.PHONY: venv run test test-fast lint docs colcon mutants bench bench-ros bench-joints bench-robustness clean
 
 venv: $(VENV)/.installed
 
@@ -81,6 +81,9 @@ bench-ros: venv
 	$(BIN)/python test/benchmark_lockstep.py --seconds 10
 
 # The robustness study's runs/s in one process and on 1 and 2 Dask workers, and the full target study.
+bench-joints: venv
+	$(BIN)/python test/benchmark_joints.py
+
 bench-robustness: venv
 	$(BIN)/python test/benchmark_robustness.py --full
 
