@@ -44,7 +44,7 @@ test: venv
 
 # The tests that start no node (the ``ros`` marker, test/conftest.py), lint included.
 test-fast: venv
-	$(BIN)/pytest -q $(PARALLEL) -m "not ros" test
+	$(BIN)/pytest -q $(PARALLEL) -m "not ros and not slow" test
 
 lint: venv
 	$(BIN)/ruff check .

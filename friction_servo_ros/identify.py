@@ -55,16 +55,26 @@ def joint_group(plant: dict, joints: list[str]) -> dict:
     return {**{k: v for k, v in plant.items() if not k.startswith(others)}, "joints": joints}
 
 
-def static_experiment(plant: dict, velocities=None) -> tuple[dict, float]:
+def static_experiment(plant: dict, velocities=None,
+                      loop_mass: float | dict = 1.0) -> tuple[dict, float]:
     """({node: values}, duration) of the static experiment on the plant ``plant``.
 
-    A group's joints all run it at once, each on the same sweep under the same PID loop.
+    The PID loop is tuned for an axis of ``loop_mass`` kg (``ID.static_controller``). A group's
+    joints all run it at once, each on the same sweep, under a loop of its own for a
+    {joint: mass} ``loop_mass``.
     """
     velocities = velocities or ID.static_velocities()
     sweep = {"profile": "sweep", "sweep.velocities": velocities,
              "sweep.segment": ID.STATIC_SEGMENT, "sweep.ramp": ID.STATIC_RAMP}
+    if isinstance(loop_mass, dict):
+        loop = dict(ID.STATIC_CONTROLLER)
+        for joint, mass in loop_mass.items():
+            gains = ID.static_controller(mass)
+            loop.update({f"{joint}.k1": gains["k1"], f"{joint}.ki": gains["ki"]})
+    else:
+        loop = ID.static_controller(loop_mass)
     values = {"plant": dict(plant), "trajectory": {**_common(plant), **sweep},
-              "controller": {**_common(plant), **ID.STATIC_CONTROLLER}}
+              "controller": {**_common(plant), **loop}}
     return values, ID.static_duration(velocities)
 
 
@@ -107,9 +117,13 @@ def run_dynamic_offline(values: dict, duration: float) -> ID.Signals:
     return ID.Signals(t, x, v, u)
 
 
-def identify_offline(plant: dict, mass: float | None = None) -> tuple[ID.Identification, tuple]:
-    """Both experiments through the core, and the fits; (identification, (static, dynamic))."""
-    values, duration = static_experiment(plant)
+def identify_offline(plant: dict, mass: float | None = None,
+                     loop_mass: float = 1.0) -> tuple[ID.Identification, tuple]:
+    """Both experiments through the core, and the fits; (identification, (static, dynamic)).
+
+    ``loop_mass``: the static experiment's loop is tuned for an axis of that many kg.
+    """
+    values, duration = static_experiment(plant, loop_mass=loop_mass)
     static = run_static_offline(values, duration)
     result = ID.identify_static_map(static, mass)
     values, duration = dynamic_experiment(plant, rest_level(result.static))

@@ -21,8 +21,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import benchmark_record  # noqa: E402
 from benchmark_lockstep import DONE  # noqa: E402
+import benchmark_record  # noqa: E402
 
 from ros_harness import CONFIG, Loop, NodeProcess  # noqa: E402
 

@@ -31,7 +31,7 @@ import time
 
 ROOT = Path(__file__).resolve().parents[1]
 # The ROS-free suite, as make test-fast runs it: every test not marked ``ros``.
-ROS_FREE = ["-m", "not ros", str(ROOT / "test")]
+ROS_FREE = ["-m", "not ros and not slow", str(ROOT / "test")]
 
 
 @dataclass(frozen=True)

@@ -127,7 +127,8 @@ def test_the_dynamic_profile_is_scaled_by_the_rest_level_and_ends_at_rest():
     assert forces.max() == pytest.approx(ID.PULSE_LEVEL * 2.0)
     assert profile.forces[-1] == 0.0
     small = forces[(forces != 0) & (np.abs(forces) < 0.5)]
-    assert set(np.round(small, 12)) == {0.1, -0.1} and small.size == 4 * ID.STEP_REPEATS
+    step = round(ID.STEP_LEVEL * 2.0, 12)
+    assert set(np.round(small, 12)) == {step, -step} and small.size == 4 * ID.STEP_REPEATS
 
 
 def test_the_ring_fit_recovers_an_exact_second_order_axis_and_sigma1_leaves_out_sigma2():

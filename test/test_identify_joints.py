@@ -15,9 +15,11 @@ from friction_servo_ros.core import identification as ID
 from ros_harness import CONFIG, command
 
 SIX = CONFIG / "six_joints.yaml"
-# A wrist joint and the elbow, whose bristle damping ratio (0.29) is below the default axis's
-# (0.5): both within the targets (the heavier joints are not; doc/identification.md says why).
-JOINTS = ["wrist1", "elbow"]
+# The heaviest joint and the lightest, each under a static loop tuned for its mass: the base's
+# bristle damping ratio (0.18) is far below the default axis's (0.5), and under the 1 kg loop
+# its Stribeck plateaus stick and slip.
+JOINTS = ["base", "wrist3"]
+LOOP_MASSES = {"base": 8.0, "wrist3": 0.3}
 TARGETS = {"fc": 0.02, "fs": 0.02, "vs": 0.02, "fv": 0.02, "sigma0": 0.1, "sigma1": 0.1}
 
 
@@ -27,14 +29,14 @@ def joint_values(path) -> dict:
     return {joint: I.joint_plant(values, joint) for joint in P.joint_names(values)}
 
 
-def identified_alone(plant: dict) -> dict:
+def identified_alone(plant: dict, loop_mass: float) -> dict:
     """Identify one joint through the core alone, on the samples its recordings hold.
 
     A recording holds the plant's last state too, at t = duration: one sample more than the
     core's run of that duration.
     """
     period = 1.0 / P.defaults(P.PLANT)["rate"]
-    values, duration = I.static_experiment(plant)
+    values, duration = I.static_experiment(plant, loop_mass=loop_mass)
     static = I.run_static_offline(values, duration + period)
     result = ID.identify_static_map(static)
     values, duration = I.dynamic_experiment(plant, I.rest_level(result.static))
@@ -45,7 +47,8 @@ def identified_alone(plant: dict) -> dict:
 @pytest.fixture(scope="session")
 def identified_joints(tmp_path_factory):
     output = tmp_path_factory.mktemp("identify-joints")
-    done = command("identify", "--params-file", SIX, "--joints", *JOINTS, "--composed",
+    done = command("identify", "--params-file", SIX, "--joints", *JOINTS, "--loop-mass",
+                   *(str(LOOP_MASSES[joint]) for joint in JOINTS), "--composed",
                    "--output", output, timeout=900)
     assert done.returncode == 0, done.stdout + done.stderr
     return output, done
@@ -60,7 +63,7 @@ def test_identify_joints_through_the_nodes_is_each_joint_identified_alone(identi
     assert list(found) == JOINTS
     plant = P.load_params_file(SIX)["plant"]
     for joint in JOINTS:
-        assert found[joint] == identified_alone(I.joint_plant(plant, joint)), joint
+        assert found[joint] == identified_alone(I.joint_plant(plant, joint), LOOP_MASSES[joint])
         true = I.truth(I.joint_plant(plant, joint))
         for name, bound in TARGETS.items():
             key = f"friction.{name}"
@@ -92,6 +95,9 @@ def test_identify_joints_offline_writes_the_joint_scheme(tmp_path):
     (["--params-file", str(SIX), "--joints", "gripper"], "no joint gripper"),
     (["--params-file", str(SIX), "--joints", "--mass", "1.0"], "--mass is one axis's"),
     (["--params-file", str(SIX), "--joints", "--joint", "base"], "--joint fits one joint"),
+    (["--params-file", str(SIX), "--joints", "--loop-mass", "1", "2"],
+     "one per joint of --joints"),
+    (["--loop-mass", "0"], "--loop-mass must be > 0 kg"),
 ])
 def test_bad_joint_arguments_are_refused_with_the_reason(args, message, tmp_path, capsys):
     try:

@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """``identify``: identify an axis's friction, the way it is done on a real axis.
 
-    identify [--params-file PLANT.yaml] [--output DIR] [--mass KG] [--composed | --offline]
+    identify [--params-file PLANT.yaml] [--output DIR] [--mass KG] [--loop-mass KG ...]
+             [--composed | --offline]
     identify --bags STATIC_BAG [DYNAMIC_BAG] [--output DIR] [--mass KG] [--joint NAME]
              [--command-joints J1 J2 ...]
     identify ... --joints [J1 J2 ...]
@@ -9,9 +10,12 @@
 The first form runs the two experiments through the ROS nodes, in lockstep, each recorded to
 MCAP like any experiment: constant-velocity plateaus under a stiff PID loop (DIR/static/), then
 the plant under force_source_node (DIR/dynamic/: a ramp, pulses and small steps, scaled by
-the static map's rest level). The plant is the one PLANT.yaml describes (default: the
-package's default plant). --composed runs the nodes of each experiment in one process
-(servo_loop --record), which is faster; --offline runs the same experiments through the core.
+the static map's rest level). The static experiment's PID loop is tuned for an axis of
+--loop-mass kg (default 1; a rough figure, as a datasheet's, will do: the fits identify the
+mass), one for every joint or one per joint of --joints. The plant is the one PLANT.yaml
+describes (default: the package's default plant). --composed runs the nodes of each
+experiment in one process (servo_loop --record), which is faster; --offline runs the same
+experiments through the core.
 The second form fits bags already recorded, of any axis that publishes sensor_msgs/JointState
 and an effort command: a JointState's effort, or a ros2_control group effort controller's
 std_msgs/Float64MultiArray (in --command-joints order); which bag is which is found from the
@@ -41,7 +45,8 @@ from ..recording.signals import joint_signals
 from ..resources import config_file
 
 
-def through_nodes(plant: dict, output: Path, mass: float | None, composed: bool = False):
+def through_nodes(plant: dict, output: Path, mass: float | None, composed: bool = False,
+                  loop_mass: float | dict = 1.0):
     """Both experiments through the nodes; ({joint: (identification, dynamic signals)}, costs).
 
     A group's joints (``joints`` of ``plant``) run each experiment at once; a single axis's
@@ -65,7 +70,7 @@ def through_nodes(plant: dict, output: Path, mass: float | None, composed: bool 
         samples = sum(s.t.size for s in signals.values())
         costs.append(I.Cost(name, duration, time.monotonic() - started, samples))
         return signals
-    statics = experiment("static", *I.static_experiment(plant))
+    statics = experiment("static", *I.static_experiment(plant, loop_mass=loop_mass))
     results = {joint: ID.identify_static_map(static, mass) for joint, static in statics.items()}
     levels = {joint: I.rest_level(result.static) for joint, result in results.items()}
     values, duration = I.dynamic_experiment(plant, levels if joints else levels.popitem()[1])
@@ -74,7 +79,7 @@ def through_nodes(plant: dict, output: Path, mass: float | None, composed: bool 
                     dynamics[joint]) for joint in statics}, costs
 
 
-def offline(plant: dict, mass: float | None):
+def offline(plant: dict, mass: float | None, loop_mass: float | dict = 1.0):
     """Both experiments through the core; ({joint: (identification, dynamic)}, costs).
 
     A group's joints run one at a time, each alone.
@@ -84,7 +89,8 @@ def offline(plant: dict, mass: float | None):
     found, samples, sim = {}, 0, 0.0
     for joint in joints:
         axis = plant if joint is None else I.joint_plant(plant, joint)
-        result, (static, dynamic) = I.identify_offline(axis, mass)
+        result, (static, dynamic) = I.identify_offline(
+            axis, mass, loop_mass[joint] if isinstance(loop_mass, dict) else loop_mass)
         found[joint] = (result, dynamic)
         samples += static.t.size + dynamic.t.size
         sim += static.t[-1] + dynamic.t[-1]
@@ -120,6 +126,20 @@ def fit_bags(bags, signals, mass: float | None):
             raise ValueError("with the static experiment alone the mass must be given (--mass)")
         return result, None
     return ID.add_dynamic(result, static, others[0]), others[0]
+
+
+def loop_masses(masses, joints) -> float | dict:
+    """Return --loop-mass as the experiments take it: one mass, or {joint: mass}."""
+    if not masses:
+        return 1.0
+    if any(not m > 0 for m in masses):
+        raise ValueError(f"--loop-mass must be > 0 kg, got {masses}")
+    if len(masses) == 1:
+        return masses[0]
+    if joints is None or len(masses) != len(joints):
+        raise ValueError(f"--loop-mass takes one mass, or one per joint of --joints "
+                         f"({len(joints or [])}), got {len(masses)}")
+    return dict(zip(joints, masses))
 
 
 def bag_plant(bags) -> dict | None:
@@ -160,6 +180,9 @@ def main(argv=None) -> int:
     parser.add_argument("--bags", nargs="+", default=None, help="fit these recorded bags instead")
     parser.add_argument("--output", default=None, help="directory (default: runs/identify-<time>)")
     parser.add_argument("--mass", type=float, default=None, help="the axis's mass, kg, if known")
+    parser.add_argument("--loop-mass", type=float, nargs="+", default=None, metavar="KG",
+                        help="the mass the static experiment's PID loop is tuned for (default "
+                             "1 kg): one, or one per joint of --joints")
     parser.add_argument("--composed", action="store_true",
                         help="the nodes of each experiment in one process (servo_loop)")
     parser.add_argument("--offline", action="store_true", help="run the experiments in the core")
@@ -173,9 +196,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.mass is not None and not args.mass > 0:
         parser.error(f"--mass must be > 0, got {args.mass}")
-    if args.bags and (args.params_file or args.offline or args.composed):
-        parser.error("--bags fits recordings; --params-file, --composed and --offline run "
-                     "experiments")
+    if args.bags and (args.params_file or args.offline or args.composed or args.loop_mass):
+        parser.error("--bags fits recordings; --params-file, --loop-mass, --composed and "
+                     "--offline run experiments")
     if args.composed and args.offline:
         parser.error("--composed runs the nodes, --offline the core: one of them")
     group = args.joints is not None
@@ -203,10 +226,11 @@ def main(argv=None) -> int:
                     parser.error("--joints identifies a robot's joints: the --params-file must "
                                  "give the plant's joints")
                 plant = I.joint_group(plant, args.joints or I.P.joint_names(plant))
+            loop = loop_masses(args.loop_mass, I.P.joint_names(plant) if group else None)
             output.mkdir(parents=True, exist_ok=True)
             run = offline if args.offline else (
-                lambda p, m: through_nodes(p, output, m, args.composed))
-            found, costs = run(plant, args.mass)
+                lambda p, m, lm: through_nodes(p, output, m, args.composed, lm))
+            found, costs = run(plant, args.mass, loop)
             source = str(params or "the default plant")
         true = truths(plant, found)
     except (ValueError, BagError, RuntimeError) as error:

@@ -37,6 +37,8 @@ STATIC_SEGMENT = 1.0                        # s per plateau; the lowest take hal
 STATIC_RAMP = 0.1                           # s between plateaus
 # A PID loop stiff enough to hold a plateau in the Stribeck region, where friction falls with
 # velocity (negative damping up to 500 N s/m on the default axis) and a soft loop sticks and slips.
+# Its gains are for a 1 kg axis: static_controller scales them to the axis's mass, so that the
+# loop's dynamics are the same on any axis (an 8 kg joint under the 1 kg loop sticks and slips).
 STATIC_CONTROLLER = {"law": "adaptive", "regressor": "pid", "gamma": [0.0], "theta0": [0.0],
                      "k1": 500.0, "lambda": 50.0, "ki": 20000.0}
 
@@ -44,9 +46,30 @@ RAMP_TIME = 3.0         # s of the breakaway ramp, from 0 to RAMP_TOP x the brea
 RAMP_TOP = 1.2
 PULSE_LEVEL = 2.5       # x the breakaway level: the mass pulses, each followed by a coast to rest
 PULSE_TIME, COAST_TIME = 0.25, 1.0
-STEP_LEVEL = 0.05       # x the breakaway level: small enough for the bristles to act linearly
-STEP_TIME = 0.06        # s at the step, then as long at zero force
-STEP_REPEATS = 40       # steps of each sign, fitted together (noise averages out)
+# x the breakaway level: small enough for the bristles to act linearly. Their stiffness falls as
+# 1 - F/G, which biased sigma1 by 15 % on a ring with zeta = 0.2 at 0.05; at 0.02 sigma1 is
+# within 7 % over the test's family of axes (test_identification_family.py), and the ring still
+# stands out of 1e-6 m of position noise on the default axis.
+STEP_LEVEL = 0.02
+STEP_TIME = 0.15        # s at the step, then as long at zero force: two periods of a 84 rad/s ring
+STEP_REPEATS = 20       # steps of each sign, fitted together (noise averages out)
+# The ring fitted after each step: first over RING_WINDOW s, then over RING_PERIODS of the ring
+# that fit found (at least RING_WINDOW, within the step). 40 ms is two periods of the default
+# axis's ring; on a 6 kg joint's (129 rad/s) it is less than one, and sigma1 came out 20 % off.
+RING_WINDOW = 0.04
+RING_PERIODS = 1.5
+
+
+def static_controller(loop_mass: float = 1.0) -> dict:
+    """Return the static experiment's PID loop for an axis of about ``loop_mass`` kg.
+
+    k1 and ki grow with the mass; the mass need only be known roughly (a datasheet's), as the
+    fits identify it.
+    """
+    if not loop_mass > 0:
+        raise ValueError(f"the static loop's mass must be > 0 kg, got {loop_mass}")
+    return {**STATIC_CONTROLLER, "k1": STATIC_CONTROLLER["k1"] * loop_mass,
+            "ki": STATIC_CONTROLLER["ki"] * loop_mass}
 
 
 def static_velocities(lowest: float = STATIC_LOWEST, highest: float = STATIC_HIGHEST,
@@ -407,7 +430,7 @@ def step_response(tau, omega, zeta):
             np.real(p1 * p2 * (e2 - e1) / (p2 - p1)))
 
 
-def fit_bristle_ring(s: Signals, level: float, window_time: float = 0.04) -> BristleRing:
+def fit_bristle_ring(s: Signals, level: float, window_time: float = RING_WINDOW) -> BristleRing:
     """Fit the bristles' ring after the small steps from rest.
 
     The steps are those with abs(u) < 0.3 G after a stretch of zero command; the sampled
@@ -476,7 +499,11 @@ def fit_mass(s: Signals, static: StaticFit, stribeck_velocity: float, level: flo
         inside = moving[a:b]
         if not inside.any():
             continue
-        b = a + int(np.argmin(inside)) if not inside.all() else b    # until it stops
+        # from when it slides (a heavy axis takes a while) until it stops: the static map is the
+        # friction of a sliding axis only
+        a += int(np.argmax(inside))
+        inside = moving[a:b]
+        b = a + int(np.argmin(inside)) if not inside.all() else b
         if b - a < skip:
             continue
         va, vb = np.mean(s.v[a - 2:a + 3]), np.mean(s.v[b - 2:b + 3])
@@ -578,7 +605,9 @@ def add_dynamic(result: Identification, static: Signals, dynamic: Signals) -> Id
             result.plateaus, result.ranking = identify_static(static, result.mass)
     result.presliding = fit_presliding(dynamic, level, vs)
     if result.presliding.sigma0 is not None:
-        result.ring = fit_bristle_ring(dynamic, level)
+        first = fit_bristle_ring(dynamic, level)
+        window = max(RING_WINDOW, min(RING_PERIODS * 2 * math.pi / first.omega, 0.9 * STEP_TIME))
+        result.ring = fit_bristle_ring(dynamic, level, window) if window > RING_WINDOW else first
     return result
 
 

@@ -1,0 +1,78 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Identification over a family of LuGre axes, not only the default one.
+
+Eight axes of a seeded Latin hypercube design span a robot's joints:
+- mass 0.2-10 kg, fC 0.2-5 N and sigma0 1e4-1e6 N/m, each log-uniform;
+- a bristle damping ratio (sigma1 + fv) / (2 sqrt(sigma0 m)) of 0.1-1;
+- fs = 1.5 fC, fv = 0.4 fC N s/m.
+Each is identified noise-free through the core, with its static loop tuned for the power of two
+nearest its mass (a datasheet's figure). Every axis the experiment reaches must meet the
+single axis's targets: the static map within 2 %, sigma0 and sigma1 within 10 %. The two it does
+not reach are marked, with what is off (doc/identification.md).
+"""
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import qmc
+
+from friction_servo_ros import identify as I
+
+SEED, AXES = 21, 8
+TARGETS = {"fc": 0.02, "fs": 0.02, "vs": 0.02, "fv": 0.02, "sigma0": 0.10, "sigma1": 0.10}
+# The two axes on the softest bristles: fs comes out low, and sigma0, read through fs, high.
+# Axis 4 (0.48 kg, fC 1.4 N, sigma0 1.0e4 N/m): fs -2.6 %. Axis 5 (0.26 kg, fC 3.8 N, sigma0
+# 2.5e4 N/m, a Stribeck slope of 1650 N s/m): fs -14 %, sigma0 +24 %, also at 10 and 20 kHz.
+NOT_REACHED = {4: "the static map on soft bristles: fs 2.6 % low",
+               5: "the static map on soft bristles under a steep Stribeck curve: fs 14 % low"}
+
+pytestmark = pytest.mark.slow
+
+
+def family() -> list[dict]:
+    """Return the plant values of the family's axes, in the design's order."""
+    design = qmc.LatinHypercube(d=4, seed=SEED).random(AXES)
+    low, high = np.log([0.2, 0.2, 1e4]), np.log([10.0, 5.0, 1e6])
+    axes = []
+    for row in design:
+        mass, fc, sigma0 = np.exp(low + row[:3] * (high - low))
+        zeta = 0.1 + 0.9 * row[3]
+        fv = 0.4 * fc
+        axes.append({"mass": float(mass), "friction.fc": float(fc),
+                     "friction.fs": float(1.5 * fc), "friction.fv": float(fv),
+                     "friction.sigma0": float(sigma0),
+                     "friction.sigma1": float(2 * zeta * math.sqrt(sigma0 * mass) - fv)})
+    return axes
+
+
+def damping_ratio(axis: dict) -> float:
+    return (axis["friction.sigma1"] + axis["friction.fv"]) / (
+        2 * math.sqrt(axis["friction.sigma0"] * axis["mass"]))
+
+
+def test_the_family_spans_the_ranges_asked_for():
+    axes = family()
+    for key, low, high in (("mass", 0.2, 10.0), ("friction.fc", 0.2, 5.0),
+                           ("friction.sigma0", 1e4, 1e6)):
+        values = [axis[key] for axis in axes]
+        assert low <= min(values) and max(values) <= high
+        assert max(values) / min(values) > (high / low) ** 0.5      # spread, not clustered
+    ratios = [damping_ratio(axis) for axis in axes]
+    assert 0.1 <= min(ratios) < 0.3 and 0.8 < max(ratios) <= 1.0
+
+
+@pytest.mark.parametrize("index", [
+    pytest.param(i, marks=pytest.mark.xfail(reason=NOT_REACHED[i], strict=True))
+    if i in NOT_REACHED else i for i in range(AXES)])
+def test_each_axis_of_the_family_is_identified_within_the_targets(index):
+    axis = family()[index]
+    loop_mass = 2.0 ** round(math.log2(axis["mass"]))
+    result, _ = I.identify_offline(axis, loop_mass=loop_mass)
+    found, true = result.parameters(), I.truth(axis)
+    assert found["friction.model"] == "lugre"
+    assert found["mass"] == pytest.approx(axis["mass"], rel=0.01)
+    errors = {name: found[f"friction.{name}"] / true[f"friction.{name}"] - 1.0
+              for name in TARGETS}
+    assert all(abs(errors[name]) <= bound for name, bound in TARGETS.items()), (
+        f"axis {index} (zeta {damping_ratio(axis):.2f}): "
+        + ", ".join(f"{name} {100 * e:+.1f} %" for name, e in errors.items()))
