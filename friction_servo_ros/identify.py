@@ -236,10 +236,11 @@ def report(result: ID.Identification, true: dict | None, costs: list[Cost], sour
             )
     lines.append(f"- mass {'given' if result.mass_given else 'from the pulses and coasting'}: "
                  f"{result.mass:.6g} kg")
-    lines += ["", "## What the experiments cost", "", "| experiment | sim s | wall s | samples |",
-              "|---|---|---|---|"]
-    lines += [f"| {c.experiment} | {c.sim_seconds:.1f} | {c.wall_seconds:.1f} | {c.samples} |"
-              for c in costs]
+    if costs:       # a robot's joints share the experiments: under the last joint's section
+        lines += ["", "## What the experiments cost", "",
+                  "| experiment | sim s | wall s | samples |", "|---|---|---|---|"]
+        lines += [f"| {c.experiment} | {c.sim_seconds:.1f} | {c.wall_seconds:.1f} | {c.samples} |"
+                  for c in costs]
     return "\n".join(lines) + "\n"
 
 

@@ -3,6 +3,7 @@
 
 Markers are registered in pyproject.toml. ``ros``: the test starts the package's nodes or a
 DDS participant (ros_harness); ``make test-fast`` runs the rest, the ROS-free suite.
+``slow``: tens of seconds without a node (``make test-fast`` and ``make colcon`` leave these out).
 ``install``: what differs on a ROS install (the layout, the executables, launch, one recorded
 run); ``make colcon`` runs those and the ROS-free suite in a colcon workspace.
 ``observe(topic, ...)``: the topics the ``observer`` records besides ``controller_state``
