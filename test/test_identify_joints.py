@@ -5,6 +5,8 @@ Through the nodes the joints run each experiment at once (one joint_states of ev
 command for all); each joint's fit must be the one of that joint identified alone through the
 core, and meet the single axis's targets. The same from the robot's bags.
 """
+from pathlib import Path
+
 import pytest
 
 from friction_servo_ros import identify as I
@@ -12,9 +14,7 @@ from friction_servo_ros import parameters as P
 from friction_servo_ros.commands import identify as command_identify
 from friction_servo_ros.core import identification as ID
 
-from ros_harness import CONFIG, command
-
-SIX = CONFIG / "six_joints.yaml"
+SIX = Path(__file__).resolve().parents[1] / "config" / "six_joints.yaml"
 # The heaviest joint and the lightest, each under a static loop tuned for its mass: the base's
 # bristle damping ratio (0.18) is far below the default axis's (0.5), and under the 1 kg loop
 # its Stribeck plateaus stick and slip.
@@ -46,6 +46,7 @@ def identified_alone(plant: dict, loop_mass: float) -> dict:
 
 @pytest.fixture(scope="session")
 def identified_joints(tmp_path_factory):
+    from ros_harness import command
     output = tmp_path_factory.mktemp("identify-joints")
     done = command("identify", "--params-file", SIX, "--joints", *JOINTS, "--loop-mass",
                    *(str(LOOP_MASSES[joint]) for joint in JOINTS), "--composed",
@@ -58,6 +59,7 @@ def identified_joints(tmp_path_factory):
 @pytest.mark.xdist_group("test_identify_joints")
 def test_identify_joints_through_the_nodes_is_each_joint_identified_alone(identified_joints,
                                                                          tmp_path):
+    from ros_harness import command
     output, done = identified_joints
     found = joint_values(output / I.IDENTIFIED)
     assert list(found) == JOINTS
@@ -82,6 +84,7 @@ def test_identify_joints_through_the_nodes_is_each_joint_identified_alone(identi
     assert joint_values(tmp_path / I.IDENTIFIED) == found
 
 
+@pytest.mark.slow
 def test_identify_joints_offline_writes_the_joint_scheme(tmp_path):
     assert command_identify.main(["--params-file", str(SIX), "--joints", "wrist3", "--offline",
                                   "--output", str(tmp_path)]) == 0

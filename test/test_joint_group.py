@@ -5,6 +5,7 @@
 batches, each joint must run exactly as the offline core runs that joint alone.
 """
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +19,7 @@ from friction_servo_ros.core.plant import PlantConfig, ServoPlant
 from friction_servo_ros.core.regressors import Regressor
 from friction_servo_ros.core.trajectory import Sinusoid
 
+CONFIG = Path(__file__).resolve().parents[1] / "config"
 DURATION, RATE = 0.3, 1000.0
 ADAPTIVE = ControllerConfig(k1=10.0, gamma=100.0, engage=0.5)
 # Four joints: two on case3 with other gains (one batch), one on the RBF network and one with
@@ -102,3 +104,25 @@ def test_a_live_change_that_moves_a_joint_to_another_batch_keeps_every_other_law
 def test_an_empty_group_is_refused():
     with pytest.raises(ValueError, match="at least one joint"):
         JointLaws([])
+
+
+def test_the_offline_study_runs_each_joint_of_a_group_case_alone(tmp_path):
+    from friction_servo_ros import parameters as P
+    from friction_servo_ros.core.metrics import run_metrics
+    from friction_servo_ros.study import load_study, run_offline
+
+    study = tmp_path / "study.yaml"
+    study.write_text("duration: 0.5\ncases:\n"
+                     f"  - {{case: six, params: {CONFIG / 'six_joints.yaml'}}}\n")
+    duration, (case,) = load_study(study)
+    records = run_offline(case, duration)
+    values = P.load_params_file(CONFIG / "six_joints.yaml")
+    joints = values["controller"]["joints"]
+    assert [r["case"] for r in records] == [f"six/{joint}" for joint in joints]
+    for record, joint in zip(records, joints):
+        control, regressor = P.controller(P.joint_values(values["controller"], joint))
+        alone = simulate(P.plant_config(P.joint_values(values["plant"], joint)), control,
+                         regressor, P.trajectory(P.joint_values(values["trajectory"], joint)),
+                         duration, RATE)
+        assert record["k1"] == control.k1
+        assert record["rms_e"] == run_metrics(alone, 0)["rms_e"]

@@ -182,6 +182,10 @@ class ServoPlant:
         Backward Euler evaluates the force at the end of its step.
         """
         n = self.config.substeps(period)
+        if self.config.disturbance.is_zero:
+            # the usual case: the zeros the signal gives, without evaluating it (half of a node's
+            # plant step, which a robot's plant takes once per joint)
+            return np.zeros((n,) if isinstance(t0, float) else np.shape(t0) + (n,))
         times = np.asarray(t0, dtype=float)[..., None] + np.arange(1, n + 1) * (period / n)
         return np.ascontiguousarray(self._disturbance(times))
 

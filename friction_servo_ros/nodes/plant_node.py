@@ -84,9 +84,9 @@ class PlantNode(AxisNode):
         return [float(x[0]) for x, _ in measured], [float(v[0]) for _, v in measured]
 
     def step(self, u, period: float, t: float | None = None) -> None:
-        """Advance every joint by ``period`` with its force of ``u`` held."""
-        for plant, force in zip(self.plants, u):
-            plant.step(force, period, t)
+        """Advance every joint by ``period`` with its force of ``u`` (an array) held."""
+        for j, plant in enumerate(self.plants):
+            plant.step(u[j:j + 1], period, t)     # a slice: the plant's own shape, not broadcast
 
     def publish_measurement(self, stamp, measurement) -> None:
         x, v = measurement
