@@ -39,8 +39,9 @@ STATIC_RAMP = 0.1                           # s between plateaus
 # velocity (negative damping up to 500 N s/m on the default axis) and a soft loop sticks and slips.
 # Its gains are for a 1 kg axis: static_controller scales them to the axis's mass, so that the
 # loop's dynamics are the same on any axis (an 8 kg joint under the 1 kg loop sticks and slips).
+STATIC_K1, STATIC_KI = 500.0, 20000.0         # N s/m and N/m for each kg of the axis
 STATIC_CONTROLLER = {"law": "adaptive", "regressor": "pid", "gamma": [0.0], "theta0": [0.0],
-                     "k1": 500.0, "lambda": 50.0, "ki": 20000.0}
+                     "k1": STATIC_K1, "lambda": 50.0, "ki": STATIC_KI}
 
 RAMP_TIME = 3.0         # s of the breakaway ramp, from 0 to RAMP_TOP x the breakaway level
 RAMP_TOP = 1.2
@@ -68,8 +69,7 @@ def static_controller(loop_mass: float = 1.0) -> dict:
     """
     if not loop_mass > 0:
         raise ValueError(f"the static loop's mass must be > 0 kg, got {loop_mass}")
-    return {**STATIC_CONTROLLER, "k1": STATIC_CONTROLLER["k1"] * loop_mass,
-            "ki": STATIC_CONTROLLER["ki"] * loop_mass}
+    return {**STATIC_CONTROLLER, "k1": STATIC_K1 * loop_mass, "ki": STATIC_KI * loop_mass}
 
 
 def static_velocities(lowest: float = STATIC_LOWEST, highest: float = STATIC_HIGHEST,
