@@ -6,7 +6,7 @@
 1. config/six_joints.yaml in three processes at 1 kHz, beside the same three processes with
    the group's first joint alone (``joints:=[base]``), the two taken in turn --repeats times:
    the wall time of a cycle of each, and their ratio (target: six joints at most 1.5x one; the
-   point of the batch). The same in one process (servo_loop).
+   point of the batch). The same in one process (servo_loop), for comparison.
 2. Each joint's last-second RMS e over --seconds, from the six-joint group's recording, beside
    that joint's single-axis run through the core (target: within 1 %, the axes being
    independent).
@@ -51,7 +51,7 @@ def composed(seconds: float, log_dir: Path, one: bool, bag: Path | None = None) 
     return cycle_us(DONE.search(loop.output()))
 
 
-def compare(label: str, run, repeats: int) -> None:
+def compare(label: str, run, repeats: int, target: str) -> None:
     ratios = []
     for repeat in range(1, repeats + 1):
         one, six = run(True), run(False)
@@ -59,7 +59,7 @@ def compare(label: str, run, repeats: int) -> None:
         print(f"{label}, run {repeat}: a cycle of one joint {one:.0f} us, of six joints "
               f"{six:.0f} us: {six / one:.2f}x", flush=True)
     print(f"{label}: six joints' cycle over one joint's, median = {statistics.median(ratios):.2f}"
-          " (target <= 1.5)", flush=True)
+          f" ({target})", flush=True)
 
 
 def tracking(seconds: float, log_dir: Path) -> None:
@@ -101,9 +101,11 @@ def main():
     log_dir.mkdir()
     print(f"config/six_joints.yaml against its base joint alone, lockstep 1 kHz, "
           f"{args.seconds:g} s of sim time a run")
-    compare("three processes", lambda one: processes(args.seconds, log_dir, one), args.repeats)
+    compare("three processes", lambda one: processes(args.seconds, log_dir, one), args.repeats,
+            "target <= 1.5")
+    # In one process no delivery between processes hides the plant's per-joint step.
     compare("servo_loop (one process)", lambda one: composed(args.seconds, log_dir, one),
-            args.repeats)
+            args.repeats, "no target: the three processes' is the robot's case")
     tracking(args.seconds, log_dir)
     print(f"logs: {log_dir}")
     return 0
