@@ -554,7 +554,9 @@ def test_a_late_reference_is_carried_to_the_state_and_one_on_another_clock_used_
 ):
     """Check that a late reference is carried to the state, and one on another clock is not.
 
-    On the wall clock (this test plays the plant and the trajectory): a state 31 ms beyond the
+    On the wall clock (this test plays the plant and the trajectory): a first state 22 ms before
+    the reference's first point, from before the run (one fresh-clone CI took such a state,
+    delayed in delivery, for its first cycle), is not commanded on; a state 31 ms beyond the
     last point sent, as after a stall, meets that point carried to its stamp, exactly on a
     quadratic; a state ten seconds off (another clock) meets it as it is, and is counted.
     """
@@ -588,6 +590,11 @@ def test_a_late_reference_is_carried_to_the_state_and_one_on_another_clock_used_
             for j in range(20)]
         reference.publish(message)
         time.sleep(0.5)
+        early = JointState(name=["axis"], position=[0.0], velocity=[0.0], effort=[0.0])
+        early.header.stamp = time_msg(t0 - 22_000_000)
+        state.publish(early)
+        time.sleep(0.5)
+        assert observer.count("controller_state") == 0
         for offset in (0.050, 10.0):
             msg = JointState(name=["axis"], position=[0.0], velocity=[0.0], effort=[0.0])
             msg.header.stamp = time_msg(t0 + round(offset * 1e9))
@@ -603,6 +610,7 @@ def test_a_late_reference_is_carried_to_the_state_and_one_on_another_clock_used_
     assert met[0] == pytest.approx(xd(0.050), abs=1e-12)       # carried 31 ms past the last point
     assert met[1] == pytest.approx(xd(0.019), abs=1e-12)       # the last point as it is
     assert figures(controller.output(), "controller")["unaligned_references"] == "1"
+    assert figures(controller.output(), "controller")["early_states"] == "1"
 
 
 def controller_status(observer):

@@ -26,7 +26,7 @@ from trajectory_msgs.msg import JointTrajectory
 from .. import parameters as P
 from ..core.controller import OUTPUTS, E, U
 from ..core.joint_group import JointLaws
-from ..core.pairing import StampPairing, reference_at
+from ..core.pairing import MAX_REFERENCE_OFFSET, StampPairing, reference_at
 from .axis_node import AxisNode
 from .health import Health
 from .messages import CommandPublisher, JointIndex, finite, joint_states, stamp_ns, time_msg
@@ -211,6 +211,12 @@ class ControllerNode(AxisNode, LifecycleNode):
             self.pairing.add_state(stamp, state)
             self.try_cycle(stamp)
         elif self.newest_points:
+            ahead = self.newest_points[0][0] - stamp
+            if self.last_cycle < 0 and 0 < ahead <= MAX_REFERENCE_OFFSET * 1e9:
+                # A first state from before the reference's first point is from before the run
+                # (its delivery was late): the law starts on the next one, which is fresh. One
+                # farther off is on another clock, and used as it is.
+                return self.health.count("early_states")
             if not self.cycles_raised:
                 self.raise_cycle_thread()
             reference, aligned = reference_at(self.newest_points, stamp)
