@@ -21,9 +21,10 @@ from friction_servo_ros import identify as I
 SEED, AXES = 21, 8
 TARGETS = {"fc": 0.02, "fs": 0.02, "vs": 0.02, "fv": 0.02, "sigma0": 0.10, "sigma1": 0.10}
 # The two axes on the softest bristles: fs comes out low, as their slowest plateaus end before
-# the bristles reach their steady deflection (held 2 s, fs is within 0.2 %), and sigma0 from the
-# pre-sliding ramp 24 % high (not understood). Axis 4 (0.48 kg, fC 1.4 N, sigma0 1.0e4 N/m):
-# fs -2.6 %. Axis 5 (0.26 kg, fC 3.8 N, sigma0 2.5e4 N/m): fs -14 %, sigma0 +24 %.
+# the bristles reach their steady deflection (held 2 s, fs is within 0.2 %). On axis 5 BIC then
+# ranks two_breaks first, and sigma0, read through its rest level (about fC), is 24 % high.
+# Axis 4 (0.48 kg, fC 1.4 N, sigma0 1.0e4 N/m): fs -2.6 %. Axis 5 (0.26 kg, fC 3.8 N, sigma0
+# 2.5e4 N/m): fs -14 %, sigma0 +24 %.
 NOT_REACHED = {4: "the static map on soft bristles: fs 2.6 % low",
                5: "the static map on soft bristles under a steep Stribeck curve: fs 14 % low"}
 
