@@ -51,7 +51,8 @@ class ControllerNode(AxisNode, LifecycleNode):
         self.configure_error = ""
         self.health = Health(self, DROPS)
         self.health.values["lifecycle"] = "unconfigured"
-        self.joint_index = JointIndex(self.joints)
+        self.joint_index = JointIndex(self.joints)        # in joint_states
+        self.reference_index = JointIndex(self.joints)    # in the reference's joint_names
         self.grouped = bool(self.params.values["joints"])
         self.create_service(Trigger, "~/reset", partial(self.on_reset, None))
         if self.grouped:            # one joint's reset, beside every joint's
@@ -226,27 +227,26 @@ class ControllerNode(AxisNode, LifecycleNode):
             self.last_cycle = stamp
 
     def on_reference(self, msg: JointTrajectory) -> None:
-        indices = [msg.joint_names.index(j) if j in msg.joint_names else -1 for j in self.joints]
-        if min(indices) < 0:
-            missing = [j for j, i in zip(self.joints, indices) if i < 0]
-            return self.health.count(
-                "dropped_wrong_joint",
-                f"reference without joint {', '.join(map(repr, missing))} dropped"
-            )
-        last = max(indices)
-        points = []
-        for point in msg.points:
-            if min(len(point.positions), len(point.velocities), len(point.accelerations)) <= last:
-                return self.health.count("dropped_empty", "reference without position, velocity "
-                                         "and acceleration dropped")
-            # (xd, xd', xd'') of the point, each one value per joint in joint order
-            values = tuple(np.array([a[i] for i in indices])
-                           for a in (point.positions, point.velocities, point.accelerations))
-            if not all(np.isfinite(a).all() for a in values):
-                return self.health.count("dropped_nan", "reference with NaN or Inf dropped")
-            points.append((stamp_ns(msg.header.stamp) + stamp_ns(point.time_from_start), values))
-        if not points:
+        indices = self.reference_index(msg.joint_names)
+        if indices is None:
+            return self.health.count("dropped_wrong_joint", "reference without joint "
+                                     f"{self.reference_index.missing(msg.joint_names)} dropped")
+        if not msg.points:
             return self.health.count("dropped_empty", "reference without points dropped")
+        size = max(indices) + 1
+        if any(min(len(p.positions), len(p.velocities), len(p.accelerations)) < size
+               for p in msg.points):
+            return self.health.count("dropped_empty", "reference without position, velocity "
+                                     "and acceleration dropped")
+        # (xd, xd', xd''), each (points, joints) in joint order: converted once per message (a
+        # lockstep message holds 100 points), each point then a row of each
+        xd, vd, ad = (np.array([getattr(p, field)[:size] for p in msg.points])[:, indices]
+                      for field in ("positions", "velocities", "accelerations"))
+        if not (np.isfinite(xd).all() and np.isfinite(vd).all() and np.isfinite(ad).all()):
+            return self.health.count("dropped_nan", "reference with NaN or Inf dropped")
+        start = stamp_ns(msg.header.stamp)
+        points = [(start + stamp_ns(p.time_from_start), (xd[k], vd[k], ad[k]))
+                  for k, p in enumerate(msg.points)]
         if not self.lockstep:
             self.newest_points = points
             return

@@ -92,6 +92,10 @@ class JointIndex:
                              if all(j in names for j in self.joints) else None)
         return self._indices
 
+    def missing(self, names) -> str:
+        """Return the joints not in ``names``, quoted, for the warning of a dropped message."""
+        return ", ".join(repr(j) for j in self.joints if j not in names)
+
 
 def joint_states(node, msg):
     """Return (x, x') of ``node``'s joints in a JointState, each a tuple in joint order.
@@ -101,9 +105,8 @@ def joint_states(node, msg):
     """
     indices = node.joint_index(msg.name)
     if indices is None:
-        missing = [j for j in node.joints if j not in msg.name]
-        return node.health.count("dropped_wrong_joint",
-                                 f"state without joint {', '.join(map(repr, missing))} dropped")
+        return node.health.count("dropped_wrong_joint", "state without joint "
+                                 f"{node.joint_index.missing(msg.name)} dropped")
     last = max(indices)
     if len(msg.position) <= last or len(msg.velocity) <= last:
         return node.health.count("dropped_empty", "state without position or velocity dropped")

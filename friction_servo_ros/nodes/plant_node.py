@@ -119,9 +119,8 @@ class PlantNode(AxisNode):
         else:
             values, indices = msg.effort, self.command_index(msg.name)
             if indices is None:
-                missing = [j for j in self.joints if j not in msg.name]
                 self.health.count("dropped_wrong_joint", "command without joint "
-                                  f"{', '.join(map(repr, missing))} dropped")
+                                  f"{self.command_index.missing(msg.name)} dropped")
                 return None
             if len(values) <= max(indices):
                 self.health.count("dropped_empty",
