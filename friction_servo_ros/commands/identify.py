@@ -163,7 +163,7 @@ def truths(plant: dict | None, joints) -> dict:
                            I.P.joint_names(plant) else plant) for joint in joints}
 
 
-def bag_joints(bags, command_joints) -> list[str]:
+def bag_joints(bags) -> list[str]:
     """Return the joints of the first bag's first joint_states: a robot's every joint."""
     from ..recording.bag import read_messages
     for _, _, msg in read_messages(bags[0], topics=["/joint_states"]):
@@ -211,7 +211,7 @@ def main(argv=None) -> int:
         parser.error(f"{output / I.IDENTIFIED} exists already")
     try:
         if args.bags:
-            joints = (args.joints or bag_joints(args.bags, args.command_joints)) if group \
+            joints = (args.joints or bag_joints(args.bags)) if group \
                 else ([args.joint] if args.joint else None)
             found = from_bags(args.bags, args.mass, joints, args.command_joints)
             costs: list = []
@@ -245,8 +245,8 @@ def main(argv=None) -> int:
                          f"{joint} of {source}" if group else source)
                 for joint, result in results.items()]
     (output / I.REPORT).write_text("\n".join(sections))
-    for joint, (result, dynamic) in found.items():
-        print(sections[list(found).index(joint)].split("\n## ")[0])
+    for (joint, (result, dynamic)), section in zip(found.items(), sections):
+        print(section.split("\n## ")[0])
         folder = output / "figures" / (joint if group else "")
         for path in I.figures(folder, result, dynamic, true[joint]):
             print(f"figure: {path}")
