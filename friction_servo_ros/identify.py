@@ -63,9 +63,10 @@ def static_experiment(plant: dict, velocities=None,
     joints all run it at once, each on the same sweep, under a loop of its own for a
     {joint: mass} ``loop_mass``.
     """
-    velocities = velocities or ID.static_velocities()
-    sweep = {"profile": "sweep", "sweep.velocities": velocities,
-             "sweep.segment": ID.STATIC_SEGMENT, "sweep.ramp": ID.STATIC_RAMP}
+    sweep = ID.static_sweep(velocities)
+    profile = {"profile": "sweep", "sweep.velocities": list(sweep.velocities),
+               "sweep.segment": sweep.segment, "sweep.ramp": sweep.ramp,
+               "sweep.travel": sweep.travel}
     if isinstance(loop_mass, dict):
         loop = dict(ID.STATIC_CONTROLLER)
         for joint, mass in loop_mass.items():
@@ -73,9 +74,9 @@ def static_experiment(plant: dict, velocities=None,
             loop.update({f"{joint}.k1": gains["k1"], f"{joint}.ki": gains["ki"]})
     else:
         loop = ID.static_controller(loop_mass)
-    values = {"plant": dict(plant), "trajectory": {**_common(plant), **sweep},
+    values = {"plant": dict(plant), "trajectory": {**_common(plant), **profile},
               "controller": {**_common(plant), **loop}}
-    return values, ID.static_duration(velocities)
+    return values, sweep.duration
 
 
 def dynamic_experiment(plant: dict, level: float | dict) -> tuple[dict, float]:
@@ -126,14 +127,9 @@ def identify_offline(plant: dict, mass: float | None = None,
     values, duration = static_experiment(plant, loop_mass=loop_mass)
     static = run_static_offline(values, duration)
     result = ID.identify_static_map(static, mass)
-    values, duration = dynamic_experiment(plant, rest_level(result.static))
+    values, duration = dynamic_experiment(plant, ID.rest_level(result.static))
     dynamic = run_dynamic_offline(values, duration)
     return ID.add_dynamic(result, static, dynamic), (static, dynamic)
-
-
-def rest_level(fit: ID.StaticFit) -> float:
-    """Return the friction of a fitted map just above zero velocity: the force profile's scale."""
-    return float(fit(np.array([1e-9]))[0])
 
 
 # --- the truth and the report ----------------------------------------------------------------
@@ -276,7 +272,7 @@ def figures(directory: Path, result: ID.Identification, dynamic: ID.Signals | No
     first, end = pre.fit_window
     u = dynamic.u[first:end] - dynamic.u[first]
     left.plot(1e6 * (dynamic.x[first:end] - dynamic.x[first]), u, ".", ms=2, label="measured")
-    level = rest_level(result.static)
+    level = pre.level
     if pre.sigma0 is not None:
         left.plot(-1e6 * level / pre.sigma0 * np.log1p(-u / level), u, "-", label="fit")
     if true is not None and "friction.sigma0" in true and true["friction.model"] == "lugre":

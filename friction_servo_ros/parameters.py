@@ -346,7 +346,10 @@ TRAJECTORY = COMMON + [
         list(_SWEEP.velocities),
         "Velocities held in turn by the constant-velocity sweep, m/s.",
     ),
-    _p("sweep.segment", DOUBLE, _SWEEP.segment, "Time each sweep velocity is held, s.", **_POS),
+    _p("sweep.segment", DOUBLE, _SWEEP.segment, "Time each sweep velocity is held at least, s.",
+       **_POS),
+    _p("sweep.travel", DOUBLE, _SWEEP.travel, "Distance each sweep velocity is held over at "
+       "least (a slow level is held longer than sweep.segment to cover it), m.", **_NONNEG),
     _p("sweep.ramp", DOUBLE, _SWEEP.ramp, "Smoothing time of each velocity step, s.", **_POS),
     _p("sweep.start", DOUBLE, _SWEEP.start, "Start position of the sweep, m."),
 ])

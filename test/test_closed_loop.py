@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from friction_servo_ros.core.closed_loop import simulate
+from friction_servo_ros.core.closed_loop import sample_times, simulate
 from friction_servo_ros.core.controller import OUTPUTS, AdaptiveController, ControllerConfig
 from friction_servo_ros.core.disturbance import Disturbance, MeasurementNoise
 from friction_servo_ros.core.friction import FrictionCoefficients
@@ -123,6 +123,19 @@ def test_the_nodes_path_one_sample_at_a_time_is_the_offline_loop():
     np.testing.assert_array_equal(u, offline.u[:, 0])
     np.testing.assert_array_equal(theta, offline.theta[:, 0])
     assert np.any(offline.u_integral != 0) and np.any(np.abs(offline.u) == 500.0)
+
+
+def test_a_duration_between_two_periods_is_sampled_as_the_nodes_run_it():
+    """The lockstep plant runs until its stamp reaches the duration: 10.5 ms is 11 cycles.
+
+    A static sweep's plateaus are held for their travel, and the whole lasts no whole number
+    of periods; the offline loop rounded it to 10, and its fits differed from the nodes' in the
+    eleventh digit.
+    """
+    for duration in (0.0105, 0.011, 0.0110000001):
+        t, period = sample_times(duration, 1000.0)
+        assert t.size == 11 and period == 1e-3, duration
+    assert sample_times(0.0100000000001, 1000.0)[0].size == 10     # within a nanosecond
 
 
 def test_a_batch_of_plants_is_each_plant_run_alone_bit_for_bit():

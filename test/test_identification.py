@@ -48,6 +48,24 @@ def test_each_settled_plateau_measures_the_steady_friction_at_its_velocity(
         assert p.force == pytest.approx(steady, rel=2e-4), p
 
 
+def test_pre_sliding_is_read_with_the_gaussian_rest_level_whichever_map_ranks_first(
+    nominal_identification
+):
+    """LuGre's steady state is the Gaussian map, so its fs is the rest level of the ramp.
+
+    On soft bristles BIC once ranked two_breaks first, whose rest level is about fC; the ramp
+    read with it gave sigma0 24 % high. Here a Coulomb map at the Gaussian's fC ranks first.
+    """
+    nominal, (static, dynamic) = nominal_identification
+    gaussian = nominal.lugre_source
+    coulomb = ID.StaticFit("coulomb", {"fc": gaussian.values["fc"]}, {"fc": 0.0}, 0.0, 0.0, 0.0,
+                           len(nominal.plateaus))
+    ranked = ID.Identification(nominal.mass, True, nominal.plateaus, [coulomb, gaussian])
+    result = ID.add_dynamic(ranked, static, dynamic)
+    assert result.parameters()["friction.sigma0"] == nominal.parameters()["friction.sigma0"]
+    assert result.presliding.level == ID.rest_level(gaussian)
+
+
 @pytest.mark.parametrize(
     "plant",
     [
@@ -157,6 +175,6 @@ def test_the_ring_fit_recovers_an_exact_second_order_axis_and_sigma1_leaves_out_
     static = ID.StaticFit("gaussian", {"fc": 1.0, "fs": 1.5, "vs": 1e-3, "fv": fv}, {}, 0.0, 0.0,
                           0.0, 1)
     result = ID.Identification(
-        m, True, [], [static], ID.Presliding(sigma0, 0.0, 1.5, (0, 1)), ring
+        m, True, [], [static], ID.Presliding(sigma0, 0.0, 1.5, (0, 1), 1.5), ring
     )
     assert result.sigma1 == pytest.approx(damping - fv, rel=1e-6)

@@ -6,9 +6,10 @@ Eight axes of a seeded Latin hypercube design span a robot's joints:
 - a bristle damping ratio (sigma1 + fv) / (2 sqrt(sigma0 m)) of 0.1-1;
 - fs = 1.5 fC, fv = 0.4 fC N s/m.
 Each is identified noise-free through the core, with its static loop tuned for the power of two
-nearest its mass (a datasheet's figure). Every axis the experiment reaches must meet the
-single axis's targets: the static map within 2 %, sigma0 and sigma1 within 10 %. The two it does
-not reach are marked, with what is off (doc/identification.md).
+nearest its mass (a datasheet's figure). Every axis must meet the single axis's targets: the
+static map within 2 %, sigma0 and sigma1 within 10 %. The softest bristles (axes 4 and 5) are
+the ones that need the static plateaus held over their travel, and sigma0 read with the
+Gaussian map's rest level (doc/identification.md).
 """
 import math
 
@@ -20,13 +21,6 @@ from friction_servo_ros import identify as I
 
 SEED, AXES = 21, 8
 TARGETS = {"fc": 0.02, "fs": 0.02, "vs": 0.02, "fv": 0.02, "sigma0": 0.10, "sigma1": 0.10}
-# The two axes on the softest bristles: fs comes out low, as their slowest plateaus end before
-# the bristles reach their steady deflection (held 2 s, fs is within 0.2 %). On axis 5 BIC then
-# ranks two_breaks first, and sigma0, read through its rest level (about fC), is 24 % high.
-# Axis 4 (0.48 kg, fC 1.4 N, sigma0 1.0e4 N/m): fs -2.6 %. Axis 5 (0.26 kg, fC 3.8 N, sigma0
-# 2.5e4 N/m): fs -14 %, sigma0 +24 %.
-NOT_REACHED = {4: "the static map on soft bristles: fs 2.6 % low",
-               5: "the static map on soft bristles under a steep Stribeck curve: fs 14 % low"}
 
 pytestmark = pytest.mark.slow
 
@@ -63,9 +57,7 @@ def test_the_family_spans_the_ranges_asked_for():
     assert 0.1 <= min(ratios) < 0.3 and 0.8 < max(ratios) <= 1.0
 
 
-@pytest.mark.parametrize("index", [
-    pytest.param(i, marks=pytest.mark.xfail(reason=NOT_REACHED[i], strict=True))
-    if i in NOT_REACHED else i for i in range(AXES)])
+@pytest.mark.parametrize("index", range(AXES))
 def test_each_axis_of_the_family_is_identified_within_the_targets(index):
     axis = family()[index]
     loop_mass = 2.0 ** round(math.log2(axis["mass"]))

@@ -39,7 +39,7 @@ def identified_alone(plant: dict, loop_mass: float) -> dict:
     values, duration = I.static_experiment(plant, loop_mass=loop_mass)
     static = I.run_static_offline(values, duration + period)
     result = ID.identify_static_map(static)
-    values, duration = I.dynamic_experiment(plant, I.rest_level(result.static))
+    values, duration = I.dynamic_experiment(plant, ID.rest_level(result.static))
     dynamic = I.run_dynamic_offline(values, duration + period)
     return P.coerce(P.PLANT, ID.add_dynamic(result, static, dynamic).parameters())
 

@@ -43,6 +43,16 @@ def test_sweep_holds_each_velocity_after_its_ramp():
     np.testing.assert_allclose(a, 0.0)
 
 
+def test_a_sweep_holds_each_velocity_over_its_travel_where_that_takes_longer():
+    sweep = ConstantVelocitySweep((0.01, 0.1, -0.05), segment=1.0, ramp=0.2, travel=0.03)
+    np.testing.assert_allclose(sweep.holds, [3.0, 1.0, 1.0])
+    assert sweep.duration == pytest.approx(5.0)
+    x, v, _ = sweep(np.array([2.9, 3.0, 3.5, 4.5]))
+    np.testing.assert_allclose(v, [0.01, 0.01, 0.1, -0.05])
+    # the slow level covers its travel but for the half ramp it starts with
+    np.testing.assert_allclose(x[1], 0.01 * (3.0 - 0.1), rtol=1e-12)
+
+
 def test_bad_profiles_are_refused():
     with pytest.raises(ValueError):
         Quintic(duration=0.0)
@@ -50,6 +60,8 @@ def test_bad_profiles_are_refused():
         ConstantVelocitySweep(())
     with pytest.raises(ValueError):
         ConstantVelocitySweep((0.1,), segment=1.0, ramp=2.0)
+    with pytest.raises(ValueError):
+        ConstantVelocitySweep((0.1,), travel=-1e-3)
 
 
 def test_every_sinusoid_parameter_sets_the_absolute_values():

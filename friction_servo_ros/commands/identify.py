@@ -72,7 +72,7 @@ def through_nodes(plant: dict, output: Path, mass: float | None, composed: bool 
         return signals
     statics = experiment("static", *I.static_experiment(plant, loop_mass=loop_mass))
     results = {joint: ID.identify_static_map(static, mass) for joint, static in statics.items()}
-    levels = {joint: I.rest_level(result.static) for joint, result in results.items()}
+    levels = {joint: ID.rest_level(result.static) for joint, result in results.items()}
     values, duration = I.dynamic_experiment(plant, levels if joints else levels.popitem()[1])
     dynamics = experiment("dynamic", values, duration, force_source=True)
     return {joint: (ID.add_dynamic(results[joint], statics[joint], dynamics[joint]),

@@ -110,10 +110,11 @@ def sample_times(duration: float, rate: float):
     """Sample times and period, from an integer period in nanoseconds as ROS stamps carry it.
 
     The lockstep nodes compute t_k = k * period_ns / 1e9 from their stamps; the same formula
-    here makes the offline loop see bit-identical times.
+    here makes the offline loop see bit-identical times. They run until t_k reaches the
+    duration in whole nanoseconds, so a duration between two periods takes the later one.
     """
     period_ns = round(1e9 / rate)
-    steps = int(round(duration * 1e9 / period_ns))
+    steps = -(-round(duration * 1e9) // period_ns)
     return np.arange(steps, dtype=np.int64) * period_ns / 1e9, period_ns / 1e9
 
 

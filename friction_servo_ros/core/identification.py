@@ -28,12 +28,17 @@ from scipy.optimize import OptimizeResult, least_squares
 
 from .force_profile import ForceProfile, ProfileBuilder
 from .friction import MODEL_NAMES, FrictionCoefficients, fitted_curve, friction_curve
+from .trajectory import ConstantVelocitySweep
 
 # --- the experiments -------------------------------------------------------------------------
 
 STATIC_LOWEST, STATIC_HIGHEST = 2e-4, 1.0   # m/s: vs / 5 of the default axis, to the working range
 STATIC_LEVELS = 17                          # log-spaced, each run in both directions
-STATIC_SEGMENT = 1.0                        # s per plateau; the lowest take half of it to settle
+STATIC_SEGMENT = 1.0                        # s per plateau at least; half of it is for settling
+# m slid on each plateau at least, so the slowest are held longest. Friction settles over a
+# distance: LuGre's bristles reach their steady deflection after a few G / sigma0 slid (0.3 mm
+# on a 1e4 N/m axis), and 1 s plateaus at 2e-4 m/s ended first, fs 14 % low.
+STATIC_TRAVEL = 2e-3
 STATIC_RAMP = 0.1                           # s between plateaus
 # A PID loop stiff enough to hold a plateau in the Stribeck region, where friction falls with
 # velocity (negative damping up to 500 N s/m on the default axis) and a soft loop sticks and slips.
@@ -78,8 +83,10 @@ def static_velocities(lowest: float = STATIC_LOWEST, highest: float = STATIC_HIG
     return [s * float(v) for v in np.geomspace(lowest, highest, levels) for s in (1.0, -1.0)]
 
 
-def static_duration(velocities, segment: float = STATIC_SEGMENT) -> float:
-    return len(velocities) * segment
+def static_sweep(velocities=None) -> ConstantVelocitySweep:
+    """Return the static experiment's sweep over ``velocities`` (static_velocities())."""
+    return ConstantVelocitySweep(tuple(velocities or static_velocities()), segment=STATIC_SEGMENT,
+                                 ramp=STATIC_RAMP, travel=STATIC_TRAVEL)
 
 
 def dynamic_profile(breakaway: float) -> ForceProfile:
@@ -367,6 +374,7 @@ class Presliding:
     sigma0_half_width: float
     breakaway: float            # N: the command where the axis broke away on the ramp
     fit_window: tuple           # (first, end) samples of the ramp used for the fit
+    level: float                # N: the rest level G the ramp is read with
 
 
 def fit_presliding(s: Signals, level: float, stribeck_velocity: float) -> Presliding:
@@ -395,10 +403,10 @@ def fit_presliding(s: Signals, level: float, stribeck_velocity: float) -> Presli
     broke = np.flatnonzero(np.abs(moving) > threshold)
     breakaway = float(s.u[k0 + broke[0]]) if broke.size else float("nan")
     if not compliance > 5 * se:   # no displacement that the noise could not explain
-        return Presliding(None, float("nan"), breakaway, (k0, k0 + int(use.sum())))
+        return Presliding(None, float("nan"), breakaway, (k0, k0 + int(use.sum())), level)
     sigma0 = 1.0 / compliance
     return Presliding(
-        sigma0, sigma0 * 1.96 * se / compliance, breakaway, (k0, k0 + int(use.sum()))
+        sigma0, sigma0 * 1.96 * se / compliance, breakaway, (k0, k0 + int(use.sum())), level
     )
 
 
@@ -565,6 +573,11 @@ class Identification:
         return {k: float(v) if not isinstance(v, str) else v for k, v in out.items()}
 
 
+def rest_level(fit: StaticFit) -> float:
+    """Return the friction of a fitted map just above zero velocity, G(0)."""
+    return float(fit(np.array([1e-9]))[0])
+
+
 def identify_static(s: Signals, mass: float = 0.0) -> tuple[list, list]:
     """Return (plateaus, ranking) of a static experiment.
 
@@ -597,12 +610,15 @@ def add_dynamic(result: Identification, static: Signals, dynamic: Signals) -> Id
     These are the mass (unless given; then the plateaus again with m a taken off, where that is
     not lost in their noise), sigma0, the breakaway force and sigma1.
     """
-    level = float(result.static(np.array([1e-9]))[0])       # the friction at rest, G(0)
     vs = result.static.values.get("vs", STATIC_LOWEST)
     if not result.mass_given:
-        result.mass = fit_mass(dynamic, result.static, vs, level)
+        result.mass = fit_mass(dynamic, result.static, vs, rest_level(result.static))
         if any(abs(result.mass * p.acceleration) > 0.1 * p.force_std for p in result.plateaus):
             result.plateaus, result.ranking = identify_static(static, result.mass)
+    # Pre-sliding is LuGre's, whose steady state is the Gaussian map: the ramp is read with its
+    # rest level fs. The best-ranked map's may be lower (two_breaks' was about fC where its
+    # second break fitted the bristles' slow settling), and sigma0 came out 24 % high.
+    level = rest_level(result.lugre_source)
     result.presliding = fit_presliding(dynamic, level, vs)
     if result.presliding.sigma0 is not None:
         first = fit_bristle_ring(dynamic, level)

@@ -54,16 +54,20 @@ class Quintic:
 
 @dataclass(frozen=True)
 class ConstantVelocitySweep:
-    """Velocity held at each of ``velocities`` for ``segment`` s, steps smoothed over ``ramp`` s.
+    """Velocity held at each of ``velocities``, steps smoothed over ``ramp`` s.
 
     Holding each velocity long enough to reach steady sliding, and reading the force the axis
-    needs there, is how one measures a Stribeck curve. The first ramp starts from rest.
+    needs there, is how one measures a Stribeck curve. Each level is held ``segment`` s, or
+    as long as it takes to cover ``travel`` m where that is longer: friction settles over a
+    distance slid (LuGre's bristles over a few G / sigma0), so the slowest levels need the
+    longest. The first ramp starts from rest.
     """
 
     velocities: tuple[float, ...] = (0.01, 0.05, 0.1, 0.2, 0.5)
     segment: float = 1.0
     ramp: float = 0.1
     start: float = 0.0
+    travel: float = 0.0
 
     def __post_init__(self):
         if len(self.velocities) == 0:
@@ -72,17 +76,32 @@ class ConstantVelocitySweep:
             raise ValueError(
                 f"need 0 < ramp <= segment, got ramp={self.ramp}, segment={self.segment}"
             )
+        if not self.travel >= 0:
+            raise ValueError(f"a sweep's travel must be >= 0 m, got {self.travel}")
+
+    @property
+    def holds(self) -> np.ndarray:
+        """Return the time each level is held, s."""
+        speed = np.abs(np.asarray(self.velocities, dtype=float))
+        with np.errstate(divide="ignore"):
+            return np.maximum(self.segment, np.where(speed > 0, self.travel / speed, 0.0))
+
+    @property
+    def duration(self) -> float:
+        return float(np.sum(self.holds))
 
     def __call__(self, t):
         t = np.asarray(t, dtype=float)
         levels = np.asarray(self.velocities, dtype=float)
+        holds = self.holds
+        begins = np.concatenate(([0.0], np.cumsum(holds)[:-1]))
         previous = np.concatenate(([0.0], levels[:-1]))
         step = levels - previous
         # Distance covered by each full segment: the ramp covers the mean of the two levels.
-        covered = previous * self.segment + step * (self.segment - 0.5 * self.ramp)
+        covered = previous * holds + step * (holds - 0.5 * self.ramp)
         before = np.concatenate(([0.0], np.cumsum(covered)))
-        k = np.clip((t // self.segment).astype(int), 0, len(levels) - 1)
-        tau = np.clip(t - k * self.segment, 0.0, None)
+        k = np.clip(np.searchsorted(begins, t, side="right") - 1, 0, len(levels) - 1)
+        tau = np.clip(t - begins[k], 0.0, None)
         s = np.clip(tau / self.ramp, 0.0, 1.0)
         smooth = s * s * (3.0 - 2.0 * s)
         # Integral of the smoothstep over the ramp, then straight at the new level.
