@@ -88,7 +88,7 @@ MUTANTS = [
         "disturbance-at-substep-start",
         "core/plant.py",
         (("np.arange(1, n + 1) * (period / n)", "np.arange(0, n) * (period / n)"),),
-        "d sampled where each sub-step starts, not where backward Euler evaluates it",
+        "d sampled where each sub-step starts, not at the end it is held from",
     ),
     Mutant(
         "noise-channels-swapped",

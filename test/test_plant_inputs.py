@@ -60,7 +60,7 @@ def test_a_sinusoidal_disturbance_has_its_amplitude_and_frequency():
 
 
 def test_the_disturbance_is_sampled_where_each_substep_ends():
-    """Backward Euler evaluates the force at the end of its step, so d is read there."""
+    """Each sub-step holds the force at d of its end (where an implicit step evaluates it)."""
     plant = ServoPlant(PlantConfig(disturbance=Disturbance(amplitude=2.0, frequency=3.0),
                                    max_substep=2.5e-4))
     samples = plant.disturbance_samples(np.array([0.01, 0.02]), 1e-3)

@@ -4,8 +4,10 @@
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.optimize import least_squares
 
 from friction_servo_ros.core.friction import FrictionCoefficients, friction_curve
+from friction_servo_ros.core.identification import step_response
 from friction_servo_ros.core.plant import PlantConfig, ServoPlant
 
 C = FrictionCoefficients()
@@ -114,5 +116,33 @@ def test_integrator_converges_to_the_ode_solution_as_the_substep_shrinks():
             states.append([plant.x[0], plant.v[0]])
         errors.append(np.max(np.abs(np.array(states) - reference), axis=0))
     errors = np.array(errors)
-    assert np.all(errors[1] < errors[0]) and np.all(errors[2] < errors[1])
-    assert errors[2][1] < 1e-3 * np.max(np.abs(reference[:, 1]))
+    # second order: a tenth of the sub-step, at most a fiftieth of the error (backward Euler,
+    # first order, gave a tenth)
+    assert np.all(errors[1] < errors[0] / 50) and np.all(errors[2] < errors[1] / 50), errors
+    assert errors[2][1] < 1e-5 * np.max(np.abs(reference[:, 1]))
+
+
+@pytest.mark.parametrize("zeta", [0.05, 0.1, 0.5])
+def test_the_pre_sliding_ring_has_the_damping_its_coefficients_give(zeta):
+    """A small force step from rest rings at sqrt(sigma0 / m) with zeta = (sigma1 + fv) / (2 m w).
+
+    Backward Euler at the default sub-step damped a 536 rad/s ring by about w h / 2 more, and
+    a robot joint's sigma1 identified from it came out 30 % above its coefficients at zeta = 0.1.
+    The step is 0.2 % of fC, where the bristles act linearly.
+    """
+    mass, sigma0, fc = 0.7, 2.0e5, 0.3
+    omega = np.sqrt(sigma0 / mass)
+    friction = C.replace(fc=fc, fs=1.5 * fc, fv=0.4 * fc, sigma0=sigma0,
+                         sigma1=2 * zeta * omega * mass - 0.4 * fc)
+    plant, force = ServoPlant(PlantConfig(mass=mass, friction=friction)), 0.002 * fc
+    x = []
+    for _ in range(100):
+        x.append(plant.x[0])
+        plant.step(force, PERIOD)
+    tau = np.arange(len(x)) * PERIOD
+
+    def misfit(p):
+        return step_response(tau, p[0], p[1])[0] - np.array(x) * sigma0 / force
+    fit = least_squares(misfit, [omega * 1.1, 0.3], x_scale=[omega, 1.0])
+    assert fit.x[0] == pytest.approx(omega, rel=0.01)
+    assert fit.x[1] == pytest.approx(zeta, rel=0.02)

@@ -53,8 +53,8 @@ RAMP_TOP = 1.2
 PULSE_LEVEL = 2.5       # x the breakaway level: the mass pulses, each followed by a coast to rest
 PULSE_TIME, COAST_TIME = 0.25, 1.0
 # x the breakaway level: small enough for the bristles to act linearly. Their stiffness falls as
-# 1 - F/G, which biased sigma1 by 15 % on a ring with zeta = 0.2 at 0.05; at 0.02 sigma1 is
-# within 7 % over the test's family of axes (test_identification_family.py), and the ring still
+# 1 - F/G, which biased sigma1 by 12 % on a ring with zeta = 0.2 at 0.05; at 0.02 sigma1 is
+# within 5 % over the test's family of axes (test_identification_family.py), and the ring still
 # stands out of 1e-6 m of position noise on the default axis.
 STEP_LEVEL = 0.02
 STEP_TIME = 0.15        # s at the step, then as long at zero force: two periods of a 84 rad/s ring

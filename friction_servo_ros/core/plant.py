@@ -2,8 +2,11 @@
 """The servo axis m x'' + f(x, x') + d(t) = u of (1), advanced one control period at a time.
 
 LuGre's bristle state is very stiff (time constant g(x') / abs(x'), about 1e-5 s at 0.3 m/s), so
-the LuGre axis takes backward-Euler sub-steps on (x', z) with a Newton solve each: L-stable, so any
-sub-step is stable and the stiff mode settles onto its quasi-steady state instead of ringing.
+the LuGre axis takes TR-BDF2 sub-steps on (x, x', z): a trapezoidal stage, then a BDF2 one, each
+an implicit solve by Newton (Bank et al. 1985). It is L-stable, so any sub-step is stable and the
+stiff mode settles onto its quasi-steady state instead of ringing, and of second order, so the
+lightly damped pre-sliding ring keeps its damping: backward Euler, used before, damped it by
+about omega h / 2 in zeta (0.03 at 535 rad/s and h = 1e-4, a third of zeta = 0.1).
 Static models stick by Karnopp's rule: inside a small velocity band the axis holds still while
 the applied force stays below the breakaway force.
 
@@ -29,6 +32,7 @@ from .friction import (
     FrictionCoefficients,
     breakaway_level,
     kinetic_friction,
+    lugre_sigma0_g,
     model_code,
 )
 from .jit import kernel
@@ -74,9 +78,39 @@ def drifted(c, fc_drift, t):
     return out
 
 
+# TR-BDF2 with gamma = 2 - sqrt(2): both stages then weigh their implicit term by the same
+# beta h, and the BDF2 stage starts from C_NEW y(gamma h) - C_OLD y(0).
+TRBDF2_GAMMA = 2.0 - math.sqrt(2.0)
+TRBDF2_BETA = 1.0 - 1.0 / math.sqrt(2.0)
+TRBDF2_C_NEW = 1.0 / (TRBDF2_GAMMA * (2.0 - TRBDF2_GAMMA))
+TRBDF2_C_OLD = (1.0 - TRBDF2_GAMMA) ** 2 / (TRBDF2_GAMMA * (2.0 - TRBDF2_GAMMA))
+
+
 @kernel
-def lugre_substep(v, z, force, h, m, c):
-    """Backward Euler over h of (1) with (23)-(24): returns x'(t+h), z(t+h) and f(t+h)."""
+def lugre_rates(v, z, force, m, c):
+    """Return (x'', z') of (1) with (23)-(24) at the state (x', z)."""
+    z_dot = v - abs(v) * z * c[SIGMA0] / lugre_sigma0_g(v, c)
+    return (force - c[SIGMA0] * z - c[SIGMA1] * z_dot - c[FV] * v) / m, z_dot
+
+
+@kernel
+def lugre_substep(x, v, z, force, h, m, c):
+    """TR-BDF2 over h of (1) with (23)-(24): returns x, x', z and f at t + h."""
+    bh = TRBDF2_BETA * h
+    a0, z_dot0 = lugre_rates(v, z, force, m, c)
+    v_gamma, z_gamma, _ = lugre_implicit(v + bh * a0, z + bh * z_dot0, force, bh, m, c)
+    x_gamma = x + bh * (v + v_gamma)
+    v1, z1, friction = lugre_implicit(TRBDF2_C_NEW * v_gamma - TRBDF2_C_OLD * v,
+                                      TRBDF2_C_NEW * z_gamma - TRBDF2_C_OLD * z, force, bh, m, c)
+    return TRBDF2_C_NEW * x_gamma - TRBDF2_C_OLD * x + bh * v1, v1, z1, friction
+
+
+@kernel
+def lugre_implicit(v, z, force, h, m, c):
+    """Solve y1 = y + h f(y1) for y = (x', z) of (1) with (23)-(24); return x'1, z1 and f(y1).
+
+    With h the sub-step this is backward Euler; TR-BDF2 solves each stage with it.
+    """
     stribeck = c[FS] - c[FC]
     sigma0, sigma1, fv = c[SIGMA0], c[SIGMA1], c[FV]
     inv_h = 1.0 / h
@@ -128,10 +162,10 @@ def advance_axis(code, x, v, z, u, disturbance, h, m, c, band):
     for i in range(disturbance.size):
         force = u - disturbance[i]
         if code == LUGRE:
-            v, z, friction = lugre_substep(v, z, force, h, m, c)
+            x, v, z, friction = lugre_substep(x, v, z, force, h, m, c)
         else:
             v, friction = static_substep(code, x, v, force, h, m, c, band, breakaway)
-        x += h * v
+            x += h * v
     return x, v, z, friction
 
 
@@ -179,7 +213,7 @@ class ServoPlant:
     def disturbance_samples(self, t0, period: float) -> np.ndarray:
         """Return d at the end of each sub-step of the periods from t0: t0.shape + (substeps,).
 
-        Backward Euler evaluates the force at the end of its step.
+        Each sub-step holds the force at its end's value of d.
         """
         n = self.config.substeps(period)
         if self.config.disturbance.is_zero:
