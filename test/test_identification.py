@@ -8,6 +8,7 @@ from friction_servo_ros import parameters as P
 from friction_servo_ros.core import identification as ID
 from friction_servo_ros.core.force_profile import ForceProfile, ProfileBuilder
 from friction_servo_ros.core.friction import friction_curve
+from friction_servo_ros.core.plant import ServoPlant
 
 NOISE = {"noise.position_std": 1e-6, "noise.velocity_std": 1e-4, "noise.seed": 3}
 STATIC = ("fc", "fs", "vs", "fv")
@@ -147,6 +148,33 @@ def test_the_dynamic_profile_is_scaled_by_the_rest_level_and_ends_at_rest():
     small = forces[(forces != 0) & (np.abs(forces) < 0.5)]
     step = round(ID.STEP_LEVEL * 2.0, 12)
     assert set(np.round(small, 12)) == {step, -step} and small.size == 4 * ID.STEP_REPEATS
+
+
+def test_lugre_s_step_responses_are_the_plant_s():
+    """Check that the ring model the fit uses is the simulated axis's response.
+
+    Hysteresis and all: at the experiment's 0.02 G, and at ten times that, where the bristles
+    bend further.
+    """
+    mass, sigma0, zeta = 0.7, 2.0e5, 0.1
+    values = {"mass": mass, "friction.sigma0": sigma0, "friction.fv": 0.4,
+              "friction.sigma1": 2 * zeta * np.sqrt(sigma0 * mass) - 0.4}
+    config = P.plant_config(values)
+    c = config.friction
+    forces = np.array([0.02, -0.2]) * c.fs
+    p = (0.5 * np.log(sigma0 / mass), zeta, -np.log(sigma0))
+    x, v = ID.lugre_step_responses(forces, 60, 1e-3, p, {"fc": c.fc, "fs": c.fs, "vs": c.vs,
+                                                         "fv": c.fv})
+    for row, force in enumerate(forces):
+        plant, states = ServoPlant(config), []
+        for _ in range(61):
+            states.append((plant.x[0], plant.v[0]))
+            plant.step(force, 1e-3)
+        states = np.array(states)
+        scale = np.max(np.abs(states), axis=0)
+        # within the plant's own integration error: TR-BDF2 at 1e-4 s against Runge-Kutta 4
+        np.testing.assert_allclose(x[row], states[:, 0], atol=1e-3 * scale[0])
+        np.testing.assert_allclose(v[row], states[:, 1], atol=1e-3 * scale[1])
 
 
 def test_the_ring_fit_recovers_an_exact_second_order_axis_and_sigma1_leaves_out_sigma2():

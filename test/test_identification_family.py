@@ -5,8 +5,9 @@ Eight axes of a seeded Latin hypercube design span a robot's joints:
 - mass 0.2-10 kg, fC 0.2-5 N and sigma0 1e4-1e6 N/m, each log-uniform;
 - a bristle damping ratio (sigma1 + fv) / (2 sqrt(sigma0 m)) of 0.1-1;
 - fs = 1.5 fC, fv = 0.4 fC N s/m.
-Each is identified noise-free through the core, with its static loop tuned for the power of two
-nearest its mass (a datasheet's figure). Every axis must meet the single axis's targets: the
+Four of them again at the range's lightest damping, zeta = 0.1. Each is identified noise-free
+through the core, with its static loop tuned for the power of two nearest its mass (a
+datasheet's figure). Every axis must meet the single axis's targets: the
 static map within 2 %, sigma0 and sigma1 within 10 %. The softest bristles (axes 4 and 5) are
 the ones that need the static plateaus held over their travel, and sigma0 read with the
 Gaussian map's rest level (doc/identification.md).
@@ -57,9 +58,21 @@ def test_the_family_spans_the_ranges_asked_for():
     assert 0.1 <= min(ratios) < 0.3 and 0.8 < max(ratios) <= 1.0
 
 
-@pytest.mark.parametrize("index", range(AXES))
-def test_each_axis_of_the_family_is_identified_within_the_targets(index):
-    axis = family()[index]
+# The range's lightest damping on the family's stiffest, softest, lightest and heaviest axes:
+# the design's own lowest is 0.20.
+LIGHTEST = [(index, 0.1) for index in (0, 4, 5, 6)]
+
+
+def with_damping_ratio(axis: dict, zeta: float) -> dict:
+    return {**axis, "friction.sigma1": 2 * zeta * math.sqrt(axis["friction.sigma0"] * axis["mass"])
+            - axis["friction.fv"]}
+
+
+@pytest.mark.parametrize("index,zeta", [(i, None) for i in range(AXES)] + LIGHTEST,
+                         ids=[f"axis{i}" for i in range(AXES)]
+                         + [f"axis{i}-zeta{z}" for i, z in LIGHTEST])
+def test_each_axis_of_the_family_is_identified_within_the_targets(index, zeta):
+    axis = family()[index] if zeta is None else with_damping_ratio(family()[index], zeta)
     loop_mass = 2.0 ** round(math.log2(axis["mass"]))
     result, _ = I.identify_offline(axis, loop_mass=loop_mass)
     found, true = result.parameters(), I.truth(axis)

@@ -419,6 +419,7 @@ class BristleRing:
     omega: float            # rad/s: natural frequency of the pre-sliding ring
     zeta: float             # its damping ratio
     decay_rate: float       # zeta omega = (sigma1 + sigma2) / (2 m), 1/s
+    compliance: float       # m/N: the ring's static deflection per newton, 1 / sigma0
     steps: int
     window: int             # samples fitted after each step
     responses: np.ndarray = field(repr=False)    # (steps, window + 1) x - x0, normalised by u
@@ -438,13 +439,12 @@ def step_response(tau, omega, zeta):
             np.real(p1 * p2 * (e2 - e1) / (p2 - p1)))
 
 
-def fit_bristle_ring(s: Signals, level: float, window_time: float = RING_WINDOW) -> BristleRing:
-    """Fit the bristles' ring after the small steps from rest.
+def _small_steps(s: Signals, level: float, n: int):
+    """Return the small steps from rest, their (x, x') over n samples after each, their forces.
 
-    The steps are those with abs(u) < 0.3 G after a stretch of zero command; the sampled
-    positions after each are fitted together to a second-order step response (one offset each).
+    The steps are those with abs(u) < 0.3 G after a stretch of zero command; the state at a
+    step's stamp is measured before its command acts.
     """
-    n = s.samples(window_time)
     runs = constant_runs(s.u)
     steps = [r for prev, r in zip(runs, runs[1:])
              if prev.force == 0.0 and 0.0 < abs(r.force) < 0.3 * level and prev.end == r.start
@@ -452,41 +452,115 @@ def fit_bristle_ring(s: Signals, level: float, window_time: float = RING_WINDOW)
     if len(steps) < 2:
         raise ValueError("no small force steps from rest in the command: is this the dynamic "
                          "experiment?")
-    tau = np.arange(n + 1) * s.period
-    # the state at a step's stamp is measured before its command acts
     x = np.array([s.x[r.start:r.start + n + 1] for r in steps])
     v = np.array([s.v[r.start:r.start + n + 1] for r in steps])
-    forces = np.array([r.force for r in steps])
-    # position and velocity both carry the ring, each weighted by its noise
+    return x, v, np.array([r.force for r in steps])
+
+
+def _fit_ring(s: Signals, x, v, forces, response, starts) -> BristleRing:
+    """Fit p = (ln omega, zeta, ln compliance) of ``response(p)`` -> (x, x') to the steps.
+
+    Position and velocity both carry the ring, each weighted by its noise.
+    """
     wx = 1.0 / max(s.position_noise(), 1e-15)
     wv = 1.0 / max(s.velocity_noise(), 1e-12)
-
-    def ring(p):
-        """Return the positions less the ring, the velocities' misfit and the offsets."""
-        omega, zeta, compliance = math.exp(p[0]), p[1], math.exp(p[2])
-        h, h_dot = step_response(tau, omega, zeta)
-        gain = compliance * forces[:, None]
-        rest = x - gain * h[None, :]
-        return rest, v - gain * h_dot[None, :], rest.mean(axis=1)
 
     def residual(p):
         # Each step's offset enters linearly: at the optimum it is its window's mean, so it is
         # projected out (variable projection) and the solver sees three parameters, not 3 + N.
-        rest, misfit, offsets = ring(p)
-        return np.concatenate((((rest - offsets[:, None]) * wx).ravel(), (misfit * wv).ravel()))
-    guess_stiffness = abs(forces[0]) / max(np.ptp(x[0]), 1e-12)
+        model_x, model_v = response(p)
+        rest = x - model_x
+        out = np.concatenate((((rest - rest.mean(axis=1)[:, None]) * wx).ravel(),
+                              ((v - model_v) * wv).ravel()))
+        return np.where(np.isfinite(out), out, 1e10)    # a ring that ran away fits nothing
     best: OptimizeResult | None = None
-    for omega0 in (100.0, 300.0, 1000.0):
-        p0 = np.array([math.log(omega0), 0.5, math.log(1.0 / guess_stiffness)])
+    for p0 in starts:
         r = least_squares(residual, p0, bounds=([-np.inf, 0.01, -np.inf], [np.inf, 20.0, np.inf]),
                           x_scale="jac", max_nfev=5000)
         if best is None or r.cost < best.cost:
             best = r
     assert best is not None
-    omega, zeta, compliance = math.exp(best.x[0]), float(best.x[1]), math.exp(best.x[2])
-    responses = (x - ring(best.x)[2][:, None]) / forces[:, None]
-    return BristleRing(omega, zeta, zeta * omega, len(steps), n, responses,
-                       compliance * step_response(tau, omega, zeta)[0])
+    omega, zeta = math.exp(best.x[0]), float(best.x[1])
+    model_x, _ = response(best.x)
+    offsets = (x - model_x).mean(axis=1)
+    return BristleRing(omega, zeta, zeta * omega, math.exp(best.x[2]), forces.size,
+                       x.shape[1] - 1,
+                       (x - offsets[:, None]) / forces[:, None],
+                       np.mean(model_x / forces[:, None], axis=0))
+
+
+def fit_bristle_ring(s: Signals, level: float, window_time: float = RING_WINDOW) -> BristleRing:
+    """Fit the bristles' ring after the small steps from rest as a linear second-order system.
+
+    The sampled positions after each are fitted together to a second-order step response (one
+    offset each).
+    """
+    n = s.samples(window_time)
+    x, v, forces = _small_steps(s, level, n)
+    tau = np.arange(n + 1) * s.period
+
+    def linear(p):
+        h, h_dot = step_response(tau, math.exp(p[0]), p[1])
+        gain = math.exp(p[2]) * forces[:, None]
+        return gain * h[None, :], gain * h_dot[None, :]
+    compliance = max(np.ptp(x[0]), 1e-12) / abs(forces[0])
+    starts = [np.array([math.log(omega0), 0.5, math.log(compliance)])
+              for omega0 in (100.0, 300.0, 1000.0)]
+    return _fit_ring(s, x, v, forces, linear, starts)
+
+
+def lugre_step_responses(forces, samples: int, period: float, p, static: dict):
+    """Return (x, x') of LuGre axes at rest under force steps, (steps, samples + 1) each.
+
+    ``p`` = (ln omega, zeta, ln compliance) of the ring in its linear limit, where
+    sigma0 = 1 / compliance, m = sigma0 / omega^2 and sigma1 + fv = 2 zeta omega m; ``static``
+    gives the Gaussian map's fc, fs, vs and fv. Runge-Kutta 4 with sub-steps of at most a tenth
+    of 1 / omega: in pre-sliding the bristles are not stiff.
+    """
+    omega, zeta, sigma0 = math.exp(p[0]), p[1], math.exp(-p[2])
+    m = sigma0 / omega ** 2
+    fc, fs, vs, fv = (static[k] for k in ("fc", "fs", "vs", "fv"))
+    sigma1 = 2.0 * zeta * omega * m - fv
+    substeps = max(1, math.ceil(10.0 * omega * period))
+    h = period / substeps
+
+    def rates(v, z):
+        z_dot = v - sigma0 * np.abs(v) * z / (fc + (fs - fc) * np.exp(-(v / vs) ** 2))
+        return (forces - sigma0 * z - sigma1 * z_dot - fv * v) / m, z_dot
+    x, v, z = (np.zeros(np.size(forces)) for _ in range(3))
+    xs, vs_out = [x], [v]
+    with np.errstate(over="ignore", invalid="ignore"):
+        for _ in range(samples):
+            for _ in range(substeps):
+                a1, w1 = rates(v, z)
+                v2 = v + 0.5 * h * a1
+                a2, w2 = rates(v2, z + 0.5 * h * w1)
+                v3 = v + 0.5 * h * a2
+                a3, w3 = rates(v3, z + 0.5 * h * w2)
+                v4 = v + h * a3
+                a4, w4 = rates(v4, z + h * w3)
+                x = x + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+                v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+                z = z + h / 6.0 * (w1 + 2.0 * w2 + 2.0 * w3 + w4)
+            xs.append(x)
+            vs_out.append(v)
+    return np.array(xs).T, np.array(vs_out).T
+
+
+def fit_lugre_ring(s: Signals, ring: BristleRing, static: StaticFit, level: float) -> BristleRing:
+    """Fit the ring again, now as LuGre's own response from rest, starting from ``ring``.
+
+    The linear fit reads the bristles' hysteresis as damping (z' = x' - sigma0 abs(x') z / g):
+    steps of 0.02 G on a ring of zeta = 0.1 decay as if zeta were 0.106, and sigma1 came out
+    7 % high. LuGre's response needs the Gaussian map (``static``) and fv, which the static
+    experiment gives.
+    """
+    x, v, forces = _small_steps(s, level, ring.window)
+
+    def lugre(p):
+        return lugre_step_responses(forces, ring.window, s.period, p, static.values)
+    start = np.array([math.log(ring.omega), ring.zeta, math.log(ring.compliance)])
+    return _fit_ring(s, x, v, forces, lugre, [start])
 
 
 def fit_mass(s: Signals, static: StaticFit, stribeck_velocity: float, level: float) -> float:
@@ -623,7 +697,8 @@ def add_dynamic(result: Identification, static: Signals, dynamic: Signals) -> Id
     if result.presliding.sigma0 is not None:
         first = fit_bristle_ring(dynamic, level)
         window = max(RING_WINDOW, min(RING_PERIODS * 2 * math.pi / first.omega, 0.9 * STEP_TIME))
-        result.ring = fit_bristle_ring(dynamic, level, window) if window > RING_WINDOW else first
+        linear = fit_bristle_ring(dynamic, level, window) if window > RING_WINDOW else first
+        result.ring = fit_lugre_ring(dynamic, linear, result.lugre_source, level)
     return result
 
 
