@@ -145,7 +145,7 @@ def test_the_dynamic_profile_is_scaled_by_the_rest_level_and_ends_at_rest():
     forces = np.array(profile.forces)
     assert forces.max() == pytest.approx(ID.PULSE_LEVEL * 2.0)
     assert profile.forces[-1] == 0.0
-    small = forces[(forces != 0) & (np.abs(forces) < 0.5)]
+    small = forces[(forces != 0) & (np.abs(forces) < 2.0 / 2)]      # below half the rest level
     step = round(ID.STEP_LEVEL * 2.0, 12)
     assert set(np.round(small, 12)) == {step, -step} and small.size == 4 * ID.STEP_REPEATS
 
@@ -153,8 +153,8 @@ def test_the_dynamic_profile_is_scaled_by_the_rest_level_and_ends_at_rest():
 def test_lugre_s_step_responses_are_the_plant_s():
     """Check that the ring model the fit uses is the simulated axis's response.
 
-    Hysteresis and all: at the experiment's 0.02 G, and at ten times that, where the bristles
-    bend further.
+    Hysteresis and all: at 0.02 G, and at ten times that, near the experiment's 0.25 G, where
+    the bristles bend further.
     """
     mass, sigma0, zeta = 0.7, 2.0e5, 0.1
     values = {"mass": mass, "friction.sigma0": sigma0, "friction.fv": 0.4,
@@ -163,8 +163,8 @@ def test_lugre_s_step_responses_are_the_plant_s():
     c = config.friction
     forces = np.array([0.02, -0.2]) * c.fs
     p = (0.5 * np.log(sigma0 / mass), zeta, -np.log(sigma0))
-    x, v = ID.lugre_step_responses(forces, 60, 1e-3, p, {"fc": c.fc, "fs": c.fs, "vs": c.vs,
-                                                         "fv": c.fv})
+    x, v = ID.lugre_responses(np.repeat(forces[:, None], 60, axis=1), 1e-3, p,
+                              {"fc": c.fc, "fs": c.fs, "vs": c.vs, "fv": c.fv})
     for row, force in enumerate(forces):
         plant, states = ServoPlant(config), []
         for _ in range(61):

@@ -52,11 +52,12 @@ RAMP_TIME = 3.0         # s of the breakaway ramp, from 0 to RAMP_TOP x the brea
 RAMP_TOP = 1.2
 PULSE_LEVEL = 2.5       # x the breakaway level: the mass pulses, each followed by a coast to rest
 PULSE_TIME, COAST_TIME = 0.25, 1.0
-# x the breakaway level: small enough for the bristles to act linearly. Their stiffness falls as
-# 1 - F/G, which biased sigma1 by 12 % on a ring with zeta = 0.2 at 0.05; at 0.02 sigma1 is
-# within 5 % over the test's family of axes (test_identification_family.py), and the ring still
-# stands out of 1e-6 m of position noise on the default axis.
-STEP_LEVEL = 0.02
+# x the breakaway level: the ring must stand out of the position noise, and a step moves the
+# axis by STEP_LEVEL G / sigma0. At 0.02 that was a tenth of 1e-6 m of noise on stiff bristles,
+# and sigma1 came out 92-131 % off there; at 0.25 it is within 14 % over the test's family with
+# noise. The bristles then bend far enough for their hysteresis to show, which the LuGre ring
+# fit takes in (the linear fit was biased 12 % by it at 0.05, zeta = 0.2).
+STEP_LEVEL = 0.25
 STEP_TIME = 0.15        # s at the step, then as long at zero force: two periods of a 84 rad/s ring
 STEP_REPEATS = 20       # steps of each sign, fitted together (noise averages out)
 # The ring fitted after each step: first over RING_WINDOW s, then over RING_PERIODS of the ring
@@ -440,21 +441,21 @@ def step_response(tau, omega, zeta):
 
 
 def _small_steps(s: Signals, level: float, n: int):
-    """Return the small steps from rest, their (x, x') over n samples after each, their forces.
+    """Return the small steps from rest, (x, x') over n samples after each, and their forces.
 
-    The steps are those with abs(u) < 0.3 G after a stretch of zero command; the state at a
-    step's stamp is measured before its command acts.
+    The steps are those with abs(u) < G / 2 (well below breakaway, and the pulses) after a
+    stretch of zero command; the state at a step's stamp is measured before its command acts.
     """
     runs = constant_runs(s.u)
     steps = [r for prev, r in zip(runs, runs[1:])
-             if prev.force == 0.0 and 0.0 < abs(r.force) < 0.3 * level and prev.end == r.start
+             if prev.force == 0.0 and 0.0 < abs(r.force) < 0.5 * level and prev.end == r.start
              and r.end - r.start > n and r.start > 0]
     if len(steps) < 2:
         raise ValueError("no small force steps from rest in the command: is this the dynamic "
                          "experiment?")
     x = np.array([s.x[r.start:r.start + n + 1] for r in steps])
     v = np.array([s.v[r.start:r.start + n + 1] for r in steps])
-    return x, v, np.array([r.force for r in steps])
+    return steps, x, v, np.array([r.force for r in steps])
 
 
 def _fit_ring(s: Signals, x, v, forces, response, starts) -> BristleRing:
@@ -496,7 +497,7 @@ def fit_bristle_ring(s: Signals, level: float, window_time: float = RING_WINDOW)
     offset each).
     """
     n = s.samples(window_time)
-    x, v, forces = _small_steps(s, level, n)
+    _, x, v, forces = _small_steps(s, level, n)
     tau = np.arange(n + 1) * s.period
 
     def linear(p):
@@ -509,14 +510,16 @@ def fit_bristle_ring(s: Signals, level: float, window_time: float = RING_WINDOW)
     return _fit_ring(s, x, v, forces, linear, starts)
 
 
-def lugre_step_responses(forces, samples: int, period: float, p, static: dict):
-    """Return (x, x') of LuGre axes at rest under force steps, (steps, samples + 1) each.
+def lugre_responses(u, period: float, p, static: dict):
+    """Return (x, x') of LuGre axes from rest under the forces ``u``, (axes, samples + 1) each.
 
-    ``p`` = (ln omega, zeta, ln compliance) of the ring in its linear limit, where
-    sigma0 = 1 / compliance, m = sigma0 / omega^2 and sigma1 + fv = 2 zeta omega m; ``static``
-    gives the Gaussian map's fc, fs, vs and fv. Runge-Kutta 4 with sub-steps of at most a tenth
-    of 1 / omega: in pre-sliding the bristles are not stiff.
+    ``u`` (axes, samples) holds each force for a period. ``p`` = (ln omega, zeta,
+    ln compliance) of the ring in its linear limit, where sigma0 = 1 / compliance,
+    m = sigma0 / omega^2 and sigma1 + fv = 2 zeta omega m; ``static`` gives the Gaussian map's
+    fc, fs, vs and fv. Runge-Kutta 4 with sub-steps of at most a tenth of 1 / omega: in
+    pre-sliding the bristles are not stiff.
     """
+    u = np.asarray(u, dtype=float)
     omega, zeta, sigma0 = math.exp(p[0]), p[1], math.exp(-p[2])
     m = sigma0 / omega ** 2
     fc, fs, vs, fv = (static[k] for k in ("fc", "fs", "vs", "fv"))
@@ -524,21 +527,21 @@ def lugre_step_responses(forces, samples: int, period: float, p, static: dict):
     substeps = max(1, math.ceil(10.0 * omega * period))
     h = period / substeps
 
-    def rates(v, z):
+    def rates(v, z, force):
         z_dot = v - sigma0 * np.abs(v) * z / (fc + (fs - fc) * np.exp(-(v / vs) ** 2))
-        return (forces - sigma0 * z - sigma1 * z_dot - fv * v) / m, z_dot
-    x, v, z = (np.zeros(np.size(forces)) for _ in range(3))
+        return (force - sigma0 * z - sigma1 * z_dot - fv * v) / m, z_dot
+    x, v, z = (np.zeros(u.shape[0]) for _ in range(3))
     xs, vs_out = [x], [v]
     with np.errstate(over="ignore", invalid="ignore"):
-        for _ in range(samples):
+        for force in u.T:
             for _ in range(substeps):
-                a1, w1 = rates(v, z)
+                a1, w1 = rates(v, z, force)
                 v2 = v + 0.5 * h * a1
-                a2, w2 = rates(v2, z + 0.5 * h * w1)
+                a2, w2 = rates(v2, z + 0.5 * h * w1, force)
                 v3 = v + 0.5 * h * a2
-                a3, w3 = rates(v3, z + 0.5 * h * w2)
+                a3, w3 = rates(v3, z + 0.5 * h * w2, force)
                 v4 = v + h * a3
-                a4, w4 = rates(v4, z + h * w3)
+                a4, w4 = rates(v4, z + h * w3, force)
                 x = x + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
                 v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
                 z = z + h / 6.0 * (w1 + 2.0 * w2 + 2.0 * w3 + w4)
@@ -548,17 +551,28 @@ def lugre_step_responses(forces, samples: int, period: float, p, static: dict):
 
 
 def fit_lugre_ring(s: Signals, ring: BristleRing, static: StaticFit, level: float) -> BristleRing:
-    """Fit the ring again, now as LuGre's own response from rest, starting from ``ring``.
+    """Fit the ring again, now as LuGre's own response, starting from ``ring``.
 
     The linear fit reads the bristles' hysteresis as damping (z' = x' - sigma0 abs(x') z / g):
-    steps of 0.02 G on a ring of zeta = 0.1 decay as if zeta were 0.106, and sigma1 came out
-    7 % high. LuGre's response needs the Gaussian map (``static``) and fv, which the static
-    experiment gives.
+    even steps of 0.02 G on a ring of zeta = 0.1 decay as if zeta were 0.106, and sigma1 came
+    out 7 % high. LuGre's response needs the Gaussian map (``static``) and fv, which the static
+    experiment gives. A slow, lightly damped ring still goes on when the next step comes, so
+    each step is simulated from where the rings before it have died down to 1 %. The steps
+    that come sooner after the first are left out: before it the axis coasted to rest from a
+    pulse, and what is left of that ring is no step's.
     """
-    x, v, forces = _small_steps(s, level, ring.window)
+    steps, x, v, forces = _small_steps(s, level, ring.window)
+    n = ring.window
+    back = s.samples(math.log(100.0) / ring.decay_rate)
+    late = [k for k, step in enumerate(steps) if step.start - back >= steps[0].start]
+    if len(late) < 2:
+        return ring      # a ring too slow for the steps: the linear fit is what there is
+    steps, x, v, forces = [steps[k] for k in late], x[late], v[late], forces[late]
+    u = np.array([s.u[step.start - back:step.start + n] for step in steps])
 
     def lugre(p):
-        return lugre_step_responses(forces, ring.window, s.period, p, static.values)
+        model_x, model_v = lugre_responses(u, s.period, p, static.values)
+        return model_x[:, back:], model_v[:, back:]
     start = np.array([math.log(ring.omega), ring.zeta, math.log(ring.compliance)])
     return _fit_ring(s, x, v, forces, lugre, [start])
 
