@@ -36,8 +36,8 @@ STATIC_LOWEST, STATIC_HIGHEST = 2e-4, 1.0   # m/s: vs / 5 of the default axis, t
 STATIC_LEVELS = 17                          # log-spaced, each run in both directions
 STATIC_SEGMENT = 1.0                        # s per plateau at least; half of it is for settling
 # m slid on each plateau at least, so the slowest are held longest. Friction settles over a
-# distance: LuGre's bristles reach their steady deflection after a few G / sigma0 slid (0.3 mm
-# on a 1e4 N/m axis), and 1 s plateaus at 2e-4 m/s ended first, fs 14 % low.
+# distance: LuGre's bristles reach their steady deflection after a few G / sigma0 slid (0.2 mm
+# on the test family's 1e4 N/m axis), and 1 s plateaus at 2e-4 m/s ended first, fs 14 % low.
 STATIC_TRAVEL = 2e-3
 STATIC_RAMP = 0.1                           # s between plateaus
 # A PID loop stiff enough to hold a plateau in the Stribeck region, where friction falls with

@@ -6,7 +6,7 @@ the LuGre axis takes TR-BDF2 sub-steps on (x, x', z): a trapezoidal stage, then 
 an implicit solve by Newton (Bank et al. 1985). It is L-stable, so any sub-step is stable and the
 stiff mode settles onto its quasi-steady state instead of ringing, and of second order, so the
 lightly damped pre-sliding ring keeps its damping: backward Euler, used before, damped it by
-about omega h / 2 in zeta (0.03 at 535 rad/s and h = 1e-4, a third of zeta = 0.1).
+about omega h / 2 in zeta (0.026 at 535 rad/s and h = 1e-4, a quarter of zeta = 0.1).
 Static models stick by Karnopp's rule: inside a small velocity band the axis holds still while
 the applied force stays below the breakaway force.
 
