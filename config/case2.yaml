@@ -4,3 +4,4 @@ controller:
     regressor: case2
     k1: 10.0
     gamma: [0.1]
+    u_max: 100.0       # N, the axis's peak force (see case3.yaml)

@@ -4,3 +4,5 @@ controller:
     regressor: case3
     k1: 80.0
     gamma: [10.0]
+    # the axis's peak force (tracking the reference takes some 22 N); every config sets it
+    u_max: 100.0

@@ -5,3 +5,4 @@ controller:
     regressor: case4
     k1: 80.0
     gamma: [10.0]
+    u_max: 100.0       # N, the axis's peak force (see case3.yaml)

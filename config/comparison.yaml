@@ -5,6 +5,11 @@
 # path to an identified.yaml uses that one instead. Every law runs with k1 = 80, the gain of the
 # paper's cases 3 and 4 (the RBF network keeps its section-4 gains and 5 kHz rate).
 duration: 5.0
+# As in section 4 (study.yaml), the laws run as the paper's do: from the reference's position but on its velocity
+# error (xd'(0) = pi, the axis at rest), with no limit on the command and no fault but the
+# offline core's divergence at 10 m. The shipped configurations engage the velocity too, limit
+# the command to what the axis can take and fault as a drive does; the study sets them back.
+controller: {engage.velocity: false, u_max: 0.0, following_error_limit: 10.0}
 identified: identify
 plants:
   nominal: {}

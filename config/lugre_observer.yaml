@@ -7,3 +7,4 @@ controller:
     observer:
       gain: 0.1
     k1: 10.0
+    u_max: 100.0       # N, the axis's peak force (see case3.yaml)

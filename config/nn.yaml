@@ -10,3 +10,4 @@ controller:
     regressor: nn
     k1: 10.0
     gamma: [100.0]
+    u_max: 100.0       # N, the axis's peak force (see case3.yaml)

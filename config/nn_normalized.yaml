@@ -13,3 +13,4 @@ controller:
     gamma: [100.0]
     adaptation: normalized
     mass_min: 0.1
+    u_max: 100.0       # N, the axis's peak force (see case3.yaml)

@@ -4,3 +4,6 @@ controller:
   ros__parameters:
     regressor: pid
     gamma: [0.0]
+    u_max: 100.0       # N, the axis's peak force (see case3.yaml)
+    # at k1 = 10 this law follows up to 6 cm behind: its fault sits above that
+    following_error_limit: 0.1

@@ -10,6 +10,11 @@ samples: 1024
 design: sobol
 seed: 0
 duration: 5.0
+# As in section 4 (study.yaml), the laws run as the paper's do: from the reference's position but on its velocity
+# error (xd'(0) = pi, the axis at rest), with no limit on the command and no fault but the
+# offline core's divergence at 10 m. The shipped configurations engage the velocity too, limit
+# the command to what the axis can take and fault as a drive does; the study sets them back.
+controller: {engage.velocity: false, u_max: 0.0, following_error_limit: 10.0}
 # rate: 1000.0        # one control rate for every law; by default each law's own (nn: 5 kHz)
 plant: {}
 uncertain:

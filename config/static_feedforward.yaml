@@ -6,3 +6,4 @@ controller:
     law: static_feedforward
     feedforward_velocity: desired
     k1: 10.0
+    u_max: 100.0       # N, the axis's peak force (see case3.yaml)

@@ -28,7 +28,7 @@ exclude_patterns = ["friction_servo_ros.rst", "modules.rst", "friction_servo_ros
 exclude_patterns += ["user_docs", "user_docs.rst", "user_docs_*.rst"]
 # Types of other libraries, which this offline build has no inventory for, and the string
 # annotations of a dataclass's generated __init__, which autodoc shows unparsed.
-nitpick_ignore_regex = [("py:class", r"(numpy|np|numpy\.typing|collections\.abc)\..*"),
+nitpick_ignore_regex = [("py:class", r"(numpy|np|numpy\.typing|collections\.abc|collections)\..*"),
                         ("py:class", r"'.*")]
 exclude_patterns += ["api_usage.md"]    # included by api.rst
 copyright = "the friction_servo_ros authors; Apache-2.0"

@@ -15,8 +15,14 @@ from pathlib import Path
 
 import yaml
 
-from .core.closed_loop import DIVERGENCE_LIMIT
-from .core.controller import ADAPTATIONS, ENGAGE_DURATION, ROBUST_TERMS, ControllerConfig
+from .core.controller import (
+    ADAPTATIONS,
+    ENGAGE_DURATION,
+    FOLLOWING_ERROR_LIMIT,
+    ROBUST_TERMS,
+    SATURATION_TIMEOUT,
+    ControllerConfig,
+)
 from .core.disturbance import Disturbance, MeasurementNoise
 from .core.force_profile import ForceProfile
 from .core.friction import MODEL_NAMES, FrictionCoefficients
@@ -226,6 +232,11 @@ PLANT = COMMON + [
        "(offering its state once per timeout) until a command arrives. On the wall clock also "
        "the longest stall of the machine integrated, as the axis moves on meanwhile, s.",
        low=1e-3, high=60.0),
+    _p("command_delay", DOUBLE, _PLANT.command_delay, "The loop's delay, simulated: the "
+       "command that answers the state at t_k acts from t_k + command_delay on, the previous "
+       "one until then (any delay, several periods too; in lockstep exactly as the offline "
+       "core has it). On the wall clock it adds to the real delay, s.", low=0.0, high=10.0,
+       read_only=True),
     _p("command_decay", DOUBLE, 0.02, "Time constant with which a held command fades while "
        "commands are missing (sim time), s; 0 holds it unchanged.", **_NONNEG),
     _p("clock_period", DOUBLE, 0.01, "Sim time between /clock messages in lockstep, s; at most "
@@ -475,7 +486,9 @@ CONTROLLER = (
             "theta^(0) over [m^; P^]: one value for all entries, or one per entry; used at start "
             "and reset.",
         ),
-        _p("u_max", DOUBLE, _C.u_max, "Output limit |u| <= u_max, N; 0 = none.", **_NONNEG),
+        _p("u_max", DOUBLE, _C.u_max, "Output limit |u| <= u_max, N: no command beyond it is "
+           "published, from any law. 0 = none, allowed only in lockstep: on the wall clock the "
+           "controller refuses to run without a limit.", **_NONNEG),
         _p(
             "mass_min",
             DOUBLE,
@@ -513,13 +526,30 @@ CONTROLLER = (
             read_only=True,
         ),
         _p(
+            "engage.velocity",
+            BOOL,
+            True,
+            "Join the reference's velocity from the measured one as well, over engage.duration "
+            "(a quintic with both boundary conditions), so that r = e' + lambda e starts at 0; "
+            "false starts on the velocity error, as section 4 does.",
+            read_only=True,
+        ),
+        _p(
             "following_error_limit",
             DOUBLE,
-            DIVERGENCE_LIMIT,
-            "Tracking error |e| at which the "
-            "controller stops commanding until ~/reset, as a drive's following-error fault (the "
-            "offline core's divergence limit); a command or estimate that is not finite always "
-            "stops it; 0 = no error limit, m.",
+            FOLLOWING_ERROR_LIMIT,
+            "Tracking error |e| at which the law faults, as a drive's following-error fault: "
+            "its command is 0 (torque off) and the reason on /diagnostics until ~/reset. A "
+            "command that is not finite always faults; 0 = no error limit, m.",
+            **_NONNEG,
+        ),
+        _p(
+            "saturation_timeout",
+            DOUBLE,
+            SATURATION_TIMEOUT,
+            "Time the command may stay on +-u_max before the law faults as for a following "
+            "error (a drive's stall fault): the time on the limit less the time off it, so that "
+            "a loop chattering from limit to limit faults too; 0 = never, s.",
             **_NONNEG,
         ),
         _p(
@@ -710,7 +740,8 @@ def plant_config(values: dict) -> PlantConfig:
     noise = MeasurementNoise(**{f.name: v[f"noise.{f.name}"] for f in fields(MeasurementNoise)})
     return PlantConfig(mass=v["mass"], friction_model=v["friction.model"], friction=friction,
                        disturbance=disturbance, noise=noise, max_substep=v["max_substep"],
-                       zero_velocity_band=v["zero_velocity_band"], fc_drift=v["drift.fc"])
+                       zero_velocity_band=v["zero_velocity_band"], fc_drift=v["drift.fc"],
+                       command_delay=v["command_delay"])
 
 
 def trajectory(values: dict):
@@ -749,6 +780,9 @@ def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
     """
     v = {**defaults(CONTROLLER), **values}
     joint_order(v, "command_joints")
+    if not v["lockstep"] and not v["u_max"] > 0:
+        raise ValueError("u_max = 0 (no limit) on the wall clock: a real loop's command needs "
+                         "the axis's limit; set u_max > 0 (N)")
     compensation = ModelCompensation(
         law=v["law"],
         model=v["friction.model"],
@@ -767,6 +801,9 @@ def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
                               mass_min=v["mass_min"] if adaptive else 0.0,
                               mass_max=v["mass_max"] if adaptive else 0.0,
                               engage=v["engage.duration"],
+                              engage_velocity=v["engage.velocity"],
+                              error_limit=v["following_error_limit"],
+                              saturation_time=v["saturation_timeout"] if v["u_max"] > 0 else 0.0,
                               compensation=compensation)
     config.batch_arrays(s.size + 1, 1)   # raises if gamma or theta0 do not fit the regressor
     return config, s

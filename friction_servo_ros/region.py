@@ -2,13 +2,20 @@
 """The region of attraction of the sampled laws: the initial errors from which a run converges.
 
 The continuous law (33) converges from any initial error; sampled, it converges from a region
-around the paper's start. Each setting (a law's --params-file, a control rate, engagement on or
-off, an adaptation step) runs section 4's reference from a grid of initial states, all in one
-batch of the core: the axis starts at x(0) = -dx, x'(0) = -dv, so that (dx, dv) = (0, 0) is
-section 4's start (at rest at 0, the reference at 0 moving at pi m/s), dx is the initial
-position error and dv the velocity error beyond the paper's. A run converges when it has not
-diverged and its last-second RMS error is within TOLERANCE (3) times that of the paper's start
-in the same setting; where the paper's start itself diverges, nothing converges.
+around the paper's start. Each setting (a law's --params-file, a control rate, engagement of the
+position and velocity on or off, an adaptation step, a loop delay) runs section 4's reference
+from a grid of initial states, all in one batch of the core: the axis starts at x(0) = -dx,
+x'(0) = -dv, so that (dx, dv) = (0, 0) is section 4's start (at rest at 0, the reference at 0
+moving at pi m/s), dx is the initial position error and dv the velocity error beyond the
+paper's. A run converges when it has not diverged and its last-second RMS error is within
+TOLERANCE (3) times that of the paper's start in the same setting without delay; where the
+paper's start itself diverges, nothing converges. The law runs as the paper's, with no limit
+on the command and no fault but the core's divergence at 10 m: this is the law's region, not a
+drive's.
+
+The delay margin of a setting is the largest command delay (the plant's ``command_delay``, on a
+grid of quarter periods) up to which the paper's start converges at every delay, by the same
+rule.
 
 The normalised step needs a floor under m^ (core/controller.py): where a law's file sets none,
 it runs with ``NORMALIZED_MASS_MIN``. The laws without adaptation (the PID-type law and the
@@ -17,14 +24,14 @@ No ROS here; ``study --region`` runs it and writes the table and the figure.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from . import parameters
 from .core.closed_loop import simulate
-from .core.controller import ENGAGE_DURATION
+from .core.controller import DIVERGENCE_LIMIT, ENGAGE_DURATION
 from .core.metrics import last_window
 from .core.trajectory import Sinusoid
 from .resources import config_file
@@ -37,6 +44,7 @@ VELOCITY_ERRORS = np.linspace(0.0, 2.0, 9)      # m/s: dv, 0 to 2 m/s
 DURATION = 5.0                                  # s: the study's run; the last second is judged
 TOLERANCE = 3.0                                 # converged: last-second RMS e within 3x nominal
 NORMALIZED_MASS_MIN = 0.1                       # kg: a tenth of the paper's 1 kg
+DELAY_STEPS = np.arange(0, 8.01, 0.25)          # periods: the delays the margin is sought on
 
 
 @dataclass(frozen=True)
@@ -45,11 +53,12 @@ class Setting:
     rate: float                 # Hz
     engage: bool                # engagement over the default engage.duration, or none
     adaptation: str             # gradient or normalized
+    delay: float = 0.0          # s: the plant's command_delay
 
     @property
     def label(self) -> str:
         return (f"{self.rate:g} Hz, {'engaged' if self.engage else 'not engaged'}, "
-                f"{self.adaptation}")
+                f"{self.adaptation}" + (f", delay {self.delay * 1e3:g} ms" if self.delay else ""))
 
 
 def method() -> str:
@@ -63,10 +72,10 @@ def adapts(law: str) -> bool:
     return values["law"] == "adaptive" and any(g > 0 for g in values["gamma"])
 
 
-def settings(laws=LAWS, rates=RATES) -> list[Setting]:
+def settings(laws=LAWS, rates=RATES, delays=(0.0,)) -> list[Setting]:
     """Every combination that means something: both steps only for the laws that adapt."""
-    return [Setting(law, float(rate), engage, adaptation)
-            for law in laws for rate in rates for engage in (True, False)
+    return [Setting(law, float(rate), engage, adaptation, float(delay))
+            for delay in delays for law in laws for rate in rates for engage in (True, False)
             for adaptation in (("gradient", "normalized") if adapts(law) else ("gradient",))]
 
 
@@ -74,17 +83,37 @@ def _controller_values(law: str) -> dict:
     return parameters.load_params_file(config_file(f"{law}.yaml")).get("controller", {})
 
 
-def measure(setting: Setting, position_errors=POSITION_ERRORS, velocity_errors=VELOCITY_ERRORS,
-            duration: float = DURATION) -> dict:
-    """One setting over the grid of initial errors, in one batch: its record."""
+def _law(setting: Setting):
+    """Return (plant config, controller config, regressor) of a setting, as the paper's law."""
     values = parameters.load_params_file(config_file(f"{setting.law}.yaml"))
     controller = dict(values.get("controller", {}))
     controller["engage.duration"] = ENGAGE_DURATION if setting.engage else 0.0
+    controller["engage.velocity"] = setting.engage
     controller["adaptation"] = setting.adaptation
+    controller["u_max"], controller["following_error_limit"] = 0.0, DIVERGENCE_LIMIT
     if setting.adaptation == "normalized" and not controller.get("mass_min"):
         controller["mass_min"] = NORMALIZED_MASS_MIN
-    plant = parameters.plant_config(values.get("plant", {}))
-    config, regressor = parameters.controller(controller)
+    plant = replace(parameters.plant_config(values.get("plant", {})),
+                    command_delay=setting.delay)
+    return (plant, *parameters.controller(controller))
+
+
+def _last_second_rms(run) -> np.ndarray:
+    return np.sqrt(np.mean(run.e[last_window(run.t)] ** 2, axis=0))
+
+
+def nominal(setting: Setting, duration: float = DURATION) -> tuple[float, bool]:
+    """Return the last-second RMS e from the paper's start without delay, and if it diverged."""
+    plant, config, regressor = _law(replace(setting, delay=0.0))
+    run = simulate(plant, config, regressor, Sinusoid(), duration, setting.rate)
+    rms = float(_last_second_rms(run)[0])
+    return rms, bool(run.diverged[0]) or not np.isfinite(rms)
+
+
+def measure(setting: Setting, position_errors=POSITION_ERRORS, velocity_errors=VELOCITY_ERRORS,
+            duration: float = DURATION) -> dict:
+    """One setting over the grid of initial errors, in one batch: its record."""
+    plant, config, regressor = _law(setting)
     dx, dv = (np.asarray(a, dtype=float) for a in (position_errors, velocity_errors))
     if dx[0] != 0.0 or dv[0] != 0.0:
         raise ValueError("the grids start at 0: the paper's start is what the others are "
@@ -92,20 +121,44 @@ def measure(setting: Setting, position_errors=POSITION_ERRORS, velocity_errors=V
     grid_x, grid_v = np.meshgrid(dx, dv, indexing="ij")
     run = simulate(plant, config, regressor, Sinusoid(), duration, setting.rate,
                    batch=grid_x.size, keep_theta=False, initial=(-grid_x.ravel(), -grid_v.ravel()))
-    last = last_window(run.t)
-    rms = np.sqrt(np.mean(run.e[last] ** 2, axis=0))
-    nominal = rms[0]
+    rms = _last_second_rms(run)
+    reference, reference_diverged = ((rms[0], False) if setting.delay == 0.0
+                                     else nominal(setting, duration))
     ok = ~run.diverged & np.isfinite(rms)
-    converged = (ok & (rms <= TOLERANCE * nominal)) if ok[0] else np.zeros_like(ok)
+    converged = ((ok & (rms <= TOLERANCE * reference)) if ok[0] and not reference_diverged
+                 else np.zeros_like(ok))
     converged = converged.reshape(grid_x.shape)
     return {"law": setting.law, "rate": setting.rate, "engage": setting.engage,
-            "adaptation": setting.adaptation, "nominal_rms_e_last1s": float(nominal),
+            "adaptation": setting.adaptation, "delay": setting.delay,
+            "nominal_rms_e_last1s": float(rms[0]),
             "nominal_diverged": not bool(ok[0]),
             "largest_position_error": largest(converged[:, 0], dx),
             "largest_velocity_error": largest(converged[0, :], dv),
             "converged_share": float(converged.mean()),
             "position_errors": dx.tolist(), "velocity_errors": dv.tolist(),
             "converged": converged.tolist()}
+
+
+def delay_margin(setting: Setting, steps=DELAY_STEPS, duration: float = DURATION) -> dict:
+    """Return the largest delay of ``steps`` (periods) up to which the paper's start converges."""
+    reference, diverged = nominal(setting, duration)
+    survived = []
+    for periods in steps:
+        if diverged:
+            break
+        plant, config, regressor = _law(replace(setting, delay=float(periods) / setting.rate))
+        run = simulate(plant, config, regressor, Sinusoid(), duration, setting.rate,
+                       keep_theta=False)
+        rms = _last_second_rms(run)[0]
+        if run.diverged[0] or not rms <= TOLERANCE * reference:
+            break
+        survived.append(float(periods))
+    largest_periods = survived[-1] if survived else None
+    return {"law": setting.law, "rate": setting.rate, "engage": setting.engage,
+            "adaptation": setting.adaptation, "nominal_rms_e_last1s": reference,
+            "largest_delay_periods": largest_periods,
+            "largest_delay": None if largest_periods is None else largest_periods / setting.rate,
+            "searched_up_to_periods": float(steps[-1])}
 
 
 def largest(converged, errors) -> float | None:
@@ -120,9 +173,10 @@ def largest(converged, errors) -> float | None:
 
 
 def region(laws=LAWS, rates=RATES, duration: float = DURATION, progress=None,
-           position_errors=POSITION_ERRORS, velocity_errors=VELOCITY_ERRORS) -> list[dict]:
-    """Return the records of every setting of ``laws`` at ``rates``."""
-    chosen = settings(laws, rates)
+           position_errors=POSITION_ERRORS, velocity_errors=VELOCITY_ERRORS,
+           delays=(0.0,)) -> list[dict]:
+    """Return the records of every setting of ``laws`` at ``rates`` and ``delays`` (s)."""
+    chosen = settings(laws, rates, delays)
     records = []
     for i, setting in enumerate(chosen):
         if progress is not None:
@@ -131,15 +185,43 @@ def region(laws=LAWS, rates=RATES, duration: float = DURATION, progress=None,
     return records
 
 
-COLUMNS = ("law", "rate", "engaged", "adaptation", "largest dx at rest", "largest dv at dx = 0",
-           "share of the grid", "nominal RMS e last 1 s")
+def delay_margins(laws=LAWS, rates=RATES, duration: float = DURATION, progress=None,
+                  steps=DELAY_STEPS) -> list[dict]:
+    """Return the delay margin of every setting of ``laws`` at ``rates``."""
+    chosen = settings(laws, rates)
+    records = []
+    for i, setting in enumerate(chosen):
+        if progress is not None:
+            progress(i, len(chosen), f"delay margin: {setting.law}, {setting.label}")
+        records.append(delay_margin(setting, steps, duration))
+    return records
+
+
+MARGIN_COLUMNS = ("law", "rate", "engaged", "adaptation", "largest delay", "periods",
+                  "nominal RMS e last 1 s")
+
+
+def format_margins(records: list[dict], markdown: bool = False) -> str:
+    rows = [[r["law"], f"{r['rate']:g} Hz", "yes" if r["engage"] else "no", r["adaptation"],
+             "none" if r["largest_delay"] is None else f"{r['largest_delay'] * 1e3:g} ms",
+             "none" if r["largest_delay_periods"] is None else (
+                 f"{r['largest_delay_periods']:g}"
+                 + ("+" if r["largest_delay_periods"] == r["searched_up_to_periods"] else "")),
+             f"{r['nominal_rms_e_last1s']:.2e}"]
+            for r in records]
+    return lay_out([list(MARGIN_COLUMNS), *rows], markdown)
+
+
+COLUMNS = ("law", "rate", "engaged", "adaptation", "delay", "largest dx at rest",
+           "largest dv at dx = 0", "share of the grid", "nominal RMS e last 1 s")
 
 
 def format_table(records: list[dict], markdown: bool = False) -> str:
     def bound(value, unit):
         return "none" if value is None else f"{value:g} {unit}"
     rows = [[r["law"], f"{r['rate']:g} Hz", "yes" if r["engage"] else "no", r["adaptation"],
-             bound(r["largest_position_error"], "m"), bound(r["largest_velocity_error"], "m/s"),
+             f"{r.get('delay', 0.0) * 1e3:g} ms", bound(r["largest_position_error"], "m"),
+             bound(r["largest_velocity_error"], "m/s"),
              f"{r['converged_share']:.0%}",
              "diverged" if r["nominal_diverged"] else f"{r['nominal_rms_e_last1s']:.2e}"]
             for r in records]
@@ -152,13 +234,13 @@ def figure(records: list[dict], path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     laws = list(dict.fromkeys(r["law"] for r in records))
-    columns = list(dict.fromkeys((r["rate"], r["engage"], r["adaptation"]) for r in records))
+    columns = list(dict.fromkeys(_column(r) for r in records))
     fig, axes = plt.subplots(len(laws), len(columns), squeeze=False, sharex=True, sharey=True,
                              figsize=(1.6 * len(columns) + 1.5, 1.3 * len(laws) + 1.0))
     for ax in axes.ravel():
         ax.set_axis_off()
     for r in records:
-        ax = axes[laws.index(r["law"]), columns.index((r["rate"], r["engage"], r["adaptation"]))]
+        ax = axes[laws.index(r["law"]), columns.index(_column(r))]
         ax.set_axis_on()
         dx, dv = r["position_errors"], r["velocity_errors"]
         ax.imshow(np.asarray(r["converged"], dtype=float).T, origin="lower", cmap="Greens",
@@ -166,11 +248,43 @@ def figure(records: list[dict], path: Path) -> Path:
         ax.tick_params(labelsize=6)
     for i, law in enumerate(laws):
         axes[i, 0].set_ylabel(f"{law}\ndv, m/s", fontsize=7)
-    for j, (rate, engage, adaptation) in enumerate(columns):
+    for j, (rate, engage, adaptation, delay) in enumerate(columns):
         axes[0, j].set_title(f"{rate:g} Hz\n{'engaged' if engage else 'no engage'}\n"
-                             f"{adaptation}", fontsize=7)
+                             f"{adaptation}" + (f"\n{delay * 1e3:g} ms" if delay else ""),
+                             fontsize=7)
         axes[-1, j].set_xlabel("dx, m", fontsize=7)
     fig.suptitle("Initial errors from which the sampled law converges (filled)", fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _column(record: dict) -> tuple:
+    return record["rate"], record["engage"], record["adaptation"], record.get("delay", 0.0)
+
+
+def margin_figure(records: list[dict], path: Path) -> Path:
+    """Draw the delay margin of each law, one bar per setting, in periods."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    laws = list(dict.fromkeys(r["law"] for r in records))
+    columns = list(dict.fromkeys(_column(r)[:3] for r in records))
+    width = 0.8 / len(columns)
+    fig, ax = plt.subplots(figsize=(8.0, 3.6))
+    for j, column in enumerate(columns):
+        heights = [next((r["largest_delay_periods"] or 0.0 for r in records
+                         if r["law"] == law and _column(r)[:3] == column), 0.0) for law in laws]
+        rate, engage, adaptation = column
+        ax.bar(np.arange(len(laws)) + (j - (len(columns) - 1) / 2) * width, heights, width,
+               label=f"{rate:g} Hz, {'engaged' if engage else 'not engaged'}, {adaptation}")
+    ax.set_xticks(np.arange(len(laws)), laws, fontsize=8)
+    ax.set_ylabel("largest delay survived, periods")
+    ax.set_title("Delay margin from section 4's start (0: only without delay; none shown as 0)",
+                 fontsize=9)
+    ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

@@ -218,11 +218,12 @@ def _json_number(x: float):
     return x if math.isfinite(x) else None
 
 
-def _laws(entries, plant: dict, rate: float | None) -> tuple[Law, ...]:
+def _laws(entries, plant: dict, rate: float | None, every: dict) -> tuple[Law, ...]:
     """Return the laws of a study file's ``laws`` list: each {law, params[, model][, set]}.
 
     ``model: nominal`` gives a model-based law the nominal plant's axis (a perfect
-    identification), ``model: PATH`` an identified.yaml; ``set`` changes controller values.
+    identification), ``model: PATH`` an identified.yaml; ``every`` (the file's ``controller``)
+    and then ``set`` change controller values.
     """
     laws = []
     controller_defaults = parameters.defaults(parameters.CONTROLLER)
@@ -245,6 +246,7 @@ def _laws(entries, plant: dict, rate: float | None) -> tuple[Law, ...]:
         elif model is not None:
             identified = parameters.load_params_file(config_file(str(model)))["controller"]
             controller.update(identified)
+        controller.update(parameters.coerce(parameters.CONTROLLER, every))
         controller.update(parameters.coerce(parameters.CONTROLLER, entry.get("set") or {}))
         parameters.validate(parameters.CONTROLLER, controller)
         parameters.controller(controller)          # a law that cannot be built fails here
@@ -278,7 +280,7 @@ def load_study(path=None, samples: int | None = None) -> RobustnessStudy:
         if not isinstance(document, dict):
             raise ValueError("not a mapping")
         unknown = set(document) - {"laws", "uncertain", "samples", "design", "seed", "duration",
-                                   "rate", "plant", "trajectory", "batch_size"}
+                                   "rate", "plant", "trajectory", "batch_size", "controller"}
         if unknown:
             raise ValueError(f"unknown keys {sorted(unknown)}")
         plant = parameters.coerce(parameters.PLANT, document.get("plant") or {})
@@ -287,7 +289,8 @@ def load_study(path=None, samples: int | None = None) -> RobustnessStudy:
         parameters.validate(parameters.TRAJECTORY, trajectory)
         parameters.trajectory(trajectory)
         study = RobustnessStudy(
-            laws=_laws(document.get("laws") or [], plant, document.get("rate")),
+            laws=_laws(document.get("laws") or [], plant, document.get("rate"),
+                       document.get("controller") or {}),
             uncertain=_uncertain(document.get("uncertain")),
             samples=int(samples if samples is not None else document.get("samples", 1000)),
             design=str(document.get("design", "sobol")), seed=int(document.get("seed", 0)),

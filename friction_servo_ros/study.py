@@ -5,8 +5,10 @@ A study file (config/study.yaml, config/comparison.yaml) names the cases, each w
 --params-file the ROS nodes take, so the offline study and a run through the nodes use one set
 of numbers. Optionally it names plant variants, each a change of the case file's plant
 (``scale`` multiplies a value, ``set`` replaces it); every case then runs on every variant.
-A case with ``model: identified`` gets the identified axis (identify's identified.yaml, the
-plant's own parameter names) for its controller: the model-based laws compensate with it.
+A ``controller`` mapping changes every case's controller values (config/study.yaml: the paper's
+law as section 4 runs it). A case with ``model: identified`` gets the identified axis
+(identify's identified.yaml, the plant's own parameter names) for its controller: the
+model-based laws compensate with it.
 The ``identified`` key says where that comes from: ``identify`` (the nominal plant,
 identified first) or a path.
 """
@@ -34,6 +36,7 @@ class StudyCase:
     plant: str = ""                 # name of the plant variant; "" for the file's plant
     plant_changes: dict = field(default_factory=dict, compare=False)   # {scale: {}, set: {}}
     model: bool = False             # the controller takes the identified axis
+    controller_changes: dict = field(default_factory=dict, compare=False)   # the study's own
 
     @property
     def name(self) -> str:
@@ -46,6 +49,8 @@ class StudyCase:
         """
         values = parameters.load_params_file(self.params_file)
         values["plant"] = vary(values["plant"], self.plant_changes)
+        every = parameters.coerce(parameters.CONTROLLER, self.controller_changes)
+        values["controller"] = {**values["controller"], **every}
         if self.model:
             if identified is None:
                 raise ValueError(f"case {self.case} compensates with the identified model: the "
@@ -87,8 +92,9 @@ def load_study(path=None) -> tuple[float, list[StudyCase]]:
     try:
         document = yaml.safe_load(path.read_text())
         plants = document.get("plants") or {"": {}}
+        every = document.get("controller") or {}
         cases = [StudyCase(c["case"], str(config_file(c["params"])), tuple(c.get("k1", ())),
-                           plant, changes or {}, c.get("model") == "identified")
+                           plant, changes or {}, c.get("model") == "identified", every)
                  for plant, changes in plants.items() for c in document["cases"]]
         for case in cases:
             case.node_parameters({})        # a bad variant or file fails here, not mid-study

@@ -22,6 +22,7 @@ from friction_servo_ros.core.plant import PlantConfig, ServoPlant
 from friction_servo_ros.core.regressors import Regressor
 from friction_servo_ros.core.trajectory import Quintic, Sinusoid
 from friction_servo_ros.resources import config_file
+from friction_servo_ros.study import load_study
 
 T = 1e-3
 
@@ -86,12 +87,47 @@ def test_engaging_starts_at_zero_error_and_joins_the_reference_without_a_step():
     assert steps.max() < 1.001 * 1.875 * abs(p0) / 0.4 * T       # h' peaks at 15/8
 
 
-def test_section_4_s_start_is_the_same_run_with_engagement_or_without():
-    plant, config, regressor = shipped("case3")
+def test_section_4_s_start_is_the_same_run_with_position_engagement_or_without():
+    """Without engage.velocity (the paper's study sets it off) section 4 runs as the paper's."""
+    plant, config, regressor = shipped("case3", **{"engage.velocity": False})
     engaged = simulate(plant, config, regressor, Sinusoid(), 2.0)
     plain = simulate(plant, replace(config, engage=0.0), regressor, Sinusoid(), 2.0)
     np.testing.assert_array_equal(engaged.outputs, plain.outputs)
     np.testing.assert_array_equal(engaged.theta, plain.theta)
+
+
+def test_engaging_the_velocity_starts_at_r_zero_and_joins_without_a_step():
+    """From rest at 0.1 m under a reference moving at pi m/s: e, e' and r start at 0.
+
+    The blend's velocity is w0 g'(s) on top of xd' and its position w0 D g(s), g = s - 6 s^3
+    + 8 s^4 - 3 s^5; after D the law's reference is xd itself.
+    """
+    duration = 0.4
+    config = ControllerConfig(k1=80.0, gamma=10.0, engage=duration, engage_velocity=True)
+    law = AdaptiveController(config, Regressor.named("case3"))
+    reference, x0 = Sinusoid(), 0.1
+    xd0, vd0, _ = reference(0.0)
+    rows = np.array([law.update(x0, 0.0, *reference(k * T), T)[0] for k in range(600)])
+    assert abs(rows[0, col("e")]) < 1e-15 and abs(rows[0, col("e_dot")]) < 1e-15
+    assert abs(rows[0, col("r")]) < 1e-15
+    s = np.arange(400) * T / duration
+    p0, w0 = x0 - xd0, 0.0 - vd0
+    g = s - 6 * s**3 + 8 * s**4 - 3 * s**5
+    np.testing.assert_allclose(rows[:400, col("engage_offset")],
+                               p0 * (1 - 10 * s**3 + 15 * s**4 - 6 * s**5) + w0 * duration * g,
+                               rtol=1e-12, atol=1e-12)
+    assert np.all(rows[400:, col("engage_offset")] == 0.0)
+    steps = np.abs(np.diff(rows[:, col("engage_offset")]))
+    assert steps[398] < 1e-6 and steps[399] < 1e-6          # g, g' and g'' end at 0
+
+
+def test_section_4_s_start_engaged_in_velocity_commands_far_less_and_tracks_as_well():
+    """The velocity error of pi m/s is what drives case 3's first commands to 1 kN."""
+    plant, config, regressor = shipped("case3", **load_study()[1][0].controller_changes)
+    paper = simulate(plant, config, regressor, Sinusoid(), 3.0)
+    engaged = simulate(plant, replace(config, engage_velocity=True), regressor, Sinusoid(), 3.0)
+    assert np.abs(paper.u).max() > 500.0 and np.abs(engaged.u).max() < 100.0
+    assert last_second_rms(engaged)[0] < 1.5 * last_second_rms(paper)[0]
 
 
 def paused_run(case: str, engage_on_resume: bool, pause: float = 3.0):
@@ -183,15 +219,19 @@ def test_the_region_of_attraction_of_a_law_from_its_grid():
     """Check the region of attraction on a law's grid.
 
     Engaged, case 3 at 1 kHz converges from every position error; not engaged, only from small
-    ones; the paper's RBF gains at 1 kHz from none.
+    ones; the paper's RBF gains at 1 kHz from none, not engaged. Engaged in velocity too, its
+    start has no x''r = lambda e' of 157 m/s^2 to wind m^ up on, and it converges.
     """
     dx, dv = np.array([0.0, 0.05, 0.5, 1.0]), np.array([0.0, 1.0])
     engaged = region.measure(region.Setting("case3", 1000.0, True, "gradient"), dx, dv, 3.0)
     assert engaged["largest_position_error"] == 1.0 and engaged["converged_share"] == 1.0
     plain = region.measure(region.Setting("case3", 1000.0, False, "gradient"), dx, dv, 3.0)
     assert plain["largest_position_error"] == 0.05
-    nn = region.measure(region.Setting("nn", 1000.0, True, "gradient"), dx[:2], dv[:1], 1.0)
+    nn = region.measure(region.Setting("nn", 1000.0, False, "gradient"), dx[:2], dv[:1], 1.0)
     assert nn["largest_position_error"] is None and nn["converged_share"] == 0.0
+    nn_engaged = region.measure(region.Setting("nn", 1000.0, True, "gradient"), dx[:2], dv[:1],
+                                1.0)
+    assert nn_engaged["largest_position_error"] == 0.05
     assert region.largest([True, True, False, True], [0.0, 0.1, 0.2, 0.3]) == 0.1
     text = region.format_table([engaged, plain, nn])
     assert "case3" in text and "none" in text
@@ -209,11 +249,15 @@ def test_study_region_writes_the_table_and_the_figure(tmp_path, capsys):
     from friction_servo_ros.commands.study import main
     assert main(["--region", "--cases", "case3", "nn", "--rate", "1000", "--duration", "2",
                  "--grid", "2", "2", "--output", str(tmp_path), "--json"]) == 0
-    records = __import__("json").loads(capsys.readouterr().out)
+    printed = __import__("json").loads(capsys.readouterr().out)
+    records, margins = printed["region"], printed["delay_margin"]
     assert len(records) == 8 and {r["law"] for r in records} == {"case3", "nn"}
+    assert len(margins) == 8 and all(r["delay"] == 0.0 for r in records)
     report = (tmp_path / "region.md").read_text()
     assert "`study --region --rate 1000 --cases case3 nn --grid 2 2`" in report
-    assert "| nn | 1000 Hz | yes | gradient | none | none | 0% | diverged |" in report
-    assert (tmp_path / "figures" / "region.png").stat().st_size > 10_000
+    assert "| nn | 1000 Hz | no | gradient | 0 ms | none | none | 0% | diverged |" in report
+    assert "## The delay margin" in report and "| nn | 1000 Hz | no | gradient | none |" in report
+    for name in ("region.png", "delay.png"):
+        assert (tmp_path / "figures" / name).stat().st_size > 10_000
     assert main(["--region", "--cases", "nosuch", "--output", str(tmp_path)]) == 2
     assert "nosuch.yaml" in capsys.readouterr().err

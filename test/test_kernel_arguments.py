@@ -51,6 +51,9 @@ FIELDS = {
     (ControllerConfig, "mass_min"): [(CONTROLLER, 2.0)],
     (ControllerConfig, "mass_max"): [(CONTROLLER, 0.1)],
     (ControllerConfig, "engage"): [(CONTROLLER, 0.5), (replace(CONTROLLER, engage=0.5), 0.1)],
+    (ControllerConfig, "engage_velocity"): [(replace(CONTROLLER, engage=0.5), True)],
+    (ControllerConfig, "error_limit"): [(CONTROLLER, 0.01)],
+    (ControllerConfig, "saturation_time"): [(replace(CONTROLLER, u_max=2.0), 0.01)],
     (ControllerConfig, "compensation"): [(CONTROLLER, SF)],
     (ModelCompensation, "law"): [(ModelCompensation(), "lugre_observer"), (SF, "lugre_observer")],
     (ModelCompensation, "model"): [(SF, "coulomb")],
@@ -70,6 +73,8 @@ FIELDS = {
     (PlantConfig, "max_substep"): [(PLANT, 5e-4)],
     (PlantConfig, "zero_velocity_band"): [(STICKING, 0.05)],
     (PlantConfig, "fc_drift"): [(PLANT, 5.0)],
+    # a delay of 2.5 periods: whole periods and a switch inside one
+    (PlantConfig, "command_delay"): [(PLANT, 2.5e-3)],
 }
 CASES = [
     (cls, name, base, value) for (cls, name), pairs in FIELDS.items() for base, value in pairs

@@ -55,8 +55,9 @@ def test_the_static_feedforward_is_the_model_s_map_at_the_desired_or_the_measure
     values = {"friction.model": "tustin", "friction.fc": 0.8, "friction.fs": 1.4}
     model = FrictionCoefficients(fc=0.8, fs=1.4)
     for velocity, expected in (("desired", 0.2), ("measured", -0.05)):
+        # the reference's own xd', not the engaged one, which starts at the measured x'
         law = AdaptiveController(*model_law("static_feedforward", feedforward_velocity=velocity,
-                                            **values))
+                                            **values, **{"engage.velocity": False}))
         out = law.update(0.0, -0.05, 0.0, 0.2, 0.0, 1e-3)[0]
         assert out[OUTPUTS.index("u_friction")] == friction_curve("tustin", expected, model)
 

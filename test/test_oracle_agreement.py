@@ -147,8 +147,12 @@ FEATURE_DURATION = 5.0      # as section 4: the last second is past the adaptati
 
 
 def feature_file_values(feature: str) -> dict:
-    """Return the base case's parameter file with the feature's values over it, per node."""
+    """Return the base case's parameter file with the feature's values over it, per node.
+
+    The law runs as the study runs it (config/study.yaml's ``controller``): the paper's.
+    """
     values = P.load_params_file(config_file(FEATURE_BASE))
+    values["controller"] = {**values["controller"], **CASES[0].controller_changes}
     return {n: {**values.get(n, {}), **FEATURES[feature].get(n, {})} for n in NODES}
 
 

@@ -9,10 +9,12 @@
                                identify-and-compensate against adapt: the model-based laws with
                                the identified axis and the paper's laws, on the nominal plant,
                                the plant changed after identification, and a disturbed one
-    study --region [--grid NX NV] [--output DIR]
+    study --region [--delay D ...] [--grid NX NV] [--output DIR]
                                the region of attraction of every law (friction_servo_ros/
                                region.py) at 1 kHz and 500 Hz, engaged or not, with each
-                               adaptation step: DIR/region.md, DIR/figures/region.png
+                               adaptation step, at each loop delay D (s; default 0), and the
+                               largest delay each survives from section 4's start:
+                               DIR/region.md, DIR/figures/region.png, DIR/figures/delay.png
 
 A study that names an identified model (``identified: identify``) first identifies its nominal
 plant: through the nodes (DIR/identify/, as ``identify`` does) or, with --offline, in the core.
@@ -65,6 +67,9 @@ def main(argv=None) -> int:
     parser.add_argument("--grid", type=int, nargs=2, default=None, metavar=("NX", "NV"),
                         help="with --region: points along the position and velocity errors "
                         "(default 11 9)")
+    parser.add_argument("--delay", type=float, nargs="+", default=None, metavar="D",
+                        help="with --region: the loop delays (the plant's command_delay, s) to "
+                        "measure the region at (default 0)")
     args = parser.parse_args(argv)
     if args.region:
         return region_study(args)
@@ -102,33 +107,48 @@ def region_study(args) -> int:
     from .progress import Progress
     output = Path(args.output or Path("runs") / f"region-{time.strftime('%Y%m%d-%H%M%S')}")
     rates = (args.rate,) if args.rate else region.RATES
+    delays = tuple(args.delay or (0.0,))
     try:
+        if not all(np.isfinite(d) and d >= 0 for d in delays):
+            raise ValueError(f"--delay needs delays >= 0, got {list(delays)}")
         laws = tuple(args.cases or region.LAWS)
-        bar = Progress(len(region.settings(laws, rates)), interval=0.0)
+        margin_settings = len(region.settings(laws, rates))
+        bar = Progress(len(region.settings(laws, rates, delays)) + margin_settings, interval=0.0)
         grid = {}
         if args.grid:
             if min(args.grid) < 1:
                 raise ValueError(f"--grid needs at least one point each way, got {args.grid}")
             grid = {"position_errors": np.linspace(0.0, region.POSITION_ERRORS[-1], args.grid[0]),
                     "velocity_errors": np.linspace(0.0, region.VELOCITY_ERRORS[-1], args.grid[1])}
-        records = region.region(laws, rates, args.duration or region.DURATION,
+        duration = args.duration or region.DURATION
+        records = region.region(laws, rates, duration,
                                 progress=lambda i, n, what: bar.update(i, f"{i}/{n} {what}"),
-                                **grid)
-        bar.update(len(records), f"{len(records)}/{len(records)} done", final=True)
+                                delays=delays, **grid)
+        margins = region.delay_margins(
+            laws, rates, duration,
+            progress=lambda i, n, what: bar.update(len(records) + i, f"{i}/{n} {what}"))
+        bar.update(len(records) + len(margins), "done", final=True)
     except (ValueError, FileNotFoundError) as error:
         print(f"study: {error}", file=sys.stderr)
         return 2
     figure = region.figure(records, output / "figures" / "region.png")
+    margin_figure = region.margin_figure(margins, output / "figures" / "delay.png")
     (output / "region.md").write_text("\n".join([
         "# The region of attraction of the sampled laws", "",
         region.method(), "",
         "Reproduce: `study --region" + (f" --rate {args.rate:g}" if args.rate else "")
         + (f" --cases {' '.join(laws)}" if args.cases else "")
+        + (f" --delay {' '.join(f'{d:g}' for d in delays)}" if args.delay else "")
         + (f" --grid {args.grid[0]} {args.grid[1]}" if args.grid else "") + "`.", "",
         region.format_table(records, markdown=True), "",
-        f"![region of attraction](figures/{figure.name})", ""]))
+        f"![region of attraction](figures/{figure.name})", "",
+        "## The delay margin", "",
+        " ".join(region.__doc__.split("\n\n")[2].split()), "",
+        region.format_margins(margins, markdown=True), "",
+        f"![delay margin](figures/{margin_figure.name})", ""]))
     print(f"report: {output / 'region.md'}", file=sys.stderr)
-    print(json.dumps(records, indent=1) if args.json else region.format_table(records))
+    print(json.dumps({"region": records, "delay_margin": margins}, indent=1) if args.json
+          else region.format_table(records) + "\n\n" + region.format_margins(margins))
     return 0
 
 

@@ -2,7 +2,8 @@
 """The offline closed loop: plant, reference and sampled controller in one process.
 
 Per sample k: measure x(t_k), evaluate the law at t_k, hold u_k over [t_k, t_k + T] while the
-plant takes its sub-steps. The lockstep ROS loop runs the very same kernels in the same order.
+plant takes its sub-steps; with the plant's ``command_delay``, u_k acts from t_k + delay on
+instead (command_hold.py). The lockstep ROS loop runs the very same kernels in the same order.
 Every array of a ``Run`` has time first and the batch second, so a sweep of B gain sets, B
 plants (a Monte Carlo study) and a single configuration (B = 1) are one code path.
 """
@@ -14,13 +15,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .controller import OUTPUTS, ControllerConfig, E, LawAxis, LawModel, U, law_step
+from .command_hold import CommandDelay
+from .controller import FAULT_OUT, OUTPUTS, ControllerConfig, LawAxis, LawModel, U, law_step
 from .jit import kernel, prange
 from .plant import PlantConfig, ServoPlant, advance_axis, drifted
 from .regressors import Regressor
 
 DEFAULT_RATE = 1000.0       # Hz: control rate, one plant command per period
-DIVERGENCE_LIMIT = 10.0     # m: a tracking error beyond this counts as a diverged loop
 
 
 @dataclass
@@ -57,6 +58,8 @@ class PlantBatch(NamedTuple):
     v0: np.ndarray
     disturbance: np.ndarray     # (K, B, substeps) d at the end of each sub-step
     noise: np.ndarray           # (K, B, 2) measurement noise on x and x'
+    delay_periods: int          # the command delay, shared: CommandDelay's periods and switch
+    switch: float
 
 
 class RunArrays(NamedTuple):
@@ -81,6 +84,7 @@ def _loop(t, reference, period, plant, axes, basis, compensation, out):
     noise, disturbance, coefficients, fc_drift, mass, x0, v0 = (
         plant.noise, plant.disturbance, plant.coefficients, plant.fc_drift, plant.mass, plant.x0,
         plant.v0)
+    delay, switch = plant.delay_periods, plant.switch
     batch, steps = x_out.shape
     h = period / disturbance.shape[2]
     last_theta = theta_out.shape[1] - 1
@@ -94,16 +98,16 @@ def _loop(t, reference, period, plant, axes, basis, compensation, out):
             x_out[b, k], v_out[b, k], friction_out[b, k] = xm, vm, friction
             law_step(xm, vm, (xd[k], vd[k], ad[k]), period, axis, model, law_out[b, k])
             theta_out[b, min(k, last_theta)] = axis.theta
-            # A diverged loop stops where it crossed the limit, command off, rather than being
-            # integrated to overflow: the rest of a batch goes on and every number stays finite.
-            if not abs(law_out[b, k, E]) < DIVERGENCE_LIMIT:
+            # A law that faulted (a diverged loop) commands 0 from then on (controller.py), and
+            # the axis goes on under what it was sent: every number stays finite.
+            if law_out[b, k, FAULT_OUT] != 0.0:
                 diverged[b] = True
-            if diverged[b]:
-                law_out[b, k, U] = 0.0
-                continue
+            j = k - delay          # the sample whose command takes over in this period
+            u = law_out[b, j, U] if j >= 0 else 0.0
+            earlier = law_out[b, j - 1, U] if j >= 1 else 0.0
             c = drifted(coefficients[b], fc_drift[b], t[k])
-            x, v, z, friction = advance_axis(plant.code, x, v, z, law_out[b, k, U],
-                                             disturbance[k, b], h, mass[b], c, plant.band)
+            x, v, z, friction = advance_axis(plant.code, x, v, z, u, disturbance[k, b], h,
+                                             mass[b], c, plant.band, earlier, switch)
 
 
 def sample_times(duration: float, rate: float):
@@ -128,7 +132,7 @@ def _plant_batch(plants: Sequence[PlantConfig], batch: int, t, period: float,
     """
     first = plants[0]
     for plant in plants[1:]:
-        for name in ("friction_model", "zero_velocity_band", "max_substep"):
+        for name in ("friction_model", "zero_velocity_band", "max_substep", "command_delay"):
             if getattr(plant, name) != getattr(first, name):
                 raise ValueError(f"the plants of one batch must share {name}: "
                                  f"{getattr(first, name)!r} and {getattr(plant, name)!r}")
@@ -152,12 +156,13 @@ def _plant_batch(plants: Sequence[PlantConfig], batch: int, t, period: float,
                          f"{error}") from None
     if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(v0))):
         raise ValueError("initial (x(0), x'(0)) must be finite")
+    delay = CommandDelay.of(first.command_delay, round(period * 1e9), first.substeps(period))
     return PlantBatch(
         code, per_entry([axis.kernel_parameters[1] for axis in axes]),
         per_entry([axis.kernel_parameters[2] for axis in axes]), float(band),
         per_entry([plant.fc_drift for plant in plants]), x0, v0,
         np.ascontiguousarray(np.broadcast_to(disturbance, (steps, batch, disturbance.shape[2]))),
-        noise)
+        noise, delay.periods, delay.switch)
 
 
 def simulate(

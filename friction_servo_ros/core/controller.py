@@ -27,9 +27,14 @@ the 2 / (lambda T) = 40 kg at which m^ lambda e' alone is an unstable derivative
 h(s) = 1 - 10 s^3 + 15 s^4 - 6 s^5 and s the time since engaging over ``engage`` seconds:
 e = 0 at that sample, and h' = h'' = 0 at both ends, so the modified reference joins xd with
 no step in position, velocity or acceleration. This is joint_trajectory_controller's rule of
-planning from the current position, for a reference that is given, not planned. The velocity
-error is left to the law: the paper starts on one (x'(0) = 0, xd'(0) = pi) and the sampled law
-handles it, so its cases, which start on the reference's position, run exactly as before.
+planning from the current position, for a reference that is given, not planned.
+With ``engage_velocity`` it joins the velocity too: with w0 = x' - xd' at that sample it adds
+w0 D g(s), g(s) = s - 6 s^3 + 8 s^4 - 3 s^5 (g(0) = 0, g'(0) = 1, g(1) = g'(1) = g''(1) =
+g''(0) = 0, D the duration), so e' = 0 and r = 0 at the first sample as well. Section 4 starts
+on a velocity error (x'(0) = 0, xd'(0) = pi): r(0) = pi, the first steps drive m^ hard, and
+on a loop with delay that takes it past its margin within ten cycles (doc/theory.md). Without
+``engage_velocity`` the law starts on that error as the paper's does, and its cases, which
+start on the reference's position, run exactly as the paper's.
 
 Normalised step ("normalized"). The gradient step T Gamma phi r changes u, through phi^T,
 by T phi^T Gamma phi r: with a large regressor that is a gain of far more than k1 per sample.
@@ -46,6 +51,13 @@ Anti-windup, with u_max. Conditional integration (clamping): while the command s
 limit and r would push it further, the integral of r and theta^ keep their values, since both
 move u in the direction of r (ki T r and T phi^T Gamma phi r). The saturation the step tests is
 the previous sample's; the first sample on the limit still integrates.
+
+Safety, the last step of every sample (a drive's faults). With ``error_limit``, a tracking
+error abs(e) at or beyond it; with ``saturation_time``, a command on +-u_max for longer (the
+time on the limit less the time off it, so that chattering from limit to limit counts); and
+always a command that is not finite: each latches a fault (FAULTS), and from that sample on the
+command is 0 (torque off), theta^ and the integral stand still, until ``reset``. The clamp at
+u_max comes first, so no command beyond it, finite or not, ever leaves a law.
 
 Every gain may differ per batch entry, so a grid of gains runs as one loop.
 """
@@ -67,30 +79,45 @@ ROBUST_TERMS = ("none", "sgn", "tanh", "saturation")   # ur of (30), (38)-(41)
 # 1 + T phi^T Gamma phi (see "Normalised step" above; not the paper's law).
 ADAPTATIONS = ("gradient", "normalized")
 ENGAGE_DURATION = 0.5   # s over which a law joins the reference from the measured position
+DIVERGENCE_LIMIT = 10.0     # m: a tracking error beyond this counts as a diverged loop
+# The nodes' faults by default, as a drive's: a following error of a few centimetres on the
+# shipped 0.5 m references (the adaptive and model-based laws follow within 3 cm, engaged; the
+# PID-type law at k1 = 10 within 6 cm, and config/pid.yaml sets its own), a command on its limit
+# for a quarter of a second (engaging over 0.5 s onto a reference 3 m off, after a long pause,
+# takes the shipped 100 N for some 0.2 s).
+FOLLOWING_ERROR_LIMIT = 0.05    # m
+SATURATION_TIMEOUT = 0.25       # s
 NONE, SGN, TANH, SATURATION = range(len(ROBUST_TERMS))
 
 # What one sample of the law reports, in this column order.
 # ``engage_offset`` is what engagement adds to xd (zero once the law has joined the reference):
 # e, e_dot and r are the law's, against xd + engage_offset.
+# ``fault`` is the latched fault's code (FAULTS; 0: none).
 OUTPUTS = ("u", "e", "e_dot", "r", "xr_ddot", "u_mass", "u_friction", "u_feedback", "u_robust",
-           "u_integral", "engage_offset")
+           "u_integral", "engage_offset", "fault")
 (U, E, E_DOT, R, XR_DDOT, U_MASS, U_FRICTION, U_FEEDBACK, U_ROBUST, U_INTEGRAL,
- ENGAGE_OFFSET) = range(len(OUTPUTS))
+ ENGAGE_OFFSET, FAULT_OUT) = range(len(OUTPUTS))
 
 # The law's scalar settings as the kernel reads them: one float row per batch entry, under named
 # indices as friction.py's coefficients are, so that a new gain is a name here and a value in
 # ControllerConfig.kernel_gains. The robust term's code and the normalised flag are small
 # integers, exact as floats.
 GAINS = ("k1", "lambda", "ki", "k2", "robust", "eps_r", "sigma", "u_max", "normalized",
-         "mass_min", "mass_max", "engage")
+         "mass_min", "mass_max", "engage", "engage_velocity", "error_limit", "saturation_time")
 (K1, LAMBDA, KI, K2, ROBUST, EPS_R, SIGMA, U_MAX, NORMALIZED, MASS_MIN, MASS_MAX,
- ENGAGE) = range(len(GAINS))
+ ENGAGE, ENGAGE_VELOCITY, ERROR_LIMIT, SATURATION_TIME) = range(len(GAINS))
 # What the law carries from sample to sample besides theta^, in LawAxis.memory: the integral of
 # r; the observer's bristle state z^; whether the law has engaged (0: it engages at its next
 # sample, so that zeroed memory is a fresh law), the position offset it blends out and the time
-# since it engaged; the sign of the last command's saturation (0: not saturated).
-MEMORY = ("integral", "z_hat", "engaged", "offset", "since_engaged", "saturated")
-INTEGRAL, Z_HAT, ENGAGED, OFFSET, SINCE_ENGAGED, SATURATED = range(len(MEMORY))
+# since it engaged, and the velocity offset; the sign of the last command's saturation (0: not
+# saturated) and for how long it has stood on the limit; the latched fault (FAULTS; 0: none).
+MEMORY = ("integral", "z_hat", "engaged", "offset", "since_engaged", "saturated",
+          "velocity_offset", "pinned_for", "fault")
+(INTEGRAL, Z_HAT, ENGAGED, OFFSET, SINCE_ENGAGED, SATURATED, VELOCITY_OFFSET, PINNED_FOR,
+ FAULT) = range(len(MEMORY))
+# What stops a law (code i + 1 in memory and in the ``fault`` output).
+FAULTS = ("following_error", "saturation", "not_finite")
+FOLLOWING_ERROR, SATURATION_FAULT, NOT_FINITE = range(1, len(FAULTS) + 1)
 
 
 class LawModel(NamedTuple):
@@ -133,6 +160,11 @@ class ControllerConfig:
     # s to join the reference from the measured position; 0, the paper's law, starts on the
     # error (the nodes' engage.duration defaults to ENGAGE_DURATION)
     engage: float = 0.0
+    engage_velocity: bool = False   # join the velocity too (r = 0 at the first sample)
+    # the safety faults: |e| at or beyond error_limit (m), the command on +-u_max for longer than
+    # saturation_time (s); 0: none. The offline core stops a loop at DIVERGENCE_LIMIT by default.
+    error_limit: float = DIVERGENCE_LIMIT
+    saturation_time: float = 0.0
     # a fixed-model friction estimate added to S^T P^ (none for the paper's laws)
     compensation: ModelCompensation = ModelCompensation()
 
@@ -155,6 +187,9 @@ class ControllerConfig:
             "mass_min >= 0": self.mass_min >= 0,
             "mass_max = 0 or >= mass_min": self.mass_max == 0 or self.mass_max >= self.mass_min,
             "engage >= 0": self.engage >= 0,
+            "error_limit >= 0": self.error_limit >= 0,
+            "saturation_time >= 0": self.saturation_time >= 0,
+            "u_max > 0 with a saturation_time": self.saturation_time == 0 or self.u_max > 0,
             "mass_min > 0 with the normalized step, which lets m^ through 0 otherwise":
                 self.adaptation != "normalized" or self.mass_min > 0,
             "k1 >= 0": np.all(np.asarray(self.k1) >= 0),
@@ -185,7 +220,8 @@ class ControllerConfig:
         gains[:, SIGMA], gains[:, U_MAX] = self.sigma, self.u_max
         gains[:, NORMALIZED] = self.adaptation == "normalized"
         gains[:, MASS_MIN], gains[:, MASS_MAX] = self.mass_min, self.mass_max
-        gains[:, ENGAGE] = self.engage
+        gains[:, ENGAGE], gains[:, ENGAGE_VELOCITY] = self.engage, self.engage_velocity
+        gains[:, ERROR_LIMIT], gains[:, SATURATION_TIME] = self.error_limit, self.saturation_time
         return gains
 
     def law_axes(self, regressor: Regressor, batch: int) -> LawAxis:
@@ -209,20 +245,34 @@ def law_step(x, v, reference, period, axis, model, out):
     xd, vd, ad = reference
     g, gamma, theta, phi, memory = axis.gains, axis.gamma, axis.theta, axis.phi, axis.memory
     lam, k2, eps_r, u_max = g[LAMBDA], g[K2], g[EPS_R], g[U_MAX]
+    if memory[FAULT] != 0.0:        # stopped: torque off, nothing moves until reset
+        for j in range(out.size):
+            out[j] = 0.0
+        out[E], out[E_DOT] = xd - x, vd - v
+        out[R], out[FAULT_OUT] = out[E_DOT] + lam * out[E], memory[FAULT]
+        return
     if memory[ENGAGED] == 0.0:
         memory[ENGAGED], memory[SINCE_ENGAGED] = 1.0, 0.0
         memory[OFFSET] = x - xd if g[ENGAGE] > 0.0 else 0.0
+        memory[VELOCITY_OFFSET] = v - vd if g[ENGAGE] > 0.0 and g[ENGAGE_VELOCITY] else 0.0
     offset = 0.0
-    if memory[OFFSET] != 0.0:
+    if memory[OFFSET] != 0.0 or memory[VELOCITY_OFFSET] != 0.0:
         s = memory[SINCE_ENGAGED] / g[ENGAGE]
         if s >= 1.0:
-            memory[OFFSET] = 0.0
+            memory[OFFSET] = memory[VELOCITY_OFFSET] = 0.0
         else:
             p0 = memory[OFFSET]
             offset = p0 * (1.0 - s * s * s * (10.0 - 15.0 * s + 6.0 * s * s))
             xd += offset
             vd -= p0 * 30.0 * s * s * (1.0 - s) * (1.0 - s) / g[ENGAGE]
             ad -= p0 * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (g[ENGAGE] * g[ENGAGE])
+            w0 = memory[VELOCITY_OFFSET]
+            if w0 != 0.0:       # w0 D g(s), g = s - 6 s^3 + 8 s^4 - 3 s^5
+                joined = w0 * g[ENGAGE] * s * (1.0 - s * s * (6.0 - 8.0 * s + 3.0 * s * s))
+                offset += joined
+                xd += joined
+                vd += w0 * (1.0 - s * s * (18.0 - 32.0 * s + 15.0 * s * s))
+                ad -= w0 * 12.0 * s * (3.0 - 8.0 * s + 5.0 * s * s) / g[ENGAGE]
             memory[SINCE_ENGAGED] += period
     e = xd - x
     e_dot = vd - v
@@ -275,7 +325,20 @@ def law_step(x, v, reference, period, axis, model, out):
     if u_max > 0.0 and abs(u) > u_max:
         memory[SATURATED] = 1.0 if u > 0.0 else -1.0
         u = u_max * memory[SATURATED]
-    out[U] = u
+    # Time on the limit less the time off it: a loop that chatters from limit to limit, as a
+    # delayed high-gain loop does, faults too, and a brief saturation is forgotten as fast.
+    if memory[SATURATED] != 0.0:
+        memory[PINNED_FOR] += period
+    else:
+        memory[PINNED_FOR] = max(memory[PINNED_FOR] - period, 0.0)
+    if not math.isfinite(u):
+        memory[FAULT] = NOT_FINITE
+    elif g[ERROR_LIMIT] > 0.0 and not abs(e) < g[ERROR_LIMIT]:
+        memory[FAULT] = FOLLOWING_ERROR
+    elif g[SATURATION_TIME] > 0.0 and memory[PINNED_FOR] > g[SATURATION_TIME]:
+        memory[FAULT] = SATURATION_FAULT
+    out[FAULT_OUT] = memory[FAULT]
+    out[U] = u if memory[FAULT] == 0.0 else 0.0
 
 
 @kernel

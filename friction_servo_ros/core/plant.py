@@ -52,9 +52,13 @@ class PlantConfig:
     max_substep: float = DEFAULT_MAX_SUBSTEP
     zero_velocity_band: float = DEFAULT_ZERO_VELOCITY_BAND
     fc_drift: float = 0.0   # N/s: fC changes by this much per second of the run (temperature)
+    # s from a sample to the moment its command acts (command_hold.py); 0: at once
+    command_delay: float = 0.0
 
     def __post_init__(self):
         model_code(self.friction_model)
+        if not (math.isfinite(self.command_delay) and self.command_delay >= 0):
+            raise ValueError(f"command_delay must be finite and >= 0, got {self.command_delay}")
         if not self.mass > 0:
             raise ValueError(f"mass must be > 0, got {self.mass}")
         if not self.max_substep > 0:
@@ -155,17 +159,36 @@ def static_substep(code, x, v, force, h, m, c, band, breakaway):
 
 
 @kernel
-def advance_axis(code, x, v, z, u, disturbance, h, m, c, band):
-    """One axis over len(disturbance) sub-steps of h with u held: returns x, x', z, friction."""
+def axis_substep(code, x, v, z, force, h, m, c, band, breakaway):
+    """One sub-step of h with ``force`` applied: returns x, x', z and f at t + h."""
+    if code == LUGRE:
+        return lugre_substep(x, v, z, force, h, m, c)
+    v, friction = static_substep(code, x, v, force, h, m, c, band, breakaway)
+    return x + h * v, v, z, friction
+
+
+@kernel
+def advance_axis(code, x, v, z, u, disturbance, h, m, c, band, earlier, switch):
+    """One axis over len(disturbance) sub-steps of h: returns x, x', z, friction.
+
+    The force ``earlier`` acts for the first ``switch`` sub-steps (a fraction of one included),
+    ``u`` from then on: a command that takes effect inside the period (command_hold.py's
+    delay). With ``switch`` 0, ``u`` is held over the whole period.
+    """
     friction = 0.0
     breakaway = breakaway_level(code, c)
     for i in range(disturbance.size):
-        force = u - disturbance[i]
-        if code == LUGRE:
-            x, v, z, friction = lugre_substep(x, v, z, force, h, m, c)
+        d = disturbance[i]
+        if switch >= i + 1.0:
+            x, v, z, friction = axis_substep(code, x, v, z, earlier - d, h, m, c, band, breakaway)
+        elif switch > i:        # the command changes inside this sub-step: two pieces
+            first = (switch - i) * h
+            x, v, z, friction = axis_substep(code, x, v, z, earlier - d, first, m, c, band,
+                                             breakaway)
+            x, v, z, friction = axis_substep(code, x, v, z, u - d, h - first, m, c, band,
+                                             breakaway)
         else:
-            v, friction = static_substep(code, x, v, force, h, m, c, band, breakaway)
-            x += h * v
+            x, v, z, friction = axis_substep(code, x, v, z, u - d, h, m, c, band, breakaway)
     return x, v, z, friction
 
 
@@ -228,17 +251,20 @@ class ServoPlant:
         noise = self._noise(self.x.shape)
         return self.x + noise[:, 0], self.v + noise[:, 1]
 
-    def step(self, u, period: float, t: float | None = None) -> None:
+    def step(self, u, period: float, t: float | None = None, earlier=0.0,
+             switch: float = 0.0) -> None:
         """Advance by ``period`` seconds with the force ``u`` held (zero-order hold).
 
         ``t`` is when the period starts, for a caller that counts time exactly (the lockstep
         plant, from its stamps: t_k = k T as the offline loop has it); by default the plant's
         own clock, the sum of the periods so far, which drifts from k T in the last bits and
-        would sample d(t) at other times than the offline loop.
+        would sample d(t) at other times than the offline loop. ``earlier`` acts for the first
+        ``switch`` sub-steps, before ``u`` takes over (``advance_axis``; a delayed command).
         """
         u = np.asarray(u, dtype=float)
         if u.shape != self.x.shape:      # one force for every axis (what a node passes)
             u = np.broadcast_to(u, self.x.shape)
+        earlier = np.broadcast_to(np.asarray(earlier, dtype=float), self.x.shape)
         if t is not None:
             self.t = t
         d = self.disturbance_samples(self.t, period)
@@ -246,5 +272,6 @@ class ServoPlant:
         c = drifted(c, self.config.fc_drift, self.t)
         for b in range(self.x.size):
             self.x[b], self.v[b], self.z[b], self.friction[b] = advance_axis(
-                code, self.x[b], self.v[b], self.z[b], u[b], d, period / d.size, m, c, band)
+                code, self.x[b], self.v[b], self.z[b], u[b], d, period / d.size, m, c, band,
+                earlier[b], switch)
         self.t += period

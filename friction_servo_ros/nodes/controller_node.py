@@ -6,9 +6,10 @@ The model-based laws (``law``) are static feedforward and the LuGre observer
 its time (by stamp in lockstep, carried to the stamp on the wall clock), applies accepted
 parameter changes and a requested reset, runs the law (which engages from the measured
 position at start, after a reset, on activation and after a gap in the lockstep samples) and
-publishes the command and ``controller_state``; a divergence guard stops it until ``~/reset``.
-With ``joints`` it runs a group of joints, each with its own law, estimates and divergence
-guard, in one command per cycle; a joint that diverged is commanded 0 until it is reset.
+publishes the command and ``controller_state``. No command leaves it beyond u_max or not
+finite; a fault (following error, a command pinned at u_max, one not finite) commands 0, torque
+off, with the reason on /diagnostics, until ``~/reset``. With ``joints`` it runs a group of
+joints, each with its own law, estimates and faults, in one command per cycle.
 Its topics, services, lifecycle and behaviour: doc/nodes/controller_node.md.
 """
 from __future__ import annotations
@@ -24,7 +25,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import parameters as P
-from ..core.controller import OUTPUTS, E, U
+from ..core.controller import FAULT_OUT, FAULTS, OUTPUTS, E, R, U
 from ..core.joint_group import JointLaws
 from ..core.pairing import MAX_REFERENCE_OFFSET, StampPairing, reference_at
 from .axis_node import AxisNode
@@ -84,7 +85,7 @@ class ControllerNode(AxisNode, LifecycleNode):
         self.last_command = None        # the command sent for last_cycle, and when
         self.last_command_time = -float("inf")
         self.reset_requested: set[int | None] = set()   # joints to reset; None: every joint
-        self.halted: dict[int, str] = {}                 # joints that diverged, and how
+        self.halted: dict[int, str] = {}                 # joints whose law faulted, and why
         self.waiting = None             # the newest state offered while inactive
         self.health.error = None
         v = self.params.values
@@ -193,8 +194,6 @@ class ControllerNode(AxisNode, LifecycleNode):
         if not self.active:            # inactive: no command; the reference is kept from now on
             self.pairing.forget_before(stamp)
             self.waiting = (stamp, state)
-        elif self.lockstep and stamp == self.last_cycle and self.all_halted:
-            self.health.count("halted_cycles")    # halted: not even the last command again
         elif self.lockstep and stamp == self.last_cycle and self.command_pub.multi_array and \
                 time.monotonic() - self.last_command_time < REPEAT_HOLDOFF:
             # Unstamped, a second command would be taken for the next state: a state offered
@@ -268,11 +267,6 @@ class ControllerNode(AxisNode, LifecycleNode):
         )
         return response
 
-    @property
-    def all_halted(self) -> bool:
-        """Every joint diverged: no command is sent at all, as a single axis's controller."""
-        return len(self.halted) == len(self.joints)
-
     # --- the cycle -----------------------------------------------------------------------------
     def try_cycle(self, stamp: int) -> None:
         if not self.active:
@@ -287,25 +281,18 @@ class ControllerNode(AxisNode, LifecycleNode):
         self.apply_parameter_changes()
         if self.reset_requested:
             self.reset(stamp)
-        if self.all_halted:           # diverged: no command until ~/reset
-            return self.health.count("halted_cycles")
         if self.lockstep and self.last_cycle >= 0 and stamp - self.last_cycle > self.period_ns:
             # The plant went on without this law (it coasted: a pause, or commands lost), and
             # the reference with it: the law joins them again from where the axis is now.
             self.controller.engage()
         x, v = state
         out = self.controller.update(x, v, reference, self.elapsed(stamp))
-        bad = ~(np.isfinite(out).all(axis=1) & self.controller.finite()) | (
-            (self.limits > 0) & (np.abs(out[:, E]) >= self.limits))
-        for j in np.flatnonzero(bad):
+        for j in np.flatnonzero(out[:, FAULT_OUT]):
             if j not in self.halted:
                 self.halt(int(j), stamp, out[j])
-        if self.all_halted:
-            return
-        u = out[:, U]
-        if self.halted:               # a diverged joint gets no force until its reset
-            u = u.copy()
-            u[list(self.halted)] = 0.0
+        # The law clamps at u_max and commands 0 after a fault; what leaves here is checked
+        # once more, so that no path sends a command beyond the limit or one that is not finite.
+        u = self.limit(out[:, U])
         header_stamp = time_msg(stamp)
         command = self.command_pub.message(u, header_stamp)
         self.command_pub.publish(command)
@@ -315,7 +302,7 @@ class ControllerNode(AxisNode, LifecycleNode):
         if self.collector is not None:
             collect_due(self.collector)
         for j, publisher in enumerate(self.state_pubs):
-            if j in self.halted or not publisher.get_subscription_count():   # only for listeners
+            if not publisher.get_subscription_count():   # only for listeners
                 continue
             values = [reference[0][j], reference[1][j], reference[2][j], x[j], v[j],
                       *out[j].tolist(), *self.controller.theta(j).tolist()]
@@ -333,24 +320,29 @@ class ControllerNode(AxisNode, LifecycleNode):
             self.halted.pop(j, None)
         self.reset_requested = set()
         self.health.error = "; ".join(self.halted.values()) or None
+        if not self.halted:
+            self.health.values.pop("halted_at", None)
         which = "" if not self.grouped else f" of {', '.join(self.joints[j] for j in joints)}"
         self.get_logger().info(f"estimates{which} reset at t = {stamp / 1e9:.6f} s")
 
     def halt(self, joint: int, stamp: int, out) -> None:
-        """Stop commanding ``joint``, since its law diverged, and say why, until it is reset.
-
-        A single axis gets no command at all: the plant's timeout and decay take over, as for
-        a controller that died. A joint of a group is commanded 0 (its drive's torque off)
-        while the others go on; when every joint has diverged, none is commanded.
-        """
+        """Say why ``joint``'s law faulted: it commands 0 (torque off) until it is reset."""
         name = f"the law of {self.joints[joint]}" if self.grouped else "the law"
+        fault = FAULTS[int(out[FAULT_OUT]) - 1]
         self.halted[joint] = (
-            f"{name} diverged at t = {stamp / 1e9:.6f} s (u = {out[U]:.6g}, e = {out[E]:.6g}, "
-            f"theta^ finite: {finite(self.controller.theta(joint))}): "
-            f"{'commanded 0' if self.grouped else 'not commanding'} until ~/reset")
+            f"{name} faulted ({fault.replace('_', ' ')}) at t = {stamp / 1e9:.6f} s "
+            f"(e = {out[E]:.6g}, r = {out[R]:.6g}, theta^ finite: "
+            f"{finite(self.controller.theta(joint))}): commanded 0 until ~/reset")
         self.health.error = "; ".join(self.halted.values())
+        self.health.values["halted_at"] = f"{stamp / 1e9:.6f}"
         self.get_logger().error(self.halted[joint])
-        self.health.count("halted_cycles")
+        self.health.count("faults")
+        self.health.publish()       # at once: a recorder and a watcher see it with the run
+
+    def limit(self, u: np.ndarray) -> np.ndarray:
+        """Return ``u`` within each joint's +-u_max, and 0 where it is not finite."""
+        u = np.where(np.isfinite(u), u, 0.0)
+        return np.where(self.u_max > 0, np.clip(u, -self.u_max, self.u_max), u)
 
     def elapsed(self, stamp: int) -> float:
         """Return the period the law integrates over.
@@ -369,8 +361,7 @@ class ControllerNode(AxisNode, LifecycleNode):
                               *(f"theta.{label}" for label in controller.labels(j))]
                              for j in range(len(self.joints))]
         v = self.params.values
-        self.limits = np.array([P.joint_values(v, joint)["following_error_limit"]
-                                for joint in self.joints])
+        self.u_max = np.array([P.joint_values(v, joint)["u_max"] for joint in self.joints])
 
     def apply_parameter_changes(self) -> None:
         taken = self.params.take()

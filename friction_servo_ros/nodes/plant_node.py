@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from .. import parameters as P
-from ..core.command_hold import HeldCommand
+from ..core.command_hold import CommandDelay, DelayLine, HeldCommand
 from ..core.plant import ServoPlant
 from .axis_node import AxisNode
 from .health import Health
@@ -83,10 +83,17 @@ class PlantNode(AxisNode):
         measured = [plant.measure() for plant in self.plants]
         return [float(x[0]) for x, _ in measured], [float(v[0]) for _, v in measured]
 
-    def step(self, u, period: float, t: float | None = None) -> None:
-        """Advance every joint by ``period`` with its force of ``u`` (an array) held."""
+    def step(self, u, period: float, t: float | None = None, earlier=None) -> None:
+        """Advance every joint by ``period`` with its force of ``u`` (an array) held.
+
+        With ``earlier`` (lockstep, with a command_delay) each joint's force of it acts first,
+        up to the joint's switch of the delay.
+        """
         for j, plant in enumerate(self.plants):
-            plant.step(u[j:j + 1], period, t)     # a slice: the plant's own shape, not broadcast
+            if earlier is None:     # a slice: the plant's own shape, not broadcast
+                plant.step(u[j:j + 1], period, t)
+            else:
+                plant.step(u[j:j + 1], period, t, earlier[j:j + 1], self.clock.switches[j])
 
     def publish_measurement(self, stamp, measurement) -> None:
         x, v = measurement
@@ -184,6 +191,11 @@ class LockstepClock:
         self.coasting_since = None      # wall time the coasting began, the periods coasted
         self.coasted = 0                # since, and when the state was last offered
         self.offered = math.nan
+        # The loop's delay, by the offline core's rule: each joint switches at its own sub-step.
+        delays = [CommandDelay.of(config.command_delay, node.period_ns,
+                                  config.substeps(node.period)) for config in node.params.built]
+        self.switches = [delay.switch for delay in delays]
+        self.sent = DelayLine(delays[0], np.zeros(len(node.joints)))
         node.create_timer(min(0.01, v["command_timeout"] / 4), self.watch_command)
 
     def stop(self) -> None:
@@ -231,8 +243,9 @@ class LockstepClock:
         """One period with the command held; then the state of the next sample, if ``publish``."""
         node = self.node
         node.apply_parameter_changes()
-        node.step(node.hold.u, node.period, node.t_ns / 1e9)
-        node.applied = node.hold.u
+        earlier, u = self.sent.send(node.hold.u)
+        node.step(u, node.period, node.t_ns / 1e9, earlier)
+        node.applied = u
         node.k += 1
         node.health.counts["cycles"] += 1
         duration = node.params.values["duration"]
@@ -309,6 +322,8 @@ class WallClock:
         self.last_command = math.nan
         self.first_tick = self.last_tick = math.nan
         self.ticker: DeadlineTicker | None = None   # the tick's own thread
+        self.delay = node.params.values["command_delay"]    # simulated, over the real one
+        self.switches: list[float] = []
         self.start()
 
     def start(self) -> None:
@@ -344,7 +359,7 @@ class WallClock:
         if not node.multi_array:    # stamped with the state it answers
             node.health.time("command_delay", (node.get_clock().now().nanoseconds
                                                - stamp_ns(msg.header.stamp)) / 1e9)
-        node.hold.arrive(now, u)
+        node.hold.arrive(now + self.delay, u)
         self.last_command, self.started = now, True
 
     def tick(self) -> None:
