@@ -207,6 +207,8 @@ def format_table(records: list[dict], markdown: bool = False) -> str:
         if key == "theta_final":
             shown = ", ".join(f"{x:.3g}" for x in value[:5])
             return "[" + shown + (f", ... ({len(value)})" if len(value) > 5 else "") + "]"
+        if key == "diverged" and record.get("halted_at") is not None:
+            return f"halted at {record['halted_at']:.3f} s"
         if key == "gamma" and isinstance(value, list):
             return "[" + ", ".join(f"{g:g}" for g in value) + "]"
         return fmt.format(value) if key != "gamma" else f"{value:g}"

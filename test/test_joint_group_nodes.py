@@ -138,9 +138,9 @@ def test_a_group_effort_command_a_live_change_and_a_reset_of_one_joint_leave_the
 def test_one_joint_diverging_is_commanded_zero_and_resumes_after_its_reset(observer, tmp_path):
     """Check that a joint whose law trips the following-error guard stops alone.
 
-    wrist3's limit is far below its tracking error: its law halts at its second cycle and the
-    controller commands it 0, says so on /diagnostics, and stops its controller_state; the
-    other joints go on as their runs alone. With the limit lifted and
+    wrist3's limit is far below its tracking error: its law faults at its second cycle and the
+    controller commands it 0, says so on /diagnostics and in its controller_state's ``fault``;
+    the other joints go on as their runs alone. With the limit lifted and
     ``/controller/wrist3/reset`` it commands again.
     """
     from diagnostic_msgs.msg import DiagnosticArray
@@ -156,9 +156,12 @@ def test_one_joint_diverging_is_commanded_zero_and_resumes_after_its_reset(obser
     loop = Loop(tmp_path, SIX, 0.0, controller=tight, ready=ready)
     try:
         observer.wait_for(lambda: observer.count("command") >= 500, 60, "500 commands")
-        assert observer.count("controller_state/wrist3") <= 2
+        faults = [dict(zip(m.name, m.position))["fault"]
+                  for m in observer.received("controller_state/wrist3")]
+        assert faults[0] == 0.0 and all(f == 1.0 for f in faults[1:])     # following_error
         wrist3 = [m.effort[JOINTS.index("wrist3")] for m in observer.received("command")]
-        assert all(u == 0.0 for u in wrist3[2:]) and wrist3[0] != 0.0
+        # (its first command is 0 too: engaged in position and velocity, r starts at 0)
+        assert all(u == 0.0 for u in wrist3[1:])
 
         def error():
             for msg in reversed(observer.received("/diagnostics")):
@@ -166,12 +169,15 @@ def test_one_joint_diverging_is_commanded_zero_and_resumes_after_its_reset(obser
                     if status.name == "/controller" and status.level == status.ERROR:
                         return status.message
         message = observer.wait_for(error, 30, "an ERROR from the controller")
-        assert "the law of wrist3 diverged" in message and "commanded 0" in message
+        assert "the law of wrist3 faulted (following error)" in message, message
+        assert "commanded 0" in message
         assert observer.set_parameters(
             "controller", **{"wrist3.following_error_limit": 0.0})[0].successful
         answer = observer.call(Trigger, "/controller/wrist3/reset", Trigger.Request())
         assert answer.success and "commanding again" in answer.message
-        observer.wait_for(lambda: observer.count("controller_state/wrist3") > 100, 60,
+        resumed = observer.count("command")
+        observer.wait_for(lambda: any(m.effort[JOINTS.index("wrist3")] != 0.0
+                                      for m in observer.received("command")[resumed:]), 60,
                           "wrist3 commanding again")
         observer.wait_for(lambda: observer.count("controller_state/base") >= DURATION * RATE,
                           60, f"{DURATION} s of base")
@@ -180,7 +186,7 @@ def test_one_joint_diverging_is_commanded_zero_and_resumes_after_its_reset(obser
     assert codes[1:] == [0, 0], (loop.controller.output(), loop.trajectory.output())
     base = controller_series(observer.received("controller_state/base"))
     assert_equals_core(base, joint_alone("base", base["t_ns"][-1] / 1e9))
-    assert "the law of wrist3 diverged" in loop.controller.output()
+    assert "the law of wrist3 faulted" in loop.controller.output()
 
 
 @pytest.mark.parametrize(

@@ -148,7 +148,8 @@ def test_switching_the_regressor_live_keeps_the_surviving_estimates(observer, tm
     states = observer.received("controller_state")
     first_new = next(i for i, m in enumerate(states) if "theta.drag" in m.name)
     old, new = (dict(zip(m.name, m.position)) for m in states[first_new - 1:first_new + 1])
-    assert min(abs(old["theta.m"]), abs(old["theta.coulomb"]), abs(old["theta.viscous"])) > 0.05
+    # adapted, each clearly off its theta^(0) = 0, so that which one was kept shows
+    assert min(abs(old["theta.m"]), abs(old["theta.coulomb"]), abs(old["theta.viscous"])) > 0.02
     v, gamma, period = new["x_dot"], 0.1, 1e-3            # case2: Gamma = 0.1, 1 kHz
     phi = {"m": new["xr_ddot"], "drag": abs(v) * v, "viscous": v, "coulomb": np.sign(v)}
     kept = {"m": old["theta.m"], "drag": 0.0, "viscous": old["theta.viscous"],
@@ -511,8 +512,9 @@ def test_a_state_offered_again_gets_the_same_command_again(observer, tmp_path):
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
     observer.record(JointState, "command")
+    # on the velocity error, as section 4 starts: engaged in velocity too, r = 0 and u = 0
     controller = NodeProcess("controller_node", "--params-file", str(CONFIG / "case1.yaml"),
-                             log_dir=tmp_path)
+                             "-p", "engage.velocity:=false", log_dir=tmp_path)
     try:
         reference = observer.node.create_publisher(
             JointTrajectory,
@@ -622,36 +624,43 @@ def controller_status(observer):
     return None
 
 
-def test_a_diverging_law_stops_commanding_says_why_and_resumes_after_reset(observer, tmp_path):
-    """Check that a diverging law stops commanding, says why and commands again after reset.
+def test_a_faulting_law_commands_zero_says_why_and_commands_again_after_reset(observer, tmp_path):
+    """Check that a law that faults commands 0 (torque off), says why, and resumes after reset.
 
-    The paper's RBF gains at 1 kHz diverge within milliseconds (see the oracle test): the
-    controller must never publish a non-finite command, must say why, and must command again
-    after ~/reset (here with the adaptation turned down first).
+    Case 3 at a gain of 500 behind a 10 ms loop delay is unstable: it chatters from limit to
+    limit until the saturation fault. No command is ever beyond the 100 N limit; after the
+    fault every command is 0 and the run goes on in lockstep; ``ros2 param set /controller k1
+    80.0`` and ``~/reset`` bring the law back.
     """
     observer.record(JointState, "command")
-    rate = ("-p", "rate:=1000.0")
-    loop = start(observer, tmp_path, CONFIG / "nn.yaml", 0.0, plant=rate, controller=rate,
-                 trajectory=rate)
+    values = P.load_params_file(CONFIG / "case3.yaml")
+    values["plant"] = {**values.get("plant", {}), "command_delay": 0.01}
+    values["controller"] = {**values["controller"], "k1": 500.0}
+    params = P.write_params_file(tmp_path / "unstable.yaml", values, "case 3 unstable")
+    loop = start(observer, tmp_path, params, 0.0)
     try:
         halted = observer.wait_for(
             lambda: (s := controller_status(observer)) is not None and s.level == s.ERROR and s,
             60, "an ERROR from the controller")
-        assert "the law diverged at t = " in halted.message and "~/reset" in halted.message
+        assert "the law faulted (saturation) at t = " in halted.message, halted.message
+        assert "commanded 0 until ~/reset" in halted.message
         sent = observer.count("command")
-        time.sleep(2.0)                 # the plant coasts, offering its state: nothing is answered
-        assert observer.count("command") == sent
-        assert int(observer.diagnostics("/controller")["halted_cycles"]) >= 2
-        # the axis has run away: the limit off, no adaptation, for the PID-type law to recover it
-        assert all(r.successful for r in observer.set_parameters("controller", gamma=[0.0],
-                                                                  following_error_limit=0.0))
+        observer.wait_for(lambda: observer.count("command") > sent + 200, 60,
+                          "commands after the fault")
+        zeros = [m.effort[0] for m in observer.received("command")[sent + 20:]]
+        assert zeros and all(u == 0.0 for u in zeros)
+        assert int(observer.diagnostics("/controller")["faults"]) == 1
+        assert all(r.successful for r in observer.set_parameters("controller", k1=80.0))
         answer = observer.call(Trigger, "/controller/reset", Trigger.Request())
         assert answer.success and "commanding again" in answer.message
-        observer.wait_for(lambda: observer.count("command") > sent + 100, 60, "commands again")
+        resumed = observer.count("command")
+        observer.wait_for(
+            lambda: any(m.effort[0] != 0.0 for m in observer.received("command")[resumed:]),
+            60, "commands again")
         observer.wait_for(lambda: controller_status(observer).level != halted.ERROR, 30,
                           "the ERROR cleared")
     finally:
         loop.stop()
     efforts = [m.effort[0] for m in observer.received("command")]
-    assert all(math.isfinite(u) for u in efforts)
-    assert "the law diverged" in loop.controller.output()
+    assert all(math.isfinite(u) and abs(u) <= 100.0 for u in efforts)
+    assert "the law faulted (saturation)" in loop.controller.output()

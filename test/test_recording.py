@@ -299,14 +299,15 @@ def test_a_study_on_the_wall_clock_records_every_topic_with_the_qos_offered(tmp_
     """Check that a wall-clock study records every topic with the QoS its publishers offer.
 
     A study's case whose file turns lockstep off runs as a wall-clock experiment. There the
-    trajectory offers a volatile reference; the recorder, which takes it transient local where
-    a lockstep run offers that, asks for what its publishers offer (as ros2 bag record does)
-    instead of failing to match.
+    controller and the plant offer volatile topics; the recorder, which takes them transient
+    local where a lockstep run offers that, asks for what its publishers offer (as ros2 bag
+    record does) instead of failing to match.
     """
     params = P.write_params_file(tmp_path / "wall.yaml", {"/**": {"lockstep": False},
                                                           "controller": {"regressor": "pid",
                                                                          "gamma": [0.0],
-                                                                         "k1": 50.0}})
+                                                                         "k1": 50.0,
+                                                                         "u_max": 100.0}})
     study = tmp_path / "wall_study.yaml"
     study.write_text(f"duration: 2.0\ncases:\n  - {{case: pid, params: {params}}}\n")
     done = command("study", "--study", study, "--output", tmp_path / "run", timeout=300)
@@ -335,7 +336,8 @@ def test_a_group_effort_command_is_recorded_with_its_own_type(composed, tmp_path
     group = {"command_format": "float64_multi_array", "command_joints": ["axis", "other"]}
     params = P.write_params_file(
         tmp_path / "group.yaml",
-        {"controller": {**group, "regressor": "pid", "gamma": [0.0]}, "plant": group},
+        {"controller": {**group, "regressor": "pid", "gamma": [0.0],
+                        "following_error_limit": 0.1}, "plant": group},    # as pid.yaml
     )
     done = command("experiment", "--params-file", params, "--duration", "0.5", "--output",
                    tmp_path / "run", *composed, timeout=300)

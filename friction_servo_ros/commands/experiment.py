@@ -8,6 +8,10 @@ sim-time lockstep (default: the paper's RBF case, config/nn.yaml, for 5 s), wait
 to end the run, stops the others with SIGINT (SIGKILL after a grace period), then prints the
 metrics and writes the figures. Prints where the bag directory and the figures are. With
 --composed the same four nodes run in one process (servo_loop --record), which is faster.
+
+A run that failed says so: a node that exits during start-up or the run stops it at once, with
+that node's last error line (exit status 2); a run whose controller halted (a fault, or its
+commands stopping) is reported with the time and the reason of the halt (exit status 3).
 """
 from __future__ import annotations
 
@@ -34,6 +38,7 @@ from .progress import Progress, RunWatch
 GRACE = 10.0                # s a node gets to exit after SIGINT
 RUN_TIMEOUT = 3600.0        # s of wall time a run may take at most
 MATCH_TIMEOUT = 60.0        # s the recorder may take to discover the controller and trajectory
+HALTED = 3                  # experiment's exit status for a run whose controller halted
 # The plant's (and servo_loop's) last log line of a finished run, which the final report reads.
 RUN_COMPLETE = re.compile(r"run of \S+ s complete: (\d+) cycles")
 
@@ -84,28 +89,55 @@ class Process:
         return self.process.returncode
 
 
-def wait_until_matched(recorder: Process, topics, timeout: float = MATCH_TIMEOUT) -> None:
+class NodeExited(RuntimeError):
+    """A node of the run ended before the run did."""
+
+
+def last_error(log: Path) -> str:
+    """Return the last line of a node's log that reports an error (else its last line)."""
+    lines = [line.strip() for line in log.read_text(errors="replace").splitlines()
+             if line.strip()]
+    errors = [line for line in lines if "error" in line.lower() or "refused" in line.lower()]
+    return (errors or lines or ["(its log is empty)"])[-1]
+
+
+def check_running(processes) -> None:
+    """Raise NodeExited, with its last error line, for the first of ``processes`` that ended."""
+    for process in processes:
+        code = process.process.poll()
+        if code is not None:
+            raise NodeExited(f"{process.log.stem} exited with status {code} before the run "
+                             f"ended: {last_error(process.log)} (log: {process.log})")
+
+
+def wait_until_matched(recorder: Process, topics, timeout: float = MATCH_TIMEOUT,
+                       others=()) -> None:
     """Wait until the recorder says it is matched with a publisher of each topic.
 
     Then it discovered those nodes and misses nothing of the run; the plant's topics are ensured
-    by the plant, which waits for the recorder's subscriptions before its first cycle.
+    by the plant, which waits for the recorder's subscriptions before its first cycle. A node of
+    ``others`` (or the recorder) that ends meanwhile ends the wait at once (NodeExited).
     """
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         text = recorder.log.read_text()
         if all(f"matched {topic}" in text for topic in topics):
             return
-        if recorder.process.poll() is not None:
-            raise RuntimeError(f"the recorder ended: {text[-2000:]}")
+        check_running([recorder, *others])
         time.sleep(0.05)
     raise RuntimeError(f"the recorder did not see {', '.join(topics)} within {timeout:g} s")
 
 
-def wait_for_the_run(run: Process, duration: float, rate: float, watch: RunWatch | None) -> None:
-    """Until ``run`` (the plant, or servo_loop) exits; with ``watch``, report its progress."""
+def wait_for_the_run(run: Process, duration: float, rate: float, watch: RunWatch | None,
+                     others=()) -> None:
+    """Until ``run`` (the plant, or servo_loop) exits; with ``watch``, report its progress.
+
+    A node of ``others`` that ends first ends the run (NodeExited).
+    """
     started = time.monotonic()
     bar = Progress(duration) if watch else None
     while run.process.poll() is None:
+        check_running(others)
         wall = time.monotonic() - started
         if wall > RUN_TIMEOUT:
             raise RuntimeError(f"the run did not end within {RUN_TIMEOUT:g} s of wall time")
@@ -176,10 +208,11 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
             finally:
                 code = loop.stop()
             if code != 0:
-                raise RuntimeError(f"servo_loop failed (exit code {code}); log in {logs}")
+                raise RuntimeError(f"servo_loop failed (exit code {code}): {last_error(loop.log)} "
+                                   f"(log in {logs})")
         else:
-            def wait(plant):
-                wait_for_the_run(plant, duration, rate, watch)
+            def wait(plant, others):
+                wait_for_the_run(plant, duration, rate, watch, others)
             if force_source:
                 run_recorded([("force_source_node", common)], ("/command",),
                              [*common, *length, "-p", "wait_for_subscribers:=2",
@@ -247,12 +280,15 @@ def run_recorded(nodes, match, plant_args, bag: Path, logs: Path, wait, recorder
     started.append(recorder)
     plant = None
     try:
-        wait_until_matched(recorder, match)
+        wait_until_matched(recorder, match, others=started)
         plant = Process("plant_node", plant_args, logs / "plant.log")
-        wait(plant)
+        wait(plant, started)
     finally:
         # a node that failed to start must not leave the others running
         codes = [plant.stop() if plant else None] + [node.stop() for node in started]
+    if plant is not None and codes[0] != 0:
+        raise RuntimeError(f"the plant failed (exit code {codes[0]}): {last_error(plant.log)} "
+                           f"(logs in {logs})")
     if codes != [0] * len(codes):
         status = ", ".join(f"{n} {c}" for n, c in zip(["plant", *names, "recorder"], codes))
         raise RuntimeError(f"a node failed (exit codes: {status}); logs in {logs}")
@@ -287,11 +323,17 @@ def main(argv=None) -> int:
     except (RuntimeError, BagError) as error:
         print(f"experiment: {error}", file=sys.stderr)
         return 2
-    print(format_table(records(runs)))
+    table = records(runs)
+    print(format_table(table))
     for path in joint_figures(runs, output / "figures"):
         print(f"figure: {path}")
     print(f"bag: {bag}")
-    return 0
+    halted = [(run.name, record) for run, record in zip(runs, table)
+              if record["halted_at"] is not None]
+    for name, record in halted:
+        print(f"experiment: {name} halted at t = {record['halted_at']:.6f} s: "
+              f"{record['halt_reason']}", file=sys.stderr)
+    return HALTED if halted else 0
 
 
 if __name__ == "__main__":

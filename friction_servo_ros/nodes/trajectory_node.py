@@ -2,8 +2,9 @@
 """``trajectory_node``: the reference xd with its velocity and acceleration.
 
 Publishes ``reference`` (trajectory_msgs/JointTrajectory), ``lookahead`` periods ahead of
-``/clock`` in lockstep, in stamped batches on the wall clock, starting with the plant's first
-state. With ``joints``, each joint has its own profile, all in one JointTrajectory. Its topics
+``/clock`` in lockstep, in stamped batches on the wall clock, starting once the plant's state
+has come and every subscriber it waits for has acknowledged the first message (a subscription
+matched on one side only would miss the start). With ``joints``, each joint has its own profile, all in one JointTrajectory. Its topics
 and behaviour: doc/nodes/trajectory_node.md.
 """
 from __future__ import annotations
@@ -19,16 +20,21 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .. import parameters as P
+from ..core.pairing import MAX_REFERENCE_OFFSET
 from .axis_node import AxisNode
 from .health import Health
-from .messages import stamp_ns, time_msg
+from .messages import acknowledged, stamp_ns, time_msg
 from .node_parameters import use_sim_time
-from .qos import LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS
+from .qos import LATEST_LATCHED_QOS, LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS
 from .spin import run
 from .ticker import claim_thread
 
 # Larger messages (some 600 points, 30 kB) were seen never to arrive over this transport.
 POINTS_PER_MESSAGE = 100
+# s the wall-clock reference starts after its first message is sent, which every subscriber
+# acknowledges meanwhile; under the controller's limit for states before the reference begins.
+START_LEAD = MAX_REFERENCE_OFFSET / 2
+START_WAIT = 5.0        # s of such tries at most before the reference starts regardless
 
 
 class TrajectoryNode(AxisNode):
@@ -38,7 +44,8 @@ class TrajectoryNode(AxisNode):
         self.next_ns = 0              # first stamp not yet published
         self.health = Health(self)
         self.publisher = self.create_publisher(JointTrajectory, v["topics.reference"],
-                                               REFERENCE_QOS if self.lockstep else LATEST_QOS)
+                                               REFERENCE_QOS if self.lockstep
+                                               else LATEST_LATCHED_QOS)
         if self.lockstep:
             use_sim_time(self)
             self.create_subscription(Clock, "/clock", self.on_clock, LOCKSTEP_QOS)
@@ -76,11 +83,24 @@ class TrajectoryNode(AxisNode):
         if now - self.heard_since < self.params.values["start_delay"]:
             return
         self.destroy_subscription(self.first_state)
-        self.start_ns = stamp_ns(msg.header.stamp)
         # The controller cycles only on states it holds a reference point for: this thread
         # (the executor's, which runs the timer) is on the loop's path as much as theirs.
         claim_thread(self.params.values["wall_clock.priority"], self.get_logger().warning)
-        self.on_wall_tick()
+        # The reference starts START_LEAD after a first message that every subscriber counted
+        # has acknowledged, which a subscription does only once it has matched this publisher
+        # in turn: the controller then holds the start before the first state it is for. Not
+        # acknowledged in time, the start moves on and the message goes again.
+        deadline = time.monotonic() + START_WAIT
+        while True:
+            self.start_ns = self.get_clock().now().nanoseconds + round(START_LEAD * 1e9)
+            self.on_wall_tick()
+            if acknowledged([self.publisher], START_LEAD):
+                break
+            if time.monotonic() > deadline:
+                self.get_logger().warning(
+                    f"the reference's first message was not acknowledged by every subscriber "
+                    f"within {START_WAIT:g} s; the reference starts anyway")
+                break
         self.create_timer(self.params.values["wall_clock.batch"] * self.period_ns / 1e9,
                           self.on_wall_tick)
 
@@ -90,7 +110,7 @@ class TrajectoryNode(AxisNode):
         The next message comes a batch later, late at times, and the controller must still hold
         the point of each state.
         """
-        now = self.get_clock().now().nanoseconds - self.start_ns
+        now = max(self.get_clock().now().nanoseconds - self.start_ns, 0)    # 0 until it starts
         first = now - now % self.period_ns
         self.publish([first + j * self.period_ns
                       for j in range(2 * self.params.values["wall_clock.batch"])],

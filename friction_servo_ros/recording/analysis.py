@@ -8,16 +8,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+import re
 
 import numpy as np
 import yaml
 
 from .. import parameters as P
+from ..core.controller import FAULTS
 from ..core.metrics import tracking_metrics
 from .bag import BagError, mcap_file, read_messages
 
 PARAMS_COPY = "params.yaml"     # the run's --params-file, kept beside its bag by experiment
 OVERRIDES_COPY = "controller_overrides.yaml"   # and the controller's -p overrides
+DIAGNOSTIC_ERROR = 2            # diagnostic_msgs/DiagnosticStatus.ERROR
+# The controller's states ending this much before the plant's mean it stopped commanding.
+STOPPED_BEFORE = 0.05           # s
 
 
 @dataclass
@@ -32,6 +37,9 @@ class RecordedRun:
     controller_parameters: dict = field(default_factory=dict)  # as declared at start
     counts: dict = field(default_factory=dict)
     joint: str | None = None                # a group's joint; None for a single axis
+    # (s from the run's first cycle, why) where the controller stopped this joint's law: a
+    # fault, or its commands ending before the plant's run did; None: it never did
+    halt: tuple[float, str] | None = None
 
     @property
     def theta(self) -> np.ndarray:
@@ -39,7 +47,11 @@ class RecordedRun:
             if self.theta_labels else np.zeros((self.t.size, 0))
 
     def metrics(self) -> dict:
-        return tracking_metrics(self.t, self.series["e"], self.series["u"], self.theta)
+        """Return the study's figures; a halted run counts as diverged, with when and why."""
+        figures = tracking_metrics(self.t, self.series["e"], self.series["u"], self.theta,
+                                   diverged=self.halt is not None)
+        halted_at, reason = self.halt or (None, None)
+        return {**figures, "halted_at": halted_at, "halt_reason": reason}
 
 
 def _stamp(header) -> int:
@@ -85,8 +97,16 @@ def load_runs(path) -> list[RecordedRun]:
     """
     states: dict = {}                      # joint (None: single axis) -> stamp -> (names, values)
     friction, changes, counts, declared = {}, [], {}, {}
+    errors: list[str] = []                 # the controller's ERROR diagnostics, in order
+    plant_end = -1                         # the plant's last state stamp
     for topic, log_time, msg in read_messages(path):
         counts[topic] = counts.get(topic, 0) + 1
+        if topic == "/joint_states":
+            plant_end = max(plant_end, _stamp(msg.header))
+        elif topic == "/diagnostics":
+            errors += [status.message for status in msg.status
+                       if status.name == "/controller" and _level(status) == DIAGNOSTIC_ERROR
+                       and (not errors or errors[-1] != status.message)]
         if topic == STATE_TOPIC or topic.startswith(f"{STATE_TOPIC}/"):
             joint = topic[len(STATE_TOPIC) + 1:] or None
             states.setdefault(joint, {})[_stamp(msg.header)] = (list(msg.name), list(msg.position))
@@ -113,9 +133,42 @@ def load_runs(path) -> list[RecordedRun]:
         if overrides.is_file():
             started.update(yaml.safe_load(overrides.read_text()) or {})
         declared = {**started, **declared}
-    return [_joint_run(f"{name}/{joint}" if joint else name, joint, by_stamp, friction, changes,
+    runs = [_joint_run(f"{name}/{joint}" if joint else name, joint, by_stamp, friction, changes,
                        P.joint_values(declared, joint) if joint else declared, counts)
             for joint, by_stamp in states.items()]
+    for run in runs:
+        run.halt = _halt(run, errors, plant_end)
+    return runs
+
+
+def _level(status) -> int:
+    level = status.level            # a ROS byte: bytes from some decoders, an int from others
+    return level[0] if isinstance(level, (bytes, bytearray)) else int(level)
+
+
+def _halt(run: RecordedRun, errors: list[str], plant_end: int) -> tuple[float, str] | None:
+    """Return when and why the controller stopped ``run``'s law, from what the bag shows.
+
+    That is its first nonzero ``fault`` in controller_state (the reason from the controller's
+    /diagnostics where they name it), else an ERROR on /diagnostics, else its states ending
+    STOPPED_BEFORE or more before the plant's.
+    """
+    def reason(default: str) -> str:
+        named = [e for e in errors if run.joint is None or run.joint in e]
+        return named[0] if named else default
+    fault = run.series.get("fault")
+    if fault is not None and np.any(fault != 0):
+        k = int(np.flatnonzero(fault)[0])
+        return float(run.t[k] - run.t[0]), reason(f"{FAULTS[int(fault[k]) - 1]} fault")
+    if errors and reason(""):
+        said = re.search(r"at t = ([-+0-9.e]+) s", reason(""))    # the controller's own words
+        at = float(said.group(1)) if said else run.t[-1]
+        return float(at - run.t[0]), reason("")
+    if plant_end >= 0 and plant_end / 1e9 - run.t[-1] >= STOPPED_BEFORE:
+        return (float(run.t[-1] - run.t[0]),
+                f"the controller stopped commanding at its cycle of t = {run.t[-1]:.6f} s; the "
+                f"plant ran on to t = {plant_end / 1e9:.6f} s")
+    return None
 
 
 def _joint_run(name, joint, states, friction, changes, declared, counts) -> RecordedRun:
