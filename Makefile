@@ -11,7 +11,8 @@ BIN := $(VENV)/bin
 SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
 	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' \) 2>/dev/null)
 
-.PHONY: venv run test test-fast lint docs colcon mutants bench bench-ros bench-joints bench-robustness clean
+.PHONY: venv run test test-fast lint docs colcon mutants bench bench-ros bench-joints bench-robustness \
+	bench-wall clean
 
 venv: $(VENV)/.installed
 
@@ -83,6 +84,11 @@ bench-ros: venv
 # The robustness study's runs/s in one process and on 1 and 2 Dask workers, and the full target study.
 bench-joints: venv
 	$(BIN)/python test/benchmark_joints.py
+
+# Every shipped single-axis config on the wall clock, 10 runs of 20 s each (some 45 min), against
+# lockstep at the loop delay measured.
+bench-wall: venv
+	$(BIN)/python test/benchmark_wall_clock.py
 
 bench-robustness: venv
 	$(BIN)/python test/benchmark_robustness.py --full

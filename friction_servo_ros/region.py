@@ -14,8 +14,9 @@ on the command and no fault but the core's divergence at 10 m: this is the law's
 drive's.
 
 The delay margin of a setting is the largest command delay (the plant's ``command_delay``, on a
-grid of quarter periods) up to which the paper's start converges at every delay, by the same
-rule.
+grid of quarter periods up to 8) up to which the paper's start converges at every delay, by the
+same rule, and the largest up to which it stays bounded. For a law that tracks to 1e-4 m
+without delay, the first is a loss of tracking more than a loss of stability.
 
 The normalised step needs a floor under m^ (core/controller.py): where a law's file sets none,
 it runs with ``NORMALIZED_MASS_MIN``. The laws without adaptation (the PID-type law and the
@@ -140,9 +141,13 @@ def measure(setting: Setting, position_errors=POSITION_ERRORS, velocity_errors=V
 
 
 def delay_margin(setting: Setting, steps=DELAY_STEPS, duration: float = DURATION) -> dict:
-    """Return the largest delay of ``steps`` (periods) up to which the paper's start converges."""
+    """Return the largest delays of ``steps`` (periods) the paper's start survives.
+
+    ``largest_delay``: up to which it converges at every delay (within TOLERANCE of the run
+    without delay); ``largest_bounded_delay``: up to which it does not diverge.
+    """
     reference, diverged = nominal(setting, duration)
-    survived = []
+    converged, bounded = [], []
     for periods in steps:
         if diverged:
             break
@@ -150,14 +155,21 @@ def delay_margin(setting: Setting, steps=DELAY_STEPS, duration: float = DURATION
         run = simulate(plant, config, regressor, Sinusoid(), duration, setting.rate,
                        keep_theta=False)
         rms = _last_second_rms(run)[0]
-        if run.diverged[0] or not rms <= TOLERANCE * reference:
+        if run.diverged[0] or not np.isfinite(rms):
             break
-        survived.append(float(periods))
-    largest_periods = survived[-1] if survived else None
+        bounded.append(float(periods))
+        if len(converged) == len(bounded) - 1 and rms <= TOLERANCE * reference:
+            converged.append(float(periods))
+
+    def seconds(periods):
+        return None if periods is None else periods / setting.rate
+    largest = converged[-1] if converged else None
+    largest_bounded = bounded[-1] if bounded else None
     return {"law": setting.law, "rate": setting.rate, "engage": setting.engage,
             "adaptation": setting.adaptation, "nominal_rms_e_last1s": reference,
-            "largest_delay_periods": largest_periods,
-            "largest_delay": None if largest_periods is None else largest_periods / setting.rate,
+            "largest_delay_periods": largest, "largest_delay": seconds(largest),
+            "largest_bounded_delay_periods": largest_bounded,
+            "largest_bounded_delay": seconds(largest_bounded),
             "searched_up_to_periods": float(steps[-1])}
 
 
@@ -197,16 +209,19 @@ def delay_margins(laws=LAWS, rates=RATES, duration: float = DURATION, progress=N
     return records
 
 
-MARGIN_COLUMNS = ("law", "rate", "engaged", "adaptation", "largest delay", "periods",
+MARGIN_COLUMNS = ("law", "rate", "engaged", "adaptation", "converges up to", "bounded up to",
                   "nominal RMS e last 1 s")
 
 
 def format_margins(records: list[dict], markdown: bool = False) -> str:
+    def delay(record, key):
+        periods = record[f"{key}_periods"]
+        if periods is None:
+            return "none"
+        beyond = "+" if periods == record["searched_up_to_periods"] else ""
+        return f"{record[key] * 1e3:g} ms ({periods:g}{beyond} T)"
     rows = [[r["law"], f"{r['rate']:g} Hz", "yes" if r["engage"] else "no", r["adaptation"],
-             "none" if r["largest_delay"] is None else f"{r['largest_delay'] * 1e3:g} ms",
-             "none" if r["largest_delay_periods"] is None else (
-                 f"{r['largest_delay_periods']:g}"
-                 + ("+" if r["largest_delay_periods"] == r["searched_up_to_periods"] else "")),
+             delay(r, "largest_delay"), delay(r, "largest_bounded_delay"),
              f"{r['nominal_rms_e_last1s']:.2e}"]
             for r in records]
     return lay_out([list(MARGIN_COLUMNS), *rows], markdown)
@@ -275,15 +290,16 @@ def margin_figure(records: list[dict], path: Path) -> Path:
     width = 0.8 / len(columns)
     fig, ax = plt.subplots(figsize=(8.0, 3.6))
     for j, column in enumerate(columns):
-        heights = [next((r["largest_delay_periods"] or 0.0 for r in records
+        heights = [next((r["largest_bounded_delay_periods"] or 0.0 for r in records
                          if r["law"] == law and _column(r)[:3] == column), 0.0) for law in laws]
         rate, engage, adaptation = column
         ax.bar(np.arange(len(laws)) + (j - (len(columns) - 1) / 2) * width, heights, width,
                label=f"{rate:g} Hz, {'engaged' if engage else 'not engaged'}, {adaptation}")
     ax.set_xticks(np.arange(len(laws)), laws, fontsize=8)
-    ax.set_ylabel("largest delay survived, periods")
-    ax.set_title("Delay margin from section 4's start (0: only without delay; none shown as 0)",
-                 fontsize=9)
+    ax.set_ylabel("largest delay bounded, periods")
+    ax.set_title(f"Delay margin from section 4's start, searched up to "
+                 f"{records[0]['searched_up_to_periods']:g} periods (0: only without delay, "
+                 "or never)", fontsize=9)
     ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -319,8 +319,8 @@ def adaptive_wall_clock(seconds: float, log_dir: Path, params_file: str, compose
     plant = figures((logs / ("servo_loop.log" if composed else "plant.log")).read_text(), "plant")
     stalls = int(np.sum(np.diff(run.t) > STALL))
     return (f"RMS e last 1 s {record['rms_e_last1s']:.3e}, max|e| {record['max_abs_e']:.3e}, "
-            f"max|u| {record['max_abs_u']:.3g}; cycles {halted['cycles']}, halted by the "
-            f"divergence guard {halted.get('halted_cycles', 0)}; controller stalls over "
+            f"max|u| {record['max_abs_u']:.3g}; cycles {halted['cycles']}, faults "
+            f"{halted.get('faults', 0)}; controller stalls over "
             f"{STALL * 1e3:g} ms {stalls}; states met by no reference point within 0.1 s "
             f"{halted.get('unaligned_references', 0)}; {delay(plant)}")
 

@@ -126,11 +126,11 @@ def test_the_delay_margin_of_case_3_is_larger_engaged_than_from_the_paper_s_star
     steps = np.arange(0, 3.01, 0.5)
     engaged = region.delay_margin(region.Setting("case3", 1000.0, True, "gradient"), steps, 3.0)
     plain = region.delay_margin(region.Setting("case3", 1000.0, False, "gradient"), steps, 3.0)
-    assert engaged["largest_delay_periods"] == 3.0
-    assert plain["largest_delay_periods"] is not None and plain["largest_delay_periods"] < 2.0
+    assert engaged["largest_delay_periods"] == 3.0 == engaged["largest_bounded_delay_periods"]
+    assert plain["largest_delay_periods"] == 1.0 == plain["largest_bounded_delay_periods"]
     assert engaged["largest_delay"] == pytest.approx(3e-3)
     text = region.format_margins([engaged, plain])
-    assert "3+" in text and "case3" in text
+    assert "3 ms (3+ T)" in text and "1 ms (1 T)" in text
 
 
 # --- the safety of every sample ----------------------------------------------------------------

@@ -69,7 +69,10 @@ def test_a_loop_that_is_unstable_never_commands_beyond_u_max_and_faults(observer
 
 
 def test_experiment_with_a_refused_parameter_file_stops_at_once_with_the_reason(tmp_path):
-    """The normalised step without a floor on m^ is refused: said within 10 s, exit status 2."""
+    """The normalised step without a floor on m^ is refused: said within 5 s, exit status 2.
+
+    It took 60 s and said only that the recorder saw no controller.
+    """
     bad = P.write_params_file(tmp_path / "bad.yaml",
                               {"controller": {"regressor": "case3", "adaptation": "normalized"}})
     started = time.monotonic()
@@ -77,8 +80,26 @@ def test_experiment_with_a_refused_parameter_file_stops_at_once_with_the_reason(
                    tmp_path / "run", timeout=120)
     took = time.monotonic() - started
     assert done.returncode == 2, done.stdout + done.stderr
-    assert "controller exited" in done.stderr and "mass_min > 0" in done.stderr, done.stderr
-    assert took < 10.0, took
+    assert "the controller would refuse its parameters" in done.stderr, done.stderr
+    assert "mass_min > 0" in done.stderr and took < 5.0, (took, done.stderr)
+    assert not (tmp_path / "run" / "bag").exists()
+
+
+def test_a_node_that_exits_during_start_up_ends_the_wait_at_once_with_its_error(tmp_path):
+    """What the parameter check cannot see: the node's own exit, and its last error line."""
+    from friction_servo_ros.commands.experiment import NodeExited, Process, wait_until_matched
+    controller = Process("controller_node", ["-p", "regressor:=nosuch"],
+                         tmp_path / "controller.log")
+    recorder = Process("recorder_node", ["-p", f"output:={tmp_path / 'bag'}"],
+                       tmp_path / "recorder.log")
+    try:
+        started = time.monotonic()
+        with pytest.raises(NodeExited, match="controller exited with status 2 .*nosuch"):
+            wait_until_matched(recorder, ["/controller_state"], others=[controller])
+        assert time.monotonic() - started < 10.0
+    finally:
+        assert recorder.stop() == 0
+        controller.stop()
 
 
 def test_a_halted_run_is_reported_by_experiment_and_by_analyze(tmp_path):

@@ -9,8 +9,9 @@ to end the run, stops the others with SIGINT (SIGKILL after a grace period), the
 metrics and writes the figures. Prints where the bag directory and the figures are. With
 --composed the same four nodes run in one process (servo_loop --record), which is faster.
 
-A run that failed says so: a node that exits during start-up or the run stops it at once, with
-that node's last error line (exit status 2); a run whose controller halted (a fault, or its
+A run that failed says so: parameters a node would refuse are refused before any node starts,
+and a node that exits during start-up or the run stops it at once, with that node's last error
+line (exit status 2); a run whose controller halted (a fault, or its
 commands stopping) is reported with the time and the reason of the halt (exit status 3).
 """
 from __future__ import annotations
@@ -184,6 +185,8 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
     """
     if force_source and controller_args:
         raise ValueError("a force experiment has no controller to give --ros-args to")
+    check_parameters(P.load_params_file(params_file), controller_args,
+                     ("plant",) if force_source else tuple(BUILDERS))
     bag = output / "bag"
     logs = output / "logs"
     logs.mkdir(parents=True, exist_ok=True)
@@ -227,6 +230,31 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
             watch.close()
     log(f"run of {duration:g} s recorded in {time.monotonic() - started:.1f} s wall")
     return bag
+
+
+BUILDERS = {"plant": P.plant_config, "trajectory": P.trajectory, "controller": P.controller}
+
+
+def check_parameters(values: dict, controller_args=(), nodes=tuple(BUILDERS)) -> None:
+    """Raise ValueError, naming the node, for what a node of the run would refuse at start-up.
+
+    Each node's values are what it would declare (its table; a group's ``<joint>.<name>``) from
+    the file, and the controller's ``-p`` overrides; checked and built as the node builds them,
+    so a refused file is said in a second, not after the nodes have started.
+    """
+    overrides = {name: yaml.safe_load(value) for name, value in
+                 (arg.split(":=", 1) for arg in controller_args if ":=" in arg)}
+    for node in nodes:
+        own = {**values.get(node, {}), **(overrides if node == "controller" else {})}
+        table = P.joint_table(P.TABLES[node], own)
+        known = {p.name for p in table}
+        full = {**P.defaults(table),
+                **P.coerce(P.TABLES[node], {k: v for k, v in own.items() if k in known})}
+        try:
+            P.validate(table, full)
+            P.per_joint(BUILDERS[node], full)
+        except ValueError as error:
+            raise ValueError(f"the {node} would refuse its parameters: {error}") from None
 
 
 def recorder_types(values: dict) -> list[str]:
@@ -320,7 +348,7 @@ def main(argv=None) -> int:
         bag = run_experiment(params_file, args.duration, output, composed=args.composed,
                              progress=True)
         runs = load_runs(bag)
-    except (RuntimeError, BagError) as error:
+    except (RuntimeError, ValueError, BagError) as error:
         print(f"experiment: {error}", file=sys.stderr)
         return 2
     table = records(runs)

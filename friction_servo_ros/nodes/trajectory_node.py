@@ -4,8 +4,8 @@
 Publishes ``reference`` (trajectory_msgs/JointTrajectory), ``lookahead`` periods ahead of
 ``/clock`` in lockstep, in stamped batches on the wall clock, starting once the plant's state
 has come and every subscriber it waits for has acknowledged the first message (a subscription
-matched on one side only would miss the start). With ``joints``, each joint has its own profile, all in one JointTrajectory. Its topics
-and behaviour: doc/nodes/trajectory_node.md.
+matched on one side only would miss the start). With ``joints``, each joint has its own
+profile, all in one JointTrajectory. Its topics and behaviour: doc/nodes/trajectory_node.md.
 """
 from __future__ import annotations
 

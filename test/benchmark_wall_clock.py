@@ -1,0 +1,125 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Benchmark: every shipped single-axis configuration on the wall clock, run after run.
+
+    .venv/bin/python test/benchmark_wall_clock.py [--runs 10] [--seconds 20] [--configs ...]
+
+Each configuration runs with ``lockstep: false`` as three node processes and the recorder
+(``experiment``), --runs times in a row for --seconds each. Per configuration it prints how
+many runs halted (experiment's exit status 3) or failed, the last-second RMS e of each run, and
+the loop's delay as the plant measured it (state stamp to the command's arrival, p50). Beside
+them, the same configuration in lockstep with the plant's ``command_delay`` at that measured
+delay (the offline core, which lockstep equals bit for bit), and the ratio of the worst
+wall-clock run to it (target: <= 3). Also the machine's load average before and after, and a
+bare Python loop's share of late 1 ms ticks, the machine's own timing floor, measured in the
+same run.
+"""
+import argparse
+import os
+from pathlib import Path
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from benchmark_lockstep import bare_loop  # noqa: E402
+
+from ros_harness import CONFIG, ENV, executable, figures  # noqa: E402
+
+CONFIGS = ("case1", "case2", "case3", "case4", "pid", "nn", "nn_normalized", "lugre_observer",
+           "static_feedforward")
+HALTED = 3          # experiment's exit status for a halted run
+
+
+def wall_run(config: str, seconds: float, folder: Path, index: int) -> dict:
+    """One recorded wall-clock run of config/<config>.yaml: its outcome and figures."""
+    from friction_servo_ros import parameters as P
+    from friction_servo_ros.commands.analyze import records
+    from friction_servo_ros.recording.analysis import load_runs
+    values = P.load_params_file(CONFIG / f"{config}.yaml")
+    values["/**"] = {**values.get("/**", {}), "lockstep": False}
+    params = P.write_params_file(folder / f"{config}-{index}.yaml", values,
+                                 f"{config} on the wall clock")
+    output = folder / f"{config}-{index}"
+    done = subprocess.run([str(executable("experiment")), "--params-file", str(params),
+                           "--duration", str(seconds), "--output", str(output)],
+                          env=ENV, capture_output=True, text=True, timeout=seconds * 4 + 180)
+    outcome = {0: "ok", HALTED: "halted"}.get(done.returncode, f"failed ({done.returncode})")
+    result = {"outcome": outcome, "rms": float("nan"), "delay": float("nan"),
+              "reason": done.stderr.strip().splitlines()[-1] if done.returncode else ""}
+    if done.returncode in (0, HALTED):
+        record = records(load_runs(output / "bag"))[0]
+        plant = figures((output / "logs" / "plant.log").read_text(), "plant")
+        result.update(rms=record["rms_e_last1s"],
+                      delay=float(plant.get("command_delay_p50_us", "nan")) / 1e6)
+    return result
+
+
+def lockstep_rms(config: str, seconds: float, delay: float) -> float:
+    """Return the last-second RMS e in lockstep with ``command_delay`` = ``delay``."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from friction_servo_ros import parameters as P
+    from friction_servo_ros.core.closed_loop import simulate
+    from friction_servo_ros.core.metrics import last_window
+    values = P.load_params_file(CONFIG / f"{config}.yaml")
+    plant = replace(P.plant_config(values.get("plant", {})), command_delay=round(delay, 6))
+    control, regressor = P.controller(values.get("controller", {}))
+    rate = values.get("controller", {}).get("rate", P.defaults(P.CONTROLLER)["rate"])
+    run = simulate(plant, control, regressor, P.trajectory(values.get("trajectory", {})),
+                   seconds, rate, keep_theta=False)
+    return float(np.sqrt(np.mean(run.e[last_window(run.t), 0] ** 2)))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=10, help="runs in a row of each config")
+    parser.add_argument("--seconds", type=float, default=20.0, help="sim seconds of each run")
+    parser.add_argument("--configs", nargs="+", default=list(CONFIGS))
+    args = parser.parse_args()
+    floor = bare_loop(10.0)
+    print(f"bare 1 ms loop over 10 s: {floor['late_ticks']} of {floor['cycles']} ticks late "
+          f"(> 1.5 ms), period p99 {floor['period_p99_us']:.0f} us")
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} "
+          f"({os.cpu_count()} cores)")
+    started = time.monotonic()
+    rows, worst = [], 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        for config in args.configs:
+            results = [wall_run(config, args.seconds, Path(tmp), i) for i in range(args.runs)]
+            halted = sum(r["outcome"] == "halted" for r in results)
+            failed = [r for r in results if r["outcome"].startswith("failed")]
+            measured = [r["rms"] for r in results if r["outcome"] == "ok"]
+            delays = [r["delay"] for r in results if r["delay"] == r["delay"]]
+            delay = statistics.median(delays) if delays else float("nan")
+            reference = lockstep_rms(config, args.seconds, delay) if delays else float("nan")
+            ratio = max(measured) / reference if measured else float("nan")
+            worst = max(worst, ratio if ratio == ratio else float("inf"))
+            rows.append((config, len(results), halted, len(failed),
+                         statistics.median(measured) if measured else float("nan"),
+                         max(measured) if measured else float("nan"), delay, reference, ratio))
+            for r in results:
+                if r["outcome"] != "ok":
+                    print(f"  {config}: {r['outcome']}: {r['reason']}")
+            print(f"{config}: {args.runs} runs, {halted} halted, {len(failed)} failed, RMS e last "
+                  f"1 s median {rows[-1][4]:.3e} max {rows[-1][5]:.3e}; loop delay p50 "
+                  f"{delay * 1e6:.0f} us; lockstep at that delay {reference:.3e}; worst / "
+                  f"lockstep {ratio:.2f}", flush=True)
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; "
+          f"{time.monotonic() - started:.0f} s in all")
+    print("\n| config | runs | halted | failed | RMS e last 1 s, median | worst | loop delay p50 "
+          "| lockstep at that delay | worst / lockstep |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for config, n, halted, failed, median, top, delay, reference, ratio in rows:
+        print(f"| {config} | {n} | {halted} | {failed} | {median:.2e} m | {top:.2e} m | "
+              f"{delay * 1e6:.0f} us | {reference:.2e} m | {ratio:.2f} |")
+    bad = sum(row[2] + row[3] for row in rows)
+    return 0 if bad == 0 and worst <= 3.0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
