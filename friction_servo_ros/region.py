@@ -288,19 +288,19 @@ def margin_figure(records: list[dict], path: Path) -> Path:
     laws = list(dict.fromkeys(r["law"] for r in records))
     columns = list(dict.fromkeys(_column(r)[:3] for r in records))
     width = 0.8 / len(columns)
-    fig, ax = plt.subplots(figsize=(8.0, 3.6))
+    fig, ax = plt.subplots(figsize=(9.0, 4.6))
     for j, column in enumerate(columns):
         heights = [next((r["largest_bounded_delay_periods"] or 0.0 for r in records
                          if r["law"] == law and _column(r)[:3] == column), 0.0) for law in laws]
         rate, engage, adaptation = column
         ax.bar(np.arange(len(laws)) + (j - (len(columns) - 1) / 2) * width, heights, width,
                label=f"{rate:g} Hz, {'engaged' if engage else 'not engaged'}, {adaptation}")
-    ax.set_xticks(np.arange(len(laws)), laws, fontsize=8)
+    ax.set_xticks(np.arange(len(laws)), laws, fontsize=8, rotation=15)
     ax.set_ylabel("largest delay bounded, periods")
     ax.set_title(f"Delay margin from section 4's start, searched up to "
                  f"{records[0]['searched_up_to_periods']:g} periods (0: only without delay, "
                  "or never)", fontsize=9)
-    ax.legend(fontsize=6, ncol=2)
+    ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.18))
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

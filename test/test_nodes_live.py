@@ -84,6 +84,11 @@ def test_live_k1_change_is_applied_between_cycles_and_bad_values_change_nothing(
         assert not wrong_length.successful and "gamma has 3 entries" in wrong_length.reason
         read_only = observer.set_parameters("controller", rate=2000.0)[0]
         assert not read_only.successful and "read-only" in read_only.reason
+        for bad in (-1.0, float("nan"), float("inf")):        # the limit, and the loop's delay
+            limit = observer.set_parameters("controller", u_max=bad)[0]
+            assert not limit.successful and "u_max" in limit.reason, limit.reason
+        delay = observer.set_parameters("plant", command_delay=0.001)[0]
+        assert not delay.successful and "read-only" in delay.reason
         observer.wait_for(lambda: sim_time(observer) >= 2.0, 60, "2 s of sim time")
         assert observer.set_parameters("controller", k1=80.0)[0].successful
         wait_for_gain(observer, 80.0, then=2.5)
@@ -98,6 +103,7 @@ def test_live_k1_change_is_applied_between_cycles_and_bad_values_change_nothing(
     assert t[switch] >= 2.0                            # applied between two cycles, once
     assert np.allclose(gain[:switch][run["r"][:switch] != 0], 10.0)
     assert np.allclose(gain[switch:][run["r"][switch:] != 0], 80.0)
+    assert np.abs(run["u"]).max() <= 100.0 and not run["fault"].any()   # the limits untouched
     before = np.sqrt(np.mean(run["e"][(t >= 1.0) & (t < 2.0)] ** 2))
     after = np.sqrt(np.mean(run["e"][(t >= t[switch] + 1.0) & (t < t[switch] + 2.0)] ** 2))
     assert after < 0.5 * before

@@ -190,6 +190,11 @@ def test_a_command_that_is_not_finite_faults_and_reset_clears_the_fault():
     law.reset()
     out = law.update(0.0, 0.0, 0.01, 0.0, 0.0, T)[0]
     assert out[OUTPUTS.index("fault")] == 0.0 and out[OUTPUTS.index("u")] != 0.0
+    # an infinite command faults too, though the clamp would have made it +-u_max
+    law.theta[0, 1] = np.inf
+    out = law.update(0.0, 0.1, 0.01, 0.0, 0.0, T)[0]
+    assert out[OUTPUTS.index("u")] == 0.0 and fault_name(out[OUTPUTS.index("fault")]) == \
+        "not_finite"
 
 
 def test_the_wall_clock_refuses_a_law_without_a_limit_and_bad_limits_are_refused():

@@ -321,6 +321,7 @@ def law_step(x, v, reference, period, axis, model, out):
     out[U_ROBUST], out[U_INTEGRAL] = u_robust, g[KI] * memory[INTEGRAL]
     out[ENGAGE_OFFSET] = offset
     u = out[U_MASS] + u_friction + out[U_FEEDBACK] + u_robust + out[U_INTEGRAL]
+    finite = math.isfinite(u)       # before the clamp, which would make an infinite u finite
     memory[SATURATED] = 0.0
     if u_max > 0.0 and abs(u) > u_max:
         memory[SATURATED] = 1.0 if u > 0.0 else -1.0
@@ -331,7 +332,7 @@ def law_step(x, v, reference, period, axis, model, out):
         memory[PINNED_FOR] += period
     else:
         memory[PINNED_FOR] = max(memory[PINNED_FOR] - period, 0.0)
-    if not math.isfinite(u):
+    if not finite:
         memory[FAULT] = NOT_FINITE
     elif g[ERROR_LIMIT] > 0.0 and not abs(e) < g[ERROR_LIMIT]:
         memory[FAULT] = FOLLOWING_ERROR
