@@ -353,11 +353,13 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
     scatter = (origin - origin[0] + period / 2) % period - period / 2
     assert np.percentile(np.abs(scatter), 99) < 2e-6, np.percentile(np.abs(scatter), [50, 99, 100])
     # ... and the first cycle meets the reference near its start: the reference waits for the
-    # controller (wait_for_subscribers, start_delay). The first cycle is on the first fresh
-    # state after the first reference message arrives, which under load came 48 ms and 217 ms
-    # after the start (a state older than that is not one to command on), and the law joins
-    # the reference from wherever the axis is (engage.duration).
-    assert -origin[0] % period < 0.5
+    # controller (wait_for_subscribers, start_delay), then starts 50 ms after a first message
+    # that the subscribers acknowledge meanwhile. Before that, the first reference message
+    # came 48 ms and 217 ms after the start under load. The start never moves: a start moved
+    # for a late acknowledgement made the reference jump back 50 ms for a controller that had
+    # the first message, a following error of 0.16 m at its second cycle.
+    assert -origin[0] % period < 0.25
+    assert np.abs(scatter[:200]).max() < 1e-4, np.abs(scatter[:200]).max()
     x, xd = x[-1000:], xd[-1000:]
     # How closely depends on the machine's load: 6e-3 m RMS here, 0.03-0.1 m before the
     # reference was carried to each state. Without control the error is the reference, 0.35 m.

@@ -34,7 +34,6 @@ POINTS_PER_MESSAGE = 100
 # s the wall-clock reference starts after its first message is sent, which every subscriber
 # acknowledges meanwhile; under the controller's limit for states before the reference begins.
 START_LEAD = MAX_REFERENCE_OFFSET / 2
-START_WAIT = 5.0        # s of such tries at most before the reference starts regardless
 
 
 class TrajectoryNode(AxisNode):
@@ -86,21 +85,17 @@ class TrajectoryNode(AxisNode):
         # The controller cycles only on states it holds a reference point for: this thread
         # (the executor's, which runs the timer) is on the loop's path as much as theirs.
         claim_thread(self.params.values["wall_clock.priority"], self.get_logger().warning)
-        # The reference starts START_LEAD after a first message that every subscriber counted
-        # has acknowledged, which a subscription does only once it has matched this publisher
-        # in turn: the controller then holds the start before the first state it is for. Not
-        # acknowledged in time, the start moves on and the message goes again.
-        deadline = time.monotonic() + START_WAIT
-        while True:
-            self.start_ns = self.get_clock().now().nanoseconds + round(START_LEAD * 1e9)
-            self.on_wall_tick()
-            if acknowledged([self.publisher], START_LEAD):
-                break
-            if time.monotonic() > deadline:
-                self.get_logger().warning(
-                    f"the reference's first message was not acknowledged by every subscriber "
-                    f"within {START_WAIT:g} s; the reference starts anyway")
-                break
+        # The reference starts START_LEAD after its first message, which every subscriber
+        # counted acknowledges meanwhile, as a subscription does once it has matched this
+        # publisher in turn: the controller then holds the start before the first state it is
+        # for. The start is not moved for one that is late (a subscriber that has the first
+        # message would see the reference jump back): that one joins the reference running.
+        self.start_ns = self.get_clock().now().nanoseconds + round(START_LEAD * 1e9)
+        self.on_wall_tick()
+        if not acknowledged([self.publisher], START_LEAD):
+            self.get_logger().warning(
+                f"the reference's first message was not acknowledged by every subscriber within "
+                f"{START_LEAD:g} s; it starts regardless")
         self.create_timer(self.params.values["wall_clock.batch"] * self.period_ns / 1e9,
                           self.on_wall_tick)
 
