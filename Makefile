@@ -11,7 +11,7 @@ BIN := $(VENV)/bin
 SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
 	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' \) 2>/dev/null)
 
-.PHONY: venv run test test-fast lint docs colcon mutants bench bench-ros bench-joints bench-robustness \
+.PHONY: venv run test test-fast lint docs docs-check colcon mutants bench bench-ros bench-joints bench-robustness \
 	bench-wall clean
 
 venv: $(VENV)/.installed
@@ -55,6 +55,12 @@ lint: venv
 # intersphinx); any Sphinx warning fails it. test/test_docs.py does the same in the suite.
 docs: venv
 	$(BIN)/python test/test_docs.py build-docs
+
+# The manual as a reader sees it: four pages rendered in headless Chromium at 1280 px (figures
+# loaded, tables there and none wider than the column); screenshots in build-docs/check/.
+# Needs Debian's chromium (apt-get install chromium).
+docs-check: venv
+	$(BIN)/python test/docs_check.py build-docs/check
 
 # The package built and tested as a ROS 2 workspace on Ubuntu 24.04 does (colcon from PyPI,
 # Ubuntu's numerics, no numba): .ci/colcon-check.

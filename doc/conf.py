@@ -11,6 +11,8 @@ source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 myst_heading_anchors = 3
 nitpicky = True
 html_theme = "sphinx_rtd_theme"
+html_static_path = ["_static"]
+html_css_files = ["wrap-tables.css"]     # tables fit the column (test/docs_check.py)
 rosdoc2_settings = {
     "enable_intersphinx": False,
     "automatically_extend_intersphinx_mapping": False,

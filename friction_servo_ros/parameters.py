@@ -893,8 +893,11 @@ def markdown(node: str) -> str:
     rows = ["| parameter | type | default | range | description |", "|---|---|---|---|---|"]
     for p in TABLES[node]:
         flags = (" (read-only)" if p.read_only else "") + (" (per joint)" if p.per_joint else "")
-        rows.append(f"| `{p.name}` | {p.type} | `{shown(p.default)}` | {p.range_text()} | "
-                    f"{p.description}{flags} |")
+        limits = f"`{p.range_text()}`" if p.range_text() else ""
+        # a <joint>.<name> in the text is no HTML tag: escaped, or the page drops it
+        text = p.description.replace("<", "&lt;").replace(">", "&gt;")
+        rows.append(f"| `{p.name}` | {p.type} | `{shown(p.default)}` | {limits} | "
+                    f"{text}{flags} |")
     return "\n".join(rows)
 
 

@@ -15,6 +15,8 @@ import sys
 import pytest
 
 TOP = Path(__file__).resolve().parent.parent
+# one worker for the module: its tests share the manual a module fixture builds
+pytestmark = pytest.mark.xdist_group("test_docs")
 PROBLEM = re.compile(r"\b(WARNING|ERROR|CRITICAL)\b")
 
 
@@ -41,10 +43,16 @@ def build(folder: Path) -> tuple[Path, list[str]]:
         line for line in log.splitlines() if PROBLEM.search(line)]
 
 
-def test_the_manual_builds_without_a_warning(tmp_path):
+@pytest.fixture(scope="module")
+def manual(tmp_path_factory):
+    """Build the manual once for the module: (the landing page, the build's problems)."""
     if shutil.which("rosdoc2", path=str(Path(sys.executable).parent)) is None:
         pytest.skip("rosdoc2 is not installed here (requirements.txt pins it for the .venv)")
-    index, problems = build(tmp_path)
+    return build(tmp_path_factory.mktemp("manual"))
+
+
+def test_the_manual_builds_without_a_warning(manual):
+    index, problems = manual
     assert not problems, "\n".join(problems)
     landing = index.read_text()
     pages = ["install", "tutorial", "nodes", "tuning", "ros2_control", "parameters", "study",
@@ -60,6 +68,19 @@ def test_the_manual_builds_without_a_warning(tmp_path):
     assert "engage.duration" in parameters and "following_error_limit" in parameters
     api = (index.parent / "friction_servo_ros.core.controller.html").read_text()
     assert "law_step" in api and "ControllerConfig" in api
+    assert 'src="_images/main-job-error.png"' in landing and "make test" in landing
+
+
+def test_the_pages_as_a_reader_sees_them_show_their_figures_and_tables(manual):
+    """Rendered at 1280 px in headless Chromium (test/docs_check.py, make docs-check)."""
+    from docs_check import CHROMIUM, check
+    if CHROMIUM is None:
+        pytest.skip("no chromium here (apt-get install chromium); make docs-check needs it")
+    shown, problems = check(manual[0])
+    assert not problems, "\n".join(problems)
+    assert len(shown["parameters.html"]["tables"]) >= 6
+    reference = (manual[0].parent / "parameters.html").read_text()
+    assert "declared as &lt;joint&gt;.&lt;name&gt;" in reference     # not dropped as a tag
 
 
 if __name__ == "__main__":

@@ -95,6 +95,7 @@ def test_the_loop_s_plant_takes_each_command_a_delay_after_its_sample(delay, pie
     assert not np.array_equal(undelayed.x, run.x)
 
 
+@pytest.mark.slow     # tens of seconds without numba
 def test_a_delay_off_the_sub_step_grid_splits_the_sub_step_it_falls_in():
     """A switch 3.7 sub-steps in is neither 3 nor 4; a finer plant agrees with it, not those."""
     plant, config, regressor = shipped("case3")
@@ -108,6 +109,7 @@ def test_a_delay_off_the_sub_step_grid_splits_the_sub_step_it_falls_in():
         assert np.abs(exact - fine).max() < 0.05 * np.abs(position(rounded) - fine).max()
 
 
+@pytest.mark.slow     # 80 s of sim time: tens of seconds without numba
 @pytest.mark.parametrize("case", ["case1", "case2", "case3", "case4"])
 def test_the_paper_cases_engaged_converge_with_a_delay_of_two_periods(case):
     """The issue's target: from section 4's start at 1 kHz, shipped (engaged), delay 0 to 2 T."""
@@ -121,6 +123,7 @@ def test_the_paper_cases_engaged_converge_with_a_delay_of_two_periods(case):
         assert np.abs(run.u).max() <= config.u_max
 
 
+@pytest.mark.slow     # tens of seconds without numba
 def test_the_delay_margin_of_case_3_is_larger_engaged_than_from_the_paper_s_start():
     """Engaging the velocity is what takes case 3 past one period of delay at 1 kHz."""
     steps = np.arange(0, 3.01, 0.5)
