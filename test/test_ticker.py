@@ -106,3 +106,20 @@ def test_a_thread_keeps_the_highest_priority_still_claimed_on_it():
     thread.join()
     assert seen == [(os.SCHED_FIFO, 7), (os.SCHED_FIFO, 5), (os.SCHED_OTHER, 0), None]
     assert ticker._threads == {}
+
+
+def test_a_tick_that_raises_ends_the_ticking_and_is_handed_on():
+    """The plant's tick once died in silence (a publish the middleware refused): the run hung."""
+    ticks, failures = [], []
+
+    def tick():
+        ticks.append(time.monotonic())
+        if len(ticks) == 3:
+            raise RuntimeError("cannot publish data")
+    ticker = DeadlineTicker(1e-3, tick, gc_between_ticks=False, on_error=failures.append)
+    deadline = time.monotonic() + 5.0
+    while not failures and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.05)
+    ticker.stop()
+    assert [str(f) for f in failures] == ["cannot publish data"] and len(ticks) == 3

@@ -37,7 +37,7 @@ MAX_COAST_STEPS = 100   # periods a coasting plant catches up in one timer callb
 
 # Counters that mean the loop did not run as configured.
 MISSES = ("missed_commands", "dropped_nan", "dropped_wrong_joint", "dropped_empty",
-          "stale_commands")
+          "stale_commands", "failed_publishes")
 
 
 class PlantNode(AxisNode):
@@ -103,12 +103,25 @@ class PlantNode(AxisNode):
                            velocity=[v[i] if i >= 0 else 0.0 for i in entries],
                            effort=[applied[i] if i >= 0 else 0.0 for i in entries])
         state.header.stamp, state.header.frame_id = stamp, self.frame
-        self.state_pub.publish(state)
+        self.publish(self.state_pub, state)
         if self.friction_pub.get_subscription_count():    # a side topic: only for listeners
             friction = JointState(name=self.joints,
                                   effort=[float(plant.friction[0]) for plant in self.plants])
             friction.header = state.header
-            self.friction_pub.publish(friction)
+            self.publish(self.friction_pub, friction)
+
+    def publish(self, publisher, msg) -> None:
+        """Publish, or count a message the middleware refused, and go on.
+
+        A reliable writer whose history is full of what a slow subscriber (a recorder on a
+        loaded machine) has not acknowledged refuses a message ("cannot publish data"): that is
+        a lost sample, not the end of the axis.
+        """
+        try:
+            publisher.publish(msg)
+        except Exception as error:      # rclpy's RCLError, which it does not export
+            self.health.count("failed_publishes",
+                              f"{publisher.topic_name}: {str(error).splitlines()[0]}")
 
     def on_command(self, msg) -> None:
         u = self.command_value(msg)
@@ -336,7 +349,8 @@ class WallClock:
         between_ticks = v["wall_clock.gc"] == "between_ticks"
         if v["wall_clock.timer"] == "thread":
             self.ticker = DeadlineTicker(node.period, self.tick, between_ticks,
-                                         v["wall_clock.priority"], node.get_logger().warning)
+                                         v["wall_clock.priority"], node.get_logger().warning,
+                                         on_error=self.failed)
             return
         thresholds = claim_collector() if between_ticks else None
         # The timer runs in the executor's thread: run()'s, which creates the node.
@@ -351,6 +365,11 @@ class WallClock:
     def stop(self) -> None:
         if self.ticker is not None:
             self.ticker.stop()
+
+    def failed(self, error: Exception) -> None:
+        """End the run with a failure: the tick raised, and the axis no longer moves."""
+        self.node.get_logger().error(f"the plant's tick failed, ending the run: {error!r}")
+        self.node.exit_status = 1
 
     def on_command(self, msg, u) -> None:
         # Applied from its arrival on, as a drive applies it, not from the next tick: the

@@ -41,13 +41,17 @@ SWITCH_INTERVAL = 2e-4  # s another thread may hold the GIL while a tick waits f
 
 
 class DeadlineTicker:
-    def __init__(self, period: float, tick, gc_between_ticks: bool, priority: int = 0, warn=print):
+    def __init__(self, period: float, tick, gc_between_ticks: bool, priority: int = 0, warn=print,
+                 on_error=None):
         """Set up the tick; ``priority`` is its thread's SCHED_FIFO priority (0: normal).
 
-        ``warn`` is told why, if the system refuses it.
+        ``warn`` is told why, if the system refuses it. A tick that raises ends the ticking
+        and is handed to ``on_error`` (by default raised, which ends the thread): a thread that
+        died in silence left a plant that never ticked again and a run that never ended.
         """
         self.period = period
         self._tick = tick
+        self._on_error = on_error
         self._gc = gc_between_ticks
         self._priority, self._warn = priority, warn
         self._running = True
@@ -66,7 +70,14 @@ class DeadlineTicker:
                 time.sleep(delay)
             if not self._running:
                 break
-            self._tick()
+            try:
+                self._tick()
+            except Exception as error:
+                self._running = False
+                if self._on_error is None:
+                    raise
+                self._on_error(error)
+                break
             if thresholds:
                 collect_due(thresholds)
             deadline += self.period
