@@ -25,6 +25,7 @@ import time
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from benchmark_lockstep import bare_loop  # noqa: E402
+import benchmark_record  # noqa: E402
 
 from ros_harness import CONFIG, ENV, executable, figures  # noqa: E402
 
@@ -81,6 +82,7 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=20.0, help="sim seconds of each run")
     parser.add_argument("--configs", nargs="+", default=list(CONFIGS))
     args = parser.parse_args()
+    print(benchmark_record.header(), flush=True)
     floor = bare_loop(10.0)
     print(f"bare 1 ms loop over 10 s: {floor['late_ticks']} of {floor['cycles']} ticks late "
           f"(> 1.5 ms), period p99 {floor['period_p99_us']:.0f} us")

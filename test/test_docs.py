@@ -68,7 +68,7 @@ def test_the_manual_builds_without_a_warning(manual):
     assert "engage.duration" in parameters and "following_error_limit" in parameters
     api = (index.parent / "friction_servo_ros.core.controller.html").read_text()
     assert "law_step" in api and "ControllerConfig" in api
-    assert 'src="_images/main-job-error.png"' in landing and "make test" in landing
+    assert 'src="_images/main-job-error.png"' in landing and "runs the tests" in landing
 
 
 def test_the_pages_as_a_reader_sees_them_show_their_figures_and_tables(manual):

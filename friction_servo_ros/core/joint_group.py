@@ -56,13 +56,6 @@ class JointLaws:
         law, row = self.where[joint]
         return law.theta[row]
 
-    def finite(self) -> np.ndarray:
-        """Return (N,) whether each joint's theta^ is finite."""
-        ok = np.empty(self.size, dtype=bool)
-        for joints, law in self.batches:
-            ok[joints] = np.isfinite(law.theta).all(axis=1)
-        return ok
-
     def update(self, x, v, reference, period: float) -> np.ndarray:
         """One sample of every joint's law.
 
