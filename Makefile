@@ -9,7 +9,7 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
 SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
-	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' \) 2>/dev/null)
+	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' -o -name '*.urdf' \) 2>/dev/null)
 
 .PHONY: venv run test test-fast lint docs docs-check colcon mutants bench bench-ros bench-joints bench-robustness \
 	bench-wall clean
@@ -65,13 +65,20 @@ docs-check: venv
 # The package built and tested as a ROS 2 workspace on Ubuntu 24.04 does (colcon from PyPI,
 # Ubuntu's numerics, no numba): .ci/colcon-check.
 COLCON_VENV := .colcon/venv
+PINOCCHIO := '^(pin|libpinocchio|eigenpy|coal|libcoal|cmeel(-[a-z0-9-]+)?)=='
 
 $(COLCON_VENV)/.installed: requirements.txt .ci/colcon-requirements.txt
 	test -x $(COLCON_VENV)/bin/python || $(PYTHON) -m venv $(COLCON_VENV)
 	grep -vE '^(setuptools|numba|llvmlite|numpy|scipy|matplotlib|PyYAML|pyarrow)==' requirements.txt \
-		| grep -vE '^(pytest|pytest-xdist|execnet)==' > .colcon/ros-requirements.txt
+		| grep -vE '^(pytest|pytest-xdist|execnet)==' | grep -vE $(PINOCCHIO) > .colcon/ros-requirements.txt
+	grep -E $(PINOCCHIO) requirements.txt > .colcon/pinocchio-requirements.txt
 	$(COLCON_VENV)/bin/python -m pip install --quiet --disable-pip-version-check \
 		-r .ci/colcon-requirements.txt -r .colcon/ros-requirements.txt
+	# Pinocchio's PyPI wheels declare numpy >= 2 (cmeel-boost) yet, built against NumPy 2, run
+	# on Ubuntu's 1.26: installed without their declared dependencies. A ROS install has
+	# ros-<distro>-pinocchio from rosdep instead.
+	$(COLCON_VENV)/bin/python -m pip install --quiet --disable-pip-version-check --no-deps \
+		-r .colcon/pinocchio-requirements.txt
 	touch $@
 
 colcon: $(COLCON_VENV)/.installed

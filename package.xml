@@ -28,6 +28,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- the arm's rigid-body dynamics from its URDF (core/rigid_body.py) -->
+  <exec_depend>pinocchio</exec_depend>
   <!-- mcap and mcap-ros2-support (recording, replay, analysis) have no rosdep key: pip
        installs them (README, "On a ROS 2 install"); setup.py declares them, and dask.s
        distributed and pyarrow (the robustness study). numba is optional (the "fast" extra). -->

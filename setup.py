@@ -31,7 +31,7 @@ EXECUTABLES = {
 data_files = [
     ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
     (f"share/{PACKAGE}", ["package.xml"]),
-    (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+    (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml") + glob("config/*.urdf"))),
     (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
 ]
 
@@ -89,6 +89,7 @@ setup(
         "mcap-ros2-support",
         "distributed",
         "pyarrow",
+        "pin",
     ],
     extras_require={
         # pip-only: compiled kernels; without numba the same code runs as Python, slower.

@@ -26,6 +26,7 @@ NOT_ROS = {
     "numba": (None, "numba"),
     "distributed": (None, "distributed"),
     "pyarrow": (None, "pyarrow"),
+    "pinocchio": ("pinocchio", "pin"),
     "pytest": ("python3-pytest", "pytest"),
     "rosbags": (None, "rosbags"),
 }

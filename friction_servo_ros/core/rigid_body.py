@@ -1,0 +1,301 @@
+# SPDX-License-Identifier: Apache-2.0
+"""A robot's rigid-body dynamics from its URDF, by Pinocchio: read once, checked, one place.
+
+    M(q) q'' + C(q, q') q' + g(q) = tau - f                                   (the arm of (1))
+
+The URDF text is all a node hands over (``robot_description``); joint names, their order,
+limits and the links' inertia come from it here and nowhere else. Pinocchio (Carpentier et al.
+2019) computes the dynamics: recursive Newton-Euler for tau, the composite-rigid-body
+algorithm for M, and the joint-torque regressor Y with tau = Y(q, q', q'') pi for the links'
+inertial parameters pi (ten per link: m, m c, the inertia at the joint frame).
+
+The Slotine-Li term M(q) a + C(q, q') w + g(q) that the lifted law needs has the Christoffel
+C, whose C(q, v) w is symmetric in v and w. Polarising h(v) = C(q, v) v gives
+C(q, v) w = (h(v + w) - h(v - w)) / 4, so the term is RNEA(q, 0, a) + (RNEA(q, v + w, 0) -
+RNEA(q, v - w, 0)) / 4 (gravity cancels in the difference), and its regressor the same
+combination of Y: three calls of what Pinocchio has, no Coriolis matrix to form.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from types import ModuleType
+from typing import Any
+import xml.etree.ElementTree as ElementTree
+
+import numpy as np
+
+# Pinocchio takes a quarter of a second to import, and every node imports this module's
+# constants (parameters.py); it comes in with the first robot read.
+pin: Any = None
+
+
+def _pinocchio() -> ModuleType:
+    global pin
+    if pin is None:
+        import pinocchio
+        pin = pinocchio
+    return pin
+
+# What the plant integrates: one coordinate per joint. A continuous joint's is its angle, which
+# Pinocchio's configuration holds as (cos q, sin q).
+SUPPORTED_TYPES = ("revolute", "continuous", "prismatic", "fixed")
+INERTIAL_PARAMETERS = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+STANDARD_GRAVITY = 9.80665      # m/s^2, along -z of the URDF's root
+
+
+class RobotDescriptionError(ValueError):
+    """A URDF this plant cannot take; the message says which element and why."""
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One actuated joint as the URDF gives it."""
+
+    name: str
+    type: str           # revolute, continuous or prismatic
+    effort: float       # the URDF's effort limit, N m or N; inf where it gives none
+    velocity: float     # rad/s or m/s; inf where it gives none
+    lower: float        # position limits; -inf, inf for a continuous joint
+    upper: float
+
+
+def _check_urdf(text: str) -> dict[str, str]:
+    """Refuse what the plant cannot integrate, naming the element; return each joint's type."""
+    try:
+        robot = ElementTree.fromstring(text)
+    except ElementTree.ParseError as error:
+        raise RobotDescriptionError(f"the robot description is not XML: {error}") from None
+    if robot.tag != "robot":
+        raise RobotDescriptionError(f"the robot description's root is <{robot.tag}>, "
+                                    "not a URDF's <robot>")
+    types: dict[str, str] = {}
+    for joint in robot.iter("joint"):
+        name, kind = joint.get("name", ""), joint.get("type", "")
+        types[name] = kind
+        if kind not in SUPPORTED_TYPES:
+            raise RobotDescriptionError(
+                f"joint {name!r} is {kind!r}: the arm's plant takes "
+                f"{', '.join(SUPPORTED_TYPES)} joints (a fixed one joins its links)")
+        if joint.find("mimic") is not None:
+            raise RobotDescriptionError(f"joint {name!r} mimics another: a coupled joint "
+                                        "has no actuator of its own, and is not supported")
+    for link in robot.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        name = link.get("name", "")
+        try:
+            mass = float(inertial.find("mass").get("value"))  # type: ignore[union-attr, arg-type]
+            i = inertial.find("inertia")
+            ixx, ixy, ixz, iyy, iyz, izz = (float(i.get(k))  # type: ignore[union-attr, arg-type]
+                                            for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
+        except (AttributeError, TypeError, ValueError):
+            raise RobotDescriptionError(f"link {name!r}: <inertial> needs a <mass value> and "
+                                        "an <inertia> with all six entries") from None
+        inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        if not (math.isfinite(mass) and mass > 0):
+            raise RobotDescriptionError(f"link {name!r} has mass {mass}: a link's mass "
+                                        "must be > 0 (leave out <inertial> for a massless one)")
+        if not np.all(np.isfinite(inertia)) or np.linalg.eigvalsh(inertia)[0] <= 0:
+            raise RobotDescriptionError(
+                f"link {name!r}: its inertia [[{ixx}, {ixy}, {ixz}], [{ixy}, {iyy}, {iyz}], "
+                f"[{ixz}, {iyz}, {izz}]] is not positive definite")
+    return types
+
+
+def _build(text: str):
+    """Return Pinocchio's model of ``text`` and each joint's URDF type."""
+    types = _check_urdf(text)
+    _pinocchio()
+    try:
+        return pin.buildModelFromXML(text), types
+    except (ValueError, RuntimeError) as error:
+        # urdfdom has written its reason (the element and line) to stderr already
+        raise RobotDescriptionError(f"the robot description is not a valid URDF: {error}") \
+            from None
+
+
+class RigidBody:
+    """The dynamics of a URDF's actuated joints, with gravity and a payload at the last link.
+
+    Parameters
+    ----------
+    description
+        The URDF text (what ``robot_description`` carries).
+    joints
+        The joints to actuate, in the order the caller uses; by default the URDF's actuated
+        joints in its tree order. Joints left out are locked at zero.
+    gravity
+        Its magnitude, m/s^2, along -z of the root link; 0 for none.
+    armature
+        Each joint's reflected rotor inertia (kg m^2, or kg for a prismatic joint), added to
+        M's diagonal: a geared joint's motor side, which a URDF does not describe. One value
+        for all joints or one per joint.
+    """
+
+    def __init__(self, description: str, joints: list[str] | None = None,
+                 gravity: float = STANDARD_GRAVITY, armature=0.0):
+        full, types = _build(description)
+        actuated = [full.names[j] for j in range(1, full.njoints)]
+        if not actuated:
+            raise RobotDescriptionError("the robot description has no actuated joint")
+        joints = list(joints) if joints else actuated
+        missing = [name for name in joints if name not in actuated]
+        if missing or len(set(joints)) != len(joints):
+            raise RobotDescriptionError(
+                f"joints {joints} must be distinct actuated joints of the robot description, "
+                f"which has {actuated}" + (f"; it lacks {missing}" if missing else ""))
+        locked = [full.getJointId(name) for name in actuated if name not in joints]
+        self.model = (pin.buildReducedModel(full, locked, pin.neutral(full)) if locked
+                      else full)
+        self.data = self.model.createData()
+        self.names = tuple(joints)
+        # where each of ``joints`` sits in Pinocchio's q and q' (its tree order)
+        ids = [self.model.getJointId(name) for name in joints]
+        self._idx_q = np.array([self.model.joints[i].idx_q for i in ids])
+        self._idx_v = np.array([self.model.joints[i].idx_v for i in ids])
+        self._continuous = np.array([types[name] == "continuous" for name in joints])
+        self._identity = (not self._continuous.any()
+                          and np.array_equal(self._idx_v, np.arange(len(ids))))
+        self.size = len(joints)
+        self.joints = tuple(self._joint(name, types[name], i) for name, i in zip(joints, ids))
+        self.gravity = gravity
+        armature = np.broadcast_to(np.asarray(armature, dtype=float), (self.size,))
+        if not (np.all(np.isfinite(armature)) and np.all(armature >= 0)):
+            raise ValueError(f"armature must be finite and >= 0, got {list(armature)}")
+        self.model.armature[self._idx_v] = armature
+        self.armature = armature.copy()
+        self._links = [self.model.inertias[i].copy() for i in range(self.model.njoints)]
+        self._tip = max(range(self.model.njoints), key=self._depth)
+        # the payload sits at the origin of the last link the URDF hangs on the last joint (a
+        # flange or tool0 frame, joined to it by fixed joints)
+        bodies = [f for f in self.model.frames
+                  if f.parentJoint == self._tip and f.type == pin.FrameType.BODY]
+        self._flange = bodies[-1].placement.translation.copy() if bodies else np.zeros(3)
+        self.payload_mass = 0.0
+        if not np.all(np.linalg.eigvalsh(self.mass_matrix(np.zeros(self.size))) > 0):
+            raise RobotDescriptionError(f"joints {list(joints)} move no mass in some direction: "
+                                        "the mass matrix is singular")
+
+    def _depth(self, joint: int) -> int:
+        depth = 0
+        while joint:
+            joint, depth = self.model.parents[joint], depth + 1
+        return depth
+
+    def _joint(self, name: str, kind: str, i: int) -> Joint:
+        m = self.model
+        v, q = m.joints[i].idx_v, m.joints[i].idx_q
+        bounded = kind != "continuous"
+        return Joint(name, kind, float(m.effortLimit[v]), float(m.velocityLimit[v]),
+                     float(m.lowerPositionLimit[q]) if bounded else -math.inf,
+                     float(m.upperPositionLimit[q]) if bounded else math.inf)
+
+    @property
+    def gravity(self) -> float:
+        return -float(self.model.gravity.linear[2])
+
+    @gravity.setter
+    def gravity(self, value: float) -> None:
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"gravity must be finite and >= 0 (m/s^2), got {value}")
+        self.model.gravity.linear = np.array([0.0, 0.0, -float(value)])
+
+    def set_payload(self, mass: float) -> None:
+        """Put a point mass of ``mass`` kg at the origin of the last link."""
+        if not (math.isfinite(mass) and mass >= 0):
+            raise ValueError(f"payload.mass must be finite and >= 0 (kg), got {mass}")
+        point = pin.Inertia(float(mass), self._flange, np.zeros((3, 3)))
+        self.model.inertias[self._tip] = self._links[self._tip] + point
+        self.payload_mass = float(mass)
+
+    # --- the configuration: the plant's one coordinate per joint, Pinocchio's q -------------
+    def configuration(self, q) -> np.ndarray:
+        """Pinocchio's q for the joints' coordinates ``q`` (in ``names`` order)."""
+        q = np.asarray(q, dtype=float)
+        if self._identity:
+            return q
+        out = pin.neutral(self.model)
+        for k, (iq, continuous) in enumerate(zip(self._idx_q, self._continuous)):
+            if continuous:
+                out[iq], out[iq + 1] = math.cos(q[k]), math.sin(q[k])
+            else:
+                out[iq] = q[k]
+        return out
+
+    def _tangent(self, v) -> np.ndarray:
+        if self._identity:
+            return np.asarray(v, dtype=float)
+        out = np.zeros(self.model.nv)
+        out[self._idx_v] = v
+        return out
+
+    def _ours(self, tau) -> np.ndarray:
+        return tau if self._identity else tau[self._idx_v]
+
+    # --- dynamics ------------------------------------------------------------------------
+    def rnea(self, q, v, a) -> np.ndarray:
+        """``inverse_dynamics`` into Pinocchio's buffer, which its next call overwrites.
+
+        For the integrator's inner loop, where a copy per call is a fifth of the cost.
+        """
+        if self._identity:
+            return pin.rnea(self.model, self.data, q, v, a)
+        return pin.rnea(self.model, self.data, self.configuration(q), self._tangent(v),
+                        self._tangent(a))[self._idx_v]
+
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        """Tau = M(q) a + C(q, v) v + g(q), by RNEA."""
+        return np.array(self.rnea(np.asarray(q, dtype=float), np.asarray(v, dtype=float),
+                                  np.asarray(a, dtype=float)))
+
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        """Q'' = M(q)^-1 (tau - C(q, v) v - g(q)), by the articulated-body algorithm."""
+        if self._identity:
+            return pin.aba(self.model, self.data, q, v, tau).copy()
+        return np.linalg.solve(self.mass_matrix(q), tau - self.rnea(q, v, np.zeros(self.size)))
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """M(q) (Pinocchio's Python crba fills both triangles)."""
+        m = pin.crba(self.model, self.data, self.configuration(q))
+        return m.copy() if self._identity else m[np.ix_(self._idx_v, self._idx_v)]
+
+    def energy(self, q, v) -> float:
+        """Kinetic plus potential energy, J (the potential's zero at the root's height)."""
+        qp, vp = self.configuration(q), self._tangent(v)
+        return float(pin.computeKineticEnergy(self.model, self.data, qp, vp)
+                     + pin.computePotentialEnergy(self.model, self.data, qp))
+
+    def slotine_li(self, q, v, w, a) -> np.ndarray:
+        """M(q) a + C(q, v) w + g(q), with the Christoffel C (see the module's text)."""
+        qp, m, d = self.configuration(q), self.model, self.data
+        v, w, a = self._tangent(v), self._tangent(w), self._tangent(a)
+        zero = np.zeros(m.nv)
+        tau = pin.rnea(m, d, qp, zero, a).copy()
+        tau += 0.25 * (pin.rnea(m, d, qp, v + w, zero) - pin.rnea(m, d, qp, v - w, zero))
+        return self._ours(tau)
+
+    def slotine_li_regressor(self, q, v, w, a) -> np.ndarray:
+        """Y with slotine_li(q, v, w, a) = Y pi + armature a, pi the links' (n, 10 L).
+
+        The armature is no link's parameter: a known motor side, outside the regressor.
+        """
+        qp, m, d = self.configuration(q), self.model, self.data
+        v, w, a = self._tangent(v), self._tangent(w), self._tangent(a)
+        zero = np.zeros(m.nv)
+        y = pin.computeJointTorqueRegressor(m, d, qp, zero, a).copy()
+        y += 0.25 * pin.computeJointTorqueRegressor(m, d, qp, v + w, zero)
+        y -= 0.25 * pin.computeJointTorqueRegressor(m, d, qp, v - w, zero)
+        return y if self._identity else y[self._idx_v]
+
+    def inertial_parameters(self) -> np.ndarray:
+        """Pi of every link as the model holds them now (payload included), (10 L,)."""
+        return np.concatenate([self.model.inertias[i].toDynamicParameters()
+                               for i in range(1, self.model.njoints)])
+
+    @property
+    def payload_columns(self) -> slice:
+        """Where the last link's ten parameters sit in pi and in Y's columns."""
+        start = 10 * (self._tip - 1)
+        return slice(start, start + 10)
