@@ -55,6 +55,7 @@ FIELDS = {
     (ControllerConfig, "error_limit"): [(CONTROLLER, 0.01)],
     (ControllerConfig, "saturation_time"): [(replace(CONTROLLER, u_max=2.0), 0.01)],
     (ControllerConfig, "compensation"): [(CONTROLLER, SF)],
+    (ControllerConfig, "mass_term"): [(CONTROLLER, False)],
     (ModelCompensation, "law"): [(ModelCompensation(), "lugre_observer"), (SF, "lugre_observer")],
     (ModelCompensation, "model"): [(SF, "coulomb")],
     (ModelCompensation, "friction"): [(SF, FrictionCoefficients(fc=2.0))],

@@ -93,10 +93,11 @@ NONE, SGN, TANH, SATURATION = range(len(ROBUST_TERMS))
 # ``engage_offset`` is what engagement adds to xd (zero once the law has joined the reference):
 # e, e_dot and r are the law's, against xd + engage_offset.
 # ``fault`` is the latched fault's code (FAULTS; 0: none).
+# ``u_dynamics`` is a robot's rigid-body term (arm_law.py; zero for an axis's law).
 OUTPUTS = ("u", "e", "e_dot", "r", "xr_ddot", "u_mass", "u_friction", "u_feedback", "u_robust",
-           "u_integral", "engage_offset", "fault")
+           "u_integral", "engage_offset", "fault", "u_dynamics")
 (U, E, E_DOT, R, XR_DDOT, U_MASS, U_FRICTION, U_FEEDBACK, U_ROBUST, U_INTEGRAL,
- ENGAGE_OFFSET, FAULT_OUT) = range(len(OUTPUTS))
+ ENGAGE_OFFSET, FAULT_OUT, U_DYNAMICS) = range(len(OUTPUTS))
 
 # The law's scalar settings as the kernel reads them: one float row per batch entry, under named
 # indices as friction.py's coefficients are, so that a new gain is a name here and a value in
@@ -167,6 +168,9 @@ class ControllerConfig:
     saturation_time: float = 0.0
     # a fixed-model friction estimate added to S^T P^ (none for the paper's laws)
     compensation: ModelCompensation = ModelCompensation()
+    # False: no m^ x''r (m^ held at 0), for a robot's joint whose inertia the rigid-body term
+    # of arm_law.py carries instead
+    mass_term: bool = True
 
     def __post_init__(self):
         if self.robust not in ROBUST_TERMS:
@@ -191,7 +195,7 @@ class ControllerConfig:
             "saturation_time >= 0": self.saturation_time >= 0,
             "u_max > 0 with a saturation_time": self.saturation_time == 0 or self.u_max > 0,
             "mass_min > 0 with the normalized step, which lets m^ through 0 otherwise":
-                self.adaptation != "normalized" or self.mass_min > 0,
+                self.adaptation != "normalized" or self.mass_min > 0 or not self.mass_term,
             "k1 >= 0": np.all(np.asarray(self.k1) >= 0),
             "gamma >= 0": np.all(np.asarray(self.gamma) >= 0),
         }
@@ -219,7 +223,10 @@ class ControllerConfig:
         gains[:, ROBUST], gains[:, EPS_R] = ROBUST_TERMS.index(self.robust), self.eps_r
         gains[:, SIGMA], gains[:, U_MAX] = self.sigma, self.u_max
         gains[:, NORMALIZED] = self.adaptation == "normalized"
-        gains[:, MASS_MIN], gains[:, MASS_MAX] = self.mass_min, self.mass_max
+        if self.mass_term:
+            gains[:, MASS_MIN], gains[:, MASS_MAX] = self.mass_min, self.mass_max
+        else:
+            gains[:, MASS_MIN] = gains[:, MASS_MAX] = 0.0
         gains[:, ENGAGE], gains[:, ENGAGE_VELOCITY] = self.engage, self.engage_velocity
         gains[:, ERROR_LIMIT], gains[:, SATURATION_TIME] = self.error_limit, self.saturation_time
         return gains
@@ -227,6 +234,8 @@ class ControllerConfig:
     def law_axes(self, regressor: Regressor, batch: int) -> LawAxis:
         """Make B laws for ``regressor``, each at its theta^(0), integral and z^ zero."""
         k1, gamma, theta0 = self.batch_arrays(regressor.size + 1, batch)
+        if not self.mass_term:
+            gamma[:, 0] = theta0[:, 0] = 0.0
         return LawAxis(self.kernel_gains(k1), gamma, theta0, np.zeros((batch, len(MEMORY))),
                        np.zeros((batch, regressor.size + 1)))
 
@@ -242,15 +251,27 @@ def law_step(x, v, reference, period, axis, model, out):
     fixed-model estimate of ``model.compensation`` (model_compensation.py); it updates ``axis``
     in place and writes OUTPUTS into ``out``.
     """
+    if law_terms(x, v, reference, period, axis, model, out):
+        law_output(period, axis, out)
+
+
+@kernel
+def law_terms(x, v, reference, period, axis, model, out):
+    """Run the first part of ``law_step``: every term, the command unlimited in out[U].
+
+    Returns False for a law that has faulted, whose outputs are then final. A robot's law
+    (arm_law.py) adds its rigid-body term between this and ``law_output``, so that the limits
+    and faults judge the whole command.
+    """
     xd, vd, ad = reference
     g, gamma, theta, phi, memory = axis.gains, axis.gamma, axis.theta, axis.phi, axis.memory
-    lam, k2, eps_r, u_max = g[LAMBDA], g[K2], g[EPS_R], g[U_MAX]
+    lam, k2, eps_r = g[LAMBDA], g[K2], g[EPS_R]
     if memory[FAULT] != 0.0:        # stopped: torque off, nothing moves until reset
         for j in range(out.size):
             out[j] = 0.0
         out[E], out[E_DOT] = xd - x, vd - v
         out[R], out[FAULT_OUT] = out[E_DOT] + lam * out[E], memory[FAULT]
-        return
+        return False
     if memory[ENGAGED] == 0.0:
         memory[ENGAGED], memory[SINCE_ENGAGED] = 1.0, 0.0
         memory[OFFSET] = x - xd if g[ENGAGE] > 0.0 else 0.0
@@ -320,7 +341,23 @@ def law_step(x, v, reference, period, axis, model, out):
     out[U_MASS], out[U_FRICTION], out[U_FEEDBACK] = theta[0] * xr_ddot, u_friction, g[K1] * r
     out[U_ROBUST], out[U_INTEGRAL] = u_robust, g[KI] * memory[INTEGRAL]
     out[ENGAGE_OFFSET] = offset
-    u = out[U_MASS] + u_friction + out[U_FEEDBACK] + u_robust + out[U_INTEGRAL]
+    out[U_DYNAMICS] = out[FAULT_OUT] = 0.0     # law_output judges the fault
+    out[U] = out[U_MASS] + u_friction + out[U_FEEDBACK] + u_robust + out[U_INTEGRAL]
+    return True
+
+
+@kernel
+def law_output(period, axis, out):
+    """Run the last part of ``law_step``: the clamp at u_max and the faults, on out[U].
+
+    ``out[U_DYNAMICS]`` (a robot's rigid-body term, written by its caller) is part of it.
+    """
+    g, memory = axis.gains, axis.memory
+    u_max = g[U_MAX]
+    u = out[U]
+    if out[U_DYNAMICS] != 0.0:
+        u += out[U_DYNAMICS]
+    e = out[E]
     finite = math.isfinite(u)       # before the clamp, which would make an infinite u finite
     memory[SATURATED] = 0.0
     if u_max > 0.0 and abs(u) > u_max:
@@ -354,6 +391,24 @@ def law_steps(x, v, references, period, axes, model, out):
     for b in range(x.size):
         law_step(x[b], v[b], (references[b, 0], references[b, 1], references[b, 2]), period,
                  LawAxis(gains[b], gamma[b], theta[b], memory[b], phi[b]), model, out[b])
+
+
+@kernel
+def law_terms_all(x, v, references, period, axes, model, out):
+    """``law_terms`` for every axis of a batch (as law_steps); a faulted one's outputs final."""
+    gains, gamma, theta, memory, phi = axes
+    for b in range(x.size):
+        law_terms(x[b], v[b], (references[b, 0], references[b, 1], references[b, 2]), period,
+                  LawAxis(gains[b], gamma[b], theta[b], memory[b], phi[b]), model, out[b])
+
+
+@kernel
+def law_outputs_all(period, axes, out):
+    """``law_output`` for every axis of a batch that has not faulted before this sample."""
+    gains, gamma, theta, memory, phi = axes
+    for b in range(out.shape[0]):
+        if out[b, FAULT_OUT] == 0.0:
+            law_output(period, LawAxis(gains[b], gamma[b], theta[b], memory[b], phi[b]), out[b])
 
 
 class AdaptiveController:
@@ -448,15 +503,38 @@ class AdaptiveController:
         numpy.ndarray
             (B, len(OUTPUTS)): every term of the law, column ``U`` the command.
         """
+        out = np.empty((self.batch, len(OUTPUTS)))
+        law_steps(*self._arguments(x, v, xd, vd, ad), float(period), self.axes, self.model, out)
+        return out
+
+    def terms(self, x, v, xd, vd, ad, period: float) -> np.ndarray:
+        """``update`` up to the limits: every term, out[:, U] the command before them.
+
+        ``finish`` then limits it, with ``out[:, U_DYNAMICS]`` added (a robot's rigid-body
+        term, arm_law.py). ``terms`` then ``finish`` with nothing added is ``update``.
+        """
+        out = np.empty((self.batch, len(OUTPUTS)))
+        law_terms_all(*self._arguments(x, v, xd, vd, ad), float(period), self.axes, self.model,
+                      out)
+        return out
+
+    def finish(self, out: np.ndarray, period: float) -> None:
+        """Limit and judge the commands of ``terms`` in place (law_output)."""
+        law_outputs_all(float(period), self.axes, out)
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """Return the sign of each law's last saturation, 0 where within u_max, (B,)."""
+        return self.axes.memory[:, SATURATED]
+
+    def _arguments(self, x, v, xd, vd, ad):
         x, v = np.asarray(x, dtype=float), np.asarray(v, dtype=float)
         if x.shape != (self.batch,) or v.shape != (self.batch,):
             # one value for every axis; broadcast_to alone cost a node 6 % of its CPU
             x, v = (np.ascontiguousarray(np.broadcast_to(a, (self.batch,))) for a in (x, v))
         references = np.empty((self.batch, 3))
         references[:, 0], references[:, 1], references[:, 2] = xd, vd, ad
-        out = np.empty((self.batch, len(OUTPUTS)))
-        law_steps(x, v, references, float(period), self.axes, self.model, out)
-        return out
+        return x, v, references
 
 
 def carry_over(old: AdaptiveController, new: AdaptiveController, old_law=slice(None),

@@ -62,16 +62,41 @@ class JointLaws:
         ``x``, ``v`` are (N,); ``reference`` is (xd, xd', xd''), each (N,). Returns (N,
         len(OUTPUTS)), the rows in joint order.
         """
+        return self._each("update", x, v, reference, period)
+
+    def _each(self, method: str, x, v, reference, period: float) -> np.ndarray:
         xd, vd, ad = reference
         if self._in_order:
-            return self.batches[0][1].update(x, v, xd, vd, ad, period)
+            return getattr(self.batches[0][1], method)(x, v, xd, vd, ad, period)
         out = np.empty((self.size, len(OUTPUTS)))
         x, v = np.asarray(x, dtype=float), np.asarray(v, dtype=float)
         xd, vd, ad = (np.asarray(r, dtype=float) for r in reference)
         for joints, law in self.batches:
-            out[joints] = law.update(x[joints], v[joints], xd[joints], vd[joints], ad[joints],
-                                     period)
+            out[joints] = getattr(law, method)(x[joints], v[joints], xd[joints], vd[joints],
+                                               ad[joints], period)
         return out
+
+    def terms(self, x, v, reference, period: float) -> np.ndarray:
+        """``update`` up to the limits (AdaptiveController.terms), in joint order."""
+        return self._each("terms", x, v, reference, period)
+
+    def finish(self, out: np.ndarray, period: float) -> None:
+        """Limit and judge the commands of ``terms`` in place, in joint order."""
+        if self._in_order:
+            self.batches[0][1].finish(out, period)
+            return
+        for joints, law in self.batches:
+            rows = out[joints]
+            law.finish(rows, period)
+            out[joints] = rows
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """Return the sign of each joint's last saturation, 0 where within u_max, (N,)."""
+        signs = np.empty(self.size)
+        for joints, law in self.batches:
+            signs[joints] = law.saturated
+        return signs
 
     def reset(self, joint: int | None = None) -> None:
         """Set ``joint``'s law (every joint's by default) back to its start; it engages again."""
