@@ -21,6 +21,7 @@ napoleon_google_docstring = False
 autodoc_member_order = "bysource"
 # sphinx-apidoc writes a page for every module of the package; only core/ is the API.
 exclude_patterns = ["friction_servo_ros.rst", "modules.rst", "friction_servo_ros.commands*",
+                    "friction_servo_ros.arm.rst", "friction_servo_ros.arm_study.rst",
                     "friction_servo_ros.nodes*", "friction_servo_ros.recording*",
                     "friction_servo_ros.identify.rst", "friction_servo_ros.parameters.rst",
                     "friction_servo_ros.region.rst", "friction_servo_ros.resources.rst",

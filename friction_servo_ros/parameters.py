@@ -15,6 +15,8 @@ from pathlib import Path
 
 import yaml
 
+from .core.arm_law import ADAPT
+from .core.arm_law import DYNAMICS as DYNAMICS_MODES
 from .core.controller import (
     ADAPTATIONS,
     ENGAGE_DURATION,
@@ -29,6 +31,7 @@ from .core.friction import MODEL_NAMES, FrictionCoefficients
 from .core.model_compensation import FEEDFORWARD_VELOCITIES, LAWS, ModelCompensation
 from .core.plant import PlantConfig
 from .core.regressors import BASIS_TERMS, NAMED_SETS, RBF_WIDTH_SQ, Regressor
+from .core.rigid_body import STANDARD_GRAVITY
 from .core.trajectory import PROFILES, ConstantVelocitySweep, Quintic, Sinusoid
 
 DOUBLE, INTEGER, STRING, BOOL, DOUBLES, STRINGS = ("double", "integer", "string", "bool",
@@ -638,9 +641,46 @@ REPLAY = [
 
 TABLES = {"plant": PLANT, "trajectory": TRAJECTORY, "controller": CONTROLLER,
           "force_source": FORCE_SOURCE, "recorder": RECORDER, "replay": REPLAY}
+
+# --- a robot arm from its URDF (arm.py): over the plant's and the controller's own -----------
+# The offline study takes them today (study --study arm.yaml); the nodes do not yet.
+ROBOT = [
+    _p("robot_description", STRING, "", "The robot's URDF text, as robot_state_publisher takes "
+       "it. Its actuated joints, in its tree order, are `joints` unless that is given; a "
+       "joint's URDF effort limit is its `u_max` unless one is set.", read_only=True),
+    _p("robot_description_file", STRING, "", "The URDF as a path, file:// or package:// URI "
+       "(through the ament index), where robot_description is empty.", read_only=True),
+    _p("gravity", DOUBLE, STANDARD_GRAVITY, "Gravity along -z of the URDF's root, m/s^2 (0: "
+       "none); the controller's model takes its own.", low=0.0, high=100.0),
+    _p("armature", DOUBLE, 0.0, "A joint's reflected rotor inertia, added to the URDF's mass "
+       "matrix (a geared joint's motor side, which a URDF does not describe), kg m^2.",
+       low=0.0, high=1000.0, read_only=True, per_joint=True),
+]
+ARM_PLANT = [
+    _p("initial_position", DOUBLE, 0.0, "The joint's position at the start of the run, at rest "
+       "(the bristles relaxed), rad or m.", read_only=True, per_joint=True),
+    _p("payload.mass", DOUBLE, 0.0, "A point mass at the last link's origin (a tool or a "
+       "load the controller's model does not know), kg.", low=0.0, high=1000.0),
+    _p("payload.start", DOUBLE, 0.0, "When the payload is attached: the first period from "
+       "this time of the run on, s.", low=0.0, high=1e6),
+]
+DYNAMICS = [
+    _p("dynamics", STRING, "none", "The rigid-body term beside each joint's law (arm_law.py): "
+       "none (each joint's own m^ x''r, the coupling and gravity left to it), model (M q''r + "
+       "C q'r + g of the URDF, Slotine & Li) or adaptive (Y pi^ with the update of (33)).",
+       choices=DYNAMICS_MODES),
+    _p("dynamics.adapt", STRING, "links", "What dynamics: adaptive learns: links (every link's "
+       "ten inertial parameters, from the URDF's) or payload (the last link's additions, "
+       "from 0).", choices=ADAPT, read_only=True),
+    _p("dynamics.gamma", DOUBLES, [1.0], "diag(Gamma) of the inertial parameters' update: one "
+       "value, or ten (m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) for every link.",
+       low=0.0, read_only=True),
+]
+ARM_TABLES = {"plant": PLANT + ROBOT + ARM_PLANT, "controller": CONTROLLER + ROBOT + DYNAMICS,
+              "trajectory": TRAJECTORY}
 # A joint named as the first part of a dotted parameter would make <joint>.<name> ambiguous.
-_GROUP_PREFIXES = {p.name.split(".")[0] for table in TABLES.values() for p in table
-                   if "." in p.name}
+_GROUP_PREFIXES = {p.name.split(".")[0] for table in [*TABLES.values(), *ARM_TABLES.values()]
+                   for p in table if "." in p.name}
 
 
 def defaults(table) -> dict:
@@ -816,11 +856,28 @@ def force_profile(values: dict) -> ForceProfile:
 
 # --- ROS 2 parameter files, read without ROS -----------------------------------------------
 
-def load_params_file(path) -> dict[str, dict]:
+def load_params_file(path, tables=None, joints=None) -> dict[str, dict]:
     """Read a ``--params-file`` YAML: {node name: {parameter: value}}, ``/**`` merged in.
 
     Nested keys are flattened with dots, as ROS 2 does (``friction: {fc: 1}`` is ``friction.fc``).
+    ``tables`` are the nodes' (TABLES by default; ARM_TABLES for a robot's); ``joints``, where
+    given, are every node's joints (a robot's, from its URDF).
     """
+    shared, by_node = read_sections(path)
+    # As in ROS, a wildcard value reaches only the nodes that declare that parameter (a
+    # group's <joint>.<name> too).
+    out = {}
+    for node, table in (TABLES if tables is None else tables).items():
+        own = by_node.get(node, {})
+        if joints is not None:
+            own = {**own, "joints": list(joints)}
+        declared = {p.name for p in joint_table(table, {**shared, **own})}
+        out[node] = coerce(table, {**{k: v for k, v in shared.items() if k in declared}, **own})
+    return out
+
+
+def read_sections(path) -> tuple[dict, dict[str, dict]]:
+    """Return a --params-file's ``/**`` values and its nodes', each flattened, as written."""
     path = Path(path)
     try:
         document = yaml.safe_load(path.read_text()) or {}
@@ -831,15 +888,7 @@ def load_params_file(path) -> dict[str, dict]:
         if not isinstance(section, dict) or "ros__parameters" not in section:
             raise ValueError(f"{path}: section {key!r} has no ros__parameters")
         by_node[str(key).strip("/")] = _flatten(section["ros__parameters"])
-    shared = by_node.pop("**", {})
-    # As in ROS, a wildcard value reaches only the nodes that declare that parameter (a
-    # group's <joint>.<name> too).
-    out = {}
-    for node, table in TABLES.items():
-        own = by_node.get(node, {})
-        declared = {p.name for p in joint_table(table, {**shared, **own})}
-        out[node] = coerce(table, {**{k: v for k, v in shared.items() if k in declared}, **own})
-    return out
+    return by_node.pop("**", {}), by_node
 
 
 def write_params_file(path, values: dict, comment: str = "") -> Path:
@@ -880,8 +929,11 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
     return flat
 
 
-def markdown(node: str) -> str:
-    """Return the manual's table of one node's parameters (doc/parameters.md, ``reference``)."""
+def markdown(node: str, table=None) -> str:
+    """Return the manual's table of one node's parameters (doc/parameters.md, ``reference``).
+
+    ``table`` instead of the node's own: the arm's additions.
+    """
     def shown(value):
         if isinstance(value, list):
             return "[" + ", ".join(shown(v) for v in value) + "]"
@@ -891,7 +943,7 @@ def markdown(node: str) -> str:
             return f"{value:g}"
         return str(value)
     rows = ["| parameter | type | default | range | description |", "|---|---|---|---|---|"]
-    for p in TABLES[node]:
+    for p in TABLES[node] if table is None else table:
         flags = (" (read-only)" if p.read_only else "") + (" (per joint)" if p.per_joint else "")
         limits = f"`{p.range_text()}`" if p.range_text() else ""
         # a <joint>.<name> in the text is no HTML tag: escaped, or the page drops it
@@ -926,6 +978,13 @@ def reference() -> str:
              "`gains.<joint>.p`.", ""]
     for node, executable in NODES.items():
         lines += [f"## `{node}` ({executable})", "", markdown(node), ""]
+    lines += ["## A robot arm from its URDF", "",
+              "What a robot's plant and controller take over their own parameters, in the "
+              "same `--params-file` (config/ur5.yaml). The offline study runs them "
+              "(`study --study arm.yaml`, doc/robot.md); the nodes do not take them yet.", "",
+              "### The plant and the controller", "", markdown("plant", ROBOT), "",
+              "### The plant", "", markdown("plant", ARM_PLANT), "",
+              "### The controller", "", markdown("controller", DYNAMICS), ""]
     return "\n".join(lines)
 
 

@@ -9,8 +9,10 @@ from friction_servo_ros import parameters as P
 from friction_servo_ros.core.friction import FrictionCoefficients
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
-STUDY_FILES = ("study.yaml", "comparison.yaml", "robustness.yaml")   # not --params-files
-PARAMS_FILES = sorted(p for p in CONFIG.glob("*.yaml") if p.name not in STUDY_FILES)
+STUDY_FILES = ("study.yaml", "comparison.yaml", "robustness.yaml", "arm.yaml")  # no --params-files
+ARM_FILES = ("two_link.yaml", "ur5.yaml")      # a robot's --params-files (arm.py)
+PARAMS_FILES = sorted(p for p in CONFIG.glob("*.yaml")
+                      if p.name not in STUDY_FILES + ARM_FILES)
 
 
 def test_every_parameter_is_described_and_its_default_is_valid():
@@ -30,6 +32,19 @@ def test_parameter_files_hold_only_known_well_typed_values_that_build(path):
     P.plant_config(values["plant"])
     P.trajectory(values["trajectory"])
     P.controller(values["controller"])
+
+
+@pytest.mark.parametrize("name", ARM_FILES)
+def test_a_robots_parameter_files_hold_known_values_that_build(name):
+    """A robot's file over the arm's tables: every value known, the arm built from it."""
+    from friction_servo_ros import arm
+    values = arm.load(CONFIG / name)
+    for node, table in P.ARM_TABLES.items():
+        P.validate(table, values[node])
+    plant = arm.plant(values["plant"])
+    assert list(plant.body.names) == values["plant"]["joints"]
+    arm.laws(values["controller"])
+    assert len(arm.references(values["trajectory"])) == plant.body.size
 
 
 def test_paper_numbers_reach_the_objects():

@@ -29,6 +29,7 @@ import time
 
 import numpy as np
 
+from ..arm_study import is_arm_study
 from ..recording.bag import BagError
 from ..study import (
     format_table,
@@ -74,6 +75,13 @@ def main(argv=None) -> int:
     if args.region:
         return region_study(args)
     try:
+        robot = args.study is not None and is_arm_study(args.study)
+    except (OSError, ValueError) as error:
+        print(f"study: {error}", file=sys.stderr)
+        return 2
+    if robot:
+        return arm_study(args)
+    try:
         duration, cases = load_study(args.study)
         if args.cases:
             unknown = set(args.cases) - {c.case for c in cases}
@@ -96,6 +104,47 @@ def main(argv=None) -> int:
     records = offline if args.offline else ros
     print(json.dumps(records, indent=1) if args.json else format_table(records))
     return 0
+
+
+def arm_study(args) -> int:
+    """Run a robot's study (``study --study arm.yaml --offline``): the table, DIR/arm.md.
+
+    Through the offline core only: the nodes do not take a robot yet.
+    """
+    from .. import arm_study as study
+    from ..core.rigid_body import RobotDescriptionError
+    from .progress import Progress
+    if not args.offline:
+        print("study: a robot's study runs offline (--offline): the nodes do not take a "
+              "robot_description yet", file=sys.stderr)
+        return 2
+    output = Path(args.output or Path("runs") / f"arm-{time.strftime('%Y%m%d-%H%M%S')}")
+    try:
+        definition = study.load_arm_study(args.study)
+        cases = [c for c in definition.cases if not args.cases or c.case in args.cases]
+        if args.cases and len(cases) != len(set(args.cases)):
+            raise ValueError(f"unknown cases; the study has "
+                             f"{', '.join(c.case for c in definition.cases)}")
+        runs = [(case, condition) for case in cases for condition in definition.conditions(case)]
+        bar = Progress(len(runs), interval=0.0)
+        records = []
+        for i, (case, condition) in enumerate(runs):
+            bar.update(i, f"{case.case} {condition}")
+            records.append(study.run_case(definition, case, condition, args.duration)[0])
+        bar.update(len(runs), "done", final=True)
+    except (ValueError, FileNotFoundError, RobotDescriptionError) as error:
+        print(f"study: {error}", file=sys.stderr)
+        return 2
+    figure = study.figure(records, output / "figures" / "arm.png")
+    (output / "arm.md").write_text("\n".join([
+        f"# The study on {definition.robot.name}", "",
+        f"Reproduce: `study --study {args.study} --offline`", "",
+        study.format_table(records, markdown=True), "",
+        f"![every joint's last-second RMS e](figures/{figure.name})", ""]))
+    (output / "records.json").write_text(json.dumps(records, indent=1))
+    print(json.dumps(records, indent=1) if args.json else study.format_table(records))
+    print(f"report: {output / 'arm.md'}", file=sys.stderr)
+    return 0    # a faulted case is a result of the study, marked in its table
 
 
 def region_study(args) -> int:
