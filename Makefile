@@ -11,7 +11,8 @@ BIN := $(VENV)/bin
 SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
 	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' -o -name '*.urdf' \) 2>/dev/null)
 
-.PHONY: venv run test test-fast lint docs docs-check colcon mutants bench bench-ros bench-joints bench-robustness \
+.PHONY: venv run test test-fast lint docs docs-check colcon mutants bench bench-ros bench-joints bench-arm \
+	bench-robustness \
 	bench-wall clean
 
 venv: $(VENV)/.installed
@@ -97,6 +98,10 @@ bench-ros: venv
 # The robustness study's runs/s in one process and on 1 and 2 Dask workers, and the full target study.
 bench-joints: venv
 	$(BIN)/python test/benchmark_joints.py
+
+# The UR5 through the offline core (target: a 5 s run in 1 s), its plant against six axes'.
+bench-arm: venv
+	$(BIN)/python test/benchmark_arm.py
 
 # Every shipped single-axis config on the wall clock, 10 runs of 20 s each (some 45 min), against
 # lockstep at the loop delay measured.

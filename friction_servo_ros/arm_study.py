@@ -160,7 +160,9 @@ def figure(records: list[dict], path: Path) -> Path:
                        width, color=colours[r["case"]], label=r["case"])
         ax.set_yscale("log")
         ax.set_ylabel("RMS e, last 1 s (rad)")
-        ax.set_title(condition, fontsize=10)
+        ax.set_title({"nominal": "nominal",
+                      "off": "the fixed model's coefficients off (the anchor alone)",
+                      "payload": "a payload the model does not know"}[condition], fontsize=10)
     handles = [plt.Rectangle((0, 0), 1, 1, color=colours[c]) for c in cases]
     fig.legend(handles, cases, loc="upper center", ncol=len(cases), fontsize=8)
     axes[-1].set_xticks(range(len(joints)), [j.replace("_joint", "") for j in joints])

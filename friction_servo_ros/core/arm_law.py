@@ -121,8 +121,8 @@ class ArmLaws:
         y = self.body.slotine_li_regressor(q, v, vr, ar)
         ya = y[:, self.columns]
         # a faulted joint, or one on its limit with r pushing further, drives no update
-        driving = np.where((out[:, FAULT_OUT] == 0.0) & (self.laws.saturated * r <= 0.0), r, 0.0)
-        step = self.gamma * (ya.T @ driving)
+        driving = r * ((out[:, FAULT_OUT] == 0.0) & (self.laws.saturated * r <= 0.0))
+        step = self.gamma * (driving @ ya)
         if self.dynamics.normalized:
             step /= 1.0 + period * float(np.sum(self.gamma * np.sum(ya * ya, axis=0)))
         self.theta += period * step

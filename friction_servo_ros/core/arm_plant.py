@@ -41,6 +41,12 @@ from .plant import (
 )
 from .rigid_body import RigidBody
 
+# A stage's correction below this, relative to 1 rad/s + |q'|, ends its Newton iterations. Each
+# iteration solves the friction exactly (to NEWTON_TOLERANCE); what is left is the rigid body's
+# linearisation, which shrinks by beta h |dC/dq'| / |M| (some 3e-4 on the UR5) per iteration:
+# after a correction of 1e-9 rad/s the error left is near 1e-13, as the axis's stop leaves it.
+RIGID_BODY_TOLERANCE = 1e-9
+
 
 @kernel
 def bristles(v, z, h, c, z1, friction, slope):
@@ -116,7 +122,7 @@ def stage_iteration(jm, rigid, tau, qs, vs, zs, h, c, q1, v1, a1, z1, friction):
     converged = True
     for j in range(n):
         v1[j] += d[j]
-        converged = converged and abs(d[j]) < NEWTON_TOLERANCE * (1.0 + abs(v1[j]))
+        converged = converged and abs(d[j]) < RIGID_BODY_TOLERANCE * (1.0 + abs(v1[j]))
         q1[j] = qs[j] + h * v1[j]
         a1[j] = (v1[j] - vs[j]) / h
     bristles(v1, zs, h, c, z1, friction, slope)
@@ -209,8 +215,9 @@ class ArmPlant:
             self.body.set_payload(mass)
         n = self.substeps(period)
         h = period / n
-        u = np.broadcast_to(np.asarray(u, dtype=float), self.q.shape)
-        earlier = np.broadcast_to(np.asarray(earlier, dtype=float), self.q.shape)
+        u, earlier = (x if isinstance(x, np.ndarray) and x.shape == self.q.shape
+                      else np.broadcast_to(np.asarray(x, dtype=float), self.q.shape)
+                      for x in (u, earlier))
         for i in range(n):
             if switch >= i + 1.0:
                 self._substep(earlier, h)
@@ -228,21 +235,27 @@ class ArmPlant:
         q, v, z = self.q, self.v, self.z
         z_dot, friction = bristle_rates(v, z, self.coefficients)
         a = self.forward_dynamics(q, v, tau - friction)
-        q_gamma, v_gamma, z_gamma = self._stage(q + bh * v, v + bh * a, z + bh * z_dot, tau, bh)
+        vs = v + bh * a
+        q_gamma, v_gamma, z_gamma = self._stage(q + bh * v, vs, z + bh * z_dot, tau, bh, a)
+        # the BDF2 stage starts from the acceleration the trapezoidal one ended with
         self.q, self.v, self.z = self._stage(
             TRBDF2_C_NEW * q_gamma - TRBDF2_C_OLD * q, TRBDF2_C_NEW * v_gamma - TRBDF2_C_OLD * v,
-            TRBDF2_C_NEW * z_gamma - TRBDF2_C_OLD * z, tau, bh)
+            TRBDF2_C_NEW * z_gamma - TRBDF2_C_OLD * z, tau, bh, (v_gamma - vs) / bh)
 
     def forward_dynamics(self, q, v, tau) -> np.ndarray:
         """Q'' = M(q)^-1 (tau - C(q, q') q' - g(q))."""
         return self.body.forward_dynamics(q, v, tau)
 
-    def _stage(self, qs, vs, zs, tau, bh):
-        """Solve y1 = ys + bh f(y1) for y = (q, q', z); return q1, q'1, z1 (module text)."""
+    def _stage(self, qs, vs, zs, tau, bh, a):
+        """Solve y1 = ys + bh f(y1) for y = (q, q', z); return q1, q'1, z1 (module text).
+
+        Newton starts from q'1 = q's + bh a, ``a`` the acceleration last known.
+        """
         body, c = self.body, self.coefficients
-        jm = body.mass_matrix(qs + bh * vs) / bh
-        v1 = vs.copy()
-        q1, a1 = qs + bh * v1, np.zeros_like(v1)
+        v1 = vs + bh * a
+        q1 = qs + bh * v1
+        a1 = a.copy()
+        jm = body.mass_matrix(q1) / bh
         z1, friction = np.empty_like(v1), np.empty_like(v1)
         for _ in range(NEWTON_MAX_ITERATIONS):
             self.iterations += 1
