@@ -3,7 +3,7 @@
 
 The file is a ROS 2 one (config/ur5.yaml): ``robot_description`` or
 ``robot_description_file`` under ``/**``, the plant's, controller's and trajectory's values
-over their own tables and the arm's (parameters.ARM_TABLES), each joint's under its name. The
+over their own tables and the arm's (parameters.TABLES), each joint's under its name. The
 joints and their order are the URDF's actuated ones unless ``joints`` names them.
 """
 from __future__ import annotations
@@ -14,6 +14,7 @@ import math
 from . import parameters as P
 from .core.arm_law import ArmLaws, DynamicsConfig
 from .core.arm_plant import ArmPlant, Payload
+from .core.disturbance import MeasurementNoise
 from .core.joint_group import JointLaws
 from .core.rigid_body import RigidBody, RobotDescriptionError
 from .resources import config_file, read_description
@@ -41,11 +42,11 @@ def load(path) -> dict[str, dict]:
     given = {**shared, **by_node.get("plant", {})}
     text = description(given)
     joints = list(given.get("joints") or []) or list(RigidBody(text).names)
-    values = P.load_params_file(path, P.ARM_TABLES, joints)
+    values = P.load_params_file(path, joints=joints)
     for node in ("plant", "controller"):
         values[node]["robot_description"] = text
-        P.validate(P.ARM_TABLES[node], values[node])
-    P.validate(P.ARM_TABLES["trajectory"], values["trajectory"])
+    for node in ("plant", "controller", "trajectory"):
+        P.validate(P.TABLES[node], values[node])
     return values
 
 
@@ -60,12 +61,18 @@ def body(values: dict) -> RigidBody:
 def plant(values: dict) -> ArmPlant:
     """Return the arm's plant: the URDF's rigid body, each joint's LuGre friction."""
     configs = P.per_joint(P.plant_config, values)
+    extras = [joint for joint, config in zip(P.joint_names(values), configs)
+              if not config.disturbance.is_zero or config.noise != MeasurementNoise()
+              or config.fc_drift]
+    if extras:
+        raise ValueError(f"the arm's plant has no disturbance, measurement noise or fC drift "
+                         f"yet; joints {extras} set some")
     models = {config.friction_model for config in configs}
     if models != {"lugre"}:
         raise ValueError(f"the arm's plant integrates LuGre joints; friction.model "
                          f"{sorted(models - {'lugre'})} is not supported on an arm (a static "
                          "model's stick rule is per axis)")
-    v = {**P.defaults(P.ARM_TABLES["plant"]), **values}
+    v = {**P.defaults(P.TABLES["plant"]), **values}
     position = [P.joint_values(v, joint)["initial_position"] for joint in P.joint_names(v)]
     return ArmPlant(body(v), [config.friction for config in configs],
                     max_substep=v["max_substep"],
@@ -77,7 +84,7 @@ def laws(values: dict) -> ArmLaws:
 
     A joint's ``u_max`` of 0 (none given) is its URDF effort limit, where the URDF has one.
     """
-    v = {**P.defaults(P.ARM_TABLES["controller"]), **values}
+    v = {**P.defaults(P.TABLES["controller"]), **values}
     arm = body(v)
     joint_laws = []
     for joint, (config, regressor) in zip(arm.joints, P.per_joint(P.controller, v)):

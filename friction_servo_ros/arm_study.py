@@ -52,7 +52,7 @@ class ArmStudy:
             raise ValueError(f"unknown condition {condition!r}; one of {', '.join(CONDITIONS)}")
         values = arm.load(self.robot)
         plant, controller = values["plant"], values["controller"]
-        changes = parameters.coerce(parameters.ARM_TABLES["controller"],
+        changes = parameters.coerce(parameters.TABLES["controller"],
                                     {**case.controller, "joints": plant["joints"]})
         controller.update(changes)
         for name, value in case.controller.items():     # a case's change is every joint's
@@ -70,7 +70,7 @@ class ArmStudy:
         if condition == "payload":
             plant["payload.mass"] = float(self.payload["mass"])
             plant["payload.start"] = float(self.payload["start"])
-        parameters.validate(parameters.ARM_TABLES["controller"], controller)
+        parameters.validate(parameters.TABLES["controller"], controller)
         return values
 
     def conditions(self, case: ArmCase) -> tuple[str, ...]:
@@ -123,7 +123,7 @@ def run_case(study: ArmStudy, case: ArmCase, condition: str,
         "rms_e_last1s": np.sqrt(np.mean(run.e[last] ** 2, axis=0)).tolist(),
         "max_abs_u": np.max(np.abs(run.u), axis=0).tolist(),
         "diverged": bool(run.diverged.any()),
-        "theta_final": laws.theta.tolist(),
+        "pi_final": laws.pi.tolist(),
     }
     return record, run
 

@@ -224,6 +224,43 @@ def _axis_model(mass_text: str, model_text: str) -> list[Parameter]:
         for f in fields(FrictionCoefficients)
     ]
 
+# --- a robot arm from its URDF (arm.py): the plant's and the controller's, with a robot -------
+# Without robot_description(_file) they do nothing.
+DESCRIPTION = [
+    _p("robot_description", STRING, "", "The robot's URDF text, as robot_state_publisher takes "
+       "it. Its actuated joints, in its tree order, are `joints` unless that is given; a "
+       "joint's URDF effort limit is its `u_max` unless one is set.", read_only=True),
+    _p("robot_description_file", STRING, "", "The URDF as a path, file:// or package:// URI "
+       "(through the ament index), where robot_description is empty.", read_only=True),
+]
+ROBOT = DESCRIPTION + [
+    _p("gravity", DOUBLE, STANDARD_GRAVITY, "A robot's gravity, along -z of its URDF's root, "
+       "m/s^2 (0: none); the controller's model takes its own.", low=0.0, high=100.0),
+    _p("armature", DOUBLE, 0.0, "A robot joint's reflected rotor inertia, added to the URDF's "
+       "mass matrix (a geared joint's motor side, which a URDF does not describe), kg m^2.",
+       low=0.0, high=1000.0, read_only=True, per_joint=True),
+]
+ARM_PLANT = [
+    _p("initial_position", DOUBLE, 0.0, "A robot joint's position at the start of the run, at "
+       "rest (the bristles relaxed), rad or m.", read_only=True, per_joint=True),
+    _p("payload.mass", DOUBLE, 0.0, "A point mass at a robot's last link's origin (a tool or a "
+       "load the controller's model does not know), kg.", low=0.0, high=1000.0),
+    _p("payload.start", DOUBLE, 0.0, "When the payload is attached: the first period from "
+       "this time of the run on, s.", low=0.0, high=1e6),
+]
+DYNAMICS = [
+    _p("dynamics", STRING, "none", "A robot's rigid-body term beside each joint's law "
+       "(arm_law.py): none (each joint's own m^ x''r, the coupling and gravity left to it), "
+       "model (M q''r + C q'r + g of the URDF, Slotine & Li) or adaptive (Y pi^ with the "
+       "update of (33)).",
+       choices=DYNAMICS_MODES),
+    _p("dynamics.adapt", STRING, "links", "What dynamics: adaptive learns: links (every link's "
+       "ten inertial parameters, from the URDF's) or payload (the last link's additions, "
+       "from 0).", choices=ADAPT, read_only=True),
+    _p("dynamics.gamma", DOUBLES, [1.0], "diag(Gamma) of the inertial parameters' update: one "
+       "value, or ten (m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) for every link.",
+       low=0.0, read_only=True),
+]
 PLANT = COMMON + [
     JOINTS, STATE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS,
     _p("state_joints", STRINGS, [], "Joints of the published joint_states, in this order, as "
@@ -285,7 +322,7 @@ PLANT = COMMON + [
     _p("noise.velocity_std", DOUBLE, _N.velocity_std, "Std of velocity measurement noise, m/s.",
        **_NONNEG),
     _p("noise.seed", INTEGER, _N.seed, "Seed of the measurement noise.", low=0),
-])
+]) + ROBOT + ARM_PLANT
 
 TRAJECTORY = COMMON + [
     JOINTS,
@@ -366,7 +403,7 @@ TRAJECTORY = COMMON + [
        "least (a slow level is held longer than sweep.segment to cover it), m.", **_NONNEG),
     _p("sweep.ramp", DOUBLE, _SWEEP.ramp, "Smoothing time of each velocity step, s.", **_POS),
     _p("sweep.start", DOUBLE, _SWEEP.start, "Start position of the sweep, m."),
-])
+]) + DESCRIPTION
 
 REGRESSORS = tuple(NAMED_SETS) + ("nn", "custom")
 
@@ -585,6 +622,7 @@ CONTROLLER = (
         "Friction model of the model-based laws (lugre for the observer; for the static "
         "feedforward any model, lugre meaning its steady-state curve).",
     ))
+    + ROBOT + DYNAMICS
 )
 
 FORCE_SOURCE = COMMON + [
@@ -606,6 +644,7 @@ RUN_TOPICS = [
     "/parameter_events",
     "/rosout",
     "/diagnostics",
+    "/robot_description",     # a robot's plant publishes its URDF there, latched
 ]
 
 RECORDER = [
@@ -642,45 +681,9 @@ REPLAY = [
 TABLES = {"plant": PLANT, "trajectory": TRAJECTORY, "controller": CONTROLLER,
           "force_source": FORCE_SOURCE, "recorder": RECORDER, "replay": REPLAY}
 
-# --- a robot arm from its URDF (arm.py): over the plant's and the controller's own -----------
-# The offline study takes them today (study --study arm.yaml); the nodes do not yet.
-ROBOT = [
-    _p("robot_description", STRING, "", "The robot's URDF text, as robot_state_publisher takes "
-       "it. Its actuated joints, in its tree order, are `joints` unless that is given; a "
-       "joint's URDF effort limit is its `u_max` unless one is set.", read_only=True),
-    _p("robot_description_file", STRING, "", "The URDF as a path, file:// or package:// URI "
-       "(through the ament index), where robot_description is empty.", read_only=True),
-    _p("gravity", DOUBLE, STANDARD_GRAVITY, "Gravity along -z of the URDF's root, m/s^2 (0: "
-       "none); the controller's model takes its own.", low=0.0, high=100.0),
-    _p("armature", DOUBLE, 0.0, "A joint's reflected rotor inertia, added to the URDF's mass "
-       "matrix (a geared joint's motor side, which a URDF does not describe), kg m^2.",
-       low=0.0, high=1000.0, read_only=True, per_joint=True),
-]
-ARM_PLANT = [
-    _p("initial_position", DOUBLE, 0.0, "The joint's position at the start of the run, at rest "
-       "(the bristles relaxed), rad or m.", read_only=True, per_joint=True),
-    _p("payload.mass", DOUBLE, 0.0, "A point mass at the last link's origin (a tool or a "
-       "load the controller's model does not know), kg.", low=0.0, high=1000.0),
-    _p("payload.start", DOUBLE, 0.0, "When the payload is attached: the first period from "
-       "this time of the run on, s.", low=0.0, high=1e6),
-]
-DYNAMICS = [
-    _p("dynamics", STRING, "none", "The rigid-body term beside each joint's law (arm_law.py): "
-       "none (each joint's own m^ x''r, the coupling and gravity left to it), model (M q''r + "
-       "C q'r + g of the URDF, Slotine & Li) or adaptive (Y pi^ with the update of (33)).",
-       choices=DYNAMICS_MODES),
-    _p("dynamics.adapt", STRING, "links", "What dynamics: adaptive learns: links (every link's "
-       "ten inertial parameters, from the URDF's) or payload (the last link's additions, "
-       "from 0).", choices=ADAPT, read_only=True),
-    _p("dynamics.gamma", DOUBLES, [1.0], "diag(Gamma) of the inertial parameters' update: one "
-       "value, or ten (m, m cx, m cy, m cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) for every link.",
-       low=0.0, read_only=True),
-]
-ARM_TABLES = {"plant": PLANT + ROBOT + ARM_PLANT, "controller": CONTROLLER + ROBOT + DYNAMICS,
-              "trajectory": TRAJECTORY}
 # A joint named as the first part of a dotted parameter would make <joint>.<name> ambiguous.
-_GROUP_PREFIXES = {p.name.split(".")[0] for table in [*TABLES.values(), *ARM_TABLES.values()]
-                   for p in table if "." in p.name}
+_GROUP_PREFIXES = {p.name.split(".")[0] for table in TABLES.values() for p in table
+                   if "." in p.name}
 
 
 def defaults(table) -> dict:
@@ -856,18 +859,17 @@ def force_profile(values: dict) -> ForceProfile:
 
 # --- ROS 2 parameter files, read without ROS -----------------------------------------------
 
-def load_params_file(path, tables=None, joints=None) -> dict[str, dict]:
+def load_params_file(path, joints=None) -> dict[str, dict]:
     """Read a ``--params-file`` YAML: {node name: {parameter: value}}, ``/**`` merged in.
 
     Nested keys are flattened with dots, as ROS 2 does (``friction: {fc: 1}`` is ``friction.fc``).
-    ``tables`` are the nodes' (TABLES by default; ARM_TABLES for a robot's); ``joints``, where
-    given, are every node's joints (a robot's, from its URDF).
+    ``joints``, where given, are every node's joints (a robot's, from its URDF).
     """
     shared, by_node = read_sections(path)
     # As in ROS, a wildcard value reaches only the nodes that declare that parameter (a
     # group's <joint>.<name> too).
     out = {}
-    for node, table in (TABLES if tables is None else tables).items():
+    for node, table in TABLES.items():
         own = by_node.get(node, {})
         if joints is not None:
             own = {**own, "joints": list(joints)}
@@ -929,11 +931,8 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
     return flat
 
 
-def markdown(node: str, table=None) -> str:
-    """Return the manual's table of one node's parameters (doc/parameters.md, ``reference``).
-
-    ``table`` instead of the node's own: the arm's additions.
-    """
+def markdown(node: str) -> str:
+    """Return the manual's table of one node's parameters (doc/parameters.md, ``reference``)."""
     def shown(value):
         if isinstance(value, list):
             return "[" + ", ".join(shown(v) for v in value) + "]"
@@ -943,7 +942,7 @@ def markdown(node: str, table=None) -> str:
             return f"{value:g}"
         return str(value)
     rows = ["| parameter | type | default | range | description |", "|---|---|---|---|---|"]
-    for p in TABLES[node] if table is None else table:
+    for p in TABLES[node]:
         flags = (" (read-only)" if p.read_only else "") + (" (per joint)" if p.per_joint else "")
         limits = f"`{p.range_text()}`" if p.range_text() else ""
         # a <joint>.<name> in the text is no HTML tag: escaped, or the page drops it
@@ -978,13 +977,6 @@ def reference() -> str:
              "`gains.<joint>.p`.", ""]
     for node, executable in NODES.items():
         lines += [f"## `{node}` ({executable})", "", markdown(node), ""]
-    lines += ["## A robot arm from its URDF", "",
-              "What a robot's plant and controller take over their own parameters, in the "
-              "same `--params-file` (config/ur5.yaml). The offline study runs them "
-              "(`study --study arm.yaml`, doc/robot.md); the nodes do not take them yet.", "",
-              "### The plant and the controller", "", markdown("plant", ROBOT), "",
-              "### The plant", "", markdown("plant", ARM_PLANT), "",
-              "### The controller", "", markdown("controller", DYNAMICS), ""]
     return "\n".join(lines)
 
 

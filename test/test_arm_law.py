@@ -96,14 +96,14 @@ def test_the_adaptive_term_learns_the_payload_and_never_a_negative_mass():
     definition = arm_study.load_arm_study("arm.yaml")
     case = next(c for c in definition.cases if c.case == "case3-adaptive")
     record, run = arm_study.run_case(definition, case, "payload")
-    assert run.theta.shape[1] == 10 and np.all(run.theta[:, 0] >= 0.0)
+    assert run.pi.shape[1] == 10 and np.all(run.pi[:, 0] >= 0.0)
     start = definition.payload["start"]
     # without one, the friction's misfit at the reversals moves m^ by tenths of a kilogram
     before = (run.t >= 1.0) & (run.t < start)
-    assert np.mean(run.theta[before, 0]) < 0.3 and np.max(run.theta[before, 0]) < 0.6
-    soon = np.flatnonzero(run.theta[:, 0] > 0.75 * definition.payload["mass"])[0]
+    assert np.mean(run.pi[before, 0]) < 0.3 and np.max(run.pi[before, 0]) < 0.6
+    soon = np.flatnonzero(run.pi[:, 0] > 0.75 * definition.payload["mass"])[0]
     assert start <= run.t[soon] < start + 0.25
-    assert run.theta[-1, 0] == pytest.approx(definition.payload["mass"], rel=0.05)
+    assert run.pi[-1, 0] == pytest.approx(definition.payload["mass"], rel=0.05)
 
 
 def test_a_bad_dynamics_is_refused_by_name():

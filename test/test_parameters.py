@@ -39,8 +39,8 @@ def test_a_robots_parameter_files_hold_known_values_that_build(name):
     """A robot's file over the arm's tables: every value known, the arm built from it."""
     from friction_servo_ros import arm
     values = arm.load(CONFIG / name)
-    for node, table in P.ARM_TABLES.items():
-        P.validate(table, values[node])
+    for node in ("plant", "controller", "trajectory"):
+        P.validate(P.TABLES[node], values[node])
     plant = arm.plant(values["plant"])
     assert list(plant.body.names) == values["plant"]["joints"]
     arm.laws(values["controller"])

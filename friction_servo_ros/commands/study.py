@@ -109,14 +109,15 @@ def main(argv=None) -> int:
 def arm_study(args) -> int:
     """Run a robot's study (``study --study arm.yaml --offline``): the table, DIR/arm.md.
 
-    Through the offline core only: the nodes do not take a robot yet.
+    Through the offline core only, for now: one case runs through the nodes with
+    ``experiment --params-file ur5.yaml``.
     """
     from .. import arm_study as study
     from ..core.rigid_body import RobotDescriptionError
     from .progress import Progress
     if not args.offline:
-        print("study: a robot's study runs offline (--offline): the nodes do not take a "
-              "robot_description yet", file=sys.stderr)
+        print("study: a robot's study runs offline (--offline) for now; one case runs through "
+              "the nodes with experiment --params-file <robot>.yaml", file=sys.stderr)
         return 2
     output = Path(args.output or Path("runs") / f"arm-{time.strftime('%Y%m%d-%H%M%S')}")
     try:

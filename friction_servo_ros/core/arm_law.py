@@ -84,22 +84,51 @@ class ArmLaws:
         self.nominal = body.inertial_parameters()
         if dynamics.adapt == "payload":
             self.columns = body.payload_columns
-            self._theta0 = np.zeros(len(INERTIAL_PARAMETERS))
-            self.labels = tuple(f"payload.{p}" for p in INERTIAL_PARAMETERS)
+            self._pi0 = np.zeros(len(INERTIAL_PARAMETERS))
+            self.labels_pi = tuple(f"payload.{p}" for p in INERTIAL_PARAMETERS)
         else:
             self.columns = slice(0, len(self.nominal))
-            self._theta0 = self.nominal.copy()
+            self._pi0 = self.nominal.copy()
             names = [body.model.names[j] for j in range(1, body.model.njoints)]
-            self.labels = tuple(f"{name}.{p}" for name in names for p in INERTIAL_PARAMETERS)
+            self.labels_pi = tuple(f"{name}.{p}" for name in names
+                                      for p in INERTIAL_PARAMETERS)
         # one value for all ten, or ten repeated link by link
-        self.gamma = np.resize(np.asarray(dynamics.gamma, dtype=float), len(self._theta0))
-        self._mass = np.arange(0, len(self._theta0), len(INERTIAL_PARAMETERS))
-        self.theta = self._theta0.copy()
+        self.gamma = np.resize(np.asarray(dynamics.gamma, dtype=float), len(self._pi0))
+        self._mass = np.arange(0, len(self._pi0), len(INERTIAL_PARAMETERS))
+        self.pi = self._pi0.copy()
 
-    def reset(self) -> None:
-        """Every joint's law and pi^ back to their start."""
-        self.laws.reset()
-        self.theta[:] = self._theta0
+    @property
+    def size(self) -> int:
+        return self.laws.size
+
+    @property
+    def u_max(self) -> np.ndarray:
+        """Each joint's limit, 0 for none."""
+        return self.laws.u_max
+
+    def labels(self, joint: int) -> tuple[str, ...]:
+        """Return the names of ``joint``'s own theta^ entries (its friction law's)."""
+        return self.laws.labels(joint)
+
+    def theta(self, joint: int) -> np.ndarray:
+        """Return ``joint``'s own theta^ (its friction law's, as JointLaws.theta); writable."""
+        return self.laws.theta(joint)
+
+    def reset(self, joint: int | None = None) -> None:
+        """Set a joint's law back to its start, or every joint's and pi^ (``joint`` None)."""
+        self.laws.reset(joint)
+        if joint is None:
+            self.pi[:] = self._pi0
+
+    def engage(self) -> None:
+        """Every joint joins its reference again from where it is, estimates kept."""
+        self.laws.engage()
+
+    def carry_from(self, old: ArmLaws) -> None:
+        """Keep what a live change keeps: each joint's (JointLaws.carry_from), and pi^ if alike."""
+        self.laws.carry_from(old.laws)
+        if old.labels_pi == self.labels_pi:
+            self.pi[:] = old.pi
 
     def update(self, q, v, reference, period: float) -> np.ndarray:
         """One sample of every joint's law with the rigid-body term: (N, len(OUTPUTS))."""
@@ -125,9 +154,9 @@ class ArmLaws:
         step = self.gamma * (driving @ ya)
         if self.dynamics.normalized:
             step /= 1.0 + period * float(np.sum(self.gamma * np.sum(ya * ya, axis=0)))
-        self.theta += period * step
-        self.theta[self._mass] = np.maximum(self.theta[self._mass], 0.0)
+        self.pi += period * step
+        self.pi[self._mass] = np.maximum(self.pi[self._mass], 0.0)
         known = self.body.armature * ar
         if self.dynamics.adapt == "payload":      # the URDF's arm, and the payload learnt
-            return known + y @ self.nominal + ya @ self.theta
-        return known + y @ self.theta
+            return known + y @ self.nominal + ya @ self.pi
+        return known + y @ self.pi

@@ -30,7 +30,7 @@ class ArmRun:
     v: np.ndarray
     friction: np.ndarray      # (K, N) the plant's true friction at t_k
     outputs: np.ndarray       # (K, N, len(OUTPUTS)) every term of each joint's law
-    theta: np.ndarray         # (K, P) pi^ of dynamics: adaptive after sample k (else empty)
+    pi: np.ndarray            # (K, P) pi^ of dynamics: adaptive after sample k (else empty)
     diverged: np.ndarray      # (N,) bool: the joint's law faulted
     joints: tuple[str, ...]
 
@@ -56,7 +56,7 @@ def simulate_arm(plant: ArmPlant, laws: ArmLaws, references: Sequence[Callable],
     steps, joints = t.size, plant.body.size
     x, v, friction = (np.empty((steps, joints)) for _ in range(3))
     outputs = np.empty((steps, joints, len(OUTPUTS)))
-    theta = np.empty((steps, laws.theta.size if laws.dynamics.mode == "adaptive" else 0))
+    pi = np.empty((steps, laws.pi.size if laws.dynamics.mode == "adaptive" else 0))
     delay = CommandDelay.of(command_delay, round(period * 1e9), plant.substeps(period))
     line = DelayLine(delay, np.zeros(joints))
     for k in range(steps):
@@ -66,11 +66,11 @@ def simulate_arm(plant: ArmPlant, laws: ArmLaws, references: Sequence[Callable],
         rows = reference[k]
         outputs[k] = laws.update(plant.q.copy(), plant.v.copy(),
                                  (rows[:, 0], rows[:, 1], rows[:, 2]), period)
-        if theta.shape[1]:
-            theta[k] = laws.theta
+        if pi.shape[1]:
+            pi[k] = laws.pi
         earlier, now = line.send(outputs[k, :, U].copy())
         plant.step(now, period, t[k], earlier, delay.switch)
     return ArmRun(t=t, xd=reference[:, :, 0], vd=reference[:, :, 1], ad=reference[:, :, 2],
-                  x=x, v=v, friction=friction, outputs=outputs, theta=theta,
+                  x=x, v=v, friction=friction, outputs=outputs, pi=pi,
                   diverged=np.any(outputs[:, :, FAULT_OUT] != 0.0, axis=0),
                   joints=plant.body.names)

@@ -198,6 +198,15 @@ class ArmPlant:
         self.t = 0.0
         self.iterations = 0     # RNEA-corrected Newton iterations so far (the cost benchmark)
 
+    def reconfigure(self, friction: Sequence[FrictionCoefficients], payload: Payload,
+                    gravity: float) -> None:
+        """Take new friction coefficients, payload and gravity (a live change); keep the state."""
+        if len(friction) != self.body.size:
+            raise ValueError(f"{len(friction)} friction models for {self.body.size} joints")
+        self.coefficients = np.array([c.as_array() for c in friction])
+        self.payload = payload
+        self.body.gravity = gravity
+
     def substeps(self, period: float) -> int:
         return max(1, math.ceil(period / self.max_substep - 1e-9))
 

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .controller import OUTPUTS, AdaptiveController, ControllerConfig, carry_over
+from .controller import OUTPUTS, U_MAX, AdaptiveController, ControllerConfig, carry_over
 from .regressors import Regressor
 
 
@@ -89,6 +89,11 @@ class JointLaws:
             rows = out[joints]
             law.finish(rows, period)
             out[joints] = rows
+
+    @property
+    def u_max(self) -> np.ndarray:
+        """Each joint's limit as its law holds it, 0 for none."""
+        return np.array([law.axes.gains[row, U_MAX] for law, row in self.where])
 
     @property
     def saturated(self) -> np.ndarray:

@@ -24,13 +24,16 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from .. import arm
 from .. import parameters as P
+from ..core.arm_law import ArmLaws
 from ..core.controller import FAULT_OUT, FAULTS, OUTPUTS, E, R, U
 from ..core.joint_group import JointLaws
 from ..core.pairing import MAX_REFERENCE_OFFSET, StampPairing, reference_at
 from .axis_node import AxisNode
 from .health import Health
 from .messages import CommandPublisher, JointIndex, finite, joint_states, stamp_ns, time_msg
+from .node_parameters import ROBOT_DESCRIPTION
 from .qos import LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS
 from .spin import run
 from .ticker import claim_collector, claim_thread, collect_due, release_collector, release_thread
@@ -41,9 +44,8 @@ REPEAT_HOLDOFF = 0.25       # s after a command in which an unstamped one is not
 
 class ControllerNode(AxisNode, LifecycleNode):
     def __init__(self):
-        super().__init__("controller", P.CONTROLLER, partial(P.per_joint, P.controller),
-                         build_now=False)
-        self.controller: JointLaws | None = None
+        super().__init__("controller", P.CONTROLLER, build_laws, build_now=False)
+        self.controller: JointLaws | ArmLaws | None = None
         self.active = False
         self.configured = ([], [])        # publishers, subscriptions: configure's, for cleanup
         self.collector = None             # the collector's thresholds while cycles run it
@@ -76,9 +78,10 @@ class ControllerNode(AxisNode, LifecycleNode):
         # 0.5 s: a call on a scratch copy here keeps that out of the first control cycle. On
         # the wall clock the plant would run on uncommanded for that long, and the adaptive
         # laws then meet a start-up error that winds m^ up beyond recovery.
-        zeros = np.zeros(len(laws))
-        JointLaws(laws).update(zeros, zeros, (zeros, zeros, zeros), self.period)
-        self.use(JointLaws(laws))
+        zeros = np.zeros(len(self.joints))
+        build_laws(self.params.values, running=True).update(zeros, zeros, (zeros, zeros, zeros),
+                                                            self.period)
+        self.use(laws if isinstance(laws, ArmLaws) else JointLaws(laws))
         self.pairing = StampPairing()   # lockstep: states and references by stamp
         self.newest_points: list[tuple[int, tuple[float, float, float]]] = []   # wall clock
         self.last_cycle = -1
@@ -354,24 +357,35 @@ class ControllerNode(AxisNode, LifecycleNode):
             return self.period
         return min(max((stamp - self.last_cycle) / 1e9, 0.0), 10 * self.period)
 
-    def use(self, controller: JointLaws) -> None:
+    def use(self, controller: JointLaws | ArmLaws) -> None:
         """Make ``controller`` the laws that run, and label each joint's state for them."""
         self.controller = controller
         self.state_labels = [["xd", "xd_dot", "xd_ddot", "x", "x_dot", *OUTPUTS,
                               *(f"theta.{label}" for label in controller.labels(j))]
                              for j in range(len(self.joints))]
-        v = self.params.values
-        self.u_max = np.array([P.joint_values(v, joint)["u_max"] for joint in self.joints])
+        self.u_max = controller.u_max   # a robot joint's URDF effort where none is set
 
     def apply_parameter_changes(self) -> None:
         taken = self.params.take()
         if taken is None:
             return
         changed, _, laws = taken
-        controller = JointLaws(laws)
+        controller = laws if isinstance(laws, ArmLaws) else JointLaws(laws)
         controller.carry_from(self.controller)
         self.use(controller)
         self.get_logger().info(f"applied: {', '.join(sorted(changed))}")
+
+
+def build_laws(values: dict, running: bool = False):
+    """Return the laws of the controller's ``values``: a robot's ArmLaws, else each joint's.
+
+    The joints' (config, regressor) pairs are what validation builds: a JointLaws of them is
+    made to run (``use``). A robot's laws are built whole, with its rigid body.
+    """
+    if any(values.get(name) for name in ROBOT_DESCRIPTION):
+        return arm.laws(values)
+    laws = P.per_joint(P.controller, values)
+    return JointLaws(laws) if running else laws
 
 
 def main(args=None) -> int:

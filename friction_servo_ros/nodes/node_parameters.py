@@ -5,6 +5,7 @@ Each is declared with its descriptor.
 """
 from __future__ import annotations
 
+from dataclasses import replace
 import threading
 
 from rcl_interfaces.msg import (
@@ -65,12 +66,19 @@ def declare(node, table) -> tuple[list, dict]:
     The table is ``table`` as ``P.joint_table`` makes it for the node's ``joints``: the plain
     names first, then each joint's ``<joint>.<name>`` from the plain values.
     """
-    joints = [p for p in table if p.name == "joints"]
+    # A robot's description comes first: its URDF's actuated joints are the default joints.
+    robot = [p for p in table if p.name in ROBOT_DESCRIPTION]
+    for p in robot:
+        _declare_widened(node, p)
+    described = robot_joints(current_values(node, robot)) if robot else []
+    joints = [replace(p, default=described) if described else p
+              for p in table if p.name == "joints"]
     for p in joints:
         _declare_widened(node, p)
+    first = {p.name for p in robot + joints}
     plain = P.joint_table(table, current_values(node, joints))[:len(table)]
     for p in plain:
-        if p.name != "joints":
+        if p.name not in first:
             _declare_widened(node, p)
     full = P.joint_table(table, current_values(node, plain))
     for p in full[len(plain):]:
@@ -108,6 +116,22 @@ def _declare(node, p: P.Parameter) -> None:
         node.set_descriptor(p.name, descriptor(p))
     else:
         node.declare_parameter(p.name, p.default, descriptor(p))
+
+
+ROBOT_DESCRIPTION = ("robot_description", "robot_description_file")
+
+
+def robot_joints(values: dict) -> list[str]:
+    """Return the actuated joints of the URDF ``values`` name, none without one.
+
+    A URDF that cannot be read or taken raises RobotDescriptionError (a ValueError) with the
+    reason, before anything else is declared.
+    """
+    if not any(values.get(name) for name in ROBOT_DESCRIPTION):
+        return []
+    from ..arm import description
+    from ..core.rigid_body import RigidBody
+    return list(RigidBody(description(values)).names)
 
 
 def plain(value):

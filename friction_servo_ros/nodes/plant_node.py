@@ -17,16 +17,20 @@ import sys
 import time
 
 import numpy as np
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
+from .. import arm
 from .. import parameters as P
+from ..core.arm_plant import Payload
 from ..core.command_hold import CommandDelay, DelayLine, HeldCommand
 from ..core.plant import ServoPlant
 from .axis_node import AxisNode
 from .health import Health
 from .messages import JointIndex, acknowledged, stamp_ns, time_msg
+from .node_parameters import ROBOT_DESCRIPTION
 from .qos import LATEST_QOS, LOCKSTEP_QOS
 from .spin import run
 from .ticker import DeadlineTicker, claim_collector, claim_thread, collect_due
@@ -46,7 +50,15 @@ class PlantNode(AxisNode):
     def __init__(self):
         super().__init__("plant", P.PLANT, partial(P.per_joint, P.plant_config))
         v = self.params.values
-        self.plants = [ServoPlant(config) for config in self.params.built]   # one per joint
+        # A robot is one coupled plant for all joints; otherwise an axis per joint.
+        self.robot = arm.plant(v) if any(v[name] for name in ROBOT_DESCRIPTION) else None
+        self.plants = [] if self.robot else [ServoPlant(config) for config in self.params.built]
+        if self.robot:
+            # the description as robot_state_publisher gives it, for viewers and the recording
+            self.description_pub = self.create_publisher(
+                String, "/robot_description",
+                QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            self.description_pub.publish(String(data=arm.description(v)))
         self.k = 0                   # samples taken so far
         self.hold = HeldCommand()    # the commands in force, one per joint, and those arriving
         self.hold.u = np.zeros(len(self.joints))
@@ -70,7 +82,9 @@ class PlantNode(AxisNode):
         models = ", ".join(f"{joint} {config.friction_model}" if len(self.joints) > 1
                            else config.friction_model
                            for joint, config in zip(self.joints, self.params.built))
-        self.get_logger().info(f"plant: {models} friction, {v['rate']:g} Hz, "
+        what = (f"the arm of its URDF ({len(self.joints)} joints, gravity {v['gravity']:g}), "
+                if self.robot else "")
+        self.get_logger().info(f"plant: {what}{models} friction, {v['rate']:g} Hz, "
                                f"{'lockstep on /clock' if self.lockstep else 'wall clock'}")
 
     @property
@@ -78,10 +92,23 @@ class PlantNode(AxisNode):
         """The lockstep sample time t_k = k T, exact in integer nanoseconds."""
         return self.k * self.period_ns
 
+    @property
+    def t(self) -> float:
+        """The plant's own time, s."""
+        return self.robot.t if self.robot else self.plants[0].t
+
     def measure(self) -> tuple[list[float], list[float]]:
         """Return the measured positions and velocities, one per joint, with their noise."""
+        if self.robot:
+            return self.robot.q.tolist(), self.robot.v.tolist()
         measured = [plant.measure() for plant in self.plants]
         return [float(x[0]) for x, _ in measured], [float(v[0]) for _, v in measured]
+
+    def friction(self) -> list[float]:
+        """Return each joint's true friction at the present sample."""
+        if self.robot:
+            return self.robot.friction.tolist()
+        return [float(plant.friction[0]) for plant in self.plants]
 
     def step(self, u, period: float, t: float | None = None, earlier=None) -> None:
         """Advance every joint by ``period`` with its force of ``u`` (an array) held.
@@ -89,6 +116,10 @@ class PlantNode(AxisNode):
         With ``earlier`` (lockstep, with a command_delay) each joint's force of it acts first,
         up to the joint's switch of the delay.
         """
+        if self.robot:      # one switch: the joints share the arm's sub-steps
+            self.robot.step(u, period, t, 0.0 if earlier is None else earlier,
+                            self.clock.switches[0] if earlier is not None else 0.0)
+            return
         for j, plant in enumerate(self.plants):
             if earlier is None:     # a slice: the plant's own shape, not broadcast
                 plant.step(u[j:j + 1], period, t)
@@ -105,8 +136,7 @@ class PlantNode(AxisNode):
         state.header.stamp, state.header.frame_id = stamp, self.frame
         self.publish(self.state_pub, state)
         if self.friction_pub.get_subscription_count():    # a side topic: only for listeners
-            friction = JointState(name=self.joints,
-                                  effort=[float(plant.friction[0]) for plant in self.plants])
+            friction = JointState(name=self.joints, effort=self.friction())
             friction.header = state.header
             self.publish(self.friction_pub, friction)
 
@@ -173,7 +203,11 @@ class PlantNode(AxisNode):
         taken = self.params.take()
         if taken is None:
             return
-        changed, _, configs = taken
+        changed, values, configs = taken
+        if self.robot:
+            self.robot.reconfigure([config.friction for config in configs],
+                                   Payload(values["payload.mass"], values["payload.start"]),
+                                   values["gravity"])
         for plant, config in zip(self.plants, configs):
             plant.reconfigure(config)
         self.get_logger().info(
@@ -345,7 +379,10 @@ class WallClock:
         # The kernels load (or compile) on their first call: on a scratch plant here, not in
         # the first tick (late by that much) nor in a real-time tick thread, whose priority
         # the threads a library starts on its first use (scipy's BLAS) would inherit.
-        ServoPlant(node.params.built[0]).step(0.0, node.period, 0.0)
+        if node.robot:
+            arm.plant(v).step(np.zeros(len(node.joints)), node.period, 0.0)
+        else:
+            ServoPlant(node.params.built[0]).step(0.0, node.period, 0.0)
         between_ticks = v["wall_clock.gc"] == "between_ticks"
         if v["wall_clock.timer"] == "thread":
             self.ticker = DeadlineTicker(node.period, self.tick, between_ticks,
@@ -418,7 +455,7 @@ class WallClock:
         node.health.counts["cycles"] += 1
         node.publish_measurement(stamp, node.measure())
         duration = v["duration"]
-        if duration > 0 and node.plants[0].t >= duration:       # plant time: long stalls left out
+        if duration > 0 and node.t >= duration:       # plant time: long stalls left out
             node.finish(duration, now - self.first_tick)
 
 

@@ -25,7 +25,7 @@ RECORD_QOS = QoSProfile(depth=100000, reliability=ReliabilityPolicy.RELIABLE)
 # Topics whose publishers keep history for late joiners (the reference is sent ahead of time).
 LATCHED_QOS = QoSProfile(depth=100000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-LATCHED = {"/reference", "/rosout"}
+LATCHED = {"/reference", "/rosout", "/robot_description"}
 DISCOVERY_PERIOD = 0.2      # s of wall time between looks for topics not yet subscribed
 DRAIN_IDLE = 0.3            # s without a message after SIGINT before the bag is closed
 KNOWN_TYPES = {
@@ -34,6 +34,7 @@ KNOWN_TYPES = {
     "/reference": "trajectory_msgs/msg/JointTrajectory", "/clock": "rosgraph_msgs/msg/Clock",
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent", "/rosout": "rcl_interfaces/msg/Log",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "/robot_description": "std_msgs/msg/String",
 }
 
 

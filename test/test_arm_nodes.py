@@ -1,0 +1,125 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The UR5 through the nodes: a robot's plant and controller from its URDF, in lockstep.
+
+The plant reads the URDF (robot_description_file), integrates the coupled arm with LuGre at
+every joint, publishes the description on /robot_description (latched, as
+robot_state_publisher does) and joint_states with the URDF's names; the controller runs the
+lifted law. Each joint's recording must be the offline core's run (core/arm_loop.py) bit for
+bit, the recorded command less the URDF's inverse dynamics of the recorded motion must be the
+recorded friction, a payload changes live, and a bad URDF stops a node with its reason.
+"""
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+
+from friction_servo_ros import arm
+from friction_servo_ros.core.arm_loop import simulate_arm
+from friction_servo_ros.recording.bag import read_messages
+
+from ros_harness import CONFIG, Loop, NodeProcess, composed_runs
+from test_nodes_lockstep import controller_series
+
+UR5 = CONFIG / "ur5.yaml"
+DURATION = 1.0
+T = 1e-3
+
+pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("test_arm_nodes")]
+
+
+@pytest.fixture(scope="module")
+def values():
+    return arm.load(UR5)
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    runs = composed_runs({"ur5": ["--params-file", str(UR5), "-p", f"duration:={DURATION}"]},
+                         tmp_path_factory.mktemp("ur5"))
+    status, output, bag = runs["ur5"]
+    assert status == 0, output
+    return bag
+
+
+@pytest.fixture(scope="module")
+def core(values):
+    return simulate_arm(arm.plant(values["plant"]), arm.laws(values["controller"]),
+                        arm.references(values["trajectory"]), DURATION)
+
+
+def test_every_joint_of_the_ur5_through_the_nodes_is_the_cores_bit_for_bit(recorded, core):
+    steps = core.t.size
+    for j, joint in enumerate(core.joints):
+        ros = controller_series([m for _, _, m in read_messages(recorded,
+                                                                [f"/controller_state/{joint}"])])
+        assert np.array_equal(ros["t_ns"][:steps] / 1e9, core.t)
+        for name in ("x", "u", "e", "u_dynamics", "u_friction"):
+            np.testing.assert_array_equal(ros[name][:steps], getattr(core, name)[:, j]
+                                          if name != "x" else core.x[:, j], err_msg=joint)
+
+
+def test_the_plant_publishes_its_urdf_and_the_urdfs_joint_names(recorded, values):
+    descriptions = [m for _, _, m in read_messages(recorded, ["/robot_description"])]
+    assert [m.data for m in descriptions] == [values["plant"]["robot_description"]]
+    states = [m for _, _, m in read_messages(recorded, ["/joint_states"])]
+    assert all(list(m.name) == values["plant"]["joints"] for m in states)
+
+
+def test_the_command_less_the_urdfs_inverse_dynamics_is_the_recorded_friction(recorded, values):
+    """Per joint within 2 % of its peak torque, from the recording alone.
+
+    The command held over [t_k, t_k+1) moves the arm by the mean acceleration (q'(t_k+1) -
+    q'(t_k)) / T, at the period's midpoint, against the mean of the friction at its ends.
+    """
+    states = sorted(((m.header.stamp.sec, m.header.stamp.nanosec), m) for _, _, m in
+                    read_messages(recorded, ["/joint_states"]))
+    friction = sorted(((m.header.stamp.sec, m.header.stamp.nanosec), m) for _, _, m in
+                      read_messages(recorded, ["/friction"]))
+    commands = sorted(((m.header.stamp.sec, m.header.stamp.nanosec), m) for _, _, m in
+                      read_messages(recorded, ["/command"]))
+    q = np.array([m.position for _, m in states])
+    v = np.array([m.velocity for _, m in states])
+    f = np.array([m.effort for _, m in friction])
+    u = np.array([m.effort for _, m in commands])[:len(q) - 1]
+    body = arm.body(values["plant"])
+    a = (v[1:] - v[:-1]) / T
+    tau = np.array([body.inverse_dynamics((q[k] + q[k + 1]) / 2, (v[k] + v[k + 1]) / 2, a[k])
+                    for k in range(len(a))])
+    error = np.max(np.abs(u - tau - (f[1:] + f[:-1]) / 2), axis=0)
+    peak = np.max(np.abs(u), axis=0)
+    assert np.all(error < 0.02 * peak), error / peak
+
+
+def test_a_payload_and_the_dynamics_change_live_and_bad_values_change_nothing(observer,
+                                                                              tmp_path):
+    topic = "/controller_state/shoulder_pan_joint"
+    observer.record(JointState, topic)
+    loop = Loop(tmp_path, UR5, 60.0, ready=lambda: observer.wait_matched(topic))
+    try:
+        observer.wait_for(lambda: observer.count(topic) > 100, 60, "cycles")
+        assert observer.set_parameters("plant", **{"payload.mass": 2.0})[0].successful
+        assert not observer.set_parameters("plant", **{"payload.mass": -1.0})[0].successful
+        assert observer.set_parameters("controller", dynamics="model")[0].successful
+        refused = observer.set_parameters("controller", dynamics="rigid")[0]
+        assert not refused.successful and "rigid" in refused.reason
+        observer.wait_for(lambda: "payload.mass" in loop.plant.output()
+                          and "applied: dynamics" in loop.controller.output(), 30,
+                          "the changes applied")
+        dynamics = [dict(zip(m.name, m.position))["u_dynamics"]
+                    for m in observer.received(topic)[-10:]]
+        assert all(np.isfinite(dynamics)) and any(dynamics)
+    finally:
+        codes = loop.stop()
+    assert codes[1:] == [0, 0], (loop.controller.output(), loop.trajectory.output())
+
+
+@pytest.mark.parametrize("node", ["plant_node", "controller_node"])
+def test_a_bad_urdf_stops_a_node_with_its_reason(node, tmp_path):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text((CONFIG / "ur5.urdf").read_text().replace('<mass value="8.393"/>',
+                                                             '<mass value="0.0"/>'))
+    process = NodeProcess(node, "-p", f"robot_description_file:={bad}", log_dir=tmp_path)
+    try:
+        assert process.wait(timeout=60) != 0
+    finally:
+        process.stop()
+    assert "link 'upper_arm_link' has mass 0.0" in process.output(), process.output()
