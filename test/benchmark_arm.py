@@ -8,11 +8,15 @@
    at most 1 s). Each run's share of plant and law.
 2. One period of the coupled arm's plant (ArmPlant.step) against one period of six independent
    axes (six ServoPlant.step, as the plant node steps a group's joints), in the same run: their
-   ratio, the plant's part of a lockstep cycle (target for the cycle: 1.5x). The cycle through
-   the nodes awaits the nodes taking a robot.
+   ratio, the plant's part of a lockstep cycle.
+3. The lockstep cycle through the nodes (three processes, 1 kHz, --seconds of sim time):
+   config/ur5.yaml as shipped and with dynamics none, against config/six_joints.yaml (six
+   independent axes on case 3), taken in turn --repeats times (target: the coupled arm's cycle
+   at most 1.5x the six axes').
 """
 import argparse
 from pathlib import Path
+import statistics
 import sys
 import time
 
@@ -20,12 +24,16 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from benchmark_joints import cycle_us  # noqa: E402
+from benchmark_lockstep import DONE  # noqa: E402
 import benchmark_record  # noqa: E402
 
 from friction_servo_ros import arm  # noqa: E402
 from friction_servo_ros.core.arm_loop import simulate_arm  # noqa: E402
 from friction_servo_ros.core.plant import PlantConfig, ServoPlant  # noqa: E402
 from friction_servo_ros.resources import config_file  # noqa: E402
+
+from ros_harness import CONFIG, Loop  # noqa: E402
 
 PERIOD = 1e-3
 
@@ -71,9 +79,18 @@ def arm_friction(values):
     return [config.friction for config in configs]
 
 
+def node_cycle(params_file: Path, seconds: float, log_dir: Path, *extra: str) -> float:
+    """Return the wall us per lockstep cycle of ``params_file`` in three processes."""
+    loop = Loop(log_dir, params_file, seconds, plant=extra, controller=extra, trajectory=extra)
+    assert loop.wait(timeout=900) == 0, loop.plant.output()
+    loop.stop()
+    return cycle_us(DONE.search(loop.plant.output()))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--seconds", type=float, default=5.0)
     args = parser.parse_args()
     print(benchmark_record.header())
     values = arm.load(config_file("ur5.yaml"))
@@ -90,6 +107,23 @@ def main() -> int:
     ratio, coupled, independent = sorted(ratios)[len(ratios) // 2]
     print(f"plant period: coupled UR5 {1e6 * coupled:.0f} us, six independent axes "
           f"{1e6 * independent:.0f} us: {ratio:.2f}x (median of {args.repeats})")
+    log_dir = Path("/tmp") / f"friction_servo_ros-bench-arm-{time.monotonic_ns()}"
+    log_dir.mkdir()
+    cycles: dict[str, list[float]] = {"ur5": [], "ur5 dynamics none": [], "six axes": []}
+    for repeat in range(1, args.repeats + 1):
+        cycles["six axes"].append(node_cycle(CONFIG / "six_joints.yaml", args.seconds, log_dir))
+        cycles["ur5"].append(node_cycle(CONFIG / "ur5.yaml", args.seconds, log_dir))
+        cycles["ur5 dynamics none"].append(
+            node_cycle(CONFIG / "ur5.yaml", args.seconds, log_dir, "-p", "dynamics:=none"))
+        print(f"three processes, run {repeat}: "
+              + ", ".join(f"{name} {values[-1]:.0f} us" for name, values in cycles.items()),
+              flush=True)
+    six = statistics.median(cycles["six axes"])
+    for name in ("ur5", "ur5 dynamics none"):
+        median = statistics.median(cycles[name])
+        print(f"lockstep cycle, {name}: {median:.0f} us against six independent axes' "
+              f"{six:.0f} us: {median / six:.2f}x (medians; target <= 1.5)")
+    print(f"logs: {log_dir}")
     return 0
 
 
