@@ -99,7 +99,7 @@ bench-ros: venv
 bench-joints: venv
 	$(BIN)/python test/benchmark_joints.py
 
-# The UR5 through the offline core (target: a 5 s run in 1 s), its plant against six axes'.
+# The UR5 offline (target: a 5 s run in 1 s), and its lockstep cycle against six axes' (1.5x).
 bench-arm: venv
 	$(BIN)/python test/benchmark_arm.py
 

@@ -5,10 +5,11 @@
                                              apt-get install chromium)
 
 Builds the manual as ``make docs`` does, then renders the landing page, the parameter
-reference, a node page and the robot page, and checks in the rendered page what a reader would
-see: every figure loaded (not a broken image), the tables there, and no table wider than the
-theme's column (so that no description sits off-screen behind a horizontal scroll). Writes a
-screenshot of each page into DIR (default build-docs/check/) and prints one line per page.
+reference, a node page and the robot and arm pages, and checks in the rendered page what a
+reader would see: every figure loaded (not a broken image), the tables there, and no table
+wider than the theme's column (so that no description sits off-screen behind a horizontal
+scroll). Writes a screenshot of each page into DIR (default build-docs/check/) and prints one
+line per page.
 test/test_docs.py runs the same check where Chromium is installed.
 """
 from __future__ import annotations
@@ -28,7 +29,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 WIDTH = 1280            # px: the reader's window
 # page: (figures it must show at least, tables it must show at least)
 PAGES = {"index.html": (1, 0), "parameters.html": (0, 6), "nodes/controller_node.html": (0, 3),
-         "robot.html": (0, 0)}
+         "robot.html": (0, 0), "arm.html": (1, 2)}
 # Chromium as the workplace runs it headless: no sandbox as root, nothing fetched.
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
