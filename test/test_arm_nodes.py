@@ -23,7 +23,10 @@ UR5 = CONFIG / "ur5.yaml"
 DURATION = 1.0
 T = 1e-3
 
-pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("test_arm_nodes")]
+# Alone, last (make test): on a fresh clone each of the arm's processes compiles its kernels in
+# its first cycles, and beside it a lockstep run on the other worker missed its command timeout
+# and coasted (identify --joints, which must equal the core's run exactly, came out 5e-8 off).
+pytestmark = [pytest.mark.ros, pytest.mark.serial]
 
 
 @pytest.fixture(scope="module")
