@@ -9,7 +9,7 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
 SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
-	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' -o -name '*.urdf' \) 2>/dev/null)
+	$(shell find friction_servo_ros config launch -type f \( -name '*.py' -o -name '*.yaml' -o -name '*.urdf' -o -name '*.json' \) 2>/dev/null)
 
 .PHONY: venv run test test-fast lint docs docs-check colcon mutants bench bench-ros bench-joints bench-arm \
 	bench-robustness \

@@ -31,7 +31,8 @@ EXECUTABLES = {
 data_files = [
     ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
     (f"share/{PACKAGE}", ["package.xml"]),
-    (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml") + glob("config/*.urdf"))),
+    (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml") + glob("config/*.urdf")
+                                       + glob("config/*.json"))),
     (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
 ]
 

@@ -8,6 +8,9 @@ lifted law. Each joint's recording must be the offline core's run (core/arm_loop
 bit, the recorded command less the URDF's inverse dynamics of the recorded motion must be the
 recorded friction, a payload changes live, and a bad URDF stops a node with its reason.
 """
+import json
+import re
+
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
@@ -20,6 +23,7 @@ from ros_harness import CONFIG, Loop, NodeProcess, composed_runs
 from test_nodes_lockstep import controller_series
 
 UR5 = CONFIG / "ur5.yaml"
+PATH = r"(/[\w/]+)\.(\w+)\[(\d+)\]"      # a Foxglove message path: /topic.field[index]
 DURATION = 1.0
 T = 1e-3
 
@@ -126,3 +130,32 @@ def test_a_bad_urdf_stops_a_node_with_its_reason(node, tmp_path):
     finally:
         process.stop()
     assert "link 'upper_arm_link' has mass 0.0" in process.output(), process.output()
+
+
+def test_the_foxglove_layout_names_only_what_the_run_records(recorded, values):
+    """config/ur5.foxglove.json: every topic it names is in the recording, each index its label.
+
+    Its plots index controller_state/<joint>'s position and friction's effort; the indices must
+    land on e and u_friction, and on the joint, as the recorded messages name them.
+    """
+    layout = json.loads((CONFIG / "ur5.foxglove.json").read_text())
+    recorded_topics = {topic for topic, _, _ in read_messages(recorded)}
+    panels = layout["configById"]
+    assert panels["3D!arm"]["layers"]["urdf"]["topic"] in recorded_topics
+    wanted = {"e": 0, "u_friction": 0, "friction": 0}
+    for panel in panels.values():
+        for path in panel.get("paths", []):
+            topic, field, index = re.fullmatch(PATH, path["value"]).groups()
+            assert topic in recorded_topics, topic
+            first = next(m for t, _, m in read_messages(recorded, [topic]))
+            if topic == "/friction":
+                assert field == "effort" and path["label"] == "friction"
+                joint = values["plant"]["joints"][int(index)]
+                assert first.name[int(index)] == joint and joint.replace("_joint", "") in \
+                    panel["title"]
+                wanted["friction"] += 1
+            else:
+                label = first.name[int(index)]
+                assert field == "position" and label in ("e", "u_friction"), label
+                wanted[label] += 1
+    assert wanted == {"e": 6, "u_friction": 6, "friction": 6}, wanted
