@@ -26,6 +26,7 @@ from . import arm, parameters
 from .core.arm_loop import ArmRun, simulate_arm
 from .core.metrics import last_window
 from .resources import config_file
+from .study import lay_out
 
 CONDITIONS = ("nominal", "off", "payload")
 FIXED_MODEL_COEFFICIENTS = ("fc", "fs", "fv")   # what model: plant takes from the plant
@@ -131,15 +132,10 @@ def run_case(study: ArmStudy, case: ArmCase, condition: str,
 def format_table(records: list[dict], markdown: bool = False) -> str:
     """Return every joint's last-second RMS e per case and condition (rad) as a table."""
     joints = records[0]["joints"]
-    head = ["case", "dynamics", "condition", *joints]
-    rows = [head] + [[r["case"], r["dynamics"], r["condition"] + (" (faulted)" if r["diverged"]
-                                                                  else "")]
-                     + [f"{x:.2e}" for x in r["rms_e_last1s"]] for r in records]
-    if markdown:
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows[1:]])
-    widths = [max(len(row[i]) for row in rows) for i in range(len(head))]
-    return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(row, widths)) for row in rows)
+    rows = [["case", "dynamics", "condition", *joints]] + [
+        [r["case"], r["dynamics"], r["condition"] + (" (faulted)" if r["diverged"] else "")]
+        + [f"{x:.2e}" for x in r["rms_e_last1s"]] for r in records]
+    return lay_out(rows, markdown)
 
 
 def figure(records: list[dict], path: Path) -> Path:

@@ -243,17 +243,13 @@ class ArmPlant:
         bh = TRBDF2_BETA * h
         q, v, z = self.q, self.v, self.z
         z_dot, friction = bristle_rates(v, z, self.coefficients)
-        a = self.forward_dynamics(q, v, tau - friction)
+        a = self.body.forward_dynamics(q, v, tau - friction)
         vs = v + bh * a
         q_gamma, v_gamma, z_gamma = self._stage(q + bh * v, vs, z + bh * z_dot, tau, bh, a)
         # the BDF2 stage starts from the acceleration the trapezoidal one ended with
         self.q, self.v, self.z = self._stage(
             TRBDF2_C_NEW * q_gamma - TRBDF2_C_OLD * q, TRBDF2_C_NEW * v_gamma - TRBDF2_C_OLD * v,
             TRBDF2_C_NEW * z_gamma - TRBDF2_C_OLD * z, tau, bh, (v_gamma - vs) / bh)
-
-    def forward_dynamics(self, q, v, tau) -> np.ndarray:
-        """Q'' = M(q)^-1 (tau - C(q, q') q' - g(q))."""
-        return self.body.forward_dynamics(q, v, tau)
 
     def _stage(self, qs, vs, zs, tau, bh, a):
         """Solve y1 = ys + bh f(y1) for y = (q, q', z); return q1, q'1, z1 (module text).

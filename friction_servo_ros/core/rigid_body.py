@@ -137,6 +137,7 @@ class RigidBody:
     def __init__(self, description: str, joints: list[str] | None = None,
                  gravity: float = STANDARD_GRAVITY, armature=0.0):
         full, types = _build(description)
+        self.description = description      # the URDF text, as robot_description carries it
         actuated = [full.names[j] for j in range(1, full.njoints)]
         if not actuated:
             raise RobotDescriptionError("the robot description has no actuated joint")

@@ -58,7 +58,7 @@ class PlantNode(AxisNode):
             self.description_pub = self.create_publisher(
                 String, "/robot_description",
                 QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-            self.description_pub.publish(String(data=arm.description(v)))
+            self.description_pub.publish(String(data=self.robot.body.description))
         self.k = 0                   # samples taken so far
         self.hold = HeldCommand()    # the commands in force, one per joint, and those arriving
         self.hold.u = np.zeros(len(self.joints))
