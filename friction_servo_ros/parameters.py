@@ -896,13 +896,18 @@ def read_sections(path) -> tuple[dict, dict[str, dict]]:
 def write_params_file(path, values: dict, comment: str = "") -> Path:
     """Write a --params-file of ``values`` ({node: {dotted name: value}}), nested as ROS does.
 
-    A node named ``/**`` reaches every node.
+    A node named ``/**`` reaches every node. A name below one that is a parameter itself
+    (``dynamics.adapt`` beside ``dynamics``) is written flat, dots and all, which rcl reads
+    the same: nested, the value and the group would share one key.
     """
     document = {}
     for node, flat in values.items():
         section = document.setdefault(node, {}).setdefault("ros__parameters", {})
         for name, value in flat.items():
             *groups, leaf = name.split(".")
+            if any(".".join(groups[:i]) in flat for i in range(1, len(groups) + 1)):
+                section[name] = value
+                continue
             target = section
             for group in groups:
                 target = target.setdefault(group, {})

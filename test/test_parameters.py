@@ -134,6 +134,18 @@ def test_a_params_file_written_by_the_package_has_no_yaml_aliases(tmp_path):
     assert P.load_params_file(path)["controller"]["command_joints"] == joints
 
 
+def test_a_parameter_that_is_also_a_group_s_name_is_written_and_read_back(tmp_path):
+    """Check ``dynamics`` beside ``dynamics.adapt``: the group's members go flat.
+
+    As ur5.yaml has them; nested, the value and the group would share one key.
+    """
+    values = {"controller": {"dynamics": "adaptive", "dynamics.adapt": "payload",
+                             "dynamics.gamma": [1.0, 2.0], "elbow.friction.fc": 1.5}}
+    path = P.write_params_file(tmp_path / "p.yaml", values)
+    assert P.load_params_file(path)["controller"] == values["controller"]
+    assert "elbow:\n" in path.read_text()       # no clash there: nested as ROS writes it
+
+
 def test_the_manual_s_parameter_page_is_generated_from_the_tables():
     page = (CONFIG.parent / "doc" / "parameters.md").read_text()
     assert page == P.reference(), ("doc/parameters.md is stale: "
