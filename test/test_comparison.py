@@ -121,3 +121,27 @@ def test_the_comparison_through_the_nodes_equals_the_core(tmp_path, nominal_iden
     assert "A comparison of laws over plants" in report and "identified axis" in report
     for plant in ("nominal", "changed", "disturbed"):
         assert (out / "figures" / plant / "error.png").is_file()
+
+
+def test_the_comparison_identifies_its_nominal_plant_through_the_nodes_into_its_folder(
+        tmp_path, monkeypatch):
+    """The study takes its one axis of what identify's through_nodes returns, and writes it.
+
+    That is ({joint: (identification, dynamic)}, costs); the core's identification stands in
+    for the nodes' here, in the same shape (the nodes' own is test_identify_command's).
+    """
+    from friction_servo_ros.commands import identify as command_identify
+    from friction_servo_ros.commands import study as command_study
+    folders = []
+
+    def through_the_core(plant, output, mass, composed=False, **sweep):
+        folders.append(output)
+        return command_identify.offline(plant, mass, **sweep)
+    monkeypatch.setattr(command_identify, "through_nodes", through_the_core)
+    _, cases = load_study(STUDY)
+    found = command_study.identification(STUDY, cases, tmp_path)
+    assert folders == [tmp_path / "identify"]
+    assert found["friction.model"] == "lugre" and found["mass"] == pytest.approx(1.0, rel=0.01)
+    assert P.load_params_file(tmp_path / "identify" / I.IDENTIFIED)["plant"] == found
+    assert "# Friction identification of the study's nominal plant" in \
+        (tmp_path / "identify" / I.REPORT).read_text()

@@ -223,7 +223,8 @@ def identification(study, cases, output: Path | None) -> dict | None:
     from .identify import through_nodes
     folder = output / "identify"
     folder.mkdir(parents=True, exist_ok=True)
-    result, _, costs = through_nodes(plant, folder, None)
+    found, costs = through_nodes(plant, folder, None)
+    (result, _), = found.values()       # the nominal plant is one axis
     I.write_identified(folder / I.IDENTIFIED, result, "the study's nominal plant")
     (folder / I.REPORT).write_text(I.report(result, I.truth(plant), costs,
                                             "the study's nominal plant"))
