@@ -28,9 +28,89 @@ REPORT = "identification.md"
 DYNAMIC_MARGIN = 0.2        # s the dynamic run goes on after its profile's last knot
 
 
+def is_arm(values: dict) -> bool:
+    """Whether a node's values describe a robot arm (a URDF) rather than independent axes."""
+    return any(values.get(name) for name in ("robot_description", "robot_description_file"))
+
+
 def plant_values(params_file=None) -> dict:
-    """Return the plant node's values of a --params-file (its section and /**); {} for none."""
-    return P.load_params_file(params_file)["plant"] if params_file else {}
+    """Return the plant node's values of a --params-file (its section and /**); {} for none.
+
+    An arm's carry its URDF text and its joints (arm.load).
+    """
+    if not params_file:
+        return {}
+    shared, by_node = P.read_sections(params_file)
+    if is_arm({**shared, **by_node.get("plant", {})}):
+        from . import arm
+        return arm.load(params_file)["plant"]
+    return P.load_params_file(params_file)["plant"]
+
+
+def _robot(plant: dict) -> dict:
+    """Return what an arm's controller and force source take of its plant.
+
+    Its URDF, gravity and armature.
+    """
+    from . import arm
+    return {"robot_description": arm.description(plant),
+            **{k: v for k, v in plant.items() if k in ("gravity", "armature")
+               or k.endswith(".armature")}}
+
+
+def _start_mass_matrix(plant: dict):
+    """Return an arm's joints and its mass matrix (armature in) at the start pose."""
+    from . import arm
+    body = arm.body(plant)
+    start = [P.joint_values({**P.defaults(P.PLANT), **plant}, joint)["initial_position"]
+             for joint in body.names]
+    return body.names, body.mass_matrix(start)
+
+
+def arm_inertia(plant: dict) -> dict:
+    """Return each arm joint's own inertia at the start pose, M_jj + armature: its "mass".
+
+    The force experiment weighs it so, the joint alone, the others braked (M_jj does not
+    depend on the joint's own angle, only on those beyond it, which rest).
+    """
+    names, mass = _start_mass_matrix(plant)
+    return dict(zip(names, map(float, np.diag(mass))))
+
+
+def loop_inertia(plant: dict) -> dict:
+    """Return the inertia each arm joint's static loop is tuned for, 1 / (M^-1)_jj.
+
+    What a stiff loop sees at the joint with the others free to move: under gains for M_jj
+    the two-link arm's elbow (a third of it) rang at the sampling rate.
+    """
+    names, mass = _start_mass_matrix(plant)
+    return dict(zip(names, map(float, 1.0 / np.diag(np.linalg.inv(mass)))))
+
+
+def braked_joints(plant: dict, joints: list[str]) -> dict:
+    """Return an arm's plant values with ``joints`` free, the others braked at the start pose.
+
+    The force experiment drives each joint of an arm so, alone: free, the others' bristles
+    would ring with it through the coupling inertia (the UR5 elbow's sigma1 came out 28 %
+    high). ``identify --joints`` brakes the joints it does not identify.
+    """
+    from . import arm
+    from .core.rigid_body import braked
+    start = {**P.defaults(P.PLANT), **plant}
+    others = {other: P.joint_values(start, other)["initial_position"]
+              for other in P.joint_names(plant) if other not in joints}
+    values = {k: v for k, v in joint_group(plant, joints).items()
+              if k != "robot_description_file"}
+    values["robot_description"] = braked(arm.description(plant), others)
+    return values
+
+
+def friction_side(plant: dict, signals: dict) -> dict:
+    """Return each joint's signals as the fits take them: an arm's less its rigid-body torque."""
+    if not is_arm(plant):
+        return signals
+    from . import arm
+    return ID.without_rigid_body(signals, arm.body(plant))
 
 
 def _common(plant: dict) -> dict:
@@ -55,18 +135,28 @@ def joint_group(plant: dict, joints: list[str]) -> dict:
     return {**{k: v for k, v in plant.items() if not k.startswith(others)}, "joints": joints}
 
 
-def static_experiment(plant: dict, velocities=None,
-                      loop_mass: float | dict = 1.0) -> tuple[dict, float]:
+def static_experiment(plant: dict, velocities=None, loop_mass: float | dict | None = None,
+                      travel: float = ID.STATIC_TRAVEL) -> tuple[dict, float]:
     """({node: values}, duration) of the static experiment on the plant ``plant``.
 
-    The PID loop is tuned for an axis of ``loop_mass`` kg (``ID.static_controller``). A group's
-    joints all run it at once, each on the same sweep, under a loop of its own for a
-    {joint: mass} ``loop_mass``.
+    The PID loop is tuned for an axis of ``loop_mass`` kg (``ID.static_controller``; default
+    1). A group's joints all run it at once, each on the same sweep, under a loop of its own
+    for a {joint: mass} ``loop_mass``. An arm's joints sweep from their start pose, each
+    loop tuned for the joint's own inertia there by default, with the URDF's inverse
+    dynamics in the loop (``dynamics: model``), as a robot's own controller has it.
+    ``travel``: slid on each plateau at least (ID.static_sweep).
     """
-    sweep = ID.static_sweep(velocities)
+    sweep = ID.static_sweep(velocities, travel)
     profile = {"profile": "sweep", "sweep.velocities": list(sweep.velocities),
                "sweep.segment": sweep.segment, "sweep.ramp": sweep.ramp,
                "sweep.travel": sweep.travel}
+    robot = {}
+    if is_arm(plant):
+        loop_mass = loop_inertia(plant) if loop_mass is None else loop_mass
+        robot = {"dynamics": "model", **_robot(plant)}
+        profile.update({f"{joint}.sweep.start": P.joint_values(plant, joint).get(
+            "initial_position", 0.0) for joint in P.joint_names(plant)})
+    loop_mass = 1.0 if loop_mass is None else loop_mass
     if isinstance(loop_mass, dict):
         loop = dict(ID.STATIC_CONTROLLER)
         for joint, mass in loop_mass.items():
@@ -75,7 +165,7 @@ def static_experiment(plant: dict, velocities=None,
     else:
         loop = ID.static_controller(loop_mass)
     values = {"plant": dict(plant), "trajectory": {**_common(plant), **profile},
-              "controller": {**_common(plant), **loop}}
+              "controller": {**_common(plant), **loop, **robot}}
     return values, sweep.duration
 
 
@@ -83,10 +173,12 @@ def dynamic_experiment(plant: dict, level: float | dict) -> tuple[dict, float]:
     """({node: values}, duration) of the force experiment, scaled by the friction at rest.
 
     ``level`` is the rest level, or a group's {joint: rest level}: each joint gets its own
-    profile, all at once.
+    profile, all at once. On an arm (one joint free, ``braked_joints``) the force source adds
+    the arm's holding torque, gravity and Coriolis, as a torque-controlled arm's own gravity
+    compensation does: the profile then acts on the joint's friction and inertia alone.
     """
     levels = level if isinstance(level, dict) else {None: level}
-    source = _common(plant)
+    source = {**_common(plant), **(_robot(plant) if is_arm(plant) else {})}
     end = 0.0
     for joint, rest in levels.items():
         profile = ID.dynamic_profile(rest)
@@ -118,13 +210,81 @@ def run_dynamic_offline(values: dict, duration: float) -> ID.Signals:
     return ID.Signals(t, x, v, u)
 
 
-def identify_offline(plant: dict, mass: float | None = None,
-                     loop_mass: float = 1.0) -> tuple[ID.Identification, tuple]:
+def run_arm_offline(values: dict, duration: float,
+                    force_source: bool = False) -> dict[str, ID.Signals]:
+    """Run an arm's experiment through the core, sample by sample as the lockstep nodes do.
+
+    The static loop (plant, trajectory, controller), or with ``force_source`` each joint's
+    profile plus the arm's holding torque at the measured state; {joint: signals}.
+    """
+    from . import arm
+    from .core.arm_loop import simulate_arm
+    rate = values["plant"].get("rate", P.defaults(P.PLANT)["rate"])
+    plant = arm.plant(values["plant"])
+    if force_source:
+        source = values["force_source"]
+        profiles, body = P.per_joint(P.force_profile, source), arm.body(source)
+        t, period = sample_times(duration, rate)
+        x, v, u = (np.empty((t.size, body.size)) for _ in range(3))
+        for k, tk in enumerate(t):
+            x[k], v[k] = plant.q, plant.v
+            u[k] = [float(profile(tk)) for profile in profiles] + body.holding_torque(
+                x[k], v[k], period)
+            plant.step(u[k], period, float(tk))
+    else:
+        run = simulate_arm(plant, arm.laws(values["controller"]),
+                           arm.references(values["trajectory"]), duration, rate)
+        t, x, v, u = run.t, run.x, run.v, run.u
+    return {joint: ID.Signals(t, x[:, j], v[:, j], u[:, j])
+            for j, joint in enumerate(plant.body.names)}
+
+
+def identify_experiments(plant: dict, run, mass: float | None = None,
+                         loop_mass: float | dict | None = None, velocities=None,
+                         travel: float = ID.STATIC_TRAVEL) -> dict:
+    """Both experiments of a group or an arm by ``run``, and the fits; {joint: (result, dynamic)}.
+
+    ``run(name, values, duration, force_source=False)`` runs one experiment's node values and
+    returns {joint: signals}; a single axis's are under its joint_name. An arm's joints
+    sweep together; the force experiment then drives each alone, the others braked, one run
+    (``dynamic-<joint>``) per joint. Its signals lose the arm's rigid-body torque before they
+    are fitted (``friction_side``).
+    """
+    grouped = bool(plant.get("joints"))
+    statics = friction_side(plant, run("static", *static_experiment(
+        plant, velocities, loop_mass, travel)))
+    results = {joint: ID.identify_static_map(static, mass) for joint, static in statics.items()}
+    levels = {joint: ID.rest_level(result.static) for joint, result in results.items()}
+    if is_arm(plant):
+        dynamics = {}
+        for joint, level in levels.items():
+            alone = braked_joints(plant, [joint])
+            values, duration = dynamic_experiment(alone, {joint: level})
+            dynamics.update(friction_side(alone, run(f"dynamic-{joint}", values, duration,
+                                                     force_source=True)))
+    else:
+        values, duration = dynamic_experiment(plant, levels if grouped else levels.popitem()[1])
+        dynamics = run("dynamic", values, duration, force_source=True)
+    return {joint: (ID.add_dynamic(results[joint], statics[joint], dynamics[joint]),
+                    dynamics[joint]) for joint in statics}
+
+
+def identify_arm_offline(plant: dict, **sweep) -> dict:
+    """Run an arm's experiments through the core, and fit them (``sweep``: the sweep's)."""
+    return identify_experiments(
+        plant, lambda name, values, duration, force_source=False:
+        run_arm_offline(values, duration, force_source), **sweep)
+
+
+def identify_offline(plant: dict, mass: float | None = None, loop_mass: float | None = None,
+                     velocities=None, travel: float = ID.STATIC_TRAVEL
+                     ) -> tuple[ID.Identification, tuple]:
     """Both experiments through the core, and the fits; (identification, (static, dynamic)).
 
-    ``loop_mass``: the static experiment's loop is tuned for an axis of that many kg.
+    ``loop_mass``: the static experiment's loop is tuned for an axis of that many kg (1);
+    ``velocities`` and ``travel``: its sweep's.
     """
-    values, duration = static_experiment(plant, loop_mass=loop_mass)
+    values, duration = static_experiment(plant, velocities, loop_mass, travel)
     static = run_static_offline(values, duration)
     result = ID.identify_static_map(static, mass)
     values, duration = dynamic_experiment(plant, ID.rest_level(result.static))
@@ -134,10 +294,13 @@ def identify_offline(plant: dict, mass: float | None = None,
 
 # --- the truth and the report ----------------------------------------------------------------
 
-def truth(plant: dict) -> dict:
-    """Return the plant's parameters in identified.yaml's names: what the simulator knows."""
+def truth(plant: dict, mass: float | None = None) -> dict:
+    """Return the plant's parameters in identified.yaml's names: what the simulator knows.
+
+    ``mass``: what the axis weighs where ``plant`` does not say (an arm joint's inertia).
+    """
     v = {**P.defaults(P.PLANT), **plant}
-    return {"mass": v["mass"], "friction.model": v["friction.model"],
+    return {"mass": v["mass"] if mass is None else mass, "friction.model": v["friction.model"],
             **{k: v[k] for k in v if k.startswith("friction.") and k != "friction.model"}}
 
 
@@ -173,6 +336,13 @@ def write_identified(path: Path, result: ID.Identification | dict, source: str) 
     return P.write_params_file(path, {"/**": values}, comment)
 
 
+# what an axis's and a revolute arm joint's figures are in
+LINEAR = {"velocity": "m/s", "force": "N", "stiffness": "N/m", "damping": "N s/m",
+          "mass": "kg", "displacement": "um"}
+ROTARY = {"velocity": "rad/s", "force": "N m", "stiffness": "N m/rad",
+          "damping": "N m s/rad", "mass": "kg m^2", "displacement": "urad"}
+
+
 @dataclass
 class Cost:
     experiment: str
@@ -181,8 +351,12 @@ class Cost:
     samples: int
 
 
-def report(result: ID.Identification, true: dict | None, costs: list[Cost], source: str) -> str:
-    """identification.md: identified against true, the model ranking, the fits, the cost."""
+def report(result: ID.Identification, true: dict | None, costs: list[Cost], source: str,
+           units: dict = LINEAR) -> str:
+    """identification.md: identified against true, the model ranking, the fits, the cost.
+
+    ``units``: LINEAR, or ROTARY for an arm's joints.
+    """
     def number(x):
         return "" if x is None else (x if isinstance(x, str) else f"{x:.6g}")
 
@@ -203,7 +377,7 @@ def report(result: ID.Identification, true: dict | None, costs: list[Cost], sour
         "",
         f"{len(result.plateaus)} constant-velocity plateaus, "
         f"{min(abs(p.velocity) for p in result.plateaus):.3g} to "
-        f"{max(abs(p.velocity) for p in result.plateaus):.3g} m/s.",
+        f"{max(abs(p.velocity) for p in result.plateaus):.3g} {units['velocity']}.",
         "",
         "| rank | model | parameters (95 % interval) | chi^2 | AIC | BIC |",
         "|---|---|---|---|---|---|",
@@ -217,21 +391,23 @@ def report(result: ID.Identification, true: dict | None, costs: list[Cost], sour
     if pre is None:
         lines.append("Not run: the mass was given and no force experiment recorded.")
     else:
-        lines.append(f"- breakaway on the ramp at u = {pre.breakaway:.4g} N")
+        lines.append(f"- breakaway on the ramp at u = {pre.breakaway:.4g} {units['force']}")
         if pre.sigma0 is None:
             lines.append("- no pre-sliding motion beyond the noise: a static friction model")
         else:
             lines.append(f"- pre-sliding stiffness sigma0 = {pre.sigma0:.5g} ± "
-                         f"{pre.sigma0_half_width:.2g} N/m (ramp up to 0.7 of the rest level)")
+                         f"{pre.sigma0_half_width:.2g} {units['stiffness']} (ramp up to 0.7 of "
+                         "the rest level)")
         if ring is not None:
             lines.append(
                 f"- bristle ring over {ring.steps} small steps: omega_n = {ring.omega:.4g} "
-                f"rad/s (m omega_n^2 = {result.mass * ring.omega**2:.4g} N/m), zeta = "
+                f"rad/s (m omega_n^2 = {result.mass * ring.omega**2:.4g} "
+                f"{units['stiffness']}), zeta = "
                 f"{ring.zeta:.3f}, so sigma1 + sigma2 = 2 m zeta omega_n = "
-                f"{2 * result.mass * ring.decay_rate:.4g} N s/m"
+                f"{2 * result.mass * ring.decay_rate:.4g} {units['damping']}"
             )
     lines.append(f"- mass {'given' if result.mass_given else 'from the pulses and coasting'}: "
-                 f"{result.mass:.6g} kg")
+                 f"{result.mass:.6g} {units['mass']}")
     if costs:       # a robot's joints share the experiments: under the last joint's section
         lines += ["", "## What the experiments cost", "",
                   "| experiment | sim s | wall s | samples |", "|---|---|---|---|"]
@@ -241,7 +417,7 @@ def report(result: ID.Identification, true: dict | None, costs: list[Cost], sour
 
 
 def figures(directory: Path, result: ID.Identification, dynamic: ID.Signals | None,
-            true: dict | None) -> list[Path]:
+            true: dict | None, units: dict = LINEAR) -> list[Path]:
     """static_map.png (plateaus, fitted and true maps) and presliding.png (ramp and ring fits)."""
     import matplotlib
     matplotlib.use("Agg")
@@ -259,7 +435,8 @@ def figures(directory: Path, result: ID.Identification, dynamic: ID.Signals | No
     if true is not None:
         ax.plot(speeds, friction_curve(true["friction.model"], speeds,
                                        P.plant_config(true).friction), "k--", lw=1, label="true")
-    ax.set(xscale="log", xlabel="|x'| [m/s]", ylabel="|F| [N]", title="Friction-velocity map")
+    ax.set(xscale="log", xlabel=f"|x'| [{units['velocity']}]", ylabel=f"|F| [{units['force']}]",
+           title="Friction-velocity map")
     ax.legend(fontsize=8)
     fig.tight_layout()
     written.append(directory / "static_map.png")
@@ -278,14 +455,16 @@ def figures(directory: Path, result: ID.Identification, dynamic: ID.Signals | No
     if true is not None and "friction.sigma0" in true and true["friction.model"] == "lugre":
         left.plot(-1e6 * level / true["friction.sigma0"] * np.log1p(-u / level), u, "k--", lw=1,
                   label="true sigma0")
-    left.set(xlabel="displacement [um]", ylabel="u [N]", title="Pre-sliding on the ramp")
+    left.set(xlabel=f"displacement [{units['displacement']}]", ylabel=f"u [{units['force']}]",
+             title="Pre-sliding on the ramp")
     left.legend(fontsize=8)
     if ring is not None:
         tau = 1e3 * np.arange(ring.window + 1) * dynamic.period
         right.plot(tau, 1e6 * ring.responses.T, color="0.8", lw=0.5)
         right.plot(tau, 1e6 * ring.responses.mean(axis=0), "o", ms=3, label="mean of the steps")
         right.plot(tau, 1e6 * ring.fitted, "-", label=f"fit: zeta {ring.zeta:.2f}")
-        right.set(xlabel="t after the step [ms]", ylabel="x / u [um/N]", title="Bristle ring")
+        right.set(xlabel="t after the step [ms]",
+                  ylabel=f"x / u [{units['displacement']}/{units['force']}]", title="Bristle ring")
         right.legend(fontsize=8)
     fig.tight_layout()
     written.append(directory / "presliding.png")

@@ -233,9 +233,10 @@ DESCRIPTION = [
     _p("robot_description_file", STRING, "", "The URDF as a path, file:// or package:// URI "
        "(through the ament index), where robot_description is empty.", read_only=True),
 ]
+GRAVITY = _p("gravity", DOUBLE, STANDARD_GRAVITY, "A robot's gravity, along -z of its URDF's "
+             "root, m/s^2 (0: none); each node's model takes its own.", low=0.0, high=100.0)
 ROBOT = DESCRIPTION + [
-    _p("gravity", DOUBLE, STANDARD_GRAVITY, "A robot's gravity, along -z of its URDF's root, "
-       "m/s^2 (0: none); the controller's model takes its own.", low=0.0, high=100.0),
+    GRAVITY,
     _p("armature", DOUBLE, 0.0, "A robot joint's reflected rotor inertia, added to the URDF's "
        "mass matrix (a geared joint's motor side, which a URDF does not describe), kg m^2.",
        low=0.0, high=1000.0, read_only=True, per_joint=True),
@@ -632,7 +633,15 @@ FORCE_SOURCE = COMMON + [
        "time given twice is a step. The force is held after the last knot.", **_NONNEG,
        read_only=True),
     _p("profile.forces", DOUBLES, [0.0], "Force at each knot, N.", read_only=True),
-])
+]) + [
+    # a robot's force source is a torque interface with the arm's own gravity compensation
+    replace(DESCRIPTION[0], description="A robot's URDF text: each command then adds the "
+            "arm's holding torque C(q, q') q' + g(q) at the measured state, as a "
+            "torque-controlled arm's gravity compensation does, so that the profile acts on "
+            "friction and inertia alone."),
+    DESCRIPTION[1],
+    replace(GRAVITY, read_only=True),
+]
 
 RUN_TOPICS = [
     "/joint_states",

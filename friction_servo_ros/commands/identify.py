@@ -46,12 +46,13 @@ from ..resources import config_file
 
 
 def through_nodes(plant: dict, output: Path, mass: float | None, composed: bool = False,
-                  loop_mass: float | dict = 1.0):
+                  **sweep):
     """Both experiments through the nodes; ({joint: (identification, dynamic signals)}, costs).
 
     A group's joints (``joints`` of ``plant``) run each experiment at once; a single axis's
-    result is under its joint_name. ``composed``: the nodes of each experiment in one process,
-    recording there.
+    result is under its joint_name; an arm's force experiment is a run per joint
+    (I.identify_experiments). ``composed``: the nodes of each experiment in one process,
+    recording there. ``sweep``: the static sweep's loop_mass, velocities and travel.
     """
     from .experiment import run_experiment
     joints = I.P.joint_names(plant) if plant.get("joints") else None
@@ -66,34 +67,35 @@ def through_nodes(plant: dict, output: Path, mass: float | None, composed: bool 
         started = time.monotonic()
         bag = run_experiment(params, duration, output / name, log=lambda _: None, progress=True,
                              composed=composed, **options)
-        signals = joint_signals(bag, joints)
+        signals = joint_signals(bag, list(I.P.joint_names(values["plant"])) if joints else None)
         samples = sum(s.t.size for s in signals.values())
         costs.append(I.Cost(name, duration, time.monotonic() - started, samples))
         return signals
-    statics = experiment("static", *I.static_experiment(plant, loop_mass=loop_mass))
-    results = {joint: ID.identify_static_map(static, mass) for joint, static in statics.items()}
-    levels = {joint: ID.rest_level(result.static) for joint, result in results.items()}
-    values, duration = I.dynamic_experiment(plant, levels if joints else levels.popitem()[1])
-    dynamics = experiment("dynamic", values, duration, force_source=True)
-    return {joint: (ID.add_dynamic(results[joint], statics[joint], dynamics[joint]),
-                    dynamics[joint]) for joint in statics}, costs
+    return I.identify_experiments(plant, experiment, mass, **sweep), costs
 
 
-def offline(plant: dict, mass: float | None, loop_mass: float | dict = 1.0):
+def offline(plant: dict, mass: float | None, **sweep):
     """Both experiments through the core; ({joint: (identification, dynamic)}, costs).
 
-    A group's joints run one at a time, each alone.
+    A group's joints run one at a time, each alone; an arm's as through the nodes.
     """
     started = time.monotonic()
-    joints = I.P.joint_names(plant) if plant.get("joints") else [None]
-    found, samples, sim = {}, 0, 0.0
-    for joint in joints:
-        axis = plant if joint is None else I.joint_plant(plant, joint)
-        result, (static, dynamic) = I.identify_offline(
-            axis, mass, loop_mass[joint] if isinstance(loop_mass, dict) else loop_mass)
-        found[joint] = (result, dynamic)
-        samples += static.t.size + dynamic.t.size
-        sim += static.t[-1] + dynamic.t[-1]
+    if I.is_arm(plant):
+        found = I.identify_arm_offline(plant, **sweep)
+        runs = [(dynamic, dynamic) for _, dynamic in found.values()]
+    else:
+        joints = I.P.joint_names(plant) if plant.get("joints") else [None]
+        found, runs = {}, []
+        loop_mass = sweep.pop("loop_mass", None)
+        for joint in joints:
+            axis = plant if joint is None else I.joint_plant(plant, joint)
+            result, (static, dynamic) = I.identify_offline(
+                axis, mass, loop_mass[joint] if isinstance(loop_mass, dict) else loop_mass,
+                **sweep)
+            found[joint] = (result, dynamic)
+            runs.append((static, dynamic))
+    samples = sum(s.t.size for run in runs for s in run)
+    sim = sum(s.t[-1] for run in runs for s in run)
     costs = [I.Cost("static and dynamic, offline core (wall: with the fits)", sim,
                     time.monotonic() - started, samples)]
     return found, costs
@@ -102,10 +104,41 @@ def offline(plant: dict, mass: float | None, loop_mass: float | dict = 1.0):
 def from_bags(bags, mass: float | None, joints: list | None, command_joints=None):
     """Fit each of ``joints`` (None: the first joint) from the bags; {joint: (result, dynamic)}.
 
-    Each joint's static experiment is the bag with its plateaus in both directions.
+    Each joint's static experiment is the bag with its plateaus in both directions, its
+    dynamic one another bag that holds it. A bag with a /robot_description is an arm's: its
+    commands lose the arm's rigid-body torque first (ID.without_rigid_body).
     """
-    signals = [joint_signals(bag, joints, command_joints=command_joints) for bag in bags]
-    return {joint: fit_bags(bags, [s[joint] for s in signals], mass) for joint in signals[0]}
+    signals = [bag_signals(bag, joints, command_joints) for bag in bags]
+    found = {}
+    for joint in joints or list(signals[0]):
+        holding = [(bag, s[joint]) for bag, s in zip(bags, signals) if joint in s]
+        if not holding:
+            raise BagError(f"no bag of {', '.join(map(str, bags))} holds joint {joint!r}")
+        found[joint] = fit_bags(*zip(*holding), mass)
+    return found
+
+
+def bag_signals(bag, joints: list | None, command_joints=None) -> dict:
+    """{joint: signals} of those of ``joints`` the bag holds, as the fits take them."""
+    if joints is not None:
+        present = bag_joints([bag])
+        joints = [joint for joint in joints if joint in present]
+    signals = joint_signals(bag, joints or None, command_joints=command_joints)
+    description = recorded_description(bag)
+    if description is None:
+        return signals
+    from ..core.rigid_body import RigidBody
+    plant = bag_plant([bag]) or {}
+    return ID.without_rigid_body(signals, RigidBody(description, list(signals),
+                                                    plant.get("gravity", I.P.STANDARD_GRAVITY)))
+
+
+def recorded_description(bag) -> str | None:
+    """Return the URDF a bag's /robot_description holds (an arm's recording), else None."""
+    from ..recording.bag import read_messages
+    for _, _, msg in read_messages(bag, topics=["/robot_description"]):
+        return msg.data
+    return None
 
 
 def fit_bags(bags, signals, mass: float | None):
@@ -128,10 +161,13 @@ def fit_bags(bags, signals, mass: float | None):
     return ID.add_dynamic(result, static, others[0]), others[0]
 
 
-def loop_masses(masses, joints) -> float | dict:
-    """Return --loop-mass as the experiments take it: one mass, or {joint: mass}."""
+def loop_masses(masses, joints) -> float | dict | None:
+    """Return --loop-mass as the experiments take it: None, one mass, or {joint: mass}.
+
+    None leaves it to the experiment: 1 kg, an arm joint's own inertia.
+    """
     if not masses:
-        return 1.0
+        return None
     if any(not m > 0 for m in masses):
         raise ValueError(f"--loop-mass must be > 0 kg, got {masses}")
     if len(masses) == 1:
@@ -159,8 +195,10 @@ def truths(plant: dict | None, joints) -> dict:
     if plant is None:
         return {joint: None for joint in joints}
     grouped = plant.get("joints")
+    inertia = I.arm_inertia(plant) if I.is_arm(plant) else {}
     return {joint: I.truth(I.joint_plant(plant, joint) if grouped and joint in
-                           I.P.joint_names(plant) else plant) for joint in joints}
+                           I.P.joint_names(plant) else plant, inertia.get(joint))
+            for joint in joints}
 
 
 def bag_joints(bags) -> list[str]:
@@ -183,6 +221,13 @@ def main(argv=None) -> int:
     parser.add_argument("--loop-mass", type=float, nargs="+", default=None, metavar="KG",
                         help="the mass the static experiment's PID loop is tuned for (default "
                              "1 kg): one, or one per joint of --joints")
+    parser.add_argument("--lowest", type=float, default=ID.STATIC_LOWEST, metavar="VELOCITY",
+                        help="the static sweep's slowest plateau, m/s or rad/s (default "
+                             f"{ID.STATIC_LOWEST:g}); it goes up to {ID.STATIC_HIGHEST:g}")
+    parser.add_argument("--travel", type=float, default=ID.STATIC_TRAVEL, metavar="DISTANCE",
+                        help="slid on each plateau at least, m or rad (default "
+                             f"{ID.STATIC_TRAVEL:g}): a dozen of the axis's rest deflections "
+                             "G / sigma0, so that the bristles settle")
     parser.add_argument("--composed", action="store_true",
                         help="the nodes of each experiment in one process (servo_loop)")
     parser.add_argument("--offline", action="store_true", help="run the experiments in the core")
@@ -196,9 +241,15 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.mass is not None and not args.mass > 0:
         parser.error(f"--mass must be > 0, got {args.mass}")
-    if args.bags and (args.params_file or args.offline or args.composed or args.loop_mass):
-        parser.error("--bags fits recordings; --params-file, --loop-mass, --composed and "
-                     "--offline run experiments")
+    sweep_given = (args.lowest, args.travel) != (ID.STATIC_LOWEST, ID.STATIC_TRAVEL)
+    if args.bags and (args.params_file or args.offline or args.composed or args.loop_mass
+                      or sweep_given):
+        parser.error("--bags fits recordings; --params-file, --loop-mass, --lowest, --travel, "
+                     "--composed and --offline run experiments")
+    if not 0 < args.lowest < ID.STATIC_HIGHEST:
+        parser.error(f"--lowest must be > 0 and below {ID.STATIC_HIGHEST:g}, got {args.lowest}")
+    if not args.travel >= 0:
+        parser.error(f"--travel must be >= 0, got {args.travel}")
     if args.composed and args.offline:
         parser.error("--composed runs the nodes, --offline the core: one of them")
     group = args.joints is not None
@@ -216,21 +267,26 @@ def main(argv=None) -> int:
             found = from_bags(args.bags, args.mass, joints, args.command_joints)
             costs: list = []
             plant, source = bag_plant(args.bags), ", ".join(map(str, args.bags))
+            rotary = any(recorded_description(bag) is not None for bag in args.bags)
         else:
             params = config_file(args.params_file) if args.params_file else None
             if params is not None and not params.is_file():
                 parser.error(f"no parameter file {args.params_file}")
             plant = I.plant_values(params)
+            group = group or I.is_arm(plant)
             if group:
                 if not plant.get("joints"):
                     parser.error("--joints identifies a robot's joints: the --params-file must "
                                  "give the plant's joints")
-                plant = I.joint_group(plant, args.joints or I.P.joint_names(plant))
-            loop = loop_masses(args.loop_mass, I.P.joint_names(plant) if group else None)
+                chosen = args.joints or I.P.joint_names(plant)
+                plant = (I.braked_joints if I.is_arm(plant) else I.joint_group)(plant, chosen)
+            sweep = {"loop_mass": loop_masses(args.loop_mass,
+                                              I.P.joint_names(plant) if group else None),
+                     "velocities": ID.static_velocities(args.lowest), "travel": args.travel}
             output.mkdir(parents=True, exist_ok=True)
-            run = offline if args.offline else (
-                lambda p, m, lm: through_nodes(p, output, m, args.composed, lm))
-            found, costs = run(plant, args.mass, loop)
+            found, costs = (offline(plant, args.mass, **sweep) if args.offline else
+                            through_nodes(plant, output, args.mass, args.composed, **sweep))
+            rotary = I.is_arm(plant)
             source = str(params or "the default plant")
         true = truths(plant, found)
     except (ValueError, BagError, RuntimeError) as error:
@@ -241,14 +297,15 @@ def main(argv=None) -> int:
     identified = I.write_identified(output / I.IDENTIFIED,
                                     results if group else next(iter(results.values())), source)
     last = list(found)[-1]
+    units = I.ROTARY if rotary else I.LINEAR
     sections = [I.report(result, true[joint], costs if joint == last else [],
-                         f"{joint} of {source}" if group else source)
+                         f"{joint} of {source}" if group else source, units)
                 for joint, result in results.items()]
     (output / I.REPORT).write_text("\n".join(sections))
     for (joint, (result, dynamic)), section in zip(found.items(), sections):
         print(section.split("\n## ")[0])
         folder = output / "figures" / (joint if group else "")
-        for path in I.figures(folder, result, dynamic, true[joint]):
+        for path in I.figures(folder, result, dynamic, true[joint], units):
             print(f"figure: {path}")
     print(f"identified: {identified}")
     print(f"report: {output / I.REPORT}")

@@ -65,6 +65,9 @@ STEP_REPEATS = 20       # steps of each sign, fitted together (noise averages ou
 # axis's ring; on a 6 kg joint's (129 rad/s) it is less than one, and sigma1 came out 20 % off.
 RING_WINDOW = 0.04
 RING_PERIODS = 1.5
+# of the command's largest value: an arm's command less its rigid-body torque holds a profile's
+# value to a few ulp of that torque (1e-16 of it), far below any step the experiments make
+COMMAND_ROUNDING = 1e-12
 
 
 def static_controller(loop_mass: float = 1.0) -> dict:
@@ -84,10 +87,13 @@ def static_velocities(lowest: float = STATIC_LOWEST, highest: float = STATIC_HIG
     return [s * float(v) for v in np.geomspace(lowest, highest, levels) for s in (1.0, -1.0)]
 
 
-def static_sweep(velocities=None) -> ConstantVelocitySweep:
-    """Return the static experiment's sweep over ``velocities`` (static_velocities())."""
+def static_sweep(velocities=None, travel: float = STATIC_TRAVEL) -> ConstantVelocitySweep:
+    """Return the static experiment's sweep over ``velocities`` (static_velocities()).
+
+    ``travel``: slid on each plateau at least, a dozen rest deflections G / sigma0 of the axis.
+    """
     return ConstantVelocitySweep(tuple(velocities or static_velocities()), segment=STATIC_SEGMENT,
-                                 ramp=STATIC_RAMP, travel=STATIC_TRAVEL)
+                                 ramp=STATIC_RAMP, travel=travel)
 
 
 def dynamic_profile(breakaway: float) -> ForceProfile:
@@ -341,18 +347,31 @@ class Segment:
     force: float    # the command there (at the start, for a ramp)
 
 
+def rounding(u) -> float:
+    """Return the change in a held command that is rounding, not a step.
+
+    An arm's command less its rigid-body torque (``without_rigid_body``) holds a value only
+    to a few ulp of that torque.
+    """
+    return COMMAND_ROUNDING * max(1.0, float(np.max(np.abs(u))))
+
+
 def constant_runs(u, minimum: int = 2) -> list[Segment]:
-    """Stretches where the command holds one value, at least ``minimum`` samples long."""
-    jumps = np.flatnonzero(np.diff(u) != 0.0) + 1
+    """Stretches where the command holds one value, at least ``minimum`` samples long.
+
+    A run held at zero to rounding has the force 0.0.
+    """
+    tolerance = rounding(u)
+    jumps = np.flatnonzero(np.abs(np.diff(u)) > tolerance) + 1
     bounds = np.concatenate(([0], jumps, [u.size]))
-    return [Segment(int(a), int(b), float(u[a])) for a, b in zip(bounds[:-1], bounds[1:])
-            if b - a >= minimum]
+    return [Segment(int(a), int(b), float(u[a]) if abs(u[a]) > tolerance else 0.0)
+            for a, b in zip(bounds[:-1], bounds[1:]) if b - a >= minimum]
 
 
 def find_ramp(u) -> Segment:
     """Find the longest stretch of a command rising by an even amount each sample."""
     du = np.diff(u)
-    rising = du > 0
+    rising = du > rounding(u)
     best, k = None, 0
     while k < du.size:
         if not rising[k]:
@@ -611,6 +630,33 @@ def fit_mass(s: Signals, static: StaticFit, stribeck_velocity: float, level: flo
     return float(dv @ j / (dv @ dv))
 
 
+def without_rigid_body(signals: dict[str, Signals], body) -> dict[str, Signals]:
+    """Each joint of an arm's recording, its command less the arm's torque at no acceleration.
+
+    ``body`` is the arm (rigid_body.RigidBody), its joints those of ``signals`` in their order,
+    each recorded at the same stamps. From each command the torque that holds the measured
+    motion without accelerating it, C(q, q') q' + g(q), over the period the command is held
+    (``RigidBody.holding_torque``), is taken off. What is left is each
+    joint's friction and the inertia of the accelerations, and the experiments keep those to
+    one joint's own: the static plateaus are at constant velocity, and the force experiment
+    drives one joint at a time, so a joint's M_jj (with its armature) is the mass the fits
+    weigh. No acceleration is estimated, so a noisy recording costs nothing here.
+    """
+    joints = list(signals)
+    if list(body.names) != joints:
+        raise ValueError(f"the recording's joints {joints} are not the arm's {list(body.names)}")
+    stamps = [s.t for s in signals.values()]
+    if any(t.shape != stamps[0].shape or np.any(t != stamps[0]) for t in stamps):
+        raise ValueError("an arm's joints must be recorded at the same stamps (one joint_states "
+                         "message for all of them)")
+    q = np.stack([s.x for s in signals.values()], axis=1)
+    v = np.stack([s.v for s in signals.values()], axis=1)
+    period = signals[joints[0]].period
+    torque = np.array([body.holding_torque(qk, vk, period) for qk, vk in zip(q, v)])
+    return {joint: Signals(s.t, s.x, s.v, s.u - torque[:, j])
+            for j, (joint, s) in enumerate(signals.items())}
+
+
 # --- the whole identification --------------------------------------------------------------------
 
 @dataclass
@@ -698,7 +744,10 @@ def add_dynamic(result: Identification, static: Signals, dynamic: Signals) -> Id
     These are the mass (unless given; then the plateaus again with m a taken off, where that is
     not lost in their noise), sigma0, the breakaway force and sigma1.
     """
-    vs = result.static.values.get("vs", STATIC_LOWEST)
+    # the lowest break of the map: two_breaks' upper one can sit near the top of the range
+    # (0.22 rad/s, flat, on a UR5 wrist), and nothing would count as sliding above 20 of it
+    vs = min((value for name, value in result.static.values.items() if name in ("vs", "vs2")),
+             default=STATIC_LOWEST)
     if not result.mass_given:
         result.mass = fit_mass(dynamic, result.static, vs, rest_level(result.static))
         if any(abs(result.mass * p.acceleration) > 0.1 * p.force_std for p in result.plateaus):

@@ -104,6 +104,48 @@ def _check_urdf(text: str) -> dict[str, str]:
     return types
 
 
+def braked(text: str, positions: dict[str, float]) -> str:
+    """Return the URDF ``text`` with the joints of ``positions`` held there, as on their brakes.
+
+    Each becomes a fixed joint whose origin takes in its motion: a revolute or continuous
+    joint's rotation about its axis by its angle, a prismatic one's travel along it. The arm
+    that is left moves as the whole one does with those joints braked, coupling and all
+    (identify drives one joint so, the others braked, as one does on a real arm).
+    """
+    from scipy.spatial.transform import Rotation
+    types = _check_urdf(text)
+    robot = ElementTree.fromstring(text)
+    unknown = [name for name in positions if types.get(name) not in ("revolute", "continuous",
+                                                                        "prismatic")]
+    if unknown:
+        raise RobotDescriptionError(f"no moving joint {unknown} in the robot description to "
+                                    "brake")
+    for joint in robot.iter("joint"):
+        name = joint.get("name", "")
+        if name not in positions:
+            continue
+        origin = joint.find("origin")
+        if origin is None:
+            origin = ElementTree.SubElement(joint, "origin")
+        xyz, rpy = ([float(c) for c in origin.get(key, "0 0 0").split()] for key in ("xyz", "rpy"))
+        axis_element = joint.find("axis")
+        axis = np.array([float(c) for c in (axis_element.get("xyz", "1 0 0")
+                                            if axis_element is not None else "1 0 0").split()])
+        axis /= np.linalg.norm(axis)
+        frame = Rotation.from_euler("xyz", rpy)     # URDF rpy: fixed axes x, then y, then z
+        if types[name] == "prismatic":
+            xyz = list(np.asarray(xyz) + frame.apply(axis * positions[name]))
+        else:
+            rpy = list((frame * Rotation.from_rotvec(axis * positions[name])).as_euler("xyz"))
+        origin.set("xyz", " ".join(repr(float(c)) for c in xyz))
+        origin.set("rpy", " ".join(repr(float(c)) for c in rpy))
+        joint.set("type", "fixed")
+        for moving in ("axis", "limit", "dynamics", "safety_controller", "calibration"):
+            for element in joint.findall(moving):
+                joint.remove(element)
+    return ElementTree.tostring(robot, encoding="unicode")
+
+
 def _build(text: str):
     """Return Pinocchio's model of ``text`` and each joint's URDF type."""
     types = _check_urdf(text)
@@ -250,6 +292,17 @@ class RigidBody:
         """Tau = M(q) a + C(q, v) v + g(q), by RNEA."""
         return np.array(self.rnea(np.asarray(q, dtype=float), np.asarray(v, dtype=float),
                                   np.asarray(a, dtype=float)))
+
+    def holding_torque(self, q, v, period: float = 0.0) -> np.ndarray:
+        """C(q, v) v + g(q): the torque that keeps the motion (q, v) from accelerating.
+
+        A torque-controlled arm's own gravity compensation adds such a term to the command.
+        Held over the next ``period`` s, as a sampled command is, it is taken where the joints
+        are half-way through it, q + v period / 2: at the sample itself it lags by half a
+        period, and a joint sliding through gravity at 1 rad/s read its friction 0.5 % low.
+        """
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        return self.inverse_dynamics(q + 0.5 * period * v, v, np.zeros(self.size))
 
     def forward_dynamics(self, q, v, tau) -> np.ndarray:
         """Q'' = M(q)^-1 (tau - C(q, v) v - g(q)), by the articulated-body algorithm."""
