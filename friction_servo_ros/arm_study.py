@@ -117,16 +117,42 @@ def run_case(study: ArmStudy, case: ArmCase, condition: str,
     laws = arm.laws(values["controller"])
     run = simulate_arm(arm.plant(values["plant"]), laws, arm.references(values["trajectory"]),
                        duration or study.duration)
-    last = last_window(run.t)
     record = {
         "case": case.case, "condition": condition, "dynamics": laws.dynamics.mode,
         "joints": list(run.joints),
-        "rms_e_last1s": np.sqrt(np.mean(run.e[last] ** 2, axis=0)).tolist(),
+        "rms_e_last1s": [last_second_rms(run.t, run.e[:, j]) for j in range(len(run.joints))],
         "max_abs_u": np.max(np.abs(run.u), axis=0).tolist(),
         "diverged": bool(run.diverged.any()),
         "pi_final": laws.pi.tolist(),
     }
     return record, run
+
+
+def last_second_rms(t, e) -> float:
+    """Return one joint's RMS e over the run's last second.
+
+    Summed in one order wherever e comes from: a column of the core's (K, N) run reduced
+    along its axis came out an ulp off the same values from a bag.
+    """
+    return float(np.sqrt(np.mean(np.ascontiguousarray(e)[last_window(t)] ** 2)))
+
+
+def bag_record(case: ArmCase, condition: str, dynamics: str, bag) -> dict:
+    """Return the record of a case's run through the nodes, read from its bag, as run_case's.
+
+    pi^ is not recorded, so its ``pi_final`` is None; a joint's law that halted marks the run
+    diverged.
+    """
+    from .recording.analysis import load_runs
+    runs = load_runs(bag)
+    return {
+        "case": case.case, "condition": condition, "dynamics": dynamics,
+        "joints": [run.joint for run in runs],
+        "rms_e_last1s": [last_second_rms(run.t, run.series["e"]) for run in runs],
+        "max_abs_u": [float(np.max(np.abs(run.series["u"]))) for run in runs],
+        "diverged": any(run.halt is not None for run in runs),
+        "pi_final": None,
+    }
 
 
 def format_table(records: list[dict], markdown: bool = False) -> str:

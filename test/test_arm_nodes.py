@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
 
-from friction_servo_ros import arm
+from friction_servo_ros import arm, arm_study
 from friction_servo_ros.core.arm_loop import simulate_arm
 from friction_servo_ros.recording.bag import read_messages
 
@@ -159,3 +159,31 @@ def test_the_foxglove_layout_names_only_what_the_run_records(recorded, values):
                 assert field == "position" and label in ("e", "u_friction"), label
                 wanted[label] += 1
     assert wanted == {"e": 6, "u_friction": 6, "friction": 6}, wanted
+
+
+def test_the_arm_study_through_the_nodes_gives_the_core_s_records(tmp_path):
+    """Check ``study --study arm.yaml`` through the nodes against the core's records.
+
+    Each case and condition is recorded, each joint's figures from the bag equal the core's
+    run (the nodes' last cycle at t = 3 s is one sample more than the core's 3 s), the payload
+    attached in the run.
+    """
+    from ros_harness import command
+    out = tmp_path / "arm"
+    done = command("study", "--study", "arm.yaml", "--cases", "case3-adaptive", "--duration",
+                   "3.0", "--composed", "--output", out, "--json", timeout=900)
+    assert done.returncode == 0, done.stderr
+    ros = json.loads(done.stdout)
+    definition = arm_study.load_arm_study("arm.yaml")
+    (case,) = [c for c in definition.cases if c.case == "case3-adaptive"]
+    assert [r["condition"] for r in ros] == ["nominal", "payload"]
+    for record in ros:
+        core, _ = arm_study.run_case(definition, case, record["condition"], 3.0 + T)
+        assert record["joints"] == core["joints"]
+        assert record["rms_e_last1s"] == core["rms_e_last1s"], record["condition"]
+        assert record["max_abs_u"] == core["max_abs_u"], record["condition"]
+        assert not record["diverged"]
+        assert (out / f"case3-adaptive-{record['condition']}" / "bag").is_dir()
+    report = (out / "arm.md").read_text()
+    assert "Through the nodes in lockstep, each run in one process" in report
+    assert "The offline core, same cases" in report and (out / "figures" / "arm.png").is_file()

@@ -15,6 +15,10 @@
                                adaptation step, at each loop delay D (s; default 0), and the
                                largest delay each survives from section 4's start:
                                DIR/region.md, DIR/figures/region.png, DIR/figures/delay.png
+    study --study arm.yaml [--offline] [--composed]
+                               a robot arm's study (arm_study.py): each case and condition
+                               through the nodes, recorded, with the core's table beside it
+                               (DIR/arm.md), or the core alone
 
 A study that names an identified model (``identified: identify``) first identifies its nominal
 plant: through the nodes (DIR/identify/, as ``identify`` does) or, with --offline, in the core.
@@ -107,18 +111,14 @@ def main(argv=None) -> int:
 
 
 def arm_study(args) -> int:
-    """Run a robot's study (``study --study arm.yaml --offline``): the table, DIR/arm.md.
+    """Run a robot's study (``study --study arm.yaml``): the table, DIR/arm.md.
 
-    Through the offline core only, for now: one case runs through the nodes with
-    ``experiment --params-file ur5.yaml``.
+    Through the nodes, each case and condition a recorded experiment in DIR/<case>-<condition>/,
+    with the offline core's table beside it; with --offline, the core alone.
     """
     from .. import arm_study as study
     from ..core.rigid_body import RobotDescriptionError
     from .progress import Progress
-    if not args.offline:
-        print("study: a robot's study runs offline (--offline) for now; one case runs through "
-              "the nodes with experiment --params-file <robot>.yaml", file=sys.stderr)
-        return 2
     output = Path(args.output or Path("runs") / f"arm-{time.strftime('%Y%m%d-%H%M%S')}")
     try:
         definition = study.load_arm_study(args.study)
@@ -128,24 +128,50 @@ def arm_study(args) -> int:
                              f"{', '.join(c.case for c in definition.cases)}")
         runs = [(case, condition) for case in cases for condition in definition.conditions(case)]
         bar = Progress(len(runs), interval=0.0)
-        records = []
+        records, ros = [], []
         for i, (case, condition) in enumerate(runs):
             bar.update(i, f"{case.case} {condition}")
             records.append(study.run_case(definition, case, condition, args.duration)[0])
+            if not args.offline:
+                ros.append(arm_case_through_nodes(definition, case, condition, output,
+                                                  args.duration or definition.duration,
+                                                  args.composed))
         bar.update(len(runs), "done", final=True)
-    except (ValueError, FileNotFoundError, RobotDescriptionError) as error:
+    except (ValueError, FileNotFoundError, RobotDescriptionError, RuntimeError) as error:
         print(f"study: {error}", file=sys.stderr)
         return 2
-    figure = study.figure(records, output / "figures" / "arm.png")
-    (output / "arm.md").write_text("\n".join([
-        f"# The study on {definition.robot.name}", "",
-        f"Reproduce: `study --study {args.study} --offline`", "",
-        study.format_table(records, markdown=True), "",
-        f"![every joint's last-second RMS e](figures/{figure.name})", ""]))
-    (output / "records.json").write_text(json.dumps(records, indent=1))
-    print(json.dumps(records, indent=1) if args.json else study.format_table(records))
+    shown = records if args.offline else ros
+    figure = study.figure(shown, output / "figures" / "arm.png")
+    where = ("the offline core" if args.offline else
+             "the nodes in lockstep" + (", each run in one process" if args.composed else ""))
+    lines = [f"# The study on {definition.robot.name}", "",
+             f"Reproduce: `study --study {args.study}"
+             + (" --offline" if args.offline else " --composed" if args.composed else "") + "`",
+             "", f"Through {where}:", "", study.format_table(shown, markdown=True), "",
+             f"![every joint's last-second RMS e](figures/{figure.name})", ""]
+    if not args.offline:
+        lines += ["The offline core, same cases:", "",
+                  study.format_table(records, markdown=True), ""]
+    (output / "arm.md").write_text("\n".join(lines))
+    (output / "records.json").write_text(json.dumps(shown, indent=1))
+    print(json.dumps(shown, indent=1) if args.json else study.format_table(shown))
     print(f"report: {output / 'arm.md'}", file=sys.stderr)
     return 0    # a faulted case is a result of the study, marked in its table
+
+
+def arm_case_through_nodes(definition, case, condition: str, output: Path, duration: float,
+                           composed: bool = False) -> dict:
+    """Run one case of a robot's study as a recorded experiment; its record, from the bag."""
+    from .. import arm_study as study
+    from .. import parameters as P
+    from .experiment import run_experiment
+    name = f"{case.case}-{condition}"
+    values = definition.values(case, condition)
+    (output / name).mkdir(parents=True, exist_ok=True)
+    params = P.write_params_file(output / name / "params-in.yaml", values,
+                                 f"{definition.robot.name} with the study's changes: {name}")
+    bag = run_experiment(params, duration, output / name, log=lambda _: None, composed=composed)
+    return study.bag_record(case, condition, values["controller"]["dynamics"], bag)
 
 
 def region_study(args) -> int:
