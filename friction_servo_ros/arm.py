@@ -19,6 +19,13 @@ from .core.joint_group import JointLaws
 from .core.rigid_body import RigidBody, RobotDescriptionError
 from .resources import config_file, read_description
 
+DESCRIPTION_NAMES = ("robot_description", "robot_description_file")
+
+
+def described(values: dict) -> bool:
+    """Whether a node's values describe a robot arm (a URDF) rather than independent axes."""
+    return any(values.get(name) for name in DESCRIPTION_NAMES)
+
 
 def description(values: dict) -> str:
     """Return the URDF text of ``values``: robot_description, else robot_description_file."""
@@ -48,6 +55,14 @@ def load(path) -> dict[str, dict]:
     for node in ("plant", "controller", "trajectory"):
         P.validate(P.TABLES[node], values[node])
     return values
+
+
+def load_params(path) -> dict[str, dict]:
+    """Read a --params-file: an arm's as ``load`` reads it (its URDF's joints), else as ROS."""
+    shared, by_node = P.read_sections(path)
+    if described({**shared, **by_node.get("plant", {})}):
+        return load(path)
+    return P.load_params_file(path)
 
 
 def body(values: dict) -> RigidBody:
@@ -87,9 +102,12 @@ def laws(values: dict) -> ArmLaws:
     v = {**P.defaults(P.TABLES["controller"]), **values}
     arm = body(v)
     joint_laws = []
-    for joint, (config, regressor) in zip(arm.joints, P.per_joint(P.controller, v)):
-        if config.u_max == 0.0 and math.isfinite(joint.effort) and joint.effort > 0:
-            config = replace(config, u_max=joint.effort)
+    for joint in arm.joints:
+        own = P.joint_values(v, joint.name)
+        # before the law is built: on the wall clock a u_max of 0 is refused
+        if own["u_max"] == 0.0 and math.isfinite(joint.effort) and joint.effort > 0:
+            own["u_max"] = joint.effort
+        config, regressor = P.controller(own)
         if v["dynamics"] != "none":
             config = replace(config, mass_term=False)
         joint_laws.append((config, regressor))

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import arm
 from . import parameters as P
 from .core import identification as ID
 from .core.closed_loop import sample_times, simulate
@@ -28,23 +29,12 @@ REPORT = "identification.md"
 DYNAMIC_MARGIN = 0.2        # s the dynamic run goes on after its profile's last knot
 
 
-def is_arm(values: dict) -> bool:
-    """Whether a node's values describe a robot arm (a URDF) rather than independent axes."""
-    return any(values.get(name) for name in ("robot_description", "robot_description_file"))
-
-
 def plant_values(params_file=None) -> dict:
     """Return the plant node's values of a --params-file (its section and /**); {} for none.
 
     An arm's carry its URDF text and its joints (arm.load).
     """
-    if not params_file:
-        return {}
-    shared, by_node = P.read_sections(params_file)
-    if is_arm({**shared, **by_node.get("plant", {})}):
-        from . import arm
-        return arm.load(params_file)["plant"]
-    return P.load_params_file(params_file)["plant"]
+    return arm.load_params(params_file)["plant"] if params_file else {}
 
 
 def _robot(plant: dict) -> dict:
@@ -52,7 +42,6 @@ def _robot(plant: dict) -> dict:
 
     Its URDF, gravity and armature.
     """
-    from . import arm
     return {"robot_description": arm.description(plant),
             **{k: v for k, v in plant.items() if k in ("gravity", "armature")
                or k.endswith(".armature")}}
@@ -60,7 +49,6 @@ def _robot(plant: dict) -> dict:
 
 def _start_mass_matrix(plant: dict):
     """Return an arm's joints and its mass matrix (armature in) at the start pose."""
-    from . import arm
     body = arm.body(plant)
     start = [P.joint_values({**P.defaults(P.PLANT), **plant}, joint)["initial_position"]
              for joint in body.names]
@@ -94,7 +82,6 @@ def braked_joints(plant: dict, joints: list[str]) -> dict:
     would ring with it through the coupling inertia (the UR5 elbow's sigma1 came out 28 %
     high). ``identify --joints`` brakes the joints it does not identify.
     """
-    from . import arm
     from .core.rigid_body import braked
     start = {**P.defaults(P.PLANT), **plant}
     others = {other: P.joint_values(start, other)["initial_position"]
@@ -107,9 +94,8 @@ def braked_joints(plant: dict, joints: list[str]) -> dict:
 
 def friction_side(plant: dict, signals: dict) -> dict:
     """Return each joint's signals as the fits take them: an arm's less its rigid-body torque."""
-    if not is_arm(plant):
+    if not arm.described(plant):
         return signals
-    from . import arm
     return ID.without_rigid_body(signals, arm.body(plant))
 
 
@@ -151,7 +137,7 @@ def static_experiment(plant: dict, velocities=None, loop_mass: float | dict | No
                "sweep.segment": sweep.segment, "sweep.ramp": sweep.ramp,
                "sweep.travel": sweep.travel}
     robot = {}
-    if is_arm(plant):
+    if arm.described(plant):
         loop_mass = loop_inertia(plant) if loop_mass is None else loop_mass
         robot = {"dynamics": "model", **_robot(plant)}
         profile.update({f"{joint}.sweep.start": P.joint_values(plant, joint).get(
@@ -178,7 +164,7 @@ def dynamic_experiment(plant: dict, level: float | dict) -> tuple[dict, float]:
     compensation does: the profile then acts on the joint's friction and inertia alone.
     """
     levels = level if isinstance(level, dict) else {None: level}
-    source = {**_common(plant), **(_robot(plant) if is_arm(plant) else {})}
+    source = {**_common(plant), **(_robot(plant) if arm.described(plant) else {})}
     end = 0.0
     for joint, rest in levels.items():
         profile = ID.dynamic_profile(rest)
@@ -217,7 +203,6 @@ def run_arm_offline(values: dict, duration: float,
     The static loop (plant, trajectory, controller), or with ``force_source`` each joint's
     profile plus the arm's holding torque at the measured state; {joint: signals}.
     """
-    from . import arm
     from .core.arm_loop import simulate_arm
     rate = values["plant"].get("rate", P.defaults(P.PLANT)["rate"])
     plant = arm.plant(values["plant"])
@@ -255,7 +240,7 @@ def identify_experiments(plant: dict, run, mass: float | None = None,
         plant, velocities, loop_mass, travel)))
     results = {joint: ID.identify_static_map(static, mass) for joint, static in statics.items()}
     levels = {joint: ID.rest_level(result.static) for joint, result in results.items()}
-    if is_arm(plant):
+    if arm.described(plant):
         dynamics = {}
         for joint, level in levels.items():
             alone = braked_joints(plant, [joint])

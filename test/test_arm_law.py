@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import yaml
 
 from friction_servo_ros import arm, arm_study
 from friction_servo_ros.core.arm_law import ArmLaws, DynamicsConfig
@@ -141,3 +142,24 @@ def test_the_ur5_study_meets_its_targets_joint_by_joint():
     assert np.all(rms["case3", "nominal"][:4] >= 3 * adaptive[:4])
     assert np.all(rms["case3", "nominal"][4:] >= adaptive[4:] / 1.5)
     assert np.all(rms["case3-adaptive", "payload"] <= 2 * adaptive)
+
+
+def test_on_the_wall_clock_the_urdf_s_effort_limits_are_the_arm_s_u_max(tmp_path):
+    """u_max 0 is the URDF's effort limit, on the wall clock too, where 0 would be refused.
+
+    The start-up check of ``experiment`` takes it the same way; a joint the URDF gives no
+    limit is still refused there, by the rule of the wall clock.
+    """
+    from friction_servo_ros.commands.experiment import check_parameters
+    values = arm.load(config_file("ur5.yaml"))
+    wall = {**values["controller"], "lockstep": False}
+    assert arm.laws(wall).u_max.tolist() == [150.0] * 3 + [28.0] * 3
+    document = yaml.safe_load(config_file("ur5.yaml").read_text())
+    document["/**"]["ros__parameters"]["lockstep"] = False
+    params = tmp_path / "ur5-wall-clock.yaml"
+    params.write_text(yaml.safe_dump(document))
+    check_parameters(arm.load_params(params))       # as experiment checks the file
+    unlimited = wall["robot_description"].replace('effort="28"', 'effort="0"', 1)
+    assert unlimited != wall["robot_description"]
+    with pytest.raises(ValueError, match="u_max = 0 \\(no limit\\) on the wall clock"):
+        arm.laws({**wall, "robot_description": unlimited})

@@ -16,6 +16,7 @@ import pytest
 from sensor_msgs.msg import JointState
 
 from friction_servo_ros import arm, arm_study
+from friction_servo_ros import parameters as P
 from friction_servo_ros.core.arm_loop import simulate_arm
 from friction_servo_ros.recording.bag import read_messages
 
@@ -187,3 +188,47 @@ def test_the_arm_study_through_the_nodes_gives_the_core_s_records(tmp_path):
     report = (out / "arm.md").read_text()
     assert "Through the nodes in lockstep, each run in one process" in report
     assert "The offline core, same cases" in report and (out / "figures" / "arm.png").is_file()
+
+
+# The wrists' adaptation of ur5.yaml (gamma 500) has a delay margin under 1 ms, below this
+# host's loop delay (doc/arm.md, "On the wall clock"); this is a setting that holds at 2 ms.
+# Named with the node: beside ur5.yaml's /** section a plain -p loses to its controller section.
+WRISTS = ("wrist_1_joint", "wrist_2_joint", "wrist_3_joint")
+WALL_CLOCK_WRISTS = [f"controller:{joint}.{name}:={value}" for joint in WRISTS
+                     for name, value in (("k1", 30.0), ("gamma", "[10.0,10.0,10.0,10.0]"))]
+
+
+def test_on_the_wall_clock_the_arm_waits_braked_and_stays_within_its_effort_limits(
+        observer, tmp_path, values):
+    """Check the UR5 on the wall clock: braked until commanded, never beyond its effort limits.
+
+    Released from the start, gravity took the shoulder down before the controller's first
+    command reached it (5 cm in one run) and its law faulted. Base to elbow then track. The
+    wrists (0.1 kg m^2 behind 28 N m) fault now and then on this host, after a stall of a few
+    periods (doc/arm.md): a fault commands 0, is logged with its reason and halts the run's
+    report, and not even a faulting law commands beyond the URDF's effort.
+    """
+    topics = {joint: f"/controller_state/{joint}" for joint in P.joint_names(values["plant"])}
+    for topic in topics.values():
+        observer.record(JointState, topic)
+    wall = ("-p", "lockstep:=false")
+    controller = [*wall, *(arg for change in WALL_CLOCK_WRISTS for arg in ("-p", change))]
+    loop = Loop(tmp_path, UR5, 3.0, plant=wall, controller=controller, trajectory=wall,
+                ready=lambda: [observer.wait_matched(topic) for topic in topics.values()])
+    try:
+        assert loop.wait(120) == 0, loop.plant.output()
+    finally:
+        codes = loop.stop()
+    assert codes[1:] == [0, 0], (loop.controller.output(), loop.trajectory.output())
+    output = loop.controller.output()
+    faulted = set(re.findall(r"the law of (\w+) faulted \(\w[\w ]*\) at t = ", output))
+    assert faulted <= set(WRISTS), output
+    assert ("halted_at=" in output) == bool(faulted), output
+    for joint in arm.body(values["plant"]).joints:
+        run = controller_series(observer.received(topics[joint.name]))
+        start = P.joint_values(values["plant"], joint.name)["initial_position"]
+        assert run["x"][0] == start, joint.name           # the first state: braked, at rest
+        assert np.all(np.isfinite(run["u"])) and np.abs(run["u"]).max() <= joint.effort
+        assert run["t_ns"].size > 2000, joint.name
+        if joint.name not in WRISTS:
+            assert np.sqrt(np.mean(run["e"] ** 2)) < 2e-2, joint.name

@@ -28,6 +28,7 @@ import time
 
 import yaml
 
+from .. import arm
 from .. import parameters as P
 from ..recording.analysis import OVERRIDES_COPY, PARAMS_COPY, joint_figures, load_runs
 from ..recording.bag import BagError
@@ -185,7 +186,7 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
     """
     if force_source and controller_args:
         raise ValueError("a force experiment has no controller to give --ros-args to")
-    check_parameters(P.load_params_file(params_file), controller_args,
+    check_parameters(arm.load_params(params_file), controller_args,
                      ("plant",) if force_source else tuple(BUILDERS))
     bag = output / "bag"
     logs = output / "logs"
@@ -252,7 +253,10 @@ def check_parameters(values: dict, controller_args=(), nodes=tuple(BUILDERS)) ->
                 **P.coerce(P.TABLES[node], {k: v for k, v in own.items() if k in known})}
         try:
             P.validate(table, full)
-            P.per_joint(BUILDERS[node], full)
+            if node == "controller" and arm.described(full):
+                arm.laws(full)          # a robot's limits come from its URDF
+            else:
+                P.per_joint(BUILDERS[node], full)
         except ValueError as error:
             raise ValueError(f"the {node} would refuse its parameters: {error}") from None
 

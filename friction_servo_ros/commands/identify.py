@@ -37,6 +37,7 @@ from pathlib import Path
 import sys
 import time
 
+from .. import arm
 from .. import identify as I
 from ..core import identification as ID
 from ..recording.analysis import PARAMS_COPY
@@ -80,7 +81,7 @@ def offline(plant: dict, mass: float | None, **sweep):
     A group's joints run one at a time, each alone; an arm's as through the nodes.
     """
     started = time.monotonic()
-    if I.is_arm(plant):
+    if arm.described(plant):
         found = I.identify_arm_offline(plant, **sweep)
         runs = [(dynamic, dynamic) for _, dynamic in found.values()]
     else:
@@ -195,7 +196,7 @@ def truths(plant: dict | None, joints) -> dict:
     if plant is None:
         return {joint: None for joint in joints}
     grouped = plant.get("joints")
-    inertia = I.arm_inertia(plant) if I.is_arm(plant) else {}
+    inertia = I.arm_inertia(plant) if arm.described(plant) else {}
     return {joint: I.truth(I.joint_plant(plant, joint) if grouped and joint in
                            I.P.joint_names(plant) else plant, inertia.get(joint))
             for joint in joints}
@@ -273,20 +274,20 @@ def main(argv=None) -> int:
             if params is not None and not params.is_file():
                 parser.error(f"no parameter file {args.params_file}")
             plant = I.plant_values(params)
-            group = group or I.is_arm(plant)
+            group = group or arm.described(plant)
             if group:
                 if not plant.get("joints"):
                     parser.error("--joints identifies a robot's joints: the --params-file must "
                                  "give the plant's joints")
                 chosen = args.joints or I.P.joint_names(plant)
-                plant = (I.braked_joints if I.is_arm(plant) else I.joint_group)(plant, chosen)
+                plant = (I.braked_joints if arm.described(plant) else I.joint_group)(plant, chosen)
             sweep = {"loop_mass": loop_masses(args.loop_mass,
                                               I.P.joint_names(plant) if group else None),
                      "velocities": ID.static_velocities(args.lowest), "travel": args.travel}
             output.mkdir(parents=True, exist_ok=True)
             found, costs = (offline(plant, args.mass, **sweep) if args.offline else
                             through_nodes(plant, output, args.mass, args.composed, **sweep))
-            rotary = I.is_arm(plant)
+            rotary = arm.described(plant)
             source = str(params or "the default plant")
         true = truths(plant, found)
     except (ValueError, BagError, RuntimeError) as error:

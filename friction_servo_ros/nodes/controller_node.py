@@ -33,7 +33,6 @@ from ..core.pairing import MAX_REFERENCE_OFFSET, StampPairing, reference_at
 from .axis_node import AxisNode
 from .health import Health
 from .messages import CommandPublisher, JointIndex, finite, joint_states, stamp_ns, time_msg
-from .node_parameters import ROBOT_DESCRIPTION
 from .qos import LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS
 from .spin import run
 from .ticker import claim_collector, claim_thread, collect_due, release_collector, release_thread
@@ -382,7 +381,7 @@ def build_laws(values: dict, running: bool = False):
     The joints' (config, regressor) pairs are what validation builds: a JointLaws of them is
     made to run (``use``). A robot's laws are built whole, with its rigid body.
     """
-    if any(values.get(name) for name in ROBOT_DESCRIPTION):
+    if arm.described(values):
         return arm.laws(values)
     laws = P.per_joint(P.controller, values)
     return JointLaws(laws) if running else laws

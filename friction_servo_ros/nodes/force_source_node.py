@@ -20,7 +20,6 @@ from .. import parameters as P
 from .axis_node import AxisNode
 from .health import Health
 from .messages import CommandPublisher, JointIndex, joint_states, stamp_ns
-from .node_parameters import ROBOT_DESCRIPTION
 from .qos import LATEST_QOS, LOCKSTEP_QOS
 from .spin import run
 
@@ -32,8 +31,7 @@ class ForceSourceNode(AxisNode):
         super().__init__("force_source", P.FORCE_SOURCE, partial(P.per_joint, P.force_profile))
         v = self.params.values
         self.profiles = self.params.built       # one per joint
-        robot = any(v[name] for name in ROBOT_DESCRIPTION)
-        self.body = arm.body(v) if robot else None
+        self.body = arm.body(v) if arm.described(v) else None
         self.health = Health(self, DROPS)
         self.joint_index = JointIndex(self.joints)
         qos = LOCKSTEP_QOS if self.lockstep else LATEST_QOS

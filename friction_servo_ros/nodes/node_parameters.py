@@ -22,6 +22,7 @@ from rclpy.exceptions import (
 from rclpy.parameter import Parameter
 
 from .. import parameters as P
+from ..arm import DESCRIPTION_NAMES, described, description
 
 _TYPES = {P.DOUBLE: ParameterType.PARAMETER_DOUBLE, P.INTEGER: ParameterType.PARAMETER_INTEGER,
           P.STRING: ParameterType.PARAMETER_STRING, P.BOOL: ParameterType.PARAMETER_BOOL,
@@ -67,7 +68,7 @@ def declare(node, table) -> tuple[list, dict]:
     names first, then each joint's ``<joint>.<name>`` from the plain values.
     """
     # A robot's description comes first: its URDF's actuated joints are the default joints.
-    robot = [p for p in table if p.name in ROBOT_DESCRIPTION]
+    robot = [p for p in table if p.name in DESCRIPTION_NAMES]
     for p in robot:
         _declare_widened(node, p)
     described = robot_joints(current_values(node, robot)) if robot else []
@@ -118,18 +119,14 @@ def _declare(node, p: P.Parameter) -> None:
         node.declare_parameter(p.name, p.default, descriptor(p))
 
 
-ROBOT_DESCRIPTION = ("robot_description", "robot_description_file")
-
-
 def robot_joints(values: dict) -> list[str]:
     """Return the actuated joints of the URDF ``values`` name, none without one.
 
     A URDF that cannot be read or taken raises RobotDescriptionError (a ValueError) with the
     reason, before anything else is declared.
     """
-    if not any(values.get(name) for name in ROBOT_DESCRIPTION):
+    if not described(values):
         return []
-    from ..arm import description
     from ..core.rigid_body import RigidBody
     return list(RigidBody(description(values)).names)
 

@@ -30,7 +30,6 @@ from ..core.plant import ServoPlant
 from .axis_node import AxisNode
 from .health import Health
 from .messages import JointIndex, acknowledged, stamp_ns, time_msg
-from .node_parameters import ROBOT_DESCRIPTION
 from .qos import LATEST_QOS, LOCKSTEP_QOS
 from .spin import run
 from .ticker import DeadlineTicker, claim_collector, claim_thread, collect_due
@@ -51,7 +50,7 @@ class PlantNode(AxisNode):
         super().__init__("plant", P.PLANT, partial(P.per_joint, P.plant_config))
         v = self.params.values
         # A robot is one coupled plant for all joints; otherwise an axis per joint.
-        self.robot = arm.plant(v) if any(v[name] for name in ROBOT_DESCRIPTION) else None
+        self.robot = arm.plant(v) if arm.described(v) else None
         self.plants = [] if self.robot else [ServoPlant(config) for config in self.params.built]
         if self.robot:
             # the description as robot_state_publisher gives it, for viewers and the recording
@@ -447,8 +446,13 @@ class WallClock:
             node.health.count("missed_commands", "no fresh command: fading the held one")
             node.fade_held_command()
         node.apply_parameter_changes()
+        # An arm rests on its brakes until the controller's first command, as a real one
+        # does: released, gravity took the UR5's shoulder down before that command reached
+        # it (5 cm in one run), and its law faulted. Plant time starts with that command.
+        braked = node.robot is not None and not self.started
         # A stall is one stretch with the command in force, of command_timeout at most.
-        for duration, u in node.hold.stretches(now - min(elapsed, v["command_timeout"]), now):
+        for duration, u in ([] if braked else
+                            node.hold.stretches(now - min(elapsed, v["command_timeout"]), now)):
             node.step(u, duration)
         node.applied = node.hold.u
         node.k += 1
