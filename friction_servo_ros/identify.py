@@ -23,6 +23,7 @@ from .core import identification as ID
 from .core.closed_loop import sample_times, simulate
 from .core.friction import friction_curve
 from .core.plant import ServoPlant
+from .core.rigid_body import RigidBody
 
 IDENTIFIED = "identified.yaml"
 REPORT = "identification.md"
@@ -321,11 +322,18 @@ def write_identified(path: Path, result: ID.Identification | dict, source: str) 
     return P.write_params_file(path, {"/**": values}, comment)
 
 
-# what an axis's and a revolute arm joint's figures are in
+# what an axis's and a prismatic joint's figures are in, and a revolute or continuous one's
 LINEAR = {"velocity": "m/s", "force": "N", "stiffness": "N/m", "damping": "N s/m",
           "mass": "kg", "displacement": "um"}
 ROTARY = {"velocity": "rad/s", "force": "N m", "stiffness": "N m/rad",
           "damping": "N m s/rad", "mass": "kg m^2", "displacement": "urad"}
+
+
+def joint_units(description: str | None, joints) -> dict[str, dict]:
+    """Return each joint's units: by its type in the URDF ``description``; an axis's: LINEAR."""
+    types = {} if description is None else {j.name: j.type for j in RigidBody(description).joints}
+    return {joint: ROTARY if types.get(joint, "prismatic") != "prismatic" else LINEAR
+            for joint in joints}
 
 
 @dataclass
@@ -340,7 +348,7 @@ def report(result: ID.Identification, true: dict | None, costs: list[Cost], sour
            units: dict = LINEAR) -> str:
     """identification.md: identified against true, the model ranking, the fits, the cost.
 
-    ``units``: LINEAR, or ROTARY for an arm's joints.
+    ``units``: LINEAR, or ROTARY for a revolute joint's (joint_units).
     """
     def number(x):
         return "" if x is None else (x if isinstance(x, str) else f"{x:.6g}")

@@ -121,6 +121,7 @@ def test_the_coupled_ur5_is_identified_within_the_targets_at_every_joint(tmp_pat
         assert error["mass"] < 0.02, (joint, error)
     report = (tmp_path / I.REPORT).read_text()
     assert "# Friction identification of wrist_3_joint of " in report
+    assert "N m/rad" in report and "kg m^2" in report and " N/m" not in report
     # identified.yaml is a --params-file of the arm's joints, its friction for the plant
     values = P.load_params_file(tmp_path / I.IDENTIFIED)
     assert values["plant"]["joints"] == P.joint_names(plant)
@@ -135,6 +136,15 @@ def test_a_subset_of_an_arm_s_joints_is_identified_with_the_others_braked(tmp_pa
     assert I.arm_inertia(alone)["elbow"] == pytest.approx(I.arm_inertia(plant)["elbow"])
     with pytest.raises(ValueError, match="no joint wrist"):
         I.braked_joints(plant, ["wrist"])
+
+
+def test_a_joint_s_units_are_its_urdf_type_s():
+    """A prismatic joint's figures are in N and m, a revolute one's in N m and rad."""
+    slider = TWO_LINK.replace('name="elbow" type="revolute"', 'name="elbow" type="prismatic"')
+    assert slider != TWO_LINK
+    assert I.joint_units(slider, ["shoulder", "elbow"]) == {"shoulder": I.ROTARY,
+                                                            "elbow": I.LINEAR}
+    assert I.joint_units(None, ["axis"]) == {"axis": I.LINEAR}
 
 
 # a short sweep for the run through the nodes: the elbow's slowest plateau at vs / 2

@@ -268,7 +268,7 @@ def main(argv=None) -> int:
             found = from_bags(args.bags, args.mass, joints, args.command_joints)
             costs: list = []
             plant, source = bag_plant(args.bags), ", ".join(map(str, args.bags))
-            rotary = any(recorded_description(bag) is not None for bag in args.bags)
+            description = next(filter(None, map(recorded_description, args.bags)), None)
         else:
             params = config_file(args.params_file) if args.params_file else None
             if params is not None and not params.is_file():
@@ -287,7 +287,7 @@ def main(argv=None) -> int:
             output.mkdir(parents=True, exist_ok=True)
             found, costs = (offline(plant, args.mass, **sweep) if args.offline else
                             through_nodes(plant, output, args.mass, args.composed, **sweep))
-            rotary = arm.described(plant)
+            description = arm.description(plant) if arm.described(plant) else None
             source = str(params or "the default plant")
         true = truths(plant, found)
     except (ValueError, BagError, RuntimeError) as error:
@@ -298,15 +298,15 @@ def main(argv=None) -> int:
     identified = I.write_identified(output / I.IDENTIFIED,
                                     results if group else next(iter(results.values())), source)
     last = list(found)[-1]
-    units = I.ROTARY if rotary else I.LINEAR
+    units = I.joint_units(description, results)
     sections = [I.report(result, true[joint], costs if joint == last else [],
-                         f"{joint} of {source}" if group else source, units)
+                         f"{joint} of {source}" if group else source, units[joint])
                 for joint, result in results.items()]
     (output / I.REPORT).write_text("\n".join(sections))
     for (joint, (result, dynamic)), section in zip(found.items(), sections):
         print(section.split("\n## ")[0])
         folder = output / "figures" / (joint if group else "")
-        for path in I.figures(folder, result, dynamic, true[joint], units):
+        for path in I.figures(folder, result, dynamic, true[joint], units[joint]):
             print(f"figure: {path}")
     print(f"identified: {identified}")
     print(f"report: {output / I.REPORT}")
