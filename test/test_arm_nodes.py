@@ -21,6 +21,7 @@ from friction_servo_ros.core.arm_loop import simulate_arm
 from friction_servo_ros.recording.bag import read_messages
 
 from ros_harness import CONFIG, Loop, NodeProcess, composed_runs
+from test_arm_plant import as_xacro_writes_it
 from test_nodes_lockstep import controller_series
 
 UR5 = CONFIG / "ur5.yaml"
@@ -131,6 +132,28 @@ def test_a_bad_urdf_stops_a_node_with_its_reason(node, tmp_path):
     finally:
         process.stop()
     assert "link 'upper_arm_link' has mass 0.0" in process.output(), process.output()
+
+
+def test_a_urdf_generated_for_ros2_control_runs_the_loop_and_its_own_friction_is_named(
+        tmp_path):
+    """Transmissions, a ros2_control block and <dynamics friction damping>, as xacro writes them.
+
+    They were refused (their <joint> elements taken for joints); the loop now runs on the arm,
+    and the plant says the URDF's own friction and damping are not what it simulates.
+    """
+    urdf = tmp_path / "ur5_ros2_control.urdf"
+    urdf.write_text(as_xacro_writes_it((CONFIG / "ur5.urdf").read_text()))
+    params = tmp_path / "ur5.yaml"
+    params.write_text(UR5.read_text().replace("package://friction_servo_ros/config/ur5.urdf",
+                                              str(urdf)))
+    loop = Loop(tmp_path, params, 0.2)
+    try:
+        assert loop.wait(120) == 0, loop.plant.output()
+    finally:
+        codes = loop.stop()
+    assert codes == [0, 0, 0], (loop.controller.output(), loop.trajectory.output())
+    assert ("the URDF's <dynamics friction damping> of ['shoulder_pan_joint'"
+            in loop.plant.output()), loop.plant.output()
 
 
 def test_the_foxglove_layout_names_only_what_the_run_records(recorded, values):

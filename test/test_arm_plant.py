@@ -223,3 +223,48 @@ def test_a_payload_is_attached_at_its_start():
     assert body.payload_mass == 1.5
     with pytest.raises(ValueError, match="payload.mass"):
         Payload(mass=-1.0)
+
+
+def as_xacro_writes_it(urdf: str) -> str:
+    """``urdf`` with what a URDF generated for ros2_control and Gazebo carries beside the arm.
+
+    As ur_description's xacro output has them: a <transmission> and a <ros2_control> block
+    naming each joint in <joint> elements of their own, <gazebo> references, each joint's
+    <dynamics damping friction>, meshes by package:// URI and a world link fixed to the base
+    (where it has none).
+    """
+    joints = RigidBody(urdf).names
+    blocks = [f'<transmission name="{j}_trans">'
+              '<type>transmission_interface/SimpleTransmission</type>'
+              f'<joint name="{j}"><hardwareInterface>hardware_interface/EffortJointInterface'
+              f'</hardwareInterface></joint><actuator name="{j}_motor"><mechanicalReduction>101'
+              '</mechanicalReduction></actuator></transmission>' for j in joints]
+    blocks.append('<ros2_control name="arm" type="system"><hardware><plugin>'
+                  'mock_components/GenericSystem</plugin></hardware>'
+                  + "".join(f'<joint name="{j}"><command_interface name="effort"/>'
+                            '<state_interface name="position"/></joint>' for j in joints)
+                  + "</ros2_control>")
+    blocks.append('<gazebo reference="base_link"><selfCollide>true</selfCollide></gazebo>')
+    if '<link name="world"/>' not in urdf:
+        blocks.append('<link name="world"/><joint name="world_joint" type="fixed">'
+                      '<parent link="world"/><child link="base_link"/></joint>')
+    text = urdf.replace("<axis ", '<dynamics damping="0.1" friction="0.2"/><axis ')
+    text = text.replace("<visual>", '<visual><geometry><mesh filename='
+                        '"package://ur_description/meshes/ur5/visual/base.dae"/></geometry>', 1)
+    return text.replace("</robot>", "\n".join(blocks) + "\n</robot>")
+
+
+@pytest.mark.parametrize("urdf", [UR5, TWO_LINK], ids=["ur5", "two-link"])
+def test_a_urdf_with_transmissions_ros2_control_and_gazebo_tags_is_the_same_arm(urdf):
+    """Their <joint> elements name joints, they are none: the arm is the URDF's without them."""
+    full = as_xacro_writes_it(urdf)
+    plain, tagged = RigidBody(urdf, gravity=G), RigidBody(full, gravity=G)
+    assert full.count("<joint ") >= urdf.count("<joint ") + 2 * plain.size
+    assert full.count("<dynamics ") == plain.size and "package://" in full
+    assert tagged.names == plain.names
+    assert [j.effort for j in tagged.joints] == [j.effort for j in plain.joints]
+    # the URDF's own friction and damping are read, and not simulated (the plant says so)
+    assert {(j.friction, j.damping) for j in tagged.joints} == {(0.2, 0.1)}
+    for q, v, a in random_states(3, plain.size):
+        np.testing.assert_allclose(tagged.inverse_dynamics(q, v, a),
+                                   plain.inverse_dynamics(q, v, a), rtol=1e-12, atol=1e-12)

@@ -58,6 +58,10 @@ class Joint:
     velocity: float     # rad/s or m/s; inf where it gives none
     lower: float        # position limits; -inf, inf for a continuous joint
     upper: float
+    # the URDF's <dynamics friction damping>: the plant does not simulate them (each joint's
+    # friction is its own LuGre model), and says so
+    friction: float = 0.0
+    damping: float = 0.0
 
 
 def _check_urdf(text: str) -> dict[str, str]:
@@ -70,7 +74,9 @@ def _check_urdf(text: str) -> dict[str, str]:
         raise RobotDescriptionError(f"the robot description's root is <{robot.tag}>, "
                                     "not a URDF's <robot>")
     types: dict[str, str] = {}
-    for joint in robot.iter("joint"):
+    # The robot's own children only: <transmission> and <ros2_control> name joints in <joint>
+    # elements of their own, as every URDF generated for ros2_control or Gazebo has them.
+    for joint in robot.findall("joint"):
         name, kind = joint.get("name", ""), joint.get("type", "")
         types[name] = kind
         if kind not in SUPPORTED_TYPES:
@@ -80,7 +86,7 @@ def _check_urdf(text: str) -> dict[str, str]:
         if joint.find("mimic") is not None:
             raise RobotDescriptionError(f"joint {name!r} mimics another: a coupled joint "
                                         "has no actuator of its own, and is not supported")
-    for link in robot.iter("link"):
+    for link in robot.findall("link"):
         inertial = link.find("inertial")
         if inertial is None:
             continue
@@ -104,6 +110,21 @@ def _check_urdf(text: str) -> dict[str, str]:
     return types
 
 
+def _described_dynamics(text: str) -> dict[str, tuple[float, float]]:
+    """Return each joint's <dynamics friction damping> of the URDF ``text`` (0 where none)."""
+    found = {}
+    for joint in ElementTree.fromstring(text).findall("joint"):
+        dynamics = joint.find("dynamics")
+        if dynamics is not None:
+            try:
+                found[joint.get("name", "")] = (float(dynamics.get("friction", 0.0)),
+                                                float(dynamics.get("damping", 0.0)))
+            except ValueError:
+                raise RobotDescriptionError(f"joint {joint.get('name')!r}: <dynamics> friction "
+                                            "and damping must be numbers") from None
+    return found
+
+
 def braked(text: str, positions: dict[str, float]) -> str:
     """Return the URDF ``text`` with the joints of ``positions`` held there, as on their brakes.
 
@@ -120,7 +141,7 @@ def braked(text: str, positions: dict[str, float]) -> str:
     if unknown:
         raise RobotDescriptionError(f"no moving joint {unknown} in the robot description to "
                                     "brake")
-    for joint in robot.iter("joint"):
+    for joint in robot.findall("joint"):
         name = joint.get("name", "")
         if name not in positions:
             continue
@@ -202,7 +223,9 @@ class RigidBody:
         self._identity = (not self._continuous.any()
                           and np.array_equal(self._idx_v, np.arange(len(ids))))
         self.size = len(joints)
-        self.joints = tuple(self._joint(name, types[name], i) for name, i in zip(joints, ids))
+        dynamics = _described_dynamics(description)
+        self.joints = tuple(self._joint(name, types[name], i, dynamics.get(name, (0.0, 0.0)))
+                            for name, i in zip(joints, ids))
         self.gravity = gravity
         armature = np.broadcast_to(np.asarray(armature, dtype=float), (self.size,))
         if not (np.all(np.isfinite(armature)) and np.all(armature >= 0)):
@@ -227,13 +250,13 @@ class RigidBody:
             joint, depth = self.model.parents[joint], depth + 1
         return depth
 
-    def _joint(self, name: str, kind: str, i: int) -> Joint:
+    def _joint(self, name: str, kind: str, i: int, dynamics: tuple[float, float]) -> Joint:
         m = self.model
         v, q = m.joints[i].idx_v, m.joints[i].idx_q
         bounded = kind != "continuous"
         return Joint(name, kind, float(m.effortLimit[v]), float(m.velocityLimit[v]),
                      float(m.lowerPositionLimit[q]) if bounded else -math.inf,
-                     float(m.upperPositionLimit[q]) if bounded else math.inf)
+                     float(m.upperPositionLimit[q]) if bounded else math.inf, *dynamics)
 
     @property
     def gravity(self) -> float:

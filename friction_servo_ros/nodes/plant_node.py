@@ -58,6 +58,11 @@ class PlantNode(AxisNode):
                 String, "/robot_description",
                 QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
             self.description_pub.publish(String(data=self.robot.body.description))
+            described = [j.name for j in self.robot.body.joints if j.friction or j.damping]
+            if described:
+                self.get_logger().warning(
+                    f"the URDF's <dynamics friction damping> of {described} are not simulated: "
+                    "each joint's friction is its <joint>.friction.* (LuGre)")
         self.k = 0                   # samples taken so far
         self.hold = HeldCommand()    # the commands in force, one per joint, and those arriving
         self.hold.u = np.zeros(len(self.joints))
