@@ -268,3 +268,37 @@ def test_a_urdf_with_transmissions_ros2_control_and_gazebo_tags_is_the_same_arm(
     for q, v, a in random_states(3, plain.size):
         np.testing.assert_allclose(tagged.inverse_dynamics(q, v, a),
                                    plain.inverse_dynamics(q, v, a), rtol=1e-12, atol=1e-12)
+
+
+GRIPPER = TWO_LINK.replace("</robot>", "".join(
+    f'<link name="finger_{side}"><inertial><mass value="0.1"/><inertia ixx="1e-4" ixy="0" '
+    f'ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>'
+    f'<joint name="finger_joint{i}" type="prismatic"><parent link="lower_link"/>'
+    f'<child link="finger_{side}"/><origin xyz="0.4 0 0"/><axis xyz="0 {sign}1 0"/>'
+    f'<limit effort="20" velocity="0.2" lower="0" upper="0.04"/>'
+    + ('<mimic joint="finger_joint1"/>' if i == 2 else "") + "</joint>"
+    for i, side, sign in ((1, "left", ""), (2, "right", "-"))) + "</robot>")
+
+
+def test_an_arm_with_a_mimic_gripper_runs_its_other_joints_and_refuses_the_coupled_ones():
+    """A gripper's second finger mimics the first, as a Panda's does: the arm runs without it.
+
+    By default the fingers are locked (the joints a controller can drive); named, refused.
+    """
+    with pytest.raises(RobotDescriptionError,
+                       match=r"\['finger_joint1', 'finger_joint2'\] are coupled by <mimic> "
+                             r"\(finger_joint2 mimics finger_joint1\).*leave them out"):
+        RigidBody(GRIPPER, joints=["shoulder", "elbow", "finger_joint1", "finger_joint2"])
+    with pytest.raises(RobotDescriptionError, match=r"\['finger_joint2'\] are coupled"):
+        RigidBody(GRIPPER, joints=["shoulder", "elbow", "finger_joint2"])
+    arm = RigidBody(GRIPPER, gravity=G)
+    # the fingers locked at 0, their 0.2 kg at the elbow link's end: the two-link arm with
+    # that point mass added
+    heavier = _edit('<mass value="1.2"/>', '<mass value="1.4"/>').replace(
+        '<origin xyz="0.2 0 0"/><mass value="1.4"/>',
+        f'<origin xyz="{(1.2 * 0.2 + 0.2 * 0.4) / 1.4!r} 0 0"/><mass value="1.4"/>')
+    assert heavier.count('<mass value="1.4"/>') == 1 and "0.22857" in heavier
+    q = np.array([0.3, -0.7])
+    assert arm.names == ("shoulder", "elbow")
+    assert arm.inverse_dynamics(q, np.zeros(2), np.zeros(2)) == pytest.approx(
+        RigidBody(heavier, gravity=G).inverse_dynamics(q, np.zeros(2), np.zeros(2)), rel=1e-9)

@@ -64,8 +64,11 @@ class Joint:
     damping: float = 0.0
 
 
-def _check_urdf(text: str) -> dict[str, str]:
-    """Refuse what the plant cannot integrate, naming the element; return each joint's type."""
+def _check_urdf(text: str) -> tuple[dict[str, str], dict[str, str]]:
+    """Refuse what the plant cannot integrate, naming the element.
+
+    Return each joint's type, and each mimic joint's leader.
+    """
     try:
         robot = ElementTree.fromstring(text)
     except ElementTree.ParseError as error:
@@ -74,6 +77,7 @@ def _check_urdf(text: str) -> dict[str, str]:
         raise RobotDescriptionError(f"the robot description's root is <{robot.tag}>, "
                                     "not a URDF's <robot>")
     types: dict[str, str] = {}
+    mimics: dict[str, str] = {}
     # The robot's own children only: <transmission> and <ros2_control> name joints in <joint>
     # elements of their own, as every URDF generated for ros2_control or Gazebo has them.
     for joint in robot.findall("joint"):
@@ -83,9 +87,9 @@ def _check_urdf(text: str) -> dict[str, str]:
             raise RobotDescriptionError(
                 f"joint {name!r} is {kind!r}: the arm's plant takes "
                 f"{', '.join(SUPPORTED_TYPES)} joints (a fixed one joins its links)")
-        if joint.find("mimic") is not None:
-            raise RobotDescriptionError(f"joint {name!r} mimics another: a coupled joint "
-                                        "has no actuator of its own, and is not supported")
+        mimic = joint.find("mimic")
+        if mimic is not None:
+            mimics[name] = mimic.get("joint", "")
     for link in robot.findall("link"):
         inertial = link.find("inertial")
         if inertial is None:
@@ -107,7 +111,7 @@ def _check_urdf(text: str) -> dict[str, str]:
             raise RobotDescriptionError(
                 f"link {name!r}: its inertia [[{ixx}, {ixy}, {ixz}], [{ixy}, {iyy}, {iyz}], "
                 f"[{ixz}, {iyz}, {izz}]] is not positive definite")
-    return types
+    return types, mimics
 
 
 def _described_dynamics(text: str) -> dict[str, tuple[float, float]]:
@@ -134,7 +138,7 @@ def braked(text: str, positions: dict[str, float]) -> str:
     (identify drives one joint so, the others braked, as one does on a real arm).
     """
     from scipy.spatial.transform import Rotation
-    types = _check_urdf(text)
+    types, _ = _check_urdf(text)
     robot = ElementTree.fromstring(text)
     unknown = [name for name in positions if types.get(name) not in ("revolute", "continuous",
                                                                         "prismatic")]
@@ -168,11 +172,14 @@ def braked(text: str, positions: dict[str, float]) -> str:
 
 
 def _build(text: str):
-    """Return Pinocchio's model of ``text`` and each joint's URDF type."""
-    types = _check_urdf(text)
+    """Return Pinocchio's model of ``text``, each joint's URDF type and each mimic's leader.
+
+    A mimic joint is built as a joint of its own (Pinocchio's default), to be locked.
+    """
+    types, mimics = _check_urdf(text)
     _pinocchio()
     try:
-        return pin.buildModelFromXML(text), types
+        return pin.buildModelFromXML(text), types, mimics
     except (ValueError, RuntimeError) as error:
         # urdfdom has written its reason (the element and line) to stderr already
         raise RobotDescriptionError(f"the robot description is not a valid URDF: {error}") \
@@ -188,7 +195,8 @@ class RigidBody:
         The URDF text (what ``robot_description`` carries).
     joints
         The joints to actuate, in the order the caller uses; by default the URDF's actuated
-        joints in its tree order. Joints left out are locked at zero.
+        joints in its tree order, those coupled by <mimic> left out. Joints left out are
+        locked at zero.
     gravity
         Its magnitude, m/s^2, along -z of the root link; 0 for none.
     armature
@@ -199,17 +207,26 @@ class RigidBody:
 
     def __init__(self, description: str, joints: list[str] | None = None,
                  gravity: float = STANDARD_GRAVITY, armature=0.0):
-        full, types = _build(description)
+        full, types, mimics = _build(description)
         self.description = description      # the URDF text, as robot_description carries it
         actuated = [full.names[j] for j in range(1, full.njoints)]
         if not actuated:
             raise RobotDescriptionError("the robot description has no actuated joint")
-        joints = list(joints) if joints else actuated
+        # by default the joints a controller can drive: a gripper's mimic-coupled fingers are
+        # left locked, as a Panda's are for its seven arm joints
+        joints = list(joints) if joints else [
+            name for name in actuated if name not in mimics and name not in mimics.values()]
         missing = [name for name in joints if name not in actuated]
         if missing or len(set(joints)) != len(joints):
             raise RobotDescriptionError(
                 f"joints {joints} must be distinct actuated joints of the robot description, "
                 f"which has {actuated}" + (f"; it lacks {missing}" if missing else ""))
+        coupled = [name for name in joints if name in mimics or name in mimics.values()]
+        if coupled:
+            pairs = ", ".join(f"{a} mimics {b}" for a, b in mimics.items())
+            raise RobotDescriptionError(
+                f"joints {coupled} are coupled by <mimic> ({pairs}): a coupled joint has no "
+                "actuator of its own; leave them out with `joints` (they are then locked at 0)")
         locked = [full.getJointId(name) for name in actuated if name not in joints]
         self.model = (pin.buildReducedModel(full, locked, pin.neutral(full)) if locked
                       else full)
