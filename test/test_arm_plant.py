@@ -8,6 +8,7 @@ properties every rigid body has.
 from __future__ import annotations
 
 from pathlib import Path
+import re
 
 import arm_oracle as oracle
 import numpy as np
@@ -171,10 +172,13 @@ def _edit(old: str, new: str) -> str:
     (_edit('iyy="0.016"', 'iyy="-0.016"'), "link 'lower_link': its inertia"),
     (_edit('<child link="lower_link"/>', '<child link="nowhere"/>'), "not a valid URDF"),
     ("<html><body/></html>", "not a URDF's <robot>"),
+    (TWO_LINK.replace("<robot ", '<robot xmlns:xacro="http://www.ros.org/wiki/xacro" ', 1)
+     .replace("</robot>", '<xacro:include filename="gripper.xacro"/></robot>'),
+     "is xacro, not URDF yet (<xacro:include>): expand it first"),
 ], ids=["truncated", "no_joint", "floating", "planar", "zero_mass", "not_pd", "dangling",
-        "not_urdf"])
+        "not_urdf", "xacro"])
 def test_a_bad_urdf_is_refused_with_its_reason(urdf, reason):
-    with pytest.raises(RobotDescriptionError, match=reason.replace("(", r"\(")):
+    with pytest.raises(RobotDescriptionError, match=re.escape(reason)):
         RigidBody(urdf)
 
 
@@ -223,6 +227,12 @@ def test_a_payload_is_attached_at_its_start():
     assert body.payload_mass == 1.5
     with pytest.raises(ValueError, match="payload.mass"):
         Payload(mass=-1.0)
+
+
+def test_a_urdf_that_xacro_wrote_keeps_its_namespace_and_is_taken():
+    """The output of xacro declares xmlns:xacro on <robot>: only its elements are refused."""
+    declared = TWO_LINK.replace("<robot ", '<robot xmlns:xacro="http://wiki.ros.org/xacro" ', 1)
+    assert declared != TWO_LINK and RigidBody(declared).names == ("shoulder", "elbow")
 
 
 def as_xacro_writes_it(urdf: str) -> str:

@@ -76,6 +76,15 @@ def _check_urdf(text: str) -> tuple[dict[str, str], dict[str, str]]:
     if robot.tag != "robot":
         raise RobotDescriptionError(f"the robot description's root is <{robot.tag}>, "
                                     "not a URDF's <robot>")
+    # urdfdom skips elements it does not know: a xacro file would be built without its
+    # macros and includes, a part of the robot. xacro's output keeps only the namespace.
+    unexpanded = next((e.tag.split("}")[1] for e in robot.iter()
+                       if e.tag.startswith("{") and "xacro" in e.tag.split("}")[0]), None)
+    if unexpanded:
+        raise RobotDescriptionError(
+            f"the robot description is xacro, not URDF yet (<xacro:{unexpanded}>): expand it "
+            "first, `xacro my_arm.urdf.xacro > my_arm.urdf`, as robot_state_publisher's "
+            "launch files do")
     types: dict[str, str] = {}
     mimics: dict[str, str] = {}
     # The robot's own children only: <transmission> and <ros2_control> name joints in <joint>
