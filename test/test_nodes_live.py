@@ -642,7 +642,9 @@ def test_a_faulting_law_commands_zero_says_why_and_commands_again_after_reset(ob
     Case 3 at a gain of 500 behind a 10 ms loop delay is unstable: it chatters from limit to
     limit until the saturation fault. No command is ever beyond the 100 N limit; after the
     fault every command is 0 and the run goes on in lockstep; ``ros2 param set /controller k1
-    80.0`` and ``~/reset`` bring the law back.
+    80.0``, ``lambda 5.0`` and ``~/reset`` bring the law back. (k1 80 alone does not, behind
+    10 ms: reset at some states it faulted again, 2 runs in 7. With lambda 5 the core recovers
+    from every state test_real_loop's RECOVERY_STARTS tries, and k1 80 alone from none.)
     """
     observer.record(JointState, "command")
     values = P.load_params_file(CONFIG / "case3.yaml")
@@ -662,7 +664,8 @@ def test_a_faulting_law_commands_zero_says_why_and_commands_again_after_reset(ob
         zeros = [m.effort[0] for m in observer.received("command")[sent + 20:]]
         assert zeros and all(u == 0.0 for u in zeros)
         assert int(observer.diagnostics("/controller")["faults"]) == 1
-        assert all(r.successful for r in observer.set_parameters("controller", k1=80.0))
+        assert all(r.successful for r in observer.set_parameters("controller", k1=80.0,
+                                                                 **{"lambda": 5.0}))
         answer = observer.call(Trigger, "/controller/reset", Trigger.Request())
         assert answer.success and "commanding again" in answer.message
         resumed = observer.count("command")

@@ -136,6 +136,21 @@ def test_the_delay_margin_of_case_3_is_larger_engaged_than_from_the_paper_s_star
     assert "3 ms (3+ T)" in text and "1 ms (1 T)" in text
 
 
+# Where a law that faulted behind 10 ms can be brought back (test_nodes_live resets it there):
+# at case 3's own gains that delay is past its margin, from any state.
+RECOVERY_STARTS = [(0.0, 0.0), (0.3, 0.5), (-0.4, -1.0), (0.5, 1.5), (0.1, -2.0)]
+
+
+def test_behind_10_ms_case_3_recovers_from_any_state_at_lambda_5_and_not_at_its_own():
+    plant, config, regressor = shipped("case3", plant={"command_delay": 0.01})
+    gentle = replace(config, lambda_=5.0)
+    for start in RECOVERY_STARTS:
+        assert simulate(plant, config, regressor, Sinusoid(), 6.0, initial=start).diverged[0]
+        run = simulate(plant, gentle, regressor, Sinusoid(), 6.0, initial=start)
+        assert not run.diverged[0] and not run.fault.any(), start
+        assert last_second_rms(run) < 1e-3, start
+
+
 # --- the safety of every sample ----------------------------------------------------------------
 
 def test_no_command_beyond_u_max_leaves_a_loop_that_is_unstable():
