@@ -64,6 +64,7 @@ class PlantNode(AxisNode):
                     f"the URDF's <dynamics friction damping> of {described} are not simulated: "
                     "each joint's friction is its <joint>.friction.* (LuGre)")
         self.k = 0                   # samples taken so far
+        self.ended = False           # the run reached its duration (finish() began)
         self.hold = HeldCommand()    # the commands in force, one per joint, and those arriving
         self.hold.u = np.zeros(len(self.joints))
         self.applied = self.hold.u   # commands held over the period that ended at t_k
@@ -191,6 +192,9 @@ class PlantNode(AxisNode):
 
     def finish(self, duration: float, wall: float) -> None:
         """End the run: say what it took, and wait for the last messages to arrive."""
+        # Ended from here on: the command timer and a command answering the final state come
+        # due in the wait below, and stepped the plant past its end and finished it again.
+        self.ended = True
         self.get_logger().info(f"run of {duration:g} s complete: {self.k} cycles in {wall:.3f} s "
                                f"wall ({self.k / wall:.0f} cycles/s, {duration / wall:.2f}x real "
                                f"time); missed commands: {self.health.counts['missed_commands']}")
@@ -269,6 +273,8 @@ class LockstepClock:
 
     def on_command(self, msg, u) -> None:
         node = self.node
+        if node.ended:
+            return
         # An unstamped command (Float64MultiArray) is for the state it follows.
         stamp = node.t_ns if node.multi_array else stamp_ns(msg.header.stamp)
         if self.coasting_since is not None:      # a controller is up: offer it the present
@@ -309,6 +315,8 @@ class LockstepClock:
 
     def watch_command(self) -> None:
         node, v = self.node, self.node.params.values
+        if node.ended:
+            return
         if self.coasting_since is not None:
             self.coast()
             return
@@ -345,7 +353,7 @@ class LockstepClock:
             node.health.count("missed_commands", "no command: coasting in real time, the held "
                               "command fading")
             self.advance_without_command(publish=False)
-            if node.exit_status is not None:
+            if node.ended:
                 return
         if time.monotonic() - self.offered >= node.params.values["command_timeout"]:
             self.offered = time.monotonic()
@@ -432,7 +440,7 @@ class WallClock:
         not come back to an axis flung by its last command.
         """
         node, v = self.node, self.node.params.values
-        if node.exit_status is not None:
+        if node.ended or node.exit_status is not None:
             return              # the run is over; the ticker thread may tick once more
         if not node.k and node.state_pub.get_subscription_count() < v["wait_for_subscribers"]:
             return              # the run starts when its controller (and recorder) listen
