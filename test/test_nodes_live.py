@@ -307,8 +307,12 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
     the normalised step, are in the benchmark: a minute's run is no test.)
     """
     wall = ("-p", "lockstep:=false")
+    # Not a test of the faults: a stall of this host once took the axis 10 cm off (r = 6 m/s)
+    # and pid.yaml's following-error fault halted the law, which then could not track. Limits
+    # that a stall does not reach leave the test to what it checks.
+    tolerant = ("-p", "following_error_limit:=1.0", "-p", "saturation_timeout:=2.0")
     loop = start(observer, tmp_path, CONFIG / "pid.yaml", 0.0, plant=wall,
-                 controller=(*wall, "-p", "k1:=50.0"), trajectory=wall)
+                 controller=(*wall, "-p", "k1:=50.0", *tolerant), trajectory=wall)
     try:
         observer.wait_for(lambda: observer.count("controller_state") > 3000, 60,
                           "3 s of wall-clock control")
