@@ -4,6 +4,7 @@
 import json
 
 import pytest
+import yaml
 
 from friction_servo_ros import identify as I
 from friction_servo_ros import parameters as P
@@ -101,8 +102,13 @@ def test_the_comparison_through_the_nodes_equals_the_core(tmp_path, nominal_iden
         tmp_path / I.IDENTIFIED, nominal_identification[0], "a test"
     )
     study = tmp_path / "comparison.yaml"
-    study.write_text(config_file(STUDY).read_text().replace("identified: identify",
-                                                            f"identified: {identified_file}"))
+    document = yaml.safe_load(config_file(STUDY).read_text())
+    document["identified"] = str(identified_file)
+    # Bit for bit needs every command: beside the other worker a controller once went 0.5 s
+    # (the default command_timeout) without one, and the lockstep plant coasted a period.
+    for variant in document["plants"].values():
+        variant.setdefault("set", {})["command_timeout"] = 30.0
+    study.write_text(yaml.safe_dump(document, sort_keys=False))
     out = tmp_path / "comparison"
     done = command("study", "--study", study, "--cases", "lugre_observer", "--duration", "0.5",
                    "--composed", "--output", out, "--json", timeout=1200)
