@@ -64,11 +64,23 @@ class Joint:
     damping: float = 0.0
 
 
-def _check_urdf(text: str) -> tuple[dict[str, str], dict[str, str]]:
-    """Refuse what the plant cannot integrate, naming the element.
+@dataclass(frozen=True)
+class _Checked:
+    """What one pass over a URDF's XML found, besides what Pinocchio reads."""
 
-    Return each joint's type, and each mimic joint's leader.
-    """
+    robot: ElementTree.Element
+    types: dict[str, str]                           # each joint's URDF type
+    mimics: dict[str, str]                          # each mimic joint's leader
+    dynamics: dict[str, tuple[float, float]]        # <dynamics friction damping>, where given
+
+    @property
+    def coupled(self) -> set[str]:
+        """The joints coupled by <mimic>, leaders and followers."""
+        return set(self.mimics) | set(self.mimics.values())
+
+
+def _check_urdf(text: str) -> _Checked:
+    """Refuse what the plant cannot integrate, naming the element."""
     try:
         robot = ElementTree.fromstring(text)
     except ElementTree.ParseError as error:
@@ -87,6 +99,7 @@ def _check_urdf(text: str) -> tuple[dict[str, str], dict[str, str]]:
             "launch files do")
     types: dict[str, str] = {}
     mimics: dict[str, str] = {}
+    dynamics: dict[str, tuple[float, float]] = {}
     # The robot's own children only: <transmission> and <ros2_control> name joints in <joint>
     # elements of their own, as every URDF generated for ros2_control or Gazebo has them.
     for joint in robot.findall("joint"):
@@ -99,6 +112,14 @@ def _check_urdf(text: str) -> tuple[dict[str, str], dict[str, str]]:
         mimic = joint.find("mimic")
         if mimic is not None:
             mimics[name] = mimic.get("joint", "")
+        described = joint.find("dynamics")
+        if described is not None:
+            try:
+                dynamics[name] = (float(described.get("friction", 0.0)),
+                                  float(described.get("damping", 0.0)))
+            except ValueError:
+                raise RobotDescriptionError(f"joint {name!r}: <dynamics> friction and damping "
+                                            "must be numbers") from None
     for link in robot.findall("link"):
         inertial = link.find("inertial")
         if inertial is None:
@@ -120,22 +141,7 @@ def _check_urdf(text: str) -> tuple[dict[str, str], dict[str, str]]:
             raise RobotDescriptionError(
                 f"link {name!r}: its inertia [[{ixx}, {ixy}, {ixz}], [{ixy}, {iyy}, {iyz}], "
                 f"[{ixz}, {iyz}, {izz}]] is not positive definite")
-    return types, mimics
-
-
-def _described_dynamics(text: str) -> dict[str, tuple[float, float]]:
-    """Return each joint's <dynamics friction damping> of the URDF ``text`` (0 where none)."""
-    found = {}
-    for joint in ElementTree.fromstring(text).findall("joint"):
-        dynamics = joint.find("dynamics")
-        if dynamics is not None:
-            try:
-                found[joint.get("name", "")] = (float(dynamics.get("friction", 0.0)),
-                                                float(dynamics.get("damping", 0.0)))
-            except ValueError:
-                raise RobotDescriptionError(f"joint {joint.get('name')!r}: <dynamics> friction "
-                                            "and damping must be numbers") from None
-    return found
+    return _Checked(robot, types, mimics, dynamics)
 
 
 def braked(text: str, positions: dict[str, float]) -> str:
@@ -147,8 +153,8 @@ def braked(text: str, positions: dict[str, float]) -> str:
     (identify drives one joint so, the others braked, as one does on a real arm).
     """
     from scipy.spatial.transform import Rotation
-    types, _ = _check_urdf(text)
-    robot = ElementTree.fromstring(text)
+    checked = _check_urdf(text)
+    robot, types = checked.robot, checked.types
     unknown = [name for name in positions if types.get(name) not in ("revolute", "continuous",
                                                                         "prismatic")]
     if unknown:
@@ -181,14 +187,14 @@ def braked(text: str, positions: dict[str, float]) -> str:
 
 
 def _build(text: str):
-    """Return Pinocchio's model of ``text``, each joint's URDF type and each mimic's leader.
+    """Return Pinocchio's model of ``text``, and what the check found.
 
     A mimic joint is built as a joint of its own (Pinocchio's default), to be locked.
     """
-    types, mimics = _check_urdf(text)
+    checked = _check_urdf(text)
     _pinocchio()
     try:
-        return pin.buildModelFromXML(text), types, mimics
+        return pin.buildModelFromXML(text), checked
     except (ValueError, RuntimeError) as error:
         # urdfdom has written its reason (the element and line) to stderr already
         raise RobotDescriptionError(f"the robot description is not a valid URDF: {error}") \
@@ -216,7 +222,8 @@ class RigidBody:
 
     def __init__(self, description: str, joints: list[str] | None = None,
                  gravity: float = STANDARD_GRAVITY, armature=0.0):
-        full, types, mimics = _build(description)
+        full, checked = _build(description)
+        types, mimics = checked.types, checked.mimics
         self.description = description      # the URDF text, as robot_description carries it
         actuated = [full.names[j] for j in range(1, full.njoints)]
         if not actuated:
@@ -224,13 +231,13 @@ class RigidBody:
         # by default the joints a controller can drive: a gripper's mimic-coupled fingers are
         # left locked, as a Panda's are for its seven arm joints
         joints = list(joints) if joints else [
-            name for name in actuated if name not in mimics and name not in mimics.values()]
+            name for name in actuated if name not in checked.coupled]
         missing = [name for name in joints if name not in actuated]
         if missing or len(set(joints)) != len(joints):
             raise RobotDescriptionError(
                 f"joints {joints} must be distinct actuated joints of the robot description, "
                 f"which has {actuated}" + (f"; it lacks {missing}" if missing else ""))
-        coupled = [name for name in joints if name in mimics or name in mimics.values()]
+        coupled = [name for name in joints if name in checked.coupled]
         if coupled:
             pairs = ", ".join(f"{a} mimics {b}" for a, b in mimics.items())
             raise RobotDescriptionError(
@@ -249,8 +256,8 @@ class RigidBody:
         self._identity = (not self._continuous.any()
                           and np.array_equal(self._idx_v, np.arange(len(ids))))
         self.size = len(joints)
-        dynamics = _described_dynamics(description)
-        self.joints = tuple(self._joint(name, types[name], i, dynamics.get(name, (0.0, 0.0)))
+        self.joints = tuple(self._joint(name, types[name], i,
+                                        checked.dynamics.get(name, (0.0, 0.0)))
                             for name, i in zip(joints, ids))
         self.gravity = gravity
         armature = np.broadcast_to(np.asarray(armature, dtype=float), (self.size,))
