@@ -117,6 +117,18 @@ def laws(values: dict) -> ArmLaws:
     return ArmLaws(JointLaws(joint_laws), arm, dynamics)
 
 
+def controller_laws(values: dict, running: bool = False):
+    """Return the laws of the controller's ``values``: a robot's ArmLaws, else each joint's.
+
+    The joints' (config, regressor) pairs are what validation builds: a JointLaws of them is
+    made to run (``running``). A robot's laws are built whole, with its rigid body.
+    """
+    if described(values):
+        return laws(values)
+    per_joint = P.per_joint(P.controller, values)
+    return JointLaws(per_joint) if running else per_joint
+
+
 def references(values: dict) -> list:
     """Return each joint's reference profile."""
     return P.per_joint(P.trajectory, values)

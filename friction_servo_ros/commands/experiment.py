@@ -17,6 +17,7 @@ commands stopping) is reported with the time and the reason of the halt (exit st
 from __future__ import annotations
 
 import argparse
+from functools import partial
 import os
 from pathlib import Path
 import re
@@ -233,7 +234,10 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
     return bag
 
 
-BUILDERS = {"plant": P.plant_config, "trajectory": P.trajectory, "controller": P.controller}
+# what each node builds from its values at start-up (the plant's arm is built beside them)
+BUILDERS = {"plant": partial(P.per_joint, P.plant_config),
+            "trajectory": partial(P.per_joint, P.trajectory),
+            "controller": arm.controller_laws}
 
 
 def check_parameters(values: dict, controller_args=(), nodes=tuple(BUILDERS)) -> None:
@@ -253,10 +257,7 @@ def check_parameters(values: dict, controller_args=(), nodes=tuple(BUILDERS)) ->
                 **P.coerce(P.TABLES[node], {k: v for k, v in own.items() if k in known})}
         try:
             P.validate(table, full)
-            if node == "controller" and arm.described(full):
-                arm.laws(full)          # a robot's limits come from its URDF
-            else:
-                P.per_joint(BUILDERS[node], full)
+            BUILDERS[node](full)
         except ValueError as error:
             raise ValueError(f"the {node} would refuse its parameters: {error}") from None
 

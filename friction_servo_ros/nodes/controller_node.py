@@ -43,7 +43,7 @@ REPEAT_HOLDOFF = 0.25       # s after a command in which an unstamped one is not
 
 class ControllerNode(AxisNode, LifecycleNode):
     def __init__(self):
-        super().__init__("controller", P.CONTROLLER, build_laws, build_now=False)
+        super().__init__("controller", P.CONTROLLER, arm.controller_laws, build_now=False)
         self.controller: JointLaws | ArmLaws | None = None
         self.active = False
         self.configured = ([], [])        # publishers, subscriptions: configure's, for cleanup
@@ -78,8 +78,8 @@ class ControllerNode(AxisNode, LifecycleNode):
         # the wall clock the plant would run on uncommanded for that long, and the adaptive
         # laws then meet a start-up error that winds m^ up beyond recovery.
         zeros = np.zeros(len(self.joints))
-        build_laws(self.params.values, running=True).update(zeros, zeros, (zeros, zeros, zeros),
-                                                            self.period)
+        scratch = arm.controller_laws(self.params.values, running=True)
+        scratch.update(zeros, zeros, (zeros, zeros, zeros), self.period)
         self.use(laws if isinstance(laws, ArmLaws) else JointLaws(laws))
         self.pairing = StampPairing()   # lockstep: states and references by stamp
         self.newest_points: list[tuple[int, tuple[float, float, float]]] = []   # wall clock
@@ -373,18 +373,6 @@ class ControllerNode(AxisNode, LifecycleNode):
         controller.carry_from(self.controller)
         self.use(controller)
         self.get_logger().info(f"applied: {', '.join(sorted(changed))}")
-
-
-def build_laws(values: dict, running: bool = False):
-    """Return the laws of the controller's ``values``: a robot's ArmLaws, else each joint's.
-
-    The joints' (config, regressor) pairs are what validation builds: a JointLaws of them is
-    made to run (``use``). A robot's laws are built whole, with its rigid body.
-    """
-    if arm.described(values):
-        return arm.laws(values)
-    laws = P.per_joint(P.controller, values)
-    return JointLaws(laws) if running else laws
 
 
 def main(args=None) -> int:
