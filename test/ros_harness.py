@@ -323,6 +323,13 @@ def servo_loop(log_dir: Path, *ros_args: str, bag: Path | None = None,
                        args=("--record", str(bag)) if bag else (), domain=domain)
 
 
+# A lockstep run compared bit for bit with the core: the plant waits this long for each command.
+# Under load (the suite's other worker, a fresh clone compiling) a controller has gone longer
+# than the default command_timeout (0.5 s) without answering, and the plant coasted a period as
+# it does for a dead controller: the run came out 1e-10 off the core. A test's own
+# ``command_timeout`` given after these arguments wins.
+EXACT = ("-p", "command_timeout:=60.0")
+
 # Composed runs side by side: a lockstep run waits on its own messages more than it computes,
 # so three at a time keep this machine's two cores busy. Each has a domain of its own, held
 # while it runs (the trajectory follows /clock).
@@ -333,6 +340,7 @@ RUN_TIMEOUT = 300.0
 def composed_runs(runs: dict, log_dir: Path, at_once: int = AT_ONCE) -> dict:
     """Run each of ``runs`` ({name: --ros-args}) in ``servo_loop --record``, side by side.
 
+    Each is compared with the core, so its plant waits for every command (``EXACT``).
     Returns {name: (exit status, output, bag directory)}; a run still going after
     ``RUN_TIMEOUT`` s is stopped, with the status "timed out".
     """
@@ -342,7 +350,7 @@ def composed_runs(runs: dict, log_dir: Path, at_once: int = AT_ONCE) -> dict:
             name, ros_args = pending.pop(0)
             domain = ExitStack()
             bag = log_dir / f"{name}.bag"
-            process = servo_loop(log_dir, *ros_args, bag=bag,
+            process = servo_loop(log_dir, *EXACT, *ros_args, bag=bag,
                                  domain=domain.enter_context(domain_id()))
             running[name] = (process, domain, bag, time.monotonic())
         for name, (process, domain, bag, started) in list(running.items()):

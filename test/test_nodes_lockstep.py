@@ -16,7 +16,7 @@ from friction_servo_ros.recording.bag import read_messages
 from friction_servo_ros.study import load_study
 
 from oracle import reference
-from ros_harness import CONFIG, Loop, composed_runs
+from ros_harness import CONFIG, EXACT, Loop, composed_runs
 from test_oracle_agreement import FEATURE_DURATION, FEATURES, feature_file_values, full_values
 
 _, CASES = load_study()
@@ -45,7 +45,7 @@ def controller_series(messages) -> dict:
 
 
 def run_loop(observer, tmp_path, params_file, duration, controller=(), plant=(), trajectory=()):
-    loop = Loop(tmp_path, params_file, duration, controller=controller, plant=plant,
+    loop = Loop(tmp_path, params_file, duration, controller=controller, plant=(*EXACT, *plant),
                 trajectory=trajectory, ready=lambda: observer.wait_matched("controller_state"))
     try:
         assert loop.wait(timeout=300) == 0, loop.plant.output()
