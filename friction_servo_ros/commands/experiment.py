@@ -194,10 +194,9 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
     logs.mkdir(parents=True, exist_ok=True)
     # The parameters the nodes start from, for the analysis (live changes are in the bag).
     shutil.copyfile(params_file, output / PARAMS_COPY)
-    overrides = dict(arg.split(":=", 1) for arg in controller_args if ":=" in arg)
+    overrides = controller_overrides(controller_args)
     if overrides:
-        (output / OVERRIDES_COPY).write_text(yaml.safe_dump(
-            {k: yaml.safe_load(v) for k, v in overrides.items()}))
+        (output / OVERRIDES_COPY).write_text(yaml.safe_dump(overrides))
     common = ["--params-file", str(params_file)]
     length = ["-p", f"duration:={float(duration)}"]
     rate = P.load_params_file(params_file)["plant"].get("rate", P.defaults(P.PLANT)["rate"])
@@ -240,6 +239,22 @@ BUILDERS = {"plant": partial(P.per_joint, P.plant_config),
             "controller": arm.controller_laws}
 
 
+def controller_overrides(ros_args) -> dict:
+    """Return the controller's parameter overrides among ``ros_args``, as rcl reads them.
+
+    ``-p name:=value`` (or ``--param``), the value in YAML; ``name`` may name the node first
+    (``controller:k1``), as rcl allows. A remap (``-r a:=b``) or another node's is no override.
+    """
+    overrides = {}
+    for flag, rule in zip(ros_args, ros_args[1:]):
+        if flag in ("-p", "--param") and ":=" in rule:
+            name, value = rule.split(":=", 1)
+            node, _, name = name.rpartition(":")
+            if node.lstrip("/") in ("", "controller"):
+                overrides[name] = yaml.safe_load(value)
+    return overrides
+
+
 def check_parameters(values: dict, controller_args=(), nodes=tuple(BUILDERS)) -> None:
     """Raise ValueError, naming the node, for what a node of the run would refuse at start-up.
 
@@ -247,8 +262,7 @@ def check_parameters(values: dict, controller_args=(), nodes=tuple(BUILDERS)) ->
     the file, and the controller's ``-p`` overrides; checked and built as the node builds them,
     so a refused file is said in a second, not after the nodes have started.
     """
-    overrides = {name: yaml.safe_load(value) for name, value in
-                 (arg.split(":=", 1) for arg in controller_args if ":=" in arg)}
+    overrides = controller_overrides(controller_args)
     for node in nodes:
         own = {**values.get(node, {}), **(overrides if node == "controller" else {})}
         table = P.joint_table(P.TABLES[node], own)

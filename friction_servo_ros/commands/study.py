@@ -271,13 +271,16 @@ def run_through_nodes(cases, duration: float, output: Path, composed: bool = Fal
     for i, (case, k1) in enumerate(runs):
         name = case.name + (f"-k1-{k1:g}" if k1 else "")
         bar.update(i, f"{i}/{len(runs)} {name}")
-        extra = ("-p", f"k1:={float(k1)}") if k1 else ()
+        values = case.node_parameters(identified)
+        if k1:
+            # in the file, not as -p: next to a /** section in the file, rcl lets the file's
+            # controller section win over a plain -p rule (doc/arm.md)
+            values["controller"]["k1"] = float(k1)
         (output / name).mkdir(parents=True, exist_ok=True)
-        params = P.write_params_file(output / name / "params-in.yaml",
-                                     case.node_parameters(identified),
+        params = P.write_params_file(output / name / "params-in.yaml", values,
                                      f"{case.params_file} with the study's changes: {name}")
         bag = run_experiment(params, duration, output / name, log=lambda _: None,
-                             controller_args=extra, composed=composed)
+                             composed=composed)
         results += [(case, run, records([run])[0]) for run in load_runs(bag)]
     bar.update(len(runs), f"{len(runs)}/{len(runs)} done", final=True)
     for case, run, record in results:
