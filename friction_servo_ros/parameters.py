@@ -21,6 +21,7 @@ from .core.controller import (
     ADAPTATIONS,
     ENGAGE_DURATION,
     FOLLOWING_ERROR_LIMIT,
+    JOIN_SPEED,
     ROBUST_TERMS,
     SATURATION_TIMEOUT,
     ControllerConfig,
@@ -567,6 +568,17 @@ CONTROLLER = (
             read_only=True,
         ),
         _p(
+            "engage.speed",
+            DOUBLE,
+            JOIN_SPEED,
+            "The speed of the position's join at most: from farther than engage.speed x "
+            "engage.duration / 1.875 off, that join lasts 1.875 |x0 - xd0| / engage.speed "
+            "instead of engage.duration, so a law restarted metres away is not asked for tens "
+            "of m/s^2; 0 = no bound, m/s (rad/s for a revolute joint).",
+            **_NONNEG,
+            read_only=True,
+        ),
+        _p(
             "engage.velocity",
             BOOL,
             True,
@@ -852,7 +864,7 @@ def controller(values: dict) -> tuple[ControllerConfig, Regressor]:
                               u_max=v["u_max"], adaptation=v["adaptation"],
                               mass_min=v["mass_min"] if adaptive else 0.0,
                               mass_max=v["mass_max"] if adaptive else 0.0,
-                              engage=v["engage.duration"],
+                              engage=v["engage.duration"], engage_speed=v["engage.speed"],
                               engage_velocity=v["engage.velocity"],
                               error_limit=v["following_error_limit"],
                               saturation_time=v["saturation_timeout"] if v["u_max"] > 0 else 0.0,

@@ -81,15 +81,18 @@ def reference(tr: dict):
     raise ValueError(f"the oracle has no {tr['profile']} profile")
 
 
-def engaged(ref, duration: float):
+def engaged(ref, duration: float, speed: float = 0.0):
     """Return ``ref`` as the law tracks it from an axis at rest at 0.
 
     From xd(0) = 0 (section 4's start) it is unchanged; from anywhere else it is joined over
-    ``duration`` seconds.
+    ``duration`` seconds, or longer where the join's peak speed, 15/8 |p0| / duration, would
+    exceed ``speed`` (> 0).
     """
     p0 = -ref(0.0)[0]
     if duration <= 0 or p0 == 0:
         return ref
+    if speed > 0:
+        duration = max(duration, 15 / 8 * abs(p0) / speed)
 
     def joined(t):
         xd, vd, ad = ref(t)
@@ -148,7 +151,7 @@ def oracle_run(values: dict, duration: float, sample_rate: float, rtol: float = 
     adaptive = c["law"] == "adaptive"
     S, size = regressor(c) if adaptive else (lambda x, v: np.empty(0), 0)
     n = size + 1
-    ref = engaged(reference(values["trajectory"]), c["engage.duration"])
+    ref = engaged(reference(values["trajectory"]), c["engage.duration"], c["engage.speed"])
     lam, k1, ki, k2, eps = c["lambda"], c["k1"], c["ki"], c["k2"], c["eps_r"]
     # a model-based law: the mass feedforward fixed at the model's mass, no adaptation
     gamma = np.broadcast_to(np.asarray(c["gamma"] if adaptive else 0.0, dtype=float), (n,))

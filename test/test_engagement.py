@@ -87,6 +87,35 @@ def test_engaging_starts_at_zero_error_and_joins_the_reference_without_a_step():
     assert steps.max() < 1.001 * 1.875 * abs(p0) / 0.4 * T       # h' peaks at 15/8
 
 
+@pytest.mark.parametrize("case", ["pid", "case3"])
+def test_a_law_restarted_metres_from_the_reference_joins_it_within_its_faults(case):
+    """From 3 m off, the join slows to engage.speed instead of asking 70 m/s^2 in 0.5 s.
+
+    The PID-type law (no mass term) followed such a join more than its 10 cm behind, and its
+    following-error fault tripped, as a restarted controller's did on a coasted axis. The join
+    lasts 15/8 |p0| / engage.speed, its speed stays within engage.speed, and from up to
+    engage.speed x engage.duration / (15/8) off it is today's join, bit for bit.
+    """
+    plant, config, regressor = shipped(case)
+    speed = P.defaults(P.CONTROLLER)["engage.speed"]
+    assert config.engage_speed == speed > 0
+    nominal = last_second_rms(simulate(plant, config, regressor, Sinusoid(), 3.0))[0]
+    far = simulate(plant, config, regressor, Sinusoid(offset=3.0), 6.0)
+    assert not far.diverged[0]
+    assert np.all(far.outputs[:, 0, col("fault")] == 0.0)
+    assert last_second_rms(far)[0] < 3 * nominal
+    # after engage.duration only the position's join is left (the velocity's keeps its 0.5 s)
+    offset = far.outputs[int(config.engage / T) + 1:, 0, col("engage_offset")]
+    assert np.abs(np.diff(offset)).max() <= 1.001 * speed * T
+    joined = int(round(1.875 * 3.0 / speed / T)) - int(config.engage / T) - 1
+    assert offset[joined - 10] != 0.0 and np.all(offset[joined + 1:] == 0.0)
+    near = 0.99 * speed * config.engage / 1.875
+    bounded = simulate(plant, config, regressor, Sinusoid(offset=near), 1.0)
+    unbounded = simulate(plant, replace(config, engage_speed=0.0), regressor,
+                         Sinusoid(offset=near), 1.0)
+    np.testing.assert_array_equal(bounded.outputs, unbounded.outputs)
+
+
 def test_section_4_s_start_is_the_same_run_with_position_engagement_or_without():
     """Without engage.velocity (the paper's study sets it off) section 4 runs as the paper's."""
     plant, config, regressor = shipped("case3", **{"engage.velocity": False})

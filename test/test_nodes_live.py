@@ -215,12 +215,12 @@ def test_a_killed_controller_leaves_the_axis_at_rest_and_a_new_one_resumes(obser
         assert abs(rest.position[0] - d["x"]) <= distance, (rest.position[0], d["x"], distance)
         assert abs(rest.effort[0]) < 1e-3 * max(abs(d["u"]), 1.0)      # the command has faded
         assert int(observer.diagnostics("/plant").get("missed_commands", 0)) > 1000
-        # Metres from the reference, as the axis may have coasted: joined over 2 s. Over the
-        # default 0.5 s the join asks up to 40 m/s^2, which the PID-type law (no mass term)
-        # follows more than its 10 cm behind, and its following-error fault trips, as it did
-        # here once the axis had coasted 1.7 m.
+        # Metres from the reference, as the axis may have coasted. Joined over a fixed 0.5 s,
+        # that asked up to 40 m/s^2, which the PID-type law (no mass term) followed more than
+        # its 10 cm behind: its following-error fault tripped once the axis had coasted 1.7 m.
+        # The join now keeps to engage.speed.
         restarted = NodeProcess("controller_node", "--params-file", str(CONFIG / "pid.yaml"),
-                                "-p", "engage.duration:=2.0", log_dir=tmp_path)
+                                log_dir=tmp_path)
         resumed_from = observer.count("controller_state")
         observer.wait_for(lambda: observer.count("controller_state") > resumed_from + 2000,
                           120, "2000 cycles of the restarted controller")

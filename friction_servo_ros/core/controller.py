@@ -35,6 +35,12 @@ on a velocity error (x'(0) = 0, xd'(0) = pi): r(0) = pi, the first steps drive m
 on a loop with delay that takes it past its margin within ten cycles (doc/theory.md). Without
 ``engage_velocity`` the law starts on that error as the paper's does, and its cases, which
 start on the reference's position, run exactly as the paper's.
+With ``engage_speed`` the position's join takes longer from far away: its speed, p0 h'(s) / D
+at most 15/8 p0 / D, stays within ``engage_speed``, so D = max(``engage``, 15/8 abs(p0) /
+``engage_speed``). A fixed D asks a join from metres off for tens of m/s^2, which a law
+without a mass term follows too far behind (the PID-type law faulted so from 1.7 m); under the
+speed bound its peak acceleration, 10/sqrt(3) p0 / D^2, falls as the offset grows. The
+velocity's join keeps ``engage``: over a longer D its excursion w0 D g(s) would grow with it.
 
 Normalised step ("normalized"). The gradient step T Gamma phi r changes u, through phi^T,
 by T phi^T Gamma phi r: with a large regressor that is a gain of far more than k1 per sample.
@@ -79,6 +85,9 @@ ROBUST_TERMS = ("none", "sgn", "tanh", "saturation")   # ur of (30), (38)-(41)
 # 1 + T phi^T Gamma phi (see "Normalised step" above; not the paper's law).
 ADAPTATIONS = ("gradient", "normalized")
 ENGAGE_DURATION = 0.5   # s over which a law joins the reference from the measured position
+# m/s (rad/s): the join's speed at most (the nodes' engage.speed), above the shipped
+# references' pi/2 m/s; a join from up to 0.53 m off still lasts ENGAGE_DURATION
+JOIN_SPEED = 2.0
 DIVERGENCE_LIMIT = 10.0     # m: a tracking error beyond this counts as a diverged loop
 # The nodes' faults by default, as a drive's: a following error of a few centimetres on the
 # shipped 0.5 m references (the adaptive and model-based laws follow within 3 cm, engaged; the
@@ -104,18 +113,20 @@ OUTPUTS = ("u", "e", "e_dot", "r", "xr_ddot", "u_mass", "u_friction", "u_feedbac
 # ControllerConfig.kernel_gains. The robust term's code and the normalised flag are small
 # integers, exact as floats.
 GAINS = ("k1", "lambda", "ki", "k2", "robust", "eps_r", "sigma", "u_max", "normalized",
-         "mass_min", "mass_max", "engage", "engage_velocity", "error_limit", "saturation_time")
+         "mass_min", "mass_max", "engage", "engage_velocity", "error_limit", "saturation_time",
+         "engage_speed")
 (K1, LAMBDA, KI, K2, ROBUST, EPS_R, SIGMA, U_MAX, NORMALIZED, MASS_MIN, MASS_MAX,
- ENGAGE, ENGAGE_VELOCITY, ERROR_LIMIT, SATURATION_TIME) = range(len(GAINS))
+ ENGAGE, ENGAGE_VELOCITY, ERROR_LIMIT, SATURATION_TIME, ENGAGE_SPEED) = range(len(GAINS))
 # What the law carries from sample to sample besides theta^, in LawAxis.memory: the integral of
 # r; the observer's bristle state z^; whether the law has engaged (0: it engages at its next
 # sample, so that zeroed memory is a fresh law), the position offset it blends out and the time
 # since it engaged, and the velocity offset; the sign of the last command's saturation (0: not
-# saturated) and for how long it has stood on the limit; the latched fault (FAULTS; 0: none).
+# saturated) and for how long it has stood on the limit; the latched fault (FAULTS; 0: none);
+# how long the join lasts.
 MEMORY = ("integral", "z_hat", "engaged", "offset", "since_engaged", "saturated",
-          "velocity_offset", "pinned_for", "fault")
+          "velocity_offset", "pinned_for", "fault", "join_duration")
 (INTEGRAL, Z_HAT, ENGAGED, OFFSET, SINCE_ENGAGED, SATURATED, VELOCITY_OFFSET, PINNED_FOR,
- FAULT) = range(len(MEMORY))
+ FAULT, JOIN_DURATION) = range(len(MEMORY))
 # What stops a law (code i + 1 in memory and in the ``fault`` output).
 FAULTS = ("following_error", "saturation", "not_finite")
 FOLLOWING_ERROR, SATURATION_FAULT, NOT_FINITE = range(1, len(FAULTS) + 1)
@@ -162,6 +173,9 @@ class ControllerConfig:
     # error (the nodes' engage.duration defaults to ENGAGE_DURATION)
     engage: float = 0.0
     engage_velocity: bool = False   # join the velocity too (r = 0 at the first sample)
+    # the join's speed at most, m/s: from farther off it lasts longer than ``engage``; 0: none
+    # (the nodes' engage.speed defaults to JOIN_SPEED)
+    engage_speed: float = 0.0
     # the safety faults: |e| at or beyond error_limit (m), the command on +-u_max for longer than
     # saturation_time (s); 0: none. The offline core stops a loop at DIVERGENCE_LIMIT by default.
     error_limit: float = DIVERGENCE_LIMIT
@@ -191,6 +205,7 @@ class ControllerConfig:
             "mass_min >= 0": self.mass_min >= 0,
             "mass_max = 0 or >= mass_min": self.mass_max == 0 or self.mass_max >= self.mass_min,
             "engage >= 0": self.engage >= 0,
+            "engage_speed >= 0": self.engage_speed >= 0,
             "error_limit >= 0": self.error_limit >= 0,
             "saturation_time >= 0": self.saturation_time >= 0,
             "u_max > 0 with a saturation_time": self.saturation_time == 0 or self.u_max > 0,
@@ -228,6 +243,7 @@ class ControllerConfig:
         else:
             gains[:, MASS_MIN] = gains[:, MASS_MAX] = 0.0
         gains[:, ENGAGE], gains[:, ENGAGE_VELOCITY] = self.engage, self.engage_velocity
+        gains[:, ENGAGE_SPEED] = self.engage_speed
         gains[:, ERROR_LIMIT], gains[:, SATURATION_TIME] = self.error_limit, self.saturation_time
         return gains
 
@@ -276,24 +292,31 @@ def law_terms(x, v, reference, period, axis, model, out):
         memory[ENGAGED], memory[SINCE_ENGAGED] = 1.0, 0.0
         memory[OFFSET] = x - xd if g[ENGAGE] > 0.0 else 0.0
         memory[VELOCITY_OFFSET] = v - vd if g[ENGAGE] > 0.0 and g[ENGAGE_VELOCITY] else 0.0
+        memory[JOIN_DURATION] = g[ENGAGE]
+        if g[ENGAGE_SPEED] > 0.0:      # h' peaks at 15/8 (s = 1/2)
+            memory[JOIN_DURATION] = max(g[ENGAGE],
+                                        1.875 * abs(memory[OFFSET]) / g[ENGAGE_SPEED])
     offset = 0.0
     if memory[OFFSET] != 0.0 or memory[VELOCITY_OFFSET] != 0.0:
-        s = memory[SINCE_ENGAGED] / g[ENGAGE]
+        duration = memory[JOIN_DURATION]
+        s = memory[SINCE_ENGAGED] / duration
         if s >= 1.0:
             memory[OFFSET] = memory[VELOCITY_OFFSET] = 0.0
         else:
             p0 = memory[OFFSET]
             offset = p0 * (1.0 - s * s * s * (10.0 - 15.0 * s + 6.0 * s * s))
             xd += offset
-            vd -= p0 * 30.0 * s * s * (1.0 - s) * (1.0 - s) / g[ENGAGE]
-            ad -= p0 * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (g[ENGAGE] * g[ENGAGE])
-            w0 = memory[VELOCITY_OFFSET]
-            if w0 != 0.0:       # w0 D g(s), g = s - 6 s^3 + 8 s^4 - 3 s^5
-                joined = w0 * g[ENGAGE] * s * (1.0 - s * s * (6.0 - 8.0 * s + 3.0 * s * s))
+            vd -= p0 * 30.0 * s * s * (1.0 - s) * (1.0 - s) / duration
+            ad -= p0 * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (duration * duration)
+            # the velocity over engage.duration alone: its excursion w0 D g grows with D
+            w0, duration = memory[VELOCITY_OFFSET], g[ENGAGE]
+            s = memory[SINCE_ENGAGED] / duration
+            if w0 != 0.0 and s < 1.0:       # w0 D g(s), g = s - 6 s^3 + 8 s^4 - 3 s^5
+                joined = w0 * duration * s * (1.0 - s * s * (6.0 - 8.0 * s + 3.0 * s * s))
                 offset += joined
                 xd += joined
                 vd += w0 * (1.0 - s * s * (18.0 - 32.0 * s + 15.0 * s * s))
-                ad -= w0 * 12.0 * s * (3.0 - 8.0 * s + 5.0 * s * s) / g[ENGAGE]
+                ad -= w0 * 12.0 * s * (3.0 - 8.0 * s + 5.0 * s * s) / duration
             memory[SINCE_ENGAGED] += period
     e = xd - x
     e_dot = vd - v
