@@ -52,6 +52,8 @@ FIELDS = {
     (ControllerConfig, "mass_max"): [(CONTROLLER, 0.1)],
     (ControllerConfig, "engage"): [(CONTROLLER, 0.5), (replace(CONTROLLER, engage=0.5), 0.1)],
     (ControllerConfig, "engage_velocity"): [(replace(CONTROLLER, engage=0.5), True)],
+    # 1 cm/s: slower than the 0.5 s join from REFERENCE's 1-2 cm
+    (ControllerConfig, "engage_speed"): [(replace(CONTROLLER, engage=0.5), 0.01)],
     (ControllerConfig, "error_limit"): [(CONTROLLER, 0.01)],
     (ControllerConfig, "saturation_time"): [(replace(CONTROLLER, u_max=2.0), 0.01)],
     (ControllerConfig, "compensation"): [(CONTROLLER, SF)],
