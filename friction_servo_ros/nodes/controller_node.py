@@ -37,7 +37,7 @@ from .qos import LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS
 from .spin import run
 from .ticker import claim_collector, claim_thread, collect_due, release_collector, release_thread
 
-DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
+DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty", "failed_publishes")
 REPEAT_HOLDOFF = 0.25       # s after a command in which an unstamped one is not sent again
 
 
@@ -208,7 +208,7 @@ class ControllerNode(AxisNode, LifecycleNode):
             # command again; the law does not run twice for one sample.
             self.health.count("repeated_commands", f"state for t = {stamp / 1e9:.6f} s offered "
                               "again: its command sent again")
-            self.command_pub.publish(self.last_command)
+            self.health.send(self.command_pub.publisher, self.last_command)
         elif self.lockstep:
             self.pairing.add_state(stamp, state)
             self.try_cycle(stamp)
@@ -297,7 +297,9 @@ class ControllerNode(AxisNode, LifecycleNode):
         u = self.limit(out[:, U])
         header_stamp = time_msg(stamp)
         command = self.command_pub.message(u, header_stamp)
-        self.command_pub.publish(command)
+        # refused (a recorder behind on a loaded machine): counted; the plant's command
+        # timeout takes over, as for any command lost
+        self.health.send(self.command_pub.publisher, command)
         self.last_command, self.last_command_time = command, time.monotonic()
         self.health.time("compute", time.perf_counter() - started)   # state in to command out
         self.health.counts["cycles"] += 1
@@ -311,7 +313,7 @@ class ControllerNode(AxisNode, LifecycleNode):
             controller_state = JointState(name=self.state_labels[j], position=values)
             controller_state.header.stamp = header_stamp
             controller_state.header.frame_id = self.frame
-            publisher.publish(controller_state)
+            self.health.send(publisher, controller_state)
 
     def reset(self, stamp: int) -> None:
         """Reset the laws asked for (``~/reset``: every one); they command again."""

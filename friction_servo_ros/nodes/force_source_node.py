@@ -23,7 +23,7 @@ from .messages import CommandPublisher, JointIndex, joint_states, stamp_ns
 from .qos import LATEST_QOS, LOCKSTEP_QOS
 from .spin import run
 
-DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty")
+DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty", "failed_publishes")
 
 
 class ForceSourceNode(AxisNode):
@@ -49,7 +49,7 @@ class ForceSourceNode(AxisNode):
         u = [float(profile(t)) for profile in self.profiles]
         if self.body is not None:
             u = (np.array(u) + self.body.holding_torque(*state, self.period)).tolist()
-        self.command_pub.publish(self.command_pub.message(u, msg.header.stamp))
+        self.health.send(self.command_pub.publisher, self.command_pub.message(u, msg.header.stamp))
         self.health.counts["cycles"] += 1
 
 

@@ -9,6 +9,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 
 DIAGNOSTICS_PERIOD = 1.0        # s of wall time between /diagnostics messages
 WARN_THROTTLE = 2.0             # s of wall time between repeats of one warning
@@ -40,6 +41,21 @@ class Health:
             self._warned[key] = now
             self._node.get_logger().warning(f"{warning} ({key}: {self.counts[key]} so far)")
 
+    def send(self, publisher, msg) -> bool:
+        """Publish ``msg``, or count a message the middleware refused, and go on.
+
+        A reliable writer whose history is full of what a slow subscriber (a recorder on a
+        loaded machine) has not acknowledged refuses a message ("cannot publish data"): that is
+        a lost sample, not the end of the node. Returns whether it went out.
+        """
+        try:
+            publisher.publish(msg)
+        except RCLError as error:
+            self.count("failed_publishes",
+                       f"{publisher.topic_name}: {str(error).splitlines()[0]}")
+            return False
+        return True
+
     def time(self, name: str, seconds: float) -> None:
         self.timings.setdefault(name, deque(maxlen=TIMING_WINDOW)).append(seconds)
 
@@ -66,4 +82,4 @@ class Health:
         )
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = rclpy.clock.Clock().now().to_msg()
-        self.publisher.publish(msg)
+        self.send(self.publisher, msg)

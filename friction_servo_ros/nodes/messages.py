@@ -67,9 +67,6 @@ class CommandPublisher:
         command.header.stamp, command.header.frame_id = stamp, self.frame
         return command
 
-    def publish(self, message) -> None:
-        self.publisher.publish(message)
-
 
 class JointIndex:
     """Where the node's joints are in the messages it takes, looked up once per name list.

@@ -139,24 +139,11 @@ class PlantNode(AxisNode):
                            velocity=[v[i] if i >= 0 else 0.0 for i in entries],
                            effort=[applied[i] if i >= 0 else 0.0 for i in entries])
         state.header.stamp, state.header.frame_id = stamp, self.frame
-        self.publish(self.state_pub, state)
+        self.health.send(self.state_pub, state)
         if self.friction_pub.get_subscription_count():    # a side topic: only for listeners
             friction = JointState(name=self.joints, effort=self.friction())
             friction.header = state.header
-            self.publish(self.friction_pub, friction)
-
-    def publish(self, publisher, msg) -> None:
-        """Publish, or count a message the middleware refused, and go on.
-
-        A reliable writer whose history is full of what a slow subscriber (a recorder on a
-        loaded machine) has not acknowledged refuses a message ("cannot publish data"): that is
-        a lost sample, not the end of the axis.
-        """
-        try:
-            publisher.publish(msg)
-        except Exception as error:      # rclpy's RCLError, which it does not export
-            self.health.count("failed_publishes",
-                              f"{publisher.topic_name}: {str(error).splitlines()[0]}")
+            self.health.send(self.friction_pub, friction)
 
     def on_command(self, msg) -> None:
         u = self.command_value(msg)
@@ -268,7 +255,7 @@ class LockstepClock:
         stamp = time_msg(node.t_ns)
         node.publish_measurement(stamp, self.measured[1:])
         if node.t_ns >= self.next_clock_ns:
-            self.clock_pub.publish(Clock(clock=stamp))
+            node.health.send(self.clock_pub, Clock(clock=stamp))
             self.next_clock_ns = node.t_ns + round(node.params.values["clock_period"] * 1e9)
 
     def on_command(self, msg, u) -> None:

@@ -142,8 +142,8 @@ class TrajectoryNode(AxisNode):
             )
         msg = JointTrajectory(joint_names=self.joints, points=points)
         msg.header.stamp, msg.header.frame_id = time_msg(origin_ns + times[0]), self.frame
-        self.publisher.publish(msg)
-        self.health.counts["points_published"] += len(points)
+        if self.health.send(self.publisher, msg):
+            self.health.counts["points_published"] += len(points)
 
 
 def main(args=None) -> int:
