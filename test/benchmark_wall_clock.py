@@ -11,11 +11,12 @@ them, the same configuration in lockstep with the plant's ``command_delay`` at t
 delay (the offline core, which lockstep equals bit for bit), and the ratio of the worst
 wall-clock run to it (target: <= 3). Also the machine's load average before and after, and a
 bare Python loop's share of late 1 ms ticks, the machine's own timing floor, measured in the
-same run.
+same run. The logs of a run that halted or failed are kept (--keep), to say why.
 """
 import argparse
 import os
 from pathlib import Path
+import shutil
 import statistics
 import subprocess
 import sys
@@ -34,8 +35,11 @@ CONFIGS = ("case1", "case2", "case3", "case4", "pid", "nn", "nn_normalized", "lu
 HALTED = 3          # experiment's exit status for a halted run
 
 
-def wall_run(config: str, seconds: float, folder: Path, index: int) -> dict:
-    """One recorded wall-clock run of config/<config>.yaml: its outcome and figures."""
+def wall_run(config: str, seconds: float, folder: Path, index: int, keep: Path) -> dict:
+    """One recorded wall-clock run of config/<config>.yaml: its outcome and figures.
+
+    A run that did not end well leaves its logs in ``keep``.
+    """
     from friction_servo_ros import parameters as P
     from friction_servo_ros.commands.analyze import records
     from friction_servo_ros.recording.analysis import load_runs
@@ -50,6 +54,9 @@ def wall_run(config: str, seconds: float, folder: Path, index: int) -> dict:
     outcome = {0: "ok", HALTED: "halted"}.get(done.returncode, f"failed ({done.returncode})")
     result = {"outcome": outcome, "rms": float("nan"), "delay": float("nan"),
               "reason": done.stderr.strip().splitlines()[-1] if done.returncode else ""}
+    if done.returncode and (output / "logs").is_dir():
+        shutil.copytree(output / "logs", keep / f"{config}-{index}", dirs_exist_ok=True)
+        result["reason"] += f" (logs: {keep / f'{config}-{index}'})"
     if done.returncode in (0, HALTED):
         record = records(load_runs(output / "bag"))[0]
         plant = figures((output / "logs" / "plant.log").read_text(), "plant")
@@ -81,6 +88,9 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=10, help="runs in a row of each config")
     parser.add_argument("--seconds", type=float, default=20.0, help="sim seconds of each run")
     parser.add_argument("--configs", nargs="+", default=list(CONFIGS))
+    parser.add_argument("--keep", type=Path,
+                        default=Path("runs") / time.strftime("bench-wall-%Y%m%d-%H%M%S"),
+                        help="where the logs of a run that halted or failed are kept")
     args = parser.parse_args()
     print(benchmark_record.header(), flush=True)
     floor = bare_loop(10.0)
@@ -92,7 +102,8 @@ def main() -> int:
     rows, worst = [], 0.0
     with tempfile.TemporaryDirectory() as tmp:
         for config in args.configs:
-            results = [wall_run(config, args.seconds, Path(tmp), i) for i in range(args.runs)]
+            results = [wall_run(config, args.seconds, Path(tmp), i, args.keep)
+                       for i in range(args.runs)]
             halted = sum(r["outcome"] == "halted" for r in results)
             failed = [r for r in results if r["outcome"].startswith("failed")]
             measured = [r["rms"] for r in results if r["outcome"] == "ok"]
