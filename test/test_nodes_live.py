@@ -662,11 +662,14 @@ def test_a_faulting_law_commands_zero_says_why_and_commands_again_after_reset(ob
             60, "an ERROR from the controller")
         assert "the law faulted (saturation) at t = " in halted.message, halted.message
         assert "commanded 0 until ~/reset" in halted.message
-        sent = observer.count("command")
-        observer.wait_for(lambda: observer.count("command") > sent + 200, 60,
-                          "commands after the fault")
-        zeros = [m.effort[0] for m in observer.received("command")[sent + 20:]]
-        assert zeros and all(u == 0.0 for u in zeros)
+        halted_at = float(observer.diagnostics("/controller")["halted_at"])
+
+        def after_fault():
+            # by stamp, not by arrival: under load the observer lags the loop by many messages
+            return [m.effort[0] for m in observer.received("command")
+                    if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 >= halted_at - 1e-7]
+        observer.wait_for(lambda: len(after_fault()) > 200, 60, "commands after the fault")
+        assert all(u == 0.0 for u in after_fault())     # the faulting sample's included
         assert int(observer.diagnostics("/controller")["faults"]) == 1
         assert all(r.successful for r in observer.set_parameters("controller", k1=80.0,
                                                                  **{"lambda": 5.0}))

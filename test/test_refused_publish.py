@@ -7,6 +7,7 @@ raised it out of its state callback and died, mid-run: 6 of 10 wall-clock runs o
 5 kHz ended so (`make bench-wall`). The plant already counted such a message and went on; the
 controller, the trajectory and the force source now do the same, through ``Health.send``.
 """
+import gc
 from types import SimpleNamespace
 
 import numpy as np
@@ -48,6 +49,11 @@ def controller():
         node.trigger_activate()
         assert node.active
         yield node
+        # the wall clock's cycles keep the collector out while active: give it back, as a
+        # deactivated controller does, to the other tests of this process
+        node.trigger_deactivate()
+        node.trigger_cleanup()
+        assert gc.isenabled()
         node.destroy_node()
     finally:
         rclpy.shutdown()
