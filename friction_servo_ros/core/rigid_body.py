@@ -72,11 +72,7 @@ class _Checked:
     types: dict[str, str]                           # each joint's URDF type
     mimics: dict[str, str]                          # each mimic joint's leader
     dynamics: dict[str, tuple[float, float]]        # <dynamics friction damping>, where given
-
-    @property
-    def coupled(self) -> set[str]:
-        """The joints coupled by <mimic>, leaders and followers."""
-        return set(self.mimics) | set(self.mimics.values())
+    coupled: frozenset[str]                         # joined by <mimic>: leaders and followers
 
 
 def _check_urdf(text: str) -> _Checked:
@@ -141,7 +137,7 @@ def _check_urdf(text: str) -> _Checked:
             raise RobotDescriptionError(
                 f"link {name!r}: its inertia [[{ixx}, {ixy}, {ixz}], [{ixy}, {iyy}, {iyz}], "
                 f"[{ixz}, {iyz}, {izz}]] is not positive definite")
-    return _Checked(robot, types, mimics, dynamics)
+    return _Checked(robot, types, mimics, dynamics, frozenset(mimics) | set(mimics.values()))
 
 
 def braked(text: str, positions: dict[str, float]) -> str:
