@@ -328,7 +328,8 @@ def servo_loop(log_dir: Path, *ros_args: str, bag: Path | None = None,
 # than the default command_timeout (0.5 s) without answering, and the plant coasted a period as
 # it does for a dead controller: the run came out 1e-10 off the core. A test's own
 # ``command_timeout`` given after these arguments wins.
-EXACT = ("-p", "command_timeout:=60.0")
+EXACT_COMMAND_TIMEOUT = 60.0        # s
+EXACT = ("-p", f"command_timeout:={EXACT_COMMAND_TIMEOUT}")
 
 # Composed runs side by side: a lockstep run waits on its own messages more than it computes,
 # so three at a time keep this machine's two cores busy. Each has a domain of its own, held

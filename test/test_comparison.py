@@ -11,7 +11,7 @@ from friction_servo_ros import parameters as P
 from friction_servo_ros.resources import config_file
 from friction_servo_ros.study import identified_source, load_study, run_offline, vary
 
-from ros_harness import command
+from ros_harness import EXACT_COMMAND_TIMEOUT, command
 
 # one worker for the module: its tests share the runs of a module fixture
 pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("test_comparison")]
@@ -104,10 +104,11 @@ def test_the_comparison_through_the_nodes_equals_the_core(tmp_path, nominal_iden
     study = tmp_path / "comparison.yaml"
     document = yaml.safe_load(config_file(STUDY).read_text())
     document["identified"] = str(identified_file)
-    # Bit for bit needs every command: beside the other worker a controller once went 0.5 s
-    # (the default command_timeout) without one, and the lockstep plant coasted a period.
+    # Bit for bit needs every command, as in every exact run (ros_harness.EXACT): beside the
+    # other worker a controller once went 0.5 s (the default command_timeout) without one, and
+    # the lockstep plant coasted a period.
     for variant in document["plants"].values():
-        variant.setdefault("set", {})["command_timeout"] = 30.0
+        variant.setdefault("set", {})["command_timeout"] = EXACT_COMMAND_TIMEOUT
     study.write_text(yaml.safe_dump(document, sort_keys=False))
     out = tmp_path / "comparison"
     done = command("study", "--study", study, "--cases", "lugre_observer", "--duration", "0.5",
