@@ -432,7 +432,9 @@ def test_a_stall_of_the_machine_is_integrated_as_the_axis_moves_on_through_it(ob
     # Under the constant force, v relaxes towards force / fv: the distance over the gap
     terminal = force / fv
     moved = terminal * dt - (terminal - v[gap]) * (1 - np.exp(-fv * dt))
-    assert x[gap + 1] - x[gap] == pytest.approx(moved, rel=0.05), (x[gap + 1] - x[gap], moved, dt)
+    assert x[gap + 1] - x[gap] == pytest.approx(moved, rel=0.05), (
+        "moved, expected, dt; the steps and stamps around the gap:", x[gap + 1] - x[gap], moved,
+        dt, np.diff(x[gap - 2:gap + 4]), np.diff(t[gap - 2:gap + 4]))
 
 
 def test_a_sigint_while_the_node_is_being_built_ends_it_cleanly_once_built(observer, tmp_path):

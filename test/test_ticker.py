@@ -123,3 +123,28 @@ def test_a_tick_that_raises_ends_the_ticking_and_is_handed_on():
     time.sleep(0.05)
     ticker.stop()
     assert [str(f) for f in failures] == ["cannot publish data"] and len(ticks) == 3
+
+
+@pytest.mark.parametrize("stalled_read", [0, 1], ids=["after the first", "after the second"])
+def test_the_two_clocks_are_read_at_one_instant_through_a_stall_between_the_reads(stalled_read):
+    """Check that a stall of the machine among the clock reads does not pair two instants.
+
+    A state is advanced to the monotonic time and stamped with the ROS time: in one CI run
+    SIGSTOP came between the two reads, the state was stamped 0.2 s late, and across the gap
+    the axis seemed to move one period's worth. A stall of 0.2 s comes after the
+    ``stalled_read``-th read of three (monotonic, ROS, monotonic).
+    """
+    offset, stall, wall = 1.7e9, 0.2, [100.0]   # ROS time - monotonic; the host's true time
+
+    def reading(clock):
+        def read():
+            value = clock(wall[0])
+            wall[0] += 1e-6
+            reads[0] += 1
+            if reads[0] == stalled_read + 1:
+                wall[0] += stall
+            return value
+        return read
+    reads = [0]
+    now, ros = ticker.read_clocks(reading(lambda t: t), reading(lambda t: t + offset), 1e-4)
+    assert ros - now == pytest.approx(offset, abs=1e-5)

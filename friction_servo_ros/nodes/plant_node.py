@@ -32,8 +32,9 @@ from .health import Health
 from .messages import JointIndex, acknowledged, stamp_ns, time_msg
 from .qos import LATEST_QOS, LOCKSTEP_QOS
 from .spin import run
-from .ticker import DeadlineTicker, claim_collector, claim_thread, collect_due
+from .ticker import DeadlineTicker, claim_collector, claim_thread, collect_due, read_clocks
 
+CLOCK_TOLERANCE = 0.1   # periods between the reads of the two clocks for one stamp, at most
 FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
 MATCH_SETTLE = 0.2      # s from the plant seeing its listeners to the first state, with a recorder
 MAX_COAST_STEPS = 100   # periods a coasting plant catches up in one timer callback at most
@@ -431,9 +432,10 @@ class WallClock:
             return              # the run is over; the ticker thread may tick once more
         if not node.k and node.state_pub.get_subscription_count() < v["wait_for_subscribers"]:
             return              # the run starts when its controller (and recorder) listen
-        # The stamp is read with the time the plant is advanced to: a tick held up between
-        # the two (a stall of the machine) must not stamp the state later than it is for.
-        now, stamp = time.monotonic(), node.get_clock().now().to_msg()
+        # The stamp is the instant the plant is advanced to, even across a stall of the machine.
+        now, stamp = read_clocks(time.monotonic, node.get_clock().now,
+                                 CLOCK_TOLERANCE * node.period)
+        stamp = stamp.to_msg()
         elapsed = node.period
         if node.k:
             elapsed = now - self.last_tick

@@ -36,8 +36,27 @@ import sys
 import threading
 import time
 
+CLOCK_READS = 3     # tries at reading the two clocks with no stall between the reads
 MAX_BEHIND = 10     # periods a tick may fall behind before the deadlines restart from now
 SWITCH_INTERVAL = 2e-4  # s another thread may hold the GIL while a tick waits for it
+
+
+def read_clocks(monotonic, ros_now, tolerance: float):
+    """Return ``(monotonic(), ros_now())`` read at one instant, to within ``tolerance`` s.
+
+    A tick advances the axis to the monotonic time and stamps its state with the ROS time. A
+    stall of the machine between the two reads (SIGSTOP, a host stalling its guest) paired
+    instants 0.2 s apart in one CI run: the state seemed to stand still over the stall and to
+    jump a period after. The ROS read is bracketed by two monotonic ones, and taken again when
+    the bracket is wider than ``tolerance``; on a host that stalls every try the last is kept.
+    """
+    for _ in range(CLOCK_READS):
+        before = monotonic()
+        ros = ros_now()
+        now = monotonic()
+        if now - before <= tolerance:
+            break
+    return now, ros
 
 
 class DeadlineTicker:

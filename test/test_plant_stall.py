@@ -1,0 +1,84 @@
+# SPDX-License-Identifier: Apache-2.0
+"""A stall of the machine inside the wall-clock plant's tick.
+
+The tick advances the axis to the monotonic time and stamps its state with the ROS time. In one
+CI run the machine stalled (SIGSTOP, in test_nodes_live) between the reads of the two clocks:
+the state after the stall was stamped 0.2 s late with the axis advanced one period, and a
+controller carrying its reference to that stamp sees metres a second of it as following error.
+Here the stall comes inside the ROS clock's read, in a plant ticked by hand.
+"""
+import math
+from types import SimpleNamespace
+
+import pytest
+import rclpy
+from rclpy.time import Time
+from sensor_msgs.msg import JointState
+
+pytestmark = pytest.mark.ros
+
+PERIOD, STALL = 1e-3, 0.2       # s
+OFFSET_NS = 1_700_000_000 * 10**9   # the ROS clock (the epoch's) ahead of the monotonic one
+
+
+class StallingHost:
+    """A monotonic clock and a ROS clock on one host time, which stalls once in a ROS read."""
+
+    def __init__(self):
+        self.time = 1000.0
+        self.stall_at_read: int | None = None
+        self.reads = 0
+
+    def monotonic(self) -> float:
+        return self.time
+
+    def now(self) -> Time:
+        self.reads += 1
+        if self.reads == self.stall_at_read:
+            self.time += STALL
+        return Time(nanoseconds=round(self.time * 1e9) + OFFSET_NS)
+
+
+@pytest.fixture
+def plant(monkeypatch):
+    """Yield a wall-clock plant in this process, its host's clocks the test's, ticked by hand."""
+    from friction_servo_ros.nodes import plant_node
+
+    import ros_harness  # noqa: F401  (this process's own ROS_DOMAIN_ID, localhost only)
+    rclpy.init(args=["plant_node", "--ros-args", "-p", "lockstep:=false",
+                     "-p", "wall_clock.timer:=executor", "-p", "wall_clock.gc:=automatic",
+                     "-p", "wall_clock.priority:=0", "-p", "wait_for_subscribers:=0",
+                     "-p", "mass:=1.0", "-p", "friction.model:=viscous", "-p", "friction.fv:=1.0"])
+    try:
+        node = plant_node.PlantNode()
+        host = StallingHost()
+        monkeypatch.setattr(plant_node.time, "monotonic", host.monotonic)
+        monkeypatch.setattr(node, "get_clock", lambda: SimpleNamespace(now=host.now))
+        states = []
+        monkeypatch.setattr(node, "publish_measurement",
+                            lambda stamp, measured: states.append((stamp, measured)))
+        yield node, host, states
+        node.destroy_node()
+    finally:
+        rclpy.shutdown()
+
+
+def test_a_stall_inside_the_clock_read_stamps_the_state_with_the_time_it_was_advanced_to(plant):
+    node, host, states = plant
+    command = JointState(name=["axis"], effort=[2.0])
+    command.header.stamp = host.now().to_msg()
+    node.clock.on_command(command, [2.0])
+    for k in range(120):
+        if k == 100:
+            host.stall_at_read = host.reads + 1     # inside the next tick's read
+        node.clock.tick()
+        host.time += PERIOD
+    stamps = [(stamp.sec * 10**9 + stamp.nanosec - OFFSET_NS) / 1e9 for stamp, _ in states]
+    positions = [x[0] for _, (x, _) in states]
+    # x = 2 (t - 1 + e^-t) from rest under 2 N on 1 kg with fv = 1 N s/m, t from the first tick
+    start = stamps[0]
+    for stamp, x in zip(stamps, positions):
+        t = stamp - start
+        # (the plant's integrator within 0.1 mm of it; a stamp 0.2 s off is some 5 cm)
+        assert x == pytest.approx(2 * (t - 1 + math.exp(-t)), abs=1e-4), (stamp, x)
+    assert max(b - a for a, b in zip(stamps, stamps[1:])) > 0.9 * STALL     # the stall is in
