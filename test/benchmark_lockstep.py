@@ -322,7 +322,8 @@ def adaptive_wall_clock(seconds: float, log_dir: Path, params_file: str, compose
             f"max|u| {record['max_abs_u']:.3g}; cycles {halted['cycles']}, faults "
             f"{halted.get('faults', 0)}; controller stalls over "
             f"{STALL * 1e3:g} ms {stalls}; states met by no reference point within 0.1 s "
-            f"{halted.get('unaligned_references', 0)}; {delay(plant)}")
+            f"{halted.get('unaligned_references', 0)}, waiting for a late one "
+            f"{halted.get('late_references', 0)}; {delay(plant)}")
 
 
 STALL = 0.02                # s between two cycles of the controller that count as a stall

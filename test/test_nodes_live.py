@@ -569,7 +569,7 @@ def test_a_state_offered_again_gets_the_same_command_again(observer, tmp_path):
     assert figures_["cycles"] == "1" and int(figures_["repeated_commands"]) >= 1
 
 
-def test_a_late_reference_is_carried_to_the_state_and_one_on_another_clock_used_as_it_is(
+def test_a_reference_is_carried_to_a_state_waited_for_when_late_and_as_it_is_on_another_clock(
     observer, tmp_path
 ):
     """Check that a late reference is carried to the state, and one on another clock is not.
@@ -578,7 +578,9 @@ def test_a_late_reference_is_carried_to_the_state_and_one_on_another_clock_used_
     the reference's first point, from before the run (one fresh-clone CI took such a state,
     delayed in delivery, for its first cycle), is not commanded on; a state 31 ms beyond the
     last point sent, as after a stall, meets that point carried to its stamp, exactly on a
-    quadratic; a state ten seconds off (another clock) meets it as it is, and is counted.
+    quadratic; a state ten seconds on, the reference silent since, finds it late and is not
+    commanded on; points on another clock (trajectory time, from 0) are met as they are. Each
+    is counted.
     """
     from builtin_interfaces.msg import Duration
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -602,35 +604,43 @@ def test_a_late_reference_is_carried_to_the_state_and_one_on_another_clock_used_
 
         def xd(t):
             return quadratic[0] + quadratic[1] * t + quadratic[2] * t * t
-        message = JointTrajectory(joint_names=["axis"])
-        message.header.stamp = time_msg(t0)
-        message.points = [JointTrajectoryPoint(
-            positions=[xd(j * 1e-3)], velocities=[quadratic[1] + 2 * quadratic[2] * j * 1e-3],
-            accelerations=[2 * quadratic[2]], time_from_start=Duration(nanosec=j * 10 ** 6))
-            for j in range(20)]
-        reference.publish(message)
-        time.sleep(0.5)
-        early = JointState(name=["axis"], position=[0.0], velocity=[0.0], effort=[0.0])
-        early.header.stamp = time_msg(t0 - 22_000_000)
-        state.publish(early)
-        time.sleep(0.5)
-        assert observer.count("controller_state") == 0
-        for offset in (0.050, 10.0):
+        def send_reference(start_ns: int) -> None:
+            message = JointTrajectory(joint_names=["axis"])
+            message.header.stamp = time_msg(start_ns)
+            message.points = [JointTrajectoryPoint(
+                positions=[xd(j * 1e-3)], velocities=[quadratic[1] + 2 * quadratic[2] * j * 1e-3],
+                accelerations=[2 * quadratic[2]], time_from_start=Duration(nanosec=j * 10 ** 6))
+                for j in range(20)]
+            reference.publish(message)
+            time.sleep(0.5)
+
+        def send_state(offset: float) -> None:
             msg = JointState(name=["axis"], position=[0.0], velocity=[0.0], effort=[0.0])
             msg.header.stamp = time_msg(t0 + round(offset * 1e9))
             state.publish(msg)
-            observer.wait_for(
-                lambda: observer.count("controller_state") >= (1 if offset < 1 else 2),
-                10,
-                f"the cycle of the state {offset} s on",
-            )
+
+        send_reference(t0)
+        send_state(-0.022)
+        time.sleep(0.5)
+        assert observer.count("controller_state") == 0
+        send_state(0.050)
+        observer.wait_for(lambda: observer.count("controller_state") >= 1, 10,
+                          "the cycle of the state 50 ms on")
+        send_state(10.0)
+        time.sleep(0.5)
+        assert observer.count("controller_state") == 1      # late: no command
+        send_reference(0)                                   # trajectory time, from 0
+        send_state(10.001)
+        observer.wait_for(lambda: observer.count("controller_state") >= 2, 10,
+                          "the cycle of the state on another clock")
     finally:
         assert controller.stop() == 0
     met = [dict(zip(m.name, m.position))["xd"] for m in observer.received("controller_state")]
     assert met[0] == pytest.approx(xd(0.050), abs=1e-12)       # carried 31 ms past the last point
     assert met[1] == pytest.approx(xd(0.019), abs=1e-12)       # the last point as it is
-    assert figures(controller.output(), "controller")["unaligned_references"] == "1"
-    assert figures(controller.output(), "controller")["early_states"] == "1"
+    counted = figures(controller.output(), "controller")
+    assert (counted["early_states"], counted["late_references"],
+            counted["unaligned_references"]) == ("1", "1", "1")
 
 
 def controller_status(observer):

@@ -2,7 +2,12 @@
 """The controller's stamp bookkeeping, without ROS: lockstep pairs and the wall-clock reference."""
 import pytest
 
-from friction_servo_ros.core.pairing import MAX_REFERENCE_OFFSET, StampPairing, reference_at
+from friction_servo_ros.core.pairing import (
+    MAX_REFERENCE_OFFSET,
+    StampPairing,
+    reference_at,
+    reference_late,
+)
 from friction_servo_ros.core.trajectory import carried
 
 MS = 1_000_000      # ns
@@ -60,3 +65,19 @@ def test_a_point_on_another_clock_is_used_as_it_is():
     assert reference_at(POINTS, far) == (POINTS[2][1], False)
     assert reference_at(POINTS, 10 * MS - round(1e9 * MAX_REFERENCE_OFFSET) - 1) == (POINTS[0][1],
                                                                                      False)
+
+
+CARRY = round(1e9 * MAX_REFERENCE_OFFSET)
+
+
+@pytest.mark.parametrize("last_cycle,stamp,late", [
+    (30 * MS, 30 * MS + 150 * MS, True),        # a stall of 0.15 s after the last point served
+    (25 * MS, 30 * MS + CARRY, False),          # within a carry
+    (-1, 30 * MS + 150 * MS, False),            # no state answered yet: nothing to lag
+    (30 * MS + CARRY + 1 * MS, 30 * MS + 150 * MS, False),   # the points never served this clock
+    (10**18, 10**18 + MS, False),               # the points on another clock (trajectory time)
+], ids=["after-a-stall", "within-a-carry", "first-state", "not-near-the-last-cycle",
+        "another-clock"])
+def test_points_lag_a_state_only_behind_it_on_the_clock_of_the_last_cycle(last_cycle, stamp,
+                                                                          late):
+    assert reference_late(POINTS, stamp, last_cycle) is late

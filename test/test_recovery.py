@@ -2,9 +2,14 @@
 """The controller through the nodes after what users do.
 
 A start away from the reference, a lifecycle pause far longer than the plant's command
-timeout, a large live gain change. The core's side of it is test_engagement.py.
+timeout, a stall of the machine, a large live gain change. The core's side of it is
+test_engagement.py.
 """
+import os
+import re
+import signal
 import time
+import warnings
 
 from lifecycle_msgs.msg import Transition
 import numpy as np
@@ -20,6 +25,26 @@ pytestmark = [pytest.mark.ros, pytest.mark.observe("joint_states", "/diagnostics
 
 PAUSE = 5.0         # s: ten times the plant's default command_timeout (0.5 s)
 OFFSET = 0.5        # m between the axis at rest and the reference at the start
+STALL = 0.15        # s the machine stalls: past the reference's two batches and the carry's 0.1 s
+HOST_STALL = 0.05   # s between two states answered that is the host's stall, not the law's doing
+LAST_WAKES = 0.01   # s after the plant and the controller
+WALL_CLOCK = ("-p", "lockstep:=false")
+# On the wall clock the adaptive law needs the projection and the normalised step to hold at all
+# on this machine (the benchmark's levers).
+WALL_CLOCK_LAW = (*WALL_CLOCK, "-p", "adaptation:=normalized", "-p", "mass_min:=0.1",
+                  "-p", "mass_max:=5.0")
+
+
+def host_stall(status) -> float | None:
+    """Return how long the host stalled before the fault ``status`` reports, s, if it did.
+
+    On the wall clock a stall of the host that stops the controller (or the plant) for some
+    0.1 s at section 4's speeds leaves the axis off the reference by the following-error limit
+    under the held command: a fault a real axis would have too, after a stall of its loop.
+    """
+    found = re.search(r"faulted .*, ([0-9.e+-]+) ms after the state before", status.message)
+    stalled = float(found.group(1)) / 1e3 if found else 0.0
+    return stalled if stalled >= HOST_STALL else None
 
 
 def rms(a) -> float:
@@ -63,30 +88,37 @@ def test_a_pause_far_past_the_command_timeout_then_activate_converges_within_two
 
     ``ros2 lifecycle set /controller deactivate``, 5 s, ``activate``: before engagement the
     law met the stopped axis 0.5-1 m off the moving reference and diverged at once ("the law
-    diverged ...: not commanding until ~/reset"). On the wall clock the adaptive law needs the
-    projection and the normalised step to hold at all on this machine (the benchmark's levers),
-    and these run here.
+    diverged ...: not commanding until ~/reset").
     """
-    wall = () if lockstep else ("-p", "lockstep:=false")
-    controller = wall if lockstep else (*wall, "-p", "adaptation:=normalized",
-                                        "-p", "mass_min:=0.1", "-p", "mass_max:=5.0")
-    loop = Loop(tmp_path, CONFIG / "case3.yaml", 0.0, plant=wall, controller=controller,
-                trajectory=wall, ready=lambda: observer.wait_matched("controller_state"))
-    try:
-        # counted in cycles: on the wall clock the stamps are the epoch's
-        observer.wait_for(lambda: observer.count("controller_state") >= 2000, 60,
-                          "2 s of control")
-        assert observer.change_state(Transition.TRANSITION_DEACTIVATE)
-        time.sleep(PAUSE)
-        count = observer.count("controller_state")
-        assert observer.change_state(Transition.TRANSITION_ACTIVATE)
-        observer.wait_for(lambda: observer.count("controller_state") >= count + 3000, 60,
-                          "3 s of control after activating")
-    finally:
-        codes = loop.stop()
-    assert codes == [0, 0, 0]
+    wall, controller = ((), ()) if lockstep else (WALL_CLOCK, WALL_CLOCK_LAW)
+
+    def pause_and_activate(log_dir):
+        log_dir.mkdir()
+        loop = Loop(log_dir, CONFIG / "case3.yaml", 0.0, plant=wall, controller=controller,
+                    trajectory=wall, ready=lambda: observer.wait_matched("controller_state"))
+        try:
+            # counted in cycles: on the wall clock the stamps are the epoch's
+            observer.wait_for(lambda: observer.count("controller_state") >= 2000, 60,
+                              "2 s of control")
+            assert observer.change_state(Transition.TRANSITION_DEACTIVATE)
+            time.sleep(PAUSE)
+            count = observer.count("controller_state")
+            assert observer.change_state(Transition.TRANSITION_ACTIVATE)
+            observer.wait_for(lambda: observer.count("controller_state") >= count + 3000, 60,
+                              "3 s of control after activating")
+        finally:
+            codes = loop.stop()
+        assert codes == [0, 0, 0]
+        return loop, controller_status(observer)
+
+    loop, status = pause_and_activate(tmp_path / "run")
+    if not lockstep and host_stall(status) is not None:
+        warnings.warn(f"the host stalled into a fault ({status.message}): the run once more")
+        for topic in ("controller_state", "/diagnostics"):
+            observer.forget(topic)
+        loop, status = pause_and_activate(tmp_path / "again")
     assert "diverged" not in loop.controller.output()
-    assert controller_status(observer).level != controller_status(observer).ERROR
+    assert status.level != status.ERROR, (status.message, loop.controller.output()[-3000:])
     run = controller_series(observer.received("controller_state"))
     t = (run["t_ns"] - run["t_ns"][0]) / 1e9
     gap = int(np.argmax(np.diff(t))) + 1
@@ -99,6 +131,47 @@ def test_a_pause_far_past_the_command_timeout_then_activate_converges_within_two
     before = rms(run["e"][window(run, 1.0, 2.0)])
     after = rms(run["e"][window(run, resumed + 2.0, resumed + 3.0)])
     assert after < 3 * before, (before, after)
+
+
+@pytest.mark.serial
+def test_a_stall_of_the_whole_machine_mid_run_is_ridden_through_without_a_fault(observer,
+                                                                               tmp_path):
+    """Check that a 0.15 s stall of every node (a host stalling its guest) leaves the law running.
+
+    The plant integrates the stall under the held command, and its next state comes before the
+    trajectory's next message. The law met that state with the newest point 0.15 s old, used as
+    it is (farther than a carry goes, as a point on another clock): 36 cm of error in one run,
+    the reference's 0.15 s of travel, and a fault. It waits for the reference now. The reference
+    is section 4's at half its frequency: behind the held command the axis is then off by
+    jerk STALL^3 / 6 = 9 mm at most (at 1 Hz, 7 cm: a fault a real axis would have too).
+    """
+    trajectory = (*WALL_CLOCK, "-p", "sinusoid.frequency:=0.5")
+    loop = Loop(tmp_path, CONFIG / "case3.yaml", 0.0, plant=WALL_CLOCK, controller=WALL_CLOCK_LAW,
+                trajectory=trajectory, ready=lambda: observer.wait_matched("controller_state"))
+    try:
+        observer.wait_for(lambda: observer.count("controller_state") >= 2000, 60,
+                          "2 s of control")
+        nodes = (loop.plant, loop.controller, loop.trajectory)
+        for node in nodes:
+            os.killpg(node.process.pid, signal.SIGSTOP)
+        time.sleep(STALL)
+        for node in nodes:      # the trajectory wakes last, as the process the host runs last
+            os.killpg(node.process.pid, signal.SIGCONT)
+            time.sleep(LAST_WAKES if node is loop.controller else 0.0)
+        count = observer.count("controller_state")
+        observer.wait_for(lambda: observer.count("controller_state") >= count + 1000, 60,
+                          "1 s of control after the stall")
+    finally:
+        codes = loop.stop()
+    assert codes == [0, 0, 0]
+    status = controller_status(observer)
+    assert status.level != status.ERROR, (status.message, loop.controller.output()[-3000:])
+    assert int(observer.diagnostics("/controller")["late_references"]) > 0
+    run = controller_series(observer.received("controller_state"))
+    t = (run["t_ns"] - run["t_ns"][0]) / 1e9
+    gap = int(np.argmax(np.diff(t))) + 1
+    assert t[gap] - t[gap - 1] > 0.9 * STALL                # the stall is in the run
+    assert np.abs(run["e"][gap:]).max() < 0.02, np.abs(run["e"][gap:gap + 20])
 
 
 def test_a_live_k1_change_to_500_and_back_stays_bounded(observer, tmp_path):

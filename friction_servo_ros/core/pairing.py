@@ -78,3 +78,18 @@ def reference_at(points, stamp: int,
     if abs(dt) > max_offset:
         return reference, False
     return carried(reference, dt), True
+
+
+def reference_late(points, stamp: int, last_cycle: int,
+                   max_offset: float = MAX_REFERENCE_OFFSET) -> bool:
+    """Return whether ``points`` lag the state ``stamp`` on the loop's own clock.
+
+    So they do when their last point is past ``max_offset`` before the state, and not before
+    the last state answered (``last_cycle``; negative: none yet) by more. After a stall of the
+    machine the plant's state can come before the trajectory's next message: the newest point,
+    0.15 s old in one such run, used as it is put the reference that far back, and the law
+    faulted on 36 cm of following error. Such a state waits for the reference. Points on
+    another clock (a replayed bag) are nowhere near the last state answered.
+    """
+    offset = round(max_offset * 1e9)
+    return last_cycle >= 0 and last_cycle - offset <= points[-1][0] < stamp - offset

@@ -29,7 +29,7 @@ from .. import parameters as P
 from ..core.arm_law import ArmLaws
 from ..core.controller import FAULT_OUT, FAULTS, OUTPUTS, E, R, U
 from ..core.joint_group import JointLaws
-from ..core.pairing import MAX_REFERENCE_OFFSET, StampPairing, reference_at
+from ..core.pairing import MAX_REFERENCE_OFFSET, StampPairing, reference_at, reference_late
 from .axis_node import AxisNode
 from .health import Health
 from .messages import CommandPublisher, JointIndex, finite, joint_states, stamp_ns, time_msg
@@ -37,7 +37,8 @@ from .qos import LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS
 from .spin import run
 from .ticker import claim_collector, claim_thread, collect_due, release_collector, release_thread
 
-DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty", "failed_publishes")
+DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty", "failed_publishes",
+         "late_references")
 REPEAT_HOLDOFF = 0.25       # s after a command in which an unstamped one is not sent again
 
 
@@ -222,6 +223,11 @@ class ControllerNode(AxisNode, LifecycleNode):
             if not self.cycles_raised:
                 self.raise_cycle_thread()
             reference, aligned = reference_at(self.newest_points, stamp)
+            if not aligned and reference_late(self.newest_points, stamp, self.last_cycle):
+                return self.health.count(
+                    "late_references", f"state for t = {stamp / 1e9:.6f} s is past the newest "
+                    "reference point by more than a carry goes: no command until the reference "
+                    "catches up")
             if not aligned:
                 self.health.counts["unaligned_references"] += 1
             self.cycle(stamp, state, reference)
@@ -333,10 +339,13 @@ class ControllerNode(AxisNode, LifecycleNode):
         """Say why ``joint``'s law faulted: it commands 0 (torque off) until it is reset."""
         name = f"the law of {self.joints[joint]}" if self.grouped else "the law"
         fault = FAULTS[int(out[FAULT_OUT]) - 1]
+        # A fault right after a gap in the states is the host's stall as much as the law's.
+        since = (f", {(stamp - self.last_cycle) / 1e6:.3g} ms after the state before"
+                 if self.last_cycle >= 0 else "")
         self.halted[joint] = (
             f"{name} faulted ({fault.replace('_', ' ')}) at t = {stamp / 1e9:.6f} s "
             f"(e = {out[E]:.6g}, r = {out[R]:.6g}, theta^ finite: "
-            f"{finite(self.controller.theta(joint))}): commanded 0 until ~/reset")
+            f"{finite(self.controller.theta(joint))}{since}): commanded 0 until ~/reset")
         self.health.error = "; ".join(self.halted.values())
         self.health.values["halted_at"] = f"{stamp / 1e9:.6f}"
         self.get_logger().error(self.halted[joint])
