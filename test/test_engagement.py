@@ -150,6 +150,32 @@ def test_engaging_the_velocity_starts_at_r_zero_and_joins_without_a_step():
     assert steps[398] < 1e-6 and steps[399] < 1e-6          # g, g' and g'' end at 0
 
 
+def test_the_join_keeps_true_time_through_uneven_samples_and_a_gap_integrated_over_less():
+    """Samples at 1, 0.5 and 2 ms, then after 39 ms integrated over 10 ms (the nodes' cap).
+
+    With ``elapse`` by each gap less what the sample before was given, the join is where true
+    time puts it, as the reference is: in one wall-clock run its clock fell 29 ms behind over
+    such a gap, 9 cm of a reference at pi m/s, and the law faulted.
+    """
+    duration = 0.4
+    config = ControllerConfig(k1=80.0, gamma=10.0, engage=duration, engage_velocity=True)
+    law = AdaptiveController(config, Regressor.named("case3"))
+    reference, x0 = Sinusoid(), 0.1
+    xd0, vd0, _ = reference(0.0)
+    times = np.cumsum([0.0, 1e-3, 0.5e-3, 2e-3, 39e-3, 1e-3])
+    given, offsets = T, []
+    for k, t in enumerate(times):
+        if k:
+            law.elapse(t - times[k - 1] - given)
+            given = min(t - times[k - 1], 10 * T)
+        offsets.append(law.update(x0, 0.0, *reference(t), given)[0, col("engage_offset")])
+    s = times / duration
+    p0, w0 = x0 - xd0, 0.0 - vd0
+    g = s - 6 * s**3 + 8 * s**4 - 3 * s**5
+    np.testing.assert_allclose(offsets, p0 * (1 - 10 * s**3 + 15 * s**4 - 6 * s**5)
+                               + w0 * duration * g, rtol=1e-12, atol=1e-12)
+
+
 def test_section_4_s_start_engaged_in_velocity_commands_far_less_and_tracks_as_well():
     """The velocity error of pi m/s is what drives case 3's first commands to 1 kN."""
     plant, config, regressor = shipped("case3", **load_study()[1][0].controller_changes)

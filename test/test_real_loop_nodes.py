@@ -6,6 +6,7 @@ stays the core's bit for bit at every delay and through a fault.
 """
 import json
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -117,3 +118,26 @@ def test_a_halted_run_is_reported_by_experiment_and_by_analyze(tmp_path):
     assert "saturation" in record["halt_reason"]
     table = command("analyze", tmp_path / "run" / "bag")
     assert f"halted at {halted_at:.3f} s" in table.stdout
+
+
+def test_the_wall_clock_controller_keeps_the_join_on_true_time_through_a_gap():
+    """The periods the law is given and the join's clock through uneven states and a gap.
+
+    The law integrates over ten periods at most, and before each sample the join's clock moves
+    by the gap less what the sample before was given: the clock then reads each state's time
+    since the first, as the reference does (a 39 ms gap put it 29 ms behind in one run).
+    """
+    from friction_servo_ros.nodes.controller_node import ControllerNode
+
+    moved = []
+    node = SimpleNamespace(lockstep=False, last_cycle=-1, period=1e-3, last_period=None,
+                           controller=SimpleNamespace(elapse=moved.append))
+    stamps = np.cumsum([0, 1_000_000, 500_000, 39_000_000, 1_000_000]) + 7 * 10**18
+    given = []
+    for stamp in stamps:
+        given.append(ControllerNode.elapsed(node, int(stamp)))
+        node.last_cycle = int(stamp)
+    assert given == pytest.approx([1e-3, 1e-3, 0.5e-3, 10e-3, 1e-3])
+    # the join's clock before each sample: what the samples before were given, and moved
+    clock = np.cumsum(given)[:-1] + np.cumsum(moved)
+    assert clock == pytest.approx((stamps[1:] - stamps[0]) / 1e9, abs=1e-12)

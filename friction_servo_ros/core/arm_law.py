@@ -124,6 +124,10 @@ class ArmLaws:
         """Every joint joins its reference again from where it is, estimates kept."""
         self.laws.engage()
 
+    def elapse(self, seconds: float) -> None:
+        """Move every joint's join clock by ``seconds`` (AdaptiveController.elapse)."""
+        self.laws.elapse(seconds)
+
     def carry_from(self, old: ArmLaws) -> None:
         """Keep what a live change keeps: each joint's (JointLaws.carry_from), and pi^ if alike."""
         self.laws.carry_from(old.laws)

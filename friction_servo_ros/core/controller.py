@@ -508,6 +508,17 @@ class AdaptiveController:
         """
         self.axes.memory[:, ENGAGED] = 0.0
 
+    def elapse(self, seconds: float) -> None:
+        """Move the join's clock by ``seconds`` beyond the periods ``update`` was given.
+
+        A sample steps the join by its period for the next sample, as if that came a period
+        later. On the wall clock it comes when it comes, and a long gap is integrated over ten
+        periods at most; the reference moves on in true time meanwhile. With its clock behind,
+        a velocity join from rest lagged a reference at pi m/s by 11 cm after 39 ms without a
+        state, and the law faulted (``make bench-wall``).
+        """
+        self.axes.memory[:, SINCE_ENGAGED] += seconds
+
     def update(self, x, v, xd, vd, ad, period: float) -> np.ndarray:
         """One sample for every law.
 

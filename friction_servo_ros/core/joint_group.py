@@ -117,6 +117,11 @@ class JointLaws:
         for _, law in self.batches:
             law.engage()
 
+    def elapse(self, seconds: float) -> None:
+        """Move every joint's join clock by ``seconds`` (AdaptiveController.elapse)."""
+        for _, law in self.batches:
+            law.elapse(seconds)
+
     def carry_from(self, old: JointLaws) -> None:
         """Keep in each joint's law what a live change keeps (``carry_over``) from ``old``'s."""
         for joint in range(self.size):

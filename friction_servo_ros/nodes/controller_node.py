@@ -39,6 +39,7 @@ from .ticker import claim_collector, claim_thread, collect_due, release_collecto
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty", "failed_publishes",
          "late_references")
+MAX_STEP_PERIODS = 10      # periods the law integrates over at most, after a gap in the states
 REPEAT_HOLDOFF = 0.25       # s after a command in which an unstamped one is not sent again
 
 
@@ -85,6 +86,7 @@ class ControllerNode(AxisNode, LifecycleNode):
         self.pairing = StampPairing()   # lockstep: states and references by stamp
         self.newest_points: list[tuple[int, tuple[float, float, float]]] = []   # wall clock
         self.last_cycle = -1
+        self.last_period = self.period  # what the law integrated over at last_cycle
         self.last_command = None        # the command sent for last_cycle, and when
         self.last_command_time = -float("inf")
         self.reset_requested: set[int | None] = set()   # joints to reset; None: every joint
@@ -358,14 +360,19 @@ class ControllerNode(AxisNode, LifecycleNode):
         return np.where(self.u_max > 0, np.clip(u, -self.u_max, self.u_max), u)
 
     def elapsed(self, stamp: int) -> float:
-        """Return the period the law integrates over.
+        """Return the period the law integrates over, and keep its join's clock on true time.
 
         It is fixed in lockstep; on the wall clock it is the time since the last state answered,
-        as states may be skipped (within ten periods).
+        as states may be skipped (within ten periods). The join moves on by the time between
+        the samples, whatever the law integrates over (AdaptiveController.elapse).
         """
         if self.lockstep or self.last_cycle < 0:
+            self.last_period = self.period
             return self.period
-        return min(max((stamp - self.last_cycle) / 1e9, 0.0), 10 * self.period)
+        gap = max((stamp - self.last_cycle) / 1e9, 0.0)
+        self.controller.elapse(gap - self.last_period)
+        self.last_period = min(gap, MAX_STEP_PERIODS * self.period)
+        return self.last_period
 
     def use(self, controller: JointLaws | ArmLaws) -> None:
         """Make ``controller`` the laws that run, and label each joint's state for them."""
