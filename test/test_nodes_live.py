@@ -574,13 +574,13 @@ def test_a_reference_is_carried_to_a_state_waited_for_when_late_and_as_it_is_on_
 ):
     """Check that a late reference is carried to the state, and one on another clock is not.
 
-    On the wall clock (this test plays the plant and the trajectory): a first state 22 ms before
-    the reference's first point, from before the run (one fresh-clone CI took such a state,
-    delayed in delivery, for its first cycle), is not commanded on; a state 31 ms beyond the
-    last point sent, as after a stall, meets that point carried to its stamp, exactly on a
-    quadratic; a state ten seconds on, the reference silent since, finds it late and is not
-    commanded on; points on another clock (trajectory time, from 0) are met as they are. Each
-    is counted.
+    On the wall clock (this test plays the plant and the trajectory): first states 0.11 s and
+    22 ms before the reference's first point, from before the run (one fresh-clone CI took
+    such a state, delayed in delivery, for its first cycle), are not commanded on; a state
+    31 ms beyond the last point sent, as after a stall, meets that point carried to its stamp,
+    exactly on a quadratic; a state ten seconds on, the reference silent since, finds it late
+    and is not commanded on; points on another clock (trajectory time, from 0) are met as they
+    are. Each is counted.
     """
     from builtin_interfaces.msg import Duration
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -620,6 +620,8 @@ def test_a_reference_is_carried_to_a_state_waited_for_when_late_and_as_it_is_on_
             state.publish(msg)
 
         send_reference(t0)
+        send_state(-0.110)          # delivered after a stall of the host
+        time.sleep(0.5)
         send_state(-0.022)
         time.sleep(0.5)
         assert observer.count("controller_state") == 0
@@ -640,7 +642,7 @@ def test_a_reference_is_carried_to_a_state_waited_for_when_late_and_as_it_is_on_
     assert met[1] == pytest.approx(xd(0.019), abs=1e-12)       # the last point as it is
     counted = figures(controller.output(), "controller")
     assert (counted["early_states"], counted["late_references"],
-            counted["unaligned_references"]) == ("1", "1", "1")
+            counted["unaligned_references"]) == ("2", "1", "1")
 
 
 def controller_status(observer):

@@ -5,6 +5,7 @@ import pytest
 from friction_servo_ros.core.pairing import (
     MAX_REFERENCE_OFFSET,
     StampPairing,
+    before_the_reference,
     reference_at,
     reference_late,
 )
@@ -81,3 +82,12 @@ CARRY = round(1e9 * MAX_REFERENCE_OFFSET)
 def test_points_lag_a_state_only_behind_it_on_the_clock_of_the_last_cycle(last_cycle, stamp,
                                                                           late):
     assert reference_late(POINTS, stamp, last_cycle) is late
+
+
+@pytest.mark.parametrize("before,early", [(22 * MS, True), (110 * MS, True), (20_000 * MS, False),
+                                          (0, False), (-MS, False)],
+                         ids=["22 ms", "0.11 s, after a stall", "another clock", "on the first",
+                              "after the first"])
+def test_a_state_before_the_reference_is_from_before_the_run_unless_on_another_clock(before,
+                                                                                    early):
+    assert before_the_reference(POINTS, POINTS[0][0] - before) is early

@@ -19,6 +19,12 @@ PENDING_STATES = 1000       # states waiting for their reference; older ones are
 # point farther away is on another clock (a replayed bag, a source that stamps trajectory
 # time) and is used as it is.
 MAX_REFERENCE_OFFSET = 0.1
+# s before the reference's first point that a state is on the loop's clock, from before the run
+# (its delivery late); farther off, on another clock. Within MAX_REFERENCE_OFFSET, a state
+# 0.11 s early after a stall of the host at the start was taken for one on another clock in
+# one wall-clock run: the law engaged on the first point as it was, met the next state on the
+# point carried to it, 0.34 m on, and faulted.
+OTHER_CLOCK = 10.0
 
 State = tuple[float, float]                  # (x, x')
 Reference = tuple[float, float, float]       # (xd, xd', xd'')
@@ -93,3 +99,9 @@ def reference_late(points, stamp: int, last_cycle: int,
     """
     offset = round(max_offset * 1e9)
     return last_cycle >= 0 and last_cycle - offset <= points[-1][0] < stamp - offset
+
+
+def before_the_reference(points, stamp: int, other_clock: float = OTHER_CLOCK) -> bool:
+    """Return whether the state ``stamp`` comes before ``points`` begin, on their clock."""
+    ahead = points[0][0] - stamp
+    return 0 < ahead <= round(other_clock * 1e9)

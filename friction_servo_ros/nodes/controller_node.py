@@ -29,7 +29,7 @@ from .. import parameters as P
 from ..core.arm_law import ArmLaws
 from ..core.controller import FAULT_OUT, FAULTS, OUTPUTS, E, R, U
 from ..core.joint_group import JointLaws
-from ..core.pairing import MAX_REFERENCE_OFFSET, StampPairing, reference_at, reference_late
+from ..core.pairing import StampPairing, before_the_reference, reference_at, reference_late
 from .axis_node import AxisNode
 from .health import Health
 from .messages import CommandPublisher, JointIndex, finite, joint_states, stamp_ns, time_msg
@@ -216,11 +216,9 @@ class ControllerNode(AxisNode, LifecycleNode):
             self.pairing.add_state(stamp, state)
             self.try_cycle(stamp)
         elif self.newest_points:
-            ahead = self.newest_points[0][0] - stamp
-            if self.last_cycle < 0 and 0 < ahead <= MAX_REFERENCE_OFFSET * 1e9:
+            if self.last_cycle < 0 and before_the_reference(self.newest_points, stamp):
                 # A first state from before the reference's first point is from before the run
-                # (its delivery was late): the law starts on the next one, which is fresh. One
-                # farther off is on another clock, and used as it is.
+                # (its delivery was late): the law starts on the next one, which is fresh.
                 return self.health.count("early_states")
             if not self.cycles_raised:
                 self.raise_cycle_thread()
