@@ -287,7 +287,8 @@ PLANT = COMMON + [
        read_only=True),
     _p("wait_for_subscribers", INTEGER, 1, "Subscribers the state topic must have before the "
        "run starts, in lockstep or on the wall clock (the controller; 2 with a recorder, so it "
-       "misses nothing).",
+       "misses nothing). On the wall clock, where the trajectory and a viewer subscribe too, "
+       "the command topic must also have a publisher (the controller); 0: no wait.",
        low=0, high=100, read_only=True),
     _p("wait_for_clock_subscribers", INTEGER, 1, "Subscribers /clock must have before the "
        "lockstep run starts (the trajectory node keeps the reference ahead of /clock; 0 when "

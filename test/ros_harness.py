@@ -13,7 +13,7 @@ in its own process group and is stopped through it: SIGINT, then SIGKILL after a
 from __future__ import annotations
 
 import atexit
-from contextlib import ExitStack
+from contextlib import ExitStack, contextmanager
 import os
 from pathlib import Path
 import signal
@@ -364,6 +364,26 @@ def composed_runs(runs: dict, log_dir: Path, at_once: int = AT_ONCE) -> dict:
             del running[name]
         time.sleep(0.05)
     return done
+
+
+@contextmanager
+def plant_in_process(*params: str):
+    """Yield a wall-clock plant node in this process, ticked by hand: nothing spins it.
+
+    ``params``: more ``-p name:=value`` arguments.
+    """
+    import rclpy
+
+    from friction_servo_ros.nodes.plant_node import PlantNode
+    rclpy.init(args=["plant_node", "--ros-args", "-p", "lockstep:=false",
+                     "-p", "wall_clock.timer:=executor", "-p", "wall_clock.gc:=automatic",
+                     "-p", "wall_clock.priority:=0", *params])
+    try:
+        node = PlantNode()
+        yield node
+        node.destroy_node()
+    finally:
+        rclpy.shutdown()
 
 
 class Loop:

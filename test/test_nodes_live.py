@@ -366,7 +366,9 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
     # 0.36 s after the start once, in the suite under load). The start never moves: a start
     # moved for a late acknowledgement made the reference jump back 50 ms for a controller
     # that had the first message, a following error of 0.16 m at its second cycle.
-    assert -origin[0] % period < 0.5
+    # (0.96 s once: the plant had started for the trajectory, the controller, most likely
+    # discovered late, heard it a second on. The plant now waits for the command publisher.)
+    assert -origin[0] % period < 0.5, (-origin[0] % period, loop.controller.output())
     assert np.abs(scatter[:200]).max() < 1e-4, np.abs(scatter[:200]).max()
     x, xd = x[-1000:], xd[-1000:]
     # How closely depends on the machine's load: 6e-3 m RMS here, 0.03-0.1 m before the

@@ -11,9 +11,10 @@ import math
 from types import SimpleNamespace
 
 import pytest
-import rclpy
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
+
+from ros_harness import plant_in_process
 
 pytestmark = pytest.mark.ros
 
@@ -44,13 +45,8 @@ def plant(monkeypatch):
     """Yield a wall-clock plant in this process, its host's clocks the test's, ticked by hand."""
     from friction_servo_ros.nodes import plant_node
 
-    import ros_harness  # noqa: F401  (this process's own ROS_DOMAIN_ID, localhost only)
-    rclpy.init(args=["plant_node", "--ros-args", "-p", "lockstep:=false",
-                     "-p", "wall_clock.timer:=executor", "-p", "wall_clock.gc:=automatic",
-                     "-p", "wall_clock.priority:=0", "-p", "wait_for_subscribers:=0",
-                     "-p", "mass:=1.0", "-p", "friction.model:=viscous", "-p", "friction.fv:=1.0"])
-    try:
-        node = plant_node.PlantNode()
+    with plant_in_process("-p", "wait_for_subscribers:=0", "-p", "mass:=1.0",
+                          "-p", "friction.model:=viscous", "-p", "friction.fv:=1.0") as node:
         host = StallingHost()
         monkeypatch.setattr(plant_node.time, "monotonic", host.monotonic)
         monkeypatch.setattr(node, "get_clock", lambda: SimpleNamespace(now=host.now))
@@ -58,9 +54,6 @@ def plant(monkeypatch):
         monkeypatch.setattr(node, "publish_measurement",
                             lambda stamp, measured: states.append((stamp, measured)))
         yield node, host, states
-        node.destroy_node()
-    finally:
-        rclpy.shutdown()
 
 
 def test_a_stall_inside_the_clock_read_stamps_the_state_with_the_time_it_was_advanced_to(plant):

@@ -81,8 +81,9 @@ class PlantNode(AxisNode):
         # where each state_joints entry takes its values from: a joint's index, or none (0)
         self.state_entries = [self.joints.index(j) if j in self.joints else -1
                               for j in self.state_joints]
-        self.create_subscription(Float64MultiArray if self.multi_array else JointState,
-                                 v["topics.command"], self.on_command, qos)
+        self.command_sub = self.create_subscription(
+            Float64MultiArray if self.multi_array else JointState, v["topics.command"],
+            self.on_command, qos)
         self.clock: LockstepClock | WallClock = (LockstepClock(self) if self.lockstep
                                                  else WallClock(self))
         models = ", ".join(f"{joint} {config.friction_model}" if len(self.joints) > 1
@@ -418,6 +419,18 @@ class WallClock:
         node.hold.arrive(now + self.delay, u)
         self.last_command, self.started = now, True
 
+    def listened_to(self) -> bool:
+        """Return whether the run can start: its controller (and recorder) listen.
+
+        The trajectory subscribes to the state too, to start the reference on the plant's
+        first state, as may a viewer: counted alone, they started the axis, and a controller
+        discovered a second later (one CI run) met the reference that far along with the axis
+        at rest. The controller publishes the commands.
+        """
+        node, wanted = self.node, self.node.params.values["wait_for_subscribers"]
+        return wanted == 0 or (node.state_pub.get_subscription_count() >= wanted
+                               and node.command_sub.get_publisher_count() > 0)
+
     def tick(self) -> None:
         """Advance by the wall time since the last tick, so plant time keeps up with wall time.
 
@@ -430,8 +443,8 @@ class WallClock:
         node, v = self.node, self.node.params.values
         if node.ended or node.exit_status is not None:
             return              # the run is over; the ticker thread may tick once more
-        if not node.k and node.state_pub.get_subscription_count() < v["wait_for_subscribers"]:
-            return              # the run starts when its controller (and recorder) listen
+        if not node.k and not self.listened_to():
+            return
         # The stamp is the instant the plant is advanced to, even across a stall of the machine.
         now, stamp = read_clocks(time.monotonic, node.get_clock().now,
                                  CLOCK_TOLERANCE * node.period)
