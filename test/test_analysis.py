@@ -34,3 +34,46 @@ def test_declarations_the_recorder_missed_come_from_the_run_s_parameter_file(tmp
     assert declared["gamma"] == [0.5]                   # as the events declared it
     assert declared["k1"] == 10.0                       # from the file
     assert declared["lambda"] == P.defaults(P.CONTROLLER)["lambda"]     # and its defaults
+
+
+def lost_tail_bag(folder, plant_says: str | None):
+    """Write a bag whose controller states end 0.1 s before the plant's.
+
+    ``plant_says``: the plant's final ``last_command_age`` on /diagnostics (None: none).
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    folder.mkdir()
+    bag = BagWriter(folder / "bag")
+    bag.add_topic("/controller_state", "sensor_msgs/msg/JointState")
+    bag.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+    bag.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
+    for k in range(1001):
+        for topic, until in (("/controller_state", 900), ("/joint_states", 1000)):
+            if k <= until:
+                state = JointState(name=["e"], position=[0.0])
+                state.header.stamp.nanosec = k * 1_000_000
+                bag.write(topic, serialize_message(state), 1 + k)
+    if plant_says is not None:
+        status = DiagnosticStatus(name="/plant", message="ok",
+                                  values=[KeyValue(key="last_command_age", value=plant_says)])
+        bag.write("/diagnostics", serialize_message(DiagnosticArray(status=[status])), 2000)
+    bag.close()
+    return folder / "bag"
+
+
+def test_a_bag_that_lost_the_controller_s_last_cycles_is_no_halt_when_the_plant_had_commands(
+    tmp_path
+):
+    """Check that the plant's word decides whether the commands stopped before its end.
+
+    A wall-clock bag's controller states ended 92 ms before the plant's: the recorder, behind,
+    lost the controller's last messages when it exited (a writer's unacknowledged messages go
+    with it), and the analysis called the run halted. The plant, which waits at its end for its
+    last messages to be acknowledged, says how long before its end the last command came.
+    """
+    commanded = load_run(lost_tail_bag(tmp_path / "commanded", "0.001")).halt
+    assert commanded is None, commanded
+    for stopped in (load_run(lost_tail_bag(tmp_path / "stopped", "0.100")).halt,
+                    load_run(lost_tail_bag(tmp_path / "unsaid", None)).halt):
+        assert stopped is not None and "stopped commanding at its cycle of t = 0.900000 s" in \
+            stopped[1], stopped

@@ -187,6 +187,10 @@ class PlantNode(AxisNode):
         self.get_logger().info(f"run of {duration:g} s complete: {self.k} cycles in {wall:.3f} s "
                                f"wall ({self.k / wall:.0f} cycles/s, {duration / wall:.2f}x real "
                                f"time); missed commands: {self.health.counts['missed_commands']}")
+        # Whether the controller commanded up to the end, for the analysis: a recorder that
+        # falls behind can lose the controller's last messages, which go with its writer.
+        age = time.monotonic() - self.clock.last_command
+        self.health.values["last_command_age"] = f"{age:.6f}"
         self.health.publish()       # the run's final counts: wait for them to arrive too
         publishers = [self.state_pub, self.friction_pub, self.health.publisher]
         acknowledged(publishers + self.clock.publishers, FINAL_ACK_TIMEOUT)
@@ -227,7 +231,7 @@ class LockstepClock:
         self.clock_pub = node.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
         self.publishers = [self.clock_pub]
         self.started = False            # a first command has arrived, at first_command
-        self.first_command = math.nan
+        self.first_command = self.last_command = math.nan
         self.measured = None            # (k, measured x, measured v) of sample k
         self.waiting_since = -math.inf  # wall time of the last state offered: t_0 at once
         self.listened_since = None      # when the state first had its subscribers
@@ -280,6 +284,7 @@ class LockstepClock:
             return
         if not self.started:
             self.started, self.first_command = True, time.monotonic()
+        self.last_command = time.monotonic()
         node.hold.u = u
         started = time.perf_counter()
         self.advance()
