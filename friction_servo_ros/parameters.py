@@ -173,8 +173,8 @@ WALL_CLOCK_GC = _p("wall_clock.gc", STRING, "between_ticks", "Without lockstep, 
                    read_only=True)
 WALL_CLOCK_PRIORITY = _p("wall_clock.priority", INTEGER, 50, "Without lockstep, the SCHED_FIFO "
                          "real-time priority of the threads on the loop's path (the plant's tick "
-                         "thread, the active controller's executor thread, the trajectory's "
-                         "timer), 50 as ros2_control's "
+                         "and executor threads, the active controller's executor thread, the "
+                         "trajectory's timer), 50 as ros2_control's "
                          "thread_priority; 0: the normal scheduler. Refused by the system (no "
                          "rtprio limit): a warning, and the normal scheduler.", low=0, high=99,
                          read_only=True)

@@ -331,13 +331,13 @@ def test_wall_clock_mode_tracks(observer, tmp_path):
         codes = loop.stop()
     assert codes == [0, 0, 0]
     # The threads on the loop's path at wall_clock.priority (50) where the machine allows it:
-    # the plant's tick thread; the executor threads, the main ones, of the controller and the
-    # trajectory, and the thread from which the trajectory's EventsExecutor fires its timer
-    # (started with the timer); nothing else (no thread a library started from one of them).
+    # the plant's tick thread; the executor threads, the main ones, of the plant (it takes the
+    # commands in), the controller and the trajectory, and the thread from which the
+    # trajectory's EventsExecutor fires its timer (started with the timer); nothing else (no
+    # thread a library started from one of them).
     if fifo_allowed():
-        assert len(raised["plant"]) == 1, raised
-        (plant_thread, plant_priority), = raised["plant"]
-        assert plant_thread != loop.plant.process.pid and plant_priority == 50
+        assert len(raised["plant"]) == 2 and (loop.plant.process.pid, 50) in raised["plant"]
+        assert all(priority == 50 for _, priority in raised["plant"]), raised
         assert raised["controller"] == [(loop.controller.process.pid, 50)], raised
         assert raised["trajectory"][0] == (loop.trajectory.process.pid, 50), raised
         assert len(raised["trajectory"]) == 2 and raised["trajectory"][1][1] == 50, raised

@@ -422,6 +422,11 @@ class WallClock:
             node.health.time("command_delay", (node.get_clock().now().nanoseconds
                                                - stamp_ns(msg.header.stamp)) / 1e9)
         node.hold.arrive(now + self.delay, u)
+        if not self.started and node.params.values["wall_clock.timer"] == "thread":
+            # The executor's thread takes the commands in: their arrival is on the loop's path
+            # as the tick is. Raised here, not at the start: the threads the executor starts
+            # (the EventsExecutor's timer thread) would take the priority with it.
+            claim_thread(node.params.values["wall_clock.priority"], node.get_logger().warning)
         self.last_command, self.started = now, True
 
     def listened_to(self) -> bool:
