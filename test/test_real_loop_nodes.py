@@ -14,7 +14,7 @@ from sensor_msgs.msg import JointState
 
 from friction_servo_ros import parameters as P
 
-from ros_harness import CONFIG, command
+from ros_harness import CONFIG, command, figures
 from test_nodes_lockstep import assert_equals_core, offline, run_loop
 from test_real_loop import PAPER, last_second_rms
 
@@ -111,6 +111,9 @@ def test_a_halted_run_is_reported_by_experiment_and_by_analyze(tmp_path):
     core = offline(params, 1.0)
     halted_at = core.t[np.flatnonzero(core.fault[:, 0])[0]]
     assert f"halted at t = {halted_at:.6f} s" in done.stderr and "saturation" in done.stderr
+    # how long after the state before it the faulting one came: a period, in lockstep
+    log = (tmp_path / "run" / "logs" / "controller.log").read_text()
+    assert figures(log, "controller")["halted_after_ms"] == "1", log[-2000:]
     analysed = command("analyze", tmp_path / "run" / "bag", "--json")
     assert analysed.returncode == 0, analysed.stderr
     record = json.loads(analysed.stdout)[0]

@@ -6,7 +6,6 @@ timeout, a stall of the machine, a large live gain change. The core's side of it
 test_engagement.py.
 """
 import os
-import re
 import signal
 import time
 import warnings
@@ -42,8 +41,8 @@ def host_stall(status) -> float | None:
     0.1 s at section 4's speeds leaves the axis off the reference by the following-error limit
     under the held command: a fault a real axis would have too, after a stall of its loop.
     """
-    found = re.search(r"faulted .*, ([0-9.e+-]+) ms after the state before", status.message)
-    stalled = float(found.group(1)) / 1e3 if found else 0.0
+    gap = next((float(v.value) for v in status.values if v.key == "halted_after_ms"), 0.0)
+    stalled = gap / 1e3
     return stalled if stalled >= HOST_STALL else None
 
 

@@ -340,8 +340,11 @@ class ControllerNode(AxisNode, LifecycleNode):
         name = f"the law of {self.joints[joint]}" if self.grouped else "the law"
         fault = FAULTS[int(out[FAULT_OUT]) - 1]
         # A fault right after a gap in the states is the host's stall as much as the law's.
-        since = (f", {(stamp - self.last_cycle) / 1e6:.3g} ms after the state before"
-                 if self.last_cycle >= 0 else "")
+        since = ""
+        if self.last_cycle >= 0:
+            gap = f"{(stamp - self.last_cycle) / 1e6:.3g}"
+            since = f", {gap} ms after the state before"
+            self.health.values["halted_after_ms"] = gap
         self.halted[joint] = (
             f"{name} faulted ({fault.replace('_', ' ')}) at t = {stamp / 1e9:.6f} s "
             f"(e = {out[E]:.6g}, r = {out[R]:.6g}, theta^ finite: "

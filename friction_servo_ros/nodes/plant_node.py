@@ -456,9 +456,9 @@ class WallClock:
         if not node.k and not self.listened_to():
             return
         # The stamp is the instant the plant is advanced to, even across a stall of the machine.
-        now, stamp = read_clocks(time.monotonic, node.get_clock().now,
-                                 CLOCK_TOLERANCE * node.period)
-        stamp = stamp.to_msg()
+        now, ros_now = read_clocks(time.monotonic, node.get_clock().now,
+                                   CLOCK_TOLERANCE * node.period)
+        stamp = ros_now.to_msg()
         elapsed = node.period
         if node.k:
             elapsed = now - self.last_tick
