@@ -41,8 +41,8 @@ def host_stall(status) -> float | None:
     0.1 s at section 4's speeds leaves the axis off the reference by the following-error limit
     under the held command: a fault a real axis would have too, after a stall of its loop.
     """
-    gap = next((float(v.value) for v in status.values if v.key == "halted_after_ms"), 0.0)
-    stalled = gap / 1e3
+    values = {kv.key: kv.value for kv in status.values}
+    stalled = float(values.get("halted_after_ms", 0.0)) / 1e3
     return stalled if stalled >= HOST_STALL else None
 
 

@@ -282,9 +282,9 @@ class LockstepClock:
             node.health.count("stale_commands", f"command for t = {stamp / 1e9:.6f} s ignored "
                               f"at t = {node.t_ns / 1e9:.6f} s")
             return
-        if not self.started:
-            self.started, self.first_command = True, time.monotonic()
         self.last_command = time.monotonic()
+        if not self.started:
+            self.started, self.first_command = True, self.last_command
         node.hold.u = u
         started = time.perf_counter()
         self.advance()

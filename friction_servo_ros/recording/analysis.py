@@ -99,7 +99,7 @@ def load_runs(path) -> list[RecordedRun]:
     friction, changes, counts, declared = {}, [], {}, {}
     errors: list[str] = []                 # the controller's ERROR diagnostics, in order
     plant_end = -1                         # the plant's last state stamp
-    commanded_until = None                 # s before its end the plant's last command came
+    last_command_age = None                # s from the plant's last command to its end
     for topic, log_time, msg in read_messages(path):
         counts[topic] = counts.get(topic, 0) + 1
         if topic == "/joint_states":
@@ -108,9 +108,9 @@ def load_runs(path) -> list[RecordedRun]:
             errors += [status.message for status in msg.status
                        if status.name == "/controller" and _level(status) == DIAGNOSTIC_ERROR
                        and (not errors or errors[-1] != status.message)]
-            commanded_until = next((float(value.value) for status in msg.status
-                                    if status.name == "/plant" for value in status.values
-                                    if value.key == "last_command_age"), commanded_until)
+            last_command_age = next((float(value.value) for status in msg.status
+                                     if status.name == "/plant" for value in status.values
+                                     if value.key == "last_command_age"), last_command_age)
         if topic == STATE_TOPIC or topic.startswith(f"{STATE_TOPIC}/"):
             joint = topic[len(STATE_TOPIC) + 1:] or None
             states.setdefault(joint, {})[_stamp(msg.header)] = (list(msg.name), list(msg.position))
@@ -141,7 +141,7 @@ def load_runs(path) -> list[RecordedRun]:
                        P.joint_values(declared, joint) if joint else declared, counts)
             for joint, by_stamp in states.items()]
     for run in runs:
-        run.halt = _halt(run, errors, plant_end, commanded_until)
+        run.halt = _halt(run, errors, plant_end, last_command_age)
     return runs
 
 
@@ -151,13 +151,13 @@ def _level(status) -> int:
 
 
 def _halt(run: RecordedRun, errors: list[str], plant_end: int,
-          commanded_until: float | None) -> tuple[float, str] | None:
+          last_command_age: float | None) -> tuple[float, str] | None:
     """Return when and why the controller stopped ``run``'s law, from what the bag shows.
 
     That is its first nonzero ``fault`` in controller_state (the reason from the controller's
     /diagnostics where they name it), else an ERROR on /diagnostics, else its states ending
     STOPPED_BEFORE or more before the plant's, unless the plant's final diagnostics say its
-    last command came within STOPPED_BEFORE of its end (``commanded_until``, s): then the
+    last command came within STOPPED_BEFORE of its end (``last_command_age``, s): then the
     recorder lost the controller's last messages, which go with the controller's writer when
     it exits before a recorder that is behind has them.
     """
@@ -172,7 +172,7 @@ def _halt(run: RecordedRun, errors: list[str], plant_end: int,
         said = re.search(r"at t = ([-+0-9.e]+) s", reason(""))    # the controller's own words
         at = float(said.group(1)) if said else run.t[-1]
         return float(at - run.t[0]), reason("")
-    commanded = commanded_until is not None and commanded_until < STOPPED_BEFORE
+    commanded = last_command_age is not None and last_command_age < STOPPED_BEFORE
     if plant_end >= 0 and plant_end / 1e9 - run.t[-1] >= STOPPED_BEFORE and not commanded:
         return (float(run.t[-1] - run.t[0]),
                 f"the controller stopped commanding at its cycle of t = {run.t[-1]:.6f} s; the "
