@@ -30,6 +30,7 @@ from .core.disturbance import Disturbance, MeasurementNoise
 from .core.force_profile import ForceProfile
 from .core.friction import MODEL_NAMES, FrictionCoefficients
 from .core.model_compensation import FEEDFORWARD_VELOCITIES, LAWS, ModelCompensation
+from .core.pairing import OTHER_CLOCK
 from .core.plant import PlantConfig
 from .core.regressors import BASIS_TERMS, NAMED_SETS, RBF_WIDTH_SQ, Regressor
 from .core.rigid_body import STANDARD_GRAVITY
@@ -432,6 +433,21 @@ CONTROLLER = (
             True,
             "Configure and activate at start-up, so the controller commands "
             "at once; false leaves it unconfigured for a lifecycle manager (ros2 lifecycle set).",
+            read_only=True,
+        ),
+        _p(
+            "max_state_age",
+            DOUBLE,
+            0.01,
+            "Without lockstep, the age (this node's clock less the stamp) beyond which a state "
+            "is not answered: after a stall of the controller the states piled up for it "
+            "arrive in turn, and the plant holds its command until the answer to a fresh one "
+            "instead of running on answers to the past. Older than "
+            f"{OTHER_CLOCK:g} s, or stamped ahead, a state is on another clock (a replayed "
+            "bag) and is answered. The clocks of the plant and the controller must agree "
+            "within it (one host, or synchronised hosts); 0 = answer every state, s.",
+            low=0.0,
+            high=OTHER_CLOCK,
             read_only=True,
         ),
     ]

@@ -586,21 +586,9 @@ def test_a_reference_is_carried_to_a_state_waited_for_when_late_and_as_it_is_on_
     """
     from builtin_interfaces.msg import Duration
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-    controller = NodeProcess("controller_node", "--params-file", str(CONFIG / "pid.yaml"),
-                             "-p", "lockstep:=false", log_dir=tmp_path)
+    # the states' stamps are the test's choice, not its clock's: every one is answered by age
+    controller, reference, state = controller_played(observer, tmp_path, "max_state_age:=0.0")
     try:
-        reference = observer.node.create_publisher(JointTrajectory, "reference", 10)
-        state = observer.node.create_publisher(JointState, "joint_states", 10)
-        observer.wait_for(
-            lambda: (
-                reference.get_subscription_count()
-                and state.get_subscription_count()
-                and observer.node.count_publishers("controller_state")
-            ),
-            30,
-            "the controller's subscriptions",
-        )
-        observer.wait_matched("controller_state")
         t0 = observer.node.get_clock().now().nanoseconds
         quadratic = (0.1, 0.5, 1.0)          # xd = a + b t + c t^2
 
@@ -645,6 +633,73 @@ def test_a_reference_is_carried_to_a_state_waited_for_when_late_and_as_it_is_on_
     counted = figures(controller.output(), "controller")
     assert (counted["early_states"], counted["late_references"],
             counted["unaligned_references"]) == ("2", "1", "1")
+
+
+def controller_played(observer, tmp_path, *parameters):
+    """Start a wall-clock PID controller that the test plays the plant and the trajectory for.
+
+    Returns the controller, and the test's publishers of the reference and of the state,
+    matched with it.
+    """
+    from trajectory_msgs.msg import JointTrajectory
+    controller = NodeProcess("controller_node", "--params-file", str(CONFIG / "pid.yaml"),
+                             "-p", "lockstep:=false",
+                             *(arg for p in parameters for arg in ("-p", p)), log_dir=tmp_path)
+    reference = observer.node.create_publisher(JointTrajectory, "reference", 10)
+    state = observer.node.create_publisher(JointState, "joint_states", 10)
+    try:
+        observer.wait_for(
+            lambda: (
+                reference.get_subscription_count()
+                and state.get_subscription_count()
+                and observer.node.count_publishers("controller_state")
+            ),
+            30,
+            "the controller's subscriptions",
+        )
+        observer.wait_matched("controller_state")
+    except BaseException:
+        controller.stop()
+        raise
+    return controller, reference, state
+
+
+def test_a_state_older_than_max_state_age_is_not_answered_and_a_fresh_one_is(observer,
+                                                                            tmp_path):
+    """Check that a state 40 ms old on arrival is not answered, and one just stamped is.
+
+    The controller's default max_state_age is 10 ms: a state that old is a backlog's, after
+    a stall of the controller, and its answer would act on an axis that has moved on.
+    """
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    controller, reference, state = controller_played(observer, tmp_path)
+    try:
+        now = observer.node.get_clock().now().nanoseconds
+        message = JointTrajectory(joint_names=["axis"])      # 10 s of rest, around now
+        message.header.stamp = time_msg(now - 5 * 10**9)
+        message.points = [JointTrajectoryPoint(positions=[0.0], velocities=[0.0],
+                                               accelerations=[0.0],
+                                               time_from_start=Duration(sec=j))
+                          for j in range(11)]
+        reference.publish(message)
+        time.sleep(0.5)
+
+        def send_state(age: float) -> None:
+            msg = JointState(name=["axis"], position=[0.0], velocity=[0.0], effort=[0.0])
+            now = observer.node.get_clock().now().nanoseconds
+            msg.header.stamp = time_msg(now - round(age * 1e9))
+            state.publish(msg)
+
+        send_state(0.040)
+        time.sleep(0.5)
+        assert observer.count("controller_state") == 0
+        send_state(0.0)
+        observer.wait_for(lambda: observer.count("controller_state") >= 1, 10,
+                          "the cycle of the fresh state")
+    finally:
+        assert controller.stop() == 0
+    assert figures(controller.output(), "controller")["stale_states"] == "1"
 
 
 def controller_status(observer):

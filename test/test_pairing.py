@@ -8,6 +8,7 @@ from friction_servo_ros.core.pairing import (
     before_the_reference,
     reference_at,
     reference_late,
+    stale,
 )
 from friction_servo_ros.core.trajectory import carried
 
@@ -91,3 +92,13 @@ def test_points_lag_a_state_only_behind_it_on_the_clock_of_the_last_cycle(last_c
 def test_a_state_before_the_reference_is_from_before_the_run_unless_on_another_clock(before,
                                                                                     early):
     assert before_the_reference(POINTS, POINTS[0][0] - before) is early
+
+
+@pytest.mark.parametrize("age,max_age,is_stale", [
+    (2 * MS, 0.01, False), (40 * MS, 0.01, True), (40 * MS, 0.0, False),
+    (20_000 * MS, 0.01, False), (-5 * MS, 0.01, False),
+], ids=["fresh", "a backlog after a stall", "0: every state answered", "another clock",
+        "stamped ahead"])
+def test_a_state_older_than_its_limit_is_stale_unless_on_another_clock(age, max_age, is_stale):
+    now = 1_798_000_000_000 * MS
+    assert stale(now - age, now, max_age) is is_stale

@@ -5,6 +5,7 @@ A start away from the reference, a lifecycle pause far longer than the plant's c
 timeout, a stall of the machine, a large live gain change. The core's side of it is
 test_engagement.py.
 """
+import bisect
 import os
 import signal
 import time
@@ -16,7 +17,7 @@ import pytest
 
 from friction_servo_ros import parameters as P
 
-from ros_harness import CONFIG, Loop
+from ros_harness import CONFIG, Loop, figures
 from test_nodes_live import controller_status, sim_time, wait_for_gain
 from test_nodes_lockstep import assert_equals_core, controller_series, offline, run_loop
 
@@ -25,7 +26,9 @@ pytestmark = [pytest.mark.ros, pytest.mark.observe("joint_states", "/diagnostics
 PAUSE = 5.0         # s: ten times the plant's default command_timeout (0.5 s)
 OFFSET = 0.5        # m between the axis at rest and the reference at the start
 STALL = 0.15        # s the machine stalls: past the reference's two batches and the carry's 0.1 s
-HOST_STALL = 0.05   # s between two states answered that is the host's stall, not the law's doing
+HOST_STALL = 0.05   # s of a command in force that is the host's stall, not the law's doing
+STALL_WINDOW = 0.1  # s before a fault in which a stall is its cause
+CONTROLLER_STALL = 0.04  # s the controller alone stalls: 40 states pile up for it
 LAST_WAKES = 0.01   # s after the plant and the controller
 WALL_CLOCK = ("-p", "lockstep:=false")
 # On the wall clock the adaptive law needs the projection and the normalised step to hold at all
@@ -34,16 +37,91 @@ WALL_CLOCK_LAW = (*WALL_CLOCK, "-p", "adaptation:=normalized", "-p", "mass_min:=
                   "-p", "mass_max:=5.0")
 
 
-def host_stall(status) -> float | None:
-    """Return how long the host stalled before the fault ``status`` reports, s, if it did.
+def command_ages(observer, since: int = 0, until: int = 2**63) -> list[tuple[int, float]]:
+    """Return how old the command in force was at each of the plant's states, in stamp order.
 
-    On the wall clock a stall of the host that stops the controller (or the plant) for some
-    0.1 s at section 4's speeds leaves the axis off the reference by the following-error limit
-    under the held command: a fault a real axis would have too, after a stall of its loop.
+    (stamp, age in s) for every state stamped from ``since`` to ``until`` (ns), from the first
+    command on. A state's effort is the force the plant applied; its age is the time since the
+    controller's cycle that commanded that force. Where no cycle recorded did (the stalled
+    controller's last state may reach the observer only on its writer's heartbeat, seconds
+    later), it is the time the force has been held unchanged. Whatever stalled, the
+    controller, the plant or the transport between them, the axis ran on an old command.
     """
-    values = {kv.key: kv.value for kv in status.values}
-    stalled = float(values.get("halted_after_ms", 0.0)) / 1e3
+    run = controller_series(observer.received("controller_state"))
+    commanded: dict[float, list[int]] = {}     # the cycles that commanded each force, in order
+    for stamp, u in zip(run["t_ns"].tolist(), run["u"].tolist()):
+        commanded.setdefault(u, []).append(stamp)
+    states = sorted((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m.effort[0])
+                    for m in observer.received("joint_states"))
+    ages, held = [], (None, 0)              # the force in force, and the state it came at
+    for stamp, force in states:
+        if force != held[0]:
+            held = (force, stamp)
+        cycles = commanded.get(force, [])
+        before = bisect.bisect_left(cycles, stamp)
+        if before:
+            ages.append((stamp, (stamp - cycles[before - 1]) / 1e9))
+        elif ages:
+            ages.append((stamp, (stamp - held[1]) / 1e9))
+    return [(stamp, age) for stamp, age in ages if since <= stamp <= until]
+
+
+def before_the_fault(observer, status) -> list[tuple[int, float]]:
+    """Return ``command_ages`` of the STALL_WINDOW before the fault ``status`` reports."""
+    seconds, fraction = status_values(status)["halted_at"].split(".")
+    fault = int(seconds) * 10**9 + int(fraction.ljust(9, "0"))
+    return command_ages(observer, fault - round(STALL_WINDOW * 1e9), fault)
+
+
+def host_stall(observer, status) -> float | None:
+    """Return how long the loop stalled before the fault ``status`` reports, s, if it did.
+
+    On the wall clock a stall of the host that stops the controller, the plant or the
+    transport for some 0.05 s at section 4's speeds leaves the axis off the reference by the
+    following-error limit under the held command: a fault a real axis would have too, after
+    a stall of its loop. The fault may come a few cycles after the stall, as the law pulls
+    the axis back at its limit.
+    """
+    values = status_values(status)
+    if "halted_at" not in values:
+        return None
+    stalled = float(values["halted_after_ms"]) / 1e3 if "halted_after_ms" in values else 0.0
+    stalled = max([stalled, *(age for _, age in before_the_fault(observer, status))])
     return stalled if stalled >= HOST_STALL else None
+
+
+def fault_trace(observer, status) -> str:
+    """Return the ages of the command in force before the fault, ms, for a failure's message."""
+    ages = " ".join(f"{1e3 * age:.0f}" for _, age in before_the_fault(observer, status))
+    return f"ages of the command in force at the states before the fault, ms: {ages}"
+
+
+def status_values(status) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def stall_mid_run(observer, loop, nodes, stall: float, before: int, after: int,
+                  wake=lambda node: 0.0) -> list[int]:
+    """Stop ``nodes`` for ``stall`` s after ``before`` cycles, and stop the loop ``after`` more.
+
+    Each node is stopped and continued by its process group (``SIGSTOP``, ``SIGCONT``), in
+    order, ``wake(node)`` s after the one before. Returns the loop's exit codes.
+    """
+    try:
+        observer.wait_for(lambda: observer.count("controller_state") >= before, 60,
+                          f"{before} cycles")
+        for node in nodes:
+            os.killpg(node.process.pid, signal.SIGSTOP)
+        time.sleep(stall)
+        for node in nodes:
+            os.killpg(node.process.pid, signal.SIGCONT)
+            time.sleep(wake(node))
+        count = observer.count("controller_state")
+        observer.wait_for(lambda: observer.count("controller_state") >= count + after, 60,
+                          f"{after} cycles after the stall")
+    finally:
+        codes = loop.stop()
+    return codes
 
 
 def rms(a) -> float:
@@ -111,13 +189,15 @@ def test_a_pause_far_past_the_command_timeout_then_activate_converges_within_two
         return loop, controller_status(observer)
 
     loop, status = pause_and_activate(tmp_path / "run")
-    if not lockstep and host_stall(status) is not None:
+    if not lockstep and host_stall(observer, status) is not None:
         warnings.warn(f"the host stalled into a fault ({status.message}): the run once more")
-        for topic in ("controller_state", "/diagnostics"):
+        for topic in ("controller_state", "joint_states", "/diagnostics"):
             observer.forget(topic)
         loop, status = pause_and_activate(tmp_path / "again")
     assert "diverged" not in loop.controller.output()
-    assert status.level != status.ERROR, (status.message, loop.controller.output()[-3000:])
+    assert status.level != status.ERROR, "\n".join(
+        (status.message, fault_trace(observer, status), loop.plant.output()[-2000:],
+         loop.controller.output()[-2000:]))
     run = controller_series(observer.received("controller_state"))
     t = (run["t_ns"] - run["t_ns"][0]) / 1e9
     gap = int(np.argmax(np.diff(t))) + 1
@@ -147,21 +227,9 @@ def test_a_stall_of_the_whole_machine_mid_run_is_ridden_through_without_a_fault(
     trajectory = (*WALL_CLOCK, "-p", "sinusoid.frequency:=0.5")
     loop = Loop(tmp_path, CONFIG / "case3.yaml", 0.0, plant=WALL_CLOCK, controller=WALL_CLOCK_LAW,
                 trajectory=trajectory, ready=lambda: observer.wait_matched("controller_state"))
-    try:
-        observer.wait_for(lambda: observer.count("controller_state") >= 2000, 60,
-                          "2 s of control")
-        nodes = (loop.plant, loop.controller, loop.trajectory)
-        for node in nodes:
-            os.killpg(node.process.pid, signal.SIGSTOP)
-        time.sleep(STALL)
-        for node in nodes:      # the trajectory wakes last, as the process the host runs last
-            os.killpg(node.process.pid, signal.SIGCONT)
-            time.sleep(LAST_WAKES if node is loop.controller else 0.0)
-        count = observer.count("controller_state")
-        observer.wait_for(lambda: observer.count("controller_state") >= count + 1000, 60,
-                          "1 s of control after the stall")
-    finally:
-        codes = loop.stop()
+    # the trajectory wakes last, as the process the host runs last
+    codes = stall_mid_run(observer, loop, (loop.plant, loop.controller, loop.trajectory), STALL,
+                          2000, 1000, lambda node: LAST_WAKES if node is loop.controller else 0)
     assert codes == [0, 0, 0]
     status = controller_status(observer)
     assert status.level != status.ERROR, (status.message, loop.controller.output()[-3000:])
@@ -171,6 +239,33 @@ def test_a_stall_of_the_whole_machine_mid_run_is_ridden_through_without_a_fault(
     gap = int(np.argmax(np.diff(t))) + 1
     assert t[gap] - t[gap - 1] > 0.9 * STALL                # the stall is in the run
     assert np.abs(run["e"][gap:]).max() < 0.02, np.abs(run["e"][gap:gap + 20])
+
+
+@pytest.mark.serial
+def test_after_a_stall_of_the_controller_alone_it_answers_the_newest_state_not_the_backlog(
+    observer, tmp_path
+):
+    """Check that a controller stalled for 40 ms then answers the plant's newest state.
+
+    The plant's states pile up in the stalled controller's transport, and are delivered in
+    turn when it runs again. It answered every one of them: the plant ran on answers to states
+    tens of ms old for as long again (one CI run's 5 cm fault, a few cycles after a stall of
+    1 ms, looked so). A state older than max_state_age is history, not answered now.
+    """
+    loop = Loop(tmp_path, CONFIG / "case3.yaml", 0.0, plant=WALL_CLOCK, controller=WALL_CLOCK_LAW,
+                trajectory=WALL_CLOCK, ready=lambda: observer.wait_matched("controller_state"))
+    # some 1.25 s in: the reference's speed is near 0, so the stall alone leaves the axis
+    # within the following-error limit
+    assert stall_mid_run(observer, loop, (loop.controller,), CONTROLLER_STALL, 1250, 500) == [
+        0, 0, 0]
+    ages = command_ages(observer)
+    stalled = int(np.argmax([age for _, age in ages]))
+    cycles = controller_series(observer.received("controller_state"))["t_ns"]
+    assert ages[stalled][1] >= 0.9 * CONTROLLER_STALL, (        # the stall is in the run
+        ages[stalled], np.diff(cycles).max() / 1e6, len(cycles), loop.controller.output()[-1000:])
+    after = [round(1e3 * age) for _, age in ages[stalled + 1:stalled + 40]]
+    assert max(after[5:]) < 10, after           # ms: answers to fresh states within 5 periods
+    assert int(figures(loop.controller.output(), "controller").get("stale_states", 0)) > 0
 
 
 def test_a_live_k1_change_to_500_and_back_stays_bounded(observer, tmp_path):

@@ -29,7 +29,7 @@ from .. import parameters as P
 from ..core.arm_law import ArmLaws
 from ..core.controller import FAULT_OUT, FAULTS, OUTPUTS, E, R, U
 from ..core.joint_group import JointLaws
-from ..core.pairing import StampPairing, before_the_reference, reference_at, reference_late
+from ..core.pairing import StampPairing, before_the_reference, reference_at, reference_late, stale
 from .axis_node import AxisNode
 from .health import Health
 from .messages import CommandPublisher, JointIndex, finite, joint_states, stamp_ns, time_msg
@@ -38,7 +38,7 @@ from .spin import run
 from .ticker import claim_collector, claim_thread, collect_due, release_collector, release_thread
 
 DROPS = ("dropped_nan", "dropped_wrong_joint", "dropped_empty", "failed_publishes",
-         "late_references")
+         "late_references", "stale_states")
 MAX_STEP_PERIODS = 10      # periods the law integrates over at most, after a gap in the states
 REPEAT_HOLDOFF = 0.25       # s after a command in which an unstamped one is not sent again
 
@@ -222,6 +222,13 @@ class ControllerNode(AxisNode, LifecycleNode):
                 return self.health.count("early_states")
             if not self.cycles_raised:
                 self.raise_cycle_thread()
+            now = self.get_clock().now().nanoseconds
+            self.health.time("state_age", (now - stamp) / 1e9)
+            if stale(stamp, now, self.params.values["max_state_age"]):
+                return self.health.count(
+                    "stale_states", f"state for t = {stamp / 1e9:.6f} s arrived "
+                    f"{(now - stamp) / 1e6:.1f} ms old, past max_state_age: not answered (a "
+                    "backlog after a stall, or clocks that disagree)")
             reference, aligned = reference_at(self.newest_points, stamp)
             if not aligned and reference_late(self.newest_points, stamp, self.last_cycle):
                 return self.health.count(
