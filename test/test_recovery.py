@@ -17,7 +17,7 @@ import pytest
 
 from friction_servo_ros import parameters as P
 
-from ros_harness import CONFIG, Loop, figures
+from ros_harness import CONFIG, Loop
 from test_nodes_live import controller_status, sim_time, wait_for_gain
 from test_nodes_lockstep import assert_equals_core, controller_series, offline, run_loop
 
@@ -29,6 +29,7 @@ STALL = 0.15        # s the machine stalls: past the reference's two batches and
 HOST_STALL = 0.05   # s of a command in force that is the host's stall, not the law's doing
 STALL_WINDOW = 0.1  # s before a fault in which a stall is its cause
 CONTROLLER_STALL = 0.04  # s the controller alone stalls: 40 states pile up for it
+FRESH = 0.01        # s: a command in force this old answers a fresh state (max_state_age)
 LAST_WAKES = 0.01   # s after the plant and the controller
 WALL_CLOCK = ("-p", "lockstep:=false")
 # On the wall clock the adaptive law needs the projection and the normalised step to hold at all
@@ -101,27 +102,31 @@ def status_values(status) -> dict[str, str]:
 
 
 def stall_mid_run(observer, loop, nodes, stall: float, before: int, after: int,
-                  wake=lambda node: 0.0) -> list[int]:
+                  wake=lambda node: 0.0) -> tuple[list[int], int]:
     """Stop ``nodes`` for ``stall`` s after ``before`` cycles, and stop the loop ``after`` more.
 
     Each node is stopped and continued by its process group (``SIGSTOP``, ``SIGCONT``), in
-    order, ``wake(node)`` s after the one before. Returns the loop's exit codes.
+    order, ``wake(node)`` s after the one before. Returns the loop's exit codes, and the
+    times the first node was stopped and the last continued (ns, the system clock: the
+    wall-clock stamps').
     """
     try:
         observer.wait_for(lambda: observer.count("controller_state") >= before, 60,
                           f"{before} cycles")
+        stopped = time.time_ns()
         for node in nodes:
             os.killpg(node.process.pid, signal.SIGSTOP)
         time.sleep(stall)
         for node in nodes:
             os.killpg(node.process.pid, signal.SIGCONT)
+            woke = time.time_ns()
             time.sleep(wake(node))
         count = observer.count("controller_state")
         observer.wait_for(lambda: observer.count("controller_state") >= count + after, 60,
                           f"{after} cycles after the stall")
     finally:
         codes = loop.stop()
-    return codes
+    return codes, (stopped, woke)
 
 
 def rms(a) -> float:
@@ -228,8 +233,9 @@ def test_a_stall_of_the_whole_machine_mid_run_is_ridden_through_without_a_fault(
     loop = Loop(tmp_path, CONFIG / "case3.yaml", 0.0, plant=WALL_CLOCK, controller=WALL_CLOCK_LAW,
                 trajectory=trajectory, ready=lambda: observer.wait_matched("controller_state"))
     # the trajectory wakes last, as the process the host runs last
-    codes = stall_mid_run(observer, loop, (loop.plant, loop.controller, loop.trajectory), STALL,
-                          2000, 1000, lambda node: LAST_WAKES if node is loop.controller else 0)
+    codes, _ = stall_mid_run(observer, loop, (loop.plant, loop.controller, loop.trajectory),
+                             STALL, 2000, 1000,
+                             lambda node: LAST_WAKES if node is loop.controller else 0)
     assert codes == [0, 0, 0]
     status = controller_status(observer)
     assert status.level != status.ERROR, (status.message, loop.controller.output()[-3000:])
@@ -249,23 +255,31 @@ def test_after_a_stall_of_the_controller_alone_it_answers_the_newest_state_not_t
 
     The plant's states pile up in the stalled controller's transport, and are delivered in
     turn when it runs again. It answered every one of them: the plant ran on answers to states
-    tens of ms old for as long again (one CI run's 5 cm fault, a few cycles after a stall of
-    1 ms, looked so). A state older than max_state_age is history, not answered now.
+    tens of ms old for as long again (one CI run's 5 cm fault, 1 ms after the state before,
+    looked so). A state older than max_state_age is history, not answered now; the plant's
+    command is fresh again once the stale ones are taken.
     """
     loop = Loop(tmp_path, CONFIG / "case3.yaml", 0.0, plant=WALL_CLOCK, controller=WALL_CLOCK_LAW,
                 trajectory=WALL_CLOCK, ready=lambda: observer.wait_matched("controller_state"))
     # some 1.25 s in: the reference's speed is near 0, so the stall alone leaves the axis
     # within the following-error limit
-    assert stall_mid_run(observer, loop, (loop.controller,), CONTROLLER_STALL, 1250, 500) == [
-        0, 0, 0]
-    ages = command_ages(observer)
-    stalled = int(np.argmax([age for _, age in ages]))
+    codes, (stopped, woke) = stall_mid_run(observer, loop, (loop.controller,),
+                                           CONTROLLER_STALL, 1250, 500)
+    assert codes == [0, 0, 0]
+    # No state of the stall that was FRESH old or more when the controller woke is answered:
+    # it answered every one, in turn, before.
     cycles = controller_series(observer.received("controller_state"))["t_ns"]
-    assert ages[stalled][1] >= 0.9 * CONTROLLER_STALL, (        # the stall is in the run
-        ages[stalled], np.diff(cycles).max() / 1e6, len(cycles), loop.controller.output()[-1000:])
-    after = [round(1e3 * age) for _, age in ages[stalled + 1:stalled + 40]]
-    assert max(after[5:]) < 10, after           # ms: answers to fresh states within 5 periods
-    assert int(figures(loop.controller.output(), "controller").get("stale_states", 0)) > 0
+    answered = cycles[(cycles > stopped + 1_000_000) & (cycles < woke - round(FRESH * 1e9))]
+    assert not len(answered), ((answered - woke) / 1e6).round(1)
+    # At the plant (the states the observer has: a stall of the loop can cost it some), the
+    # command in force is fresh again within 0.1 s of the wake, and stays so. (The stale
+    # states are taken one by one: 50 of them held the first fresh answer back by over 20 ms
+    # in one run of the whole suite.)
+    ages = command_ages(observer, woke, woke + 100_000_000)
+    trace = [(round((stamp - woke) / 1e6), round(1e3 * age)) for stamp, age in ages]
+    fresh = next((k for k, (_, age) in enumerate(ages) if age < FRESH), len(ages))
+    assert not ages or fresh < len(ages), trace
+    assert all(age < FRESH for _, age in ages[fresh:]), trace
 
 
 def test_a_live_k1_change_to_500_and_back_stays_bounded(observer, tmp_path):

@@ -33,7 +33,7 @@ from ..core.pairing import StampPairing, before_the_reference, reference_at, ref
 from .axis_node import AxisNode
 from .health import Health
 from .messages import CommandPublisher, JointIndex, finite, joint_states, stamp_ns, time_msg
-from .qos import LATEST_QOS, LOCKSTEP_QOS, REFERENCE_QOS
+from .qos import LATEST_QOS, LOCKSTEP_QOS, NEWEST_QOS, REFERENCE_QOS
 from .spin import run
 from .ticker import claim_collector, claim_thread, collect_due, release_collector, release_thread
 
@@ -105,7 +105,8 @@ class ControllerNode(AxisNode, LifecycleNode):
                                   LOCKSTEP_QOS) for joint in self.joints]
         self.configured = (
             [self.command_pub.publisher, *self.state_pubs],
-            [self.create_subscription(JointState, v["topics.state"], self.on_state, qos),
+            [self.create_subscription(JointState, v["topics.state"], self.on_state,
+                                      LOCKSTEP_QOS if self.lockstep else NEWEST_QOS),
              self.create_subscription(JointTrajectory, v["topics.reference"], self.on_reference,
                                       REFERENCE_QOS if self.lockstep else LATEST_QOS)])
         for j, joint in enumerate(self.joints):

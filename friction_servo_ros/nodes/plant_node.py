@@ -30,7 +30,7 @@ from ..core.plant import ServoPlant
 from .axis_node import AxisNode
 from .health import Health
 from .messages import JointIndex, acknowledged, stamp_ns, time_msg
-from .qos import LATEST_QOS, LOCKSTEP_QOS
+from .qos import LATEST_QOS, LOCKSTEP_QOS, NEWEST_QOS
 from .spin import run
 from .ticker import DeadlineTicker, claim_collector, claim_thread, collect_due, read_clocks
 
@@ -83,7 +83,7 @@ class PlantNode(AxisNode):
                               for j in self.state_joints]
         self.command_sub = self.create_subscription(
             Float64MultiArray if self.multi_array else JointState, v["topics.command"],
-            self.on_command, qos)
+            self.on_command, LOCKSTEP_QOS if self.lockstep else NEWEST_QOS)
         self.clock: LockstepClock | WallClock = (LockstepClock(self) if self.lockstep
                                                  else WallClock(self))
         models = ", ".join(f"{joint} {config.friction_model}" if len(self.joints) > 1

@@ -22,6 +22,14 @@ REFERENCE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
 LATEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+# The loop's own readers on the wall clock (the controller's of the state, the plant's of the
+# command) take the newest sample without the reliable protocol: a reliable reader holds back
+# every sample behind a lost one until the writer repairs the gap, and after a 40 ms stall of
+# the controller its states came 10-12 ms old for dozens of cycles so. The writers stay
+# reliable, so a recorder or a viewer that asks for reliable delivery still matches them.
+NEWEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
 # The wall-clock reference, latched for a transient-local subscriber that matches late (a
 # recorder, a viewer); the controller subscribes volatile, so any reference publisher matches.
 LATEST_LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
