@@ -134,6 +134,11 @@ class NodeProcess:
         return self.log.read_text()
 
 
+def key_values(status) -> dict[str, str]:
+    """Return a diagnostic_msgs/DiagnosticStatus's key-values as a dict."""
+    return {kv.key: kv.value for kv in status.values}
+
+
 class Observer:
     """A test-side rclpy node: records topics, calls parameter services, publishes bad input.
 
@@ -284,7 +289,7 @@ class Observer:
         for msg in reversed(self.received("/diagnostics")):
             for status in msg.status:
                 if status.name == node_name:
-                    return {kv.key: kv.value for kv in status.values}
+                    return key_values(status)
         return {}
 
     def close(self):

@@ -100,5 +100,4 @@ def test_a_state_before_the_reference_is_from_before_the_run_unless_on_another_c
 ], ids=["fresh", "a backlog after a stall", "0: every state answered", "another clock",
         "stamped ahead"])
 def test_a_state_older_than_its_limit_is_stale_unless_on_another_clock(age, max_age, is_stale):
-    now = 1_798_000_000_000 * MS
-    assert stale(now - age, now, max_age) is is_stale
+    assert stale(age / 1e9, max_age) is is_stale

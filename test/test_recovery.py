@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 
 from friction_servo_ros import parameters as P
+from friction_servo_ros.nodes.messages import stamp_ns
 
-from ros_harness import CONFIG, Loop
+from ros_harness import CONFIG, Loop, key_values
 from test_nodes_live import controller_status, sim_time, wait_for_gain
 from test_nodes_lockstep import assert_equals_core, controller_series, offline, run_loop
 
@@ -29,7 +30,7 @@ STALL = 0.15        # s the machine stalls: past the reference's two batches and
 HOST_STALL = 0.05   # s of a command in force that is the host's stall, not the law's doing
 STALL_WINDOW = 0.1  # s before a fault in which a stall is its cause
 CONTROLLER_STALL = 0.04  # s the controller alone stalls: 40 states pile up for it
-FRESH = 0.01        # s: a command in force this old answers a fresh state (max_state_age)
+FRESH = P.defaults(P.CONTROLLER)["max_state_age"]  # s: older, a state goes unanswered
 LAST_WAKES = 0.01   # s after the plant and the controller
 WALL_CLOCK = ("-p", "lockstep:=false")
 # On the wall clock the adaptive law needs the projection and the normalised step to hold at all
@@ -52,7 +53,7 @@ def command_ages(observer, since: int = 0, until: int = 2**63) -> list[tuple[int
     commanded: dict[float, list[int]] = {}     # the cycles that commanded each force, in order
     for stamp, u in zip(run["t_ns"].tolist(), run["u"].tolist()):
         commanded.setdefault(u, []).append(stamp)
-    states = sorted((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m.effort[0])
+    states = sorted((stamp_ns(m.header.stamp), m.effort[0])
                     for m in observer.received("joint_states"))
     ages, held = [], (None, 0)              # the force in force, and the state it came at
     for stamp, force in states:
@@ -69,7 +70,7 @@ def command_ages(observer, since: int = 0, until: int = 2**63) -> list[tuple[int
 
 def before_the_fault(observer, status) -> list[tuple[int, float]]:
     """Return ``command_ages`` of the STALL_WINDOW before the fault ``status`` reports."""
-    seconds, fraction = status_values(status)["halted_at"].split(".")
+    seconds, fraction = key_values(status)["halted_at"].split(".")
     fault = int(seconds) * 10**9 + int(fraction.ljust(9, "0"))
     return command_ages(observer, fault - round(STALL_WINDOW * 1e9), fault)
 
@@ -83,7 +84,7 @@ def host_stall(observer, status) -> float | None:
     a stall of its loop. The fault may come a few cycles after the stall, as the law pulls
     the axis back at its limit.
     """
-    values = status_values(status)
+    values = key_values(status)
     if "halted_at" not in values:
         return None
     stalled = float(values["halted_after_ms"]) / 1e3 if "halted_after_ms" in values else 0.0
@@ -95,10 +96,6 @@ def fault_trace(observer, status) -> str:
     """Return the ages of the command in force before the fault, ms, for a failure's message."""
     ages = " ".join(f"{1e3 * age:.0f}" for _, age in before_the_fault(observer, status))
     return f"ages of the command in force at the states before the fault, ms: {ages}"
-
-
-def status_values(status) -> dict[str, str]:
-    return {kv.key: kv.value for kv in status.values}
 
 
 def stall_mid_run(observer, loop, nodes, stall: float, before: int, after: int,

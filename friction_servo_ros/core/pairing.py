@@ -101,8 +101,8 @@ def reference_late(points, stamp: int, last_cycle: int,
     return last_cycle >= 0 and last_cycle - offset <= points[-1][0] < stamp - offset
 
 
-def stale(stamp: int, now: int, max_age: float, other_clock: float = OTHER_CLOCK) -> bool:
-    """Return whether a state stamped ``stamp`` is past answering at ``now`` (both ns).
+def stale(age: float, max_age: float, other_clock: float = OTHER_CLOCK) -> bool:
+    """Return whether a state ``age`` s old on arrival is past answering.
 
     So it is when it is older than ``max_age`` s (0: never). After a stall of the controller
     the plant's states, piled up in its transport, arrive in turn: answered, each gave the
@@ -110,7 +110,6 @@ def stale(stamp: int, now: int, max_age: float, other_clock: float = OTHER_CLOCK
     following-error fault. Older than ``other_clock`` (or from the future) a state is on
     another clock, a replayed bag's, and is answered as it is.
     """
-    age = (now - stamp) / 1e9
     return 0 < max_age < age <= other_clock
 
 

@@ -223,12 +223,12 @@ class ControllerNode(AxisNode, LifecycleNode):
                 return self.health.count("early_states")
             if not self.cycles_raised:
                 self.raise_cycle_thread()
-            now = self.get_clock().now().nanoseconds
-            self.health.time("state_age", (now - stamp) / 1e9)
-            if stale(stamp, now, self.params.values["max_state_age"]):
+            age = (self.get_clock().now().nanoseconds - stamp) / 1e9
+            self.health.time("state_age", age)
+            if stale(age, self.params.values["max_state_age"]):
                 return self.health.count(
                     "stale_states", f"state for t = {stamp / 1e9:.6f} s arrived "
-                    f"{(now - stamp) / 1e6:.1f} ms old, past max_state_age: not answered (a "
+                    f"{age * 1e3:.1f} ms old, past max_state_age: not answered (a "
                     "backlog after a stall, or clocks that disagree)")
             reference, aligned = reference_at(self.newest_points, stamp)
             if not aligned and reference_late(self.newest_points, stamp, self.last_cycle):
