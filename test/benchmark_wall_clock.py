@@ -8,10 +8,12 @@ Each configuration runs with ``lockstep: false`` as three node processes and the
 many runs halted (experiment's exit status 3) or failed, the last-second RMS e of each run, and
 the loop's delay as the plant measured it (state stamp to the command's arrival, p50). Beside
 them, the same configuration in lockstep with the plant's ``command_delay`` at that measured
-delay (the offline core, which lockstep equals bit for bit), and the ratio of the worst
-wall-clock run to it (target: <= 3). Also the machine's load average before and after, and a
-bare Python loop's share of late 1 ms ticks, the machine's own timing floor, measured in the
-same run. The logs of a run that halted or failed are kept (--keep), to say why.
+delay (the offline core, which lockstep equals bit for bit). The target (<= 3) is on each
+run's ratio to lockstep at that run's own delay, which moves from run to run with the host;
+the worst of those is printed, and the worst run's ratio to lockstep at the median delay.
+Also the machine's load average before and after, and a bare Python loop's share of late 1 ms
+ticks, the machine's own timing floor, measured in the same run.
+The logs of a run that halted or failed are kept (--keep), to say why.
 """
 import argparse
 import os
@@ -111,25 +113,31 @@ def main() -> int:
             delay = statistics.median(delays) if delays else float("nan")
             reference = lockstep_rms(config, args.seconds, delay) if delays else float("nan")
             ratio = max(measured) / reference if measured else float("nan")
-            worst = max(worst, ratio if ratio == ratio else float("inf"))
+            # Each run against lockstep at its own delay: the delay moves from run to run
+            # with the host, and the delay-sensitive laws' error with it.
+            own = max((r["rms"] / lockstep_rms(config, args.seconds, r["delay"])
+                       for r in results if r["outcome"] == "ok"), default=float("nan"))
+            worst = max(worst, own if own == own else float("inf"))
             rows.append((config, len(results), halted, len(failed),
                          statistics.median(measured) if measured else float("nan"),
-                         max(measured) if measured else float("nan"), delay, reference, ratio))
+                         max(measured) if measured else float("nan"), delay, reference, ratio,
+                         own))
             for r in results:
                 if r["outcome"] != "ok":
                     print(f"  {config}: {r['outcome']}: {r['reason']}")
             print(f"{config}: {args.runs} runs, {halted} halted, {len(failed)} failed, RMS e last "
                   f"1 s median {rows[-1][4]:.3e} max {rows[-1][5]:.3e}; loop delay p50 "
                   f"{delay * 1e6:.0f} us; lockstep at that delay {reference:.3e}; worst / "
-                  f"lockstep {ratio:.2f}", flush=True)
+                  f"lockstep {ratio:.2f}; worst run / lockstep at its own delay {own:.2f}",
+                  flush=True)
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; "
           f"{time.monotonic() - started:.0f} s in all")
     print("\n| config | runs | halted | failed | RMS e last 1 s, median | worst | loop delay p50 "
-          "| lockstep at that delay | worst / lockstep |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for config, n, halted, failed, median, top, delay, reference, ratio in rows:
+          "| lockstep at that delay | worst / lockstep | worst run / lockstep at its delay |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for config, n, halted, failed, median, top, delay, reference, ratio, own in rows:
         print(f"| {config} | {n} | {halted} | {failed} | {median:.2e} m | {top:.2e} m | "
-              f"{delay * 1e6:.0f} us | {reference:.2e} m | {ratio:.2f} |")
+              f"{delay * 1e6:.0f} us | {reference:.2e} m | {ratio:.2f} | {own:.2f} |")
     bad = sum(row[2] + row[3] for row in rows)
     return 0 if bad == 0 and worst <= 3.0 else 1
 
