@@ -377,14 +377,23 @@ def plant_in_process(*params: str):
 
     ``params``: more ``-p name:=value`` arguments.
     """
-    import rclpy
-
     from friction_servo_ros.nodes.plant_node import PlantNode
-    rclpy.init(args=["plant_node", "--ros-args", "-p", "lockstep:=false",
-                     "-p", "wall_clock.timer:=executor", "-p", "wall_clock.gc:=automatic",
+    with node_in_process(PlantNode, "-p", "wall_clock.timer:=executor",
+                         "-p", "wall_clock.gc:=automatic", *params) as node:
+        yield node
+
+
+@contextmanager
+def node_in_process(node_class, *params: str):
+    """Yield a wall-clock node of ``node_class`` in this process; nothing spins it.
+
+    At the normal scheduler, with more ``-p name:=value`` arguments ``params``.
+    """
+    import rclpy
+    rclpy.init(args=["node", "--ros-args", "-p", "lockstep:=false",
                      "-p", "wall_clock.priority:=0", *params])
     try:
-        node = PlantNode()
+        node = node_class()
         yield node
         node.destroy_node()
     finally:

@@ -51,6 +51,7 @@ class TrajectoryNode(AxisNode):
             self.keep_ahead(0)
         else:
             self.heard_since = None   # monotonic time wait_for_subscribers was met
+            self.start_ns: int | None = None
             self.first_state = self.create_subscription(JointState, v["topics.state"],
                                                         self.on_first_state, LATEST_QOS)
 
@@ -74,6 +75,10 @@ class TrajectoryNode(AxisNode):
         # a subscription drops what comes before it has matched the publisher in turn): started
         # earlier, its first cycle would meet the reference already moving and the axis still
         # at rest, an error the adaptive laws' estimates wind up on.
+        if self.start_ns is not None:
+            # A state the executor took before the subscription went: the reference started
+            # over on each such in one run, with a timer each, and flooded the loop.
+            return
         now = time.monotonic()
         if self.publisher.get_subscription_count() < self.params.values["wait_for_subscribers"]:
             return
