@@ -11,10 +11,11 @@ def last_window(t) -> np.ndarray:
     """Return the mask of the samples of ``t`` (K,) in the run's last second.
 
     Half a sample of slack keeps the sample at exactly t[-1] - LAST_WINDOW out, so the window
-    holds LAST_WINDOW / T samples whatever the rounding of t.
+    holds LAST_WINDOW / T samples whatever the rounding of t. T is the median interval: a
+    wall-clock recording can open with a gap, and half of one over 2 s emptied the window.
     """
     t = np.asarray(t, dtype=float)
-    return t >= t[-1] - LAST_WINDOW + 0.5 * (t[1] - t[0] if t.size > 1 else 0.0)
+    return t >= t[-1] - LAST_WINDOW + 0.5 * (float(np.median(np.diff(t))) if t.size > 1 else 0.0)
 
 
 def tracking_metrics(t, e, u, theta, diverged=False) -> dict:
