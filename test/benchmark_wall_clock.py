@@ -13,7 +13,7 @@ run's ratio to lockstep at that run's own delay, which moves from run to run wit
 the worst of those is printed, and the worst run's ratio to lockstep at the median delay.
 Also the machine's load average before and after, and a bare Python loop's share of late 1 ms
 ticks, the machine's own timing floor, measured in the same run.
-The logs of a run that halted or failed are kept (--keep), to say why.
+The logs and the bag of a run that halted or failed are kept (--keep), to say why.
 """
 import argparse
 import os
@@ -57,8 +57,13 @@ def wall_run(config: str, seconds: float, folder: Path, index: int, keep: Path) 
     result = {"outcome": outcome, "rms": float("nan"), "delay": float("nan"),
               "reason": done.stderr.strip().splitlines()[-1] if done.returncode else ""}
     if done.returncode and (output / "logs").is_dir():
-        shutil.copytree(output / "logs", keep / f"{config}-{index}", dirs_exist_ok=True)
-        result["reason"] += f" (logs: {keep / f'{config}-{index}'})"
+        # The bag too: whether the command in force was old before a fault (a stall of the
+        # host) is in the plant's applied effort against the controller's cycles.
+        for part in ("logs", "bag"):
+            if (output / part).is_dir():
+                shutil.copytree(output / part, keep / f"{config}-{index}" / part,
+                                dirs_exist_ok=True)
+        result["reason"] += f" (logs and bag: {keep / f'{config}-{index}'})"
     if done.returncode in (0, HALTED):
         record = records(load_runs(output / "bag"))[0]
         plant = figures((output / "logs" / "plant.log").read_text(), "plant")
@@ -92,7 +97,7 @@ def main() -> int:
     parser.add_argument("--configs", nargs="+", default=list(CONFIGS))
     parser.add_argument("--keep", type=Path,
                         default=Path("runs") / time.strftime("bench-wall-%Y%m%d-%H%M%S"),
-                        help="where the logs of a run that halted or failed are kept")
+                        help="where the logs and bag of a run that halted or failed are kept")
     args = parser.parse_args()
     print(benchmark_record.header(), flush=True)
     floor = bare_loop(10.0)
