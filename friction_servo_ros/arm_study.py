@@ -24,7 +24,7 @@ import yaml
 
 from . import arm, parameters
 from .core.arm_loop import ArmRun, simulate_arm
-from .core.metrics import last_window
+from .core.metrics import last_second_rms
 from .resources import config_file
 from .study import lay_out
 
@@ -126,15 +126,6 @@ def run_case(study: ArmStudy, case: ArmCase, condition: str,
         "pi_final": laws.pi.tolist(),
     }
     return record, run
-
-
-def last_second_rms(t, e) -> float:
-    """Return one joint's RMS e over the run's last second.
-
-    Summed in one order wherever e comes from: a column of the core's (K, N) run reduced
-    along its axis came out an ulp off the same values from a bag.
-    """
-    return float(np.sqrt(np.mean(np.ascontiguousarray(e)[last_window(t)] ** 2)))
 
 
 def bag_record(case: ArmCase, condition: str, dynamics: str, bag) -> dict:

@@ -33,7 +33,7 @@ import numpy as np
 from . import parameters
 from .core.closed_loop import simulate
 from .core.controller import DIVERGENCE_LIMIT, ENGAGE_DURATION
-from .core.metrics import last_window
+from .core.metrics import last_second_rms
 from .core.trajectory import Sinusoid
 from .resources import config_file
 from .study import lay_out
@@ -99,15 +99,11 @@ def _law(setting: Setting):
     return (plant, *parameters.controller(controller))
 
 
-def _last_second_rms(run) -> np.ndarray:
-    return np.sqrt(np.mean(run.e[last_window(run.t)] ** 2, axis=0))
-
-
 def nominal(setting: Setting, duration: float = DURATION) -> tuple[float, bool]:
     """Return the last-second RMS e from the paper's start without delay, and if it diverged."""
     plant, config, regressor = _law(replace(setting, delay=0.0))
     run = simulate(plant, config, regressor, Sinusoid(), duration, setting.rate)
-    rms = float(_last_second_rms(run)[0])
+    rms = float(last_second_rms(run.t, run.e)[0])
     return rms, bool(run.diverged[0]) or not np.isfinite(rms)
 
 
@@ -122,7 +118,7 @@ def measure(setting: Setting, position_errors=POSITION_ERRORS, velocity_errors=V
     grid_x, grid_v = np.meshgrid(dx, dv, indexing="ij")
     run = simulate(plant, config, regressor, Sinusoid(), duration, setting.rate,
                    batch=grid_x.size, keep_theta=False, initial=(-grid_x.ravel(), -grid_v.ravel()))
-    rms = _last_second_rms(run)
+    rms = last_second_rms(run.t, run.e)
     reference, reference_diverged = ((rms[0], False) if setting.delay == 0.0
                                      else nominal(setting, duration))
     ok = ~run.diverged & np.isfinite(rms)
@@ -154,7 +150,7 @@ def delay_margin(setting: Setting, steps=DELAY_STEPS, duration: float = DURATION
         plant, config, regressor = _law(replace(setting, delay=float(periods) / setting.rate))
         run = simulate(plant, config, regressor, Sinusoid(), duration, setting.rate,
                        keep_theta=False)
-        rms = _last_second_rms(run)[0]
+        rms = last_second_rms(run.t, run.e)[0]
         if run.diverged[0] or not np.isfinite(rms):
             break
         bounded.append(float(periods))

@@ -55,6 +55,7 @@ def wall_run(config: str, seconds: float, folder: Path, index: int, keep: Path) 
                           env=ENV, capture_output=True, text=True, timeout=seconds * 4 + 180)
     outcome = {0: "ok", HALTED: "halted"}.get(done.returncode, f"failed ({done.returncode})")
     result = {"outcome": outcome, "rms": float("nan"), "delay": float("nan"),
+              "delay_p99": float("nan"),
               "reason": done.stderr.strip().splitlines()[-1] if done.returncode else ""}
     if done.returncode and (output / "logs").is_dir():
         # The bag too: whether the command in force was old before a fault (a stall of the
@@ -68,7 +69,8 @@ def wall_run(config: str, seconds: float, folder: Path, index: int, keep: Path) 
         record = records(load_runs(output / "bag"))[0]
         plant = figures((output / "logs" / "plant.log").read_text(), "plant")
         result.update(rms=record["rms_e_last1s"],
-                      delay=float(plant.get("command_delay_p50_us", "nan")) / 1e6)
+                      delay=float(plant.get("command_delay_p50_us", "nan")) / 1e6,
+                      delay_p99=float(plant.get("command_delay_p99_us", "nan")) / 1e6)
     return result
 
 
@@ -76,18 +78,16 @@ def lockstep_rms(config: str, seconds: float, delay: float) -> float:
     """Return the last-second RMS e in lockstep with ``command_delay`` = ``delay``."""
     from dataclasses import replace
 
-    import numpy as np
-
     from friction_servo_ros import parameters as P
     from friction_servo_ros.core.closed_loop import simulate
-    from friction_servo_ros.core.metrics import last_window
+    from friction_servo_ros.core.metrics import last_second_rms
     values = P.load_params_file(CONFIG / f"{config}.yaml")
     plant = replace(P.plant_config(values.get("plant", {})), command_delay=round(delay, 6))
     control, regressor = P.controller(values.get("controller", {}))
     rate = values.get("controller", {}).get("rate", P.defaults(P.CONTROLLER)["rate"])
     run = simulate(plant, control, regressor, P.trajectory(values.get("trajectory", {})),
                    seconds, rate, keep_theta=False)
-    return float(np.sqrt(np.mean(run.e[last_window(run.t), 0] ** 2)))
+    return last_second_rms(run.t, run.e[:, 0])
 
 
 def main() -> int:
@@ -116,6 +116,8 @@ def main() -> int:
             measured = [r["rms"] for r in results if r["outcome"] == "ok"]
             delays = [r["delay"] for r in results if r["delay"] == r["delay"]]
             delay = statistics.median(delays) if delays else float("nan")
+            tail = max((r["delay_p99"] for r in results if r["delay_p99"] == r["delay_p99"]),
+                       default=float("nan"))
             reference = lockstep_rms(config, args.seconds, delay) if delays else float("nan")
             ratio = max(measured) / reference if measured else float("nan")
             # Each run against lockstep at its own delay: the delay moves from run to run
@@ -132,8 +134,9 @@ def main() -> int:
                     print(f"  {config}: {r['outcome']}: {r['reason']}")
             print(f"{config}: {args.runs} runs, {halted} halted, {len(failed)} failed, RMS e last "
                   f"1 s median {rows[-1][4]:.3e} max {rows[-1][5]:.3e}; loop delay p50 "
-                  f"{delay * 1e6:.0f} us; lockstep at that delay {reference:.3e}; worst / "
-                  f"lockstep {ratio:.2f}; worst run / lockstep at its own delay {own:.2f}",
+                  f"{delay * 1e6:.0f} us, p99 of the worst run {tail * 1e6:.0f} us; lockstep "
+                  f"at that delay {reference:.3e}; worst / lockstep {ratio:.2f}; worst run / "
+                  f"lockstep at its own delay {own:.2f}",
                   flush=True)
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; "
           f"{time.monotonic() - started:.0f} s in all")

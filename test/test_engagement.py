@@ -18,6 +18,7 @@ from friction_servo_ros.core.controller import (
     AdaptiveController,
     ControllerConfig,
 )
+from friction_servo_ros.core.metrics import last_second_rms
 from friction_servo_ros.core.plant import PlantConfig, ServoPlant
 from friction_servo_ros.core.regressors import Regressor
 from friction_servo_ros.core.trajectory import Quintic, Sinusoid
@@ -25,6 +26,10 @@ from friction_servo_ros.resources import config_file
 from friction_servo_ros.study import load_study
 
 T = 1e-3
+
+
+def rms(run) -> np.ndarray:
+    return last_second_rms(run.t, run.e)
 
 
 def col(name: str) -> int:
@@ -38,11 +43,6 @@ def shipped(case: str, **controller):
     return P.plant_config(values.get("plant", {})), config, regressor
 
 
-def last_second_rms(run) -> np.ndarray:
-    last = run.t >= run.t[-1] - 1.0 + T / 2
-    return np.sqrt(np.mean(run.e[last] ** 2, axis=0))
-
-
 @pytest.mark.parametrize("case", ["case3", "case4"])
 def test_a_reference_half_a_metre_and_a_metre_off_is_joined_and_tracked(case):
     """Check that an engaged law joins a reference 0.5 m and 1 m off and tracks it.
@@ -52,12 +52,12 @@ def test_a_reference_half_a_metre_and_a_metre_off_is_joined_and_tracked(case):
     """
     plant, config, regressor = shipped(case)
     assert config.engage == ENGAGE_DURATION
-    nominal = last_second_rms(simulate(plant, config, regressor, Sinusoid(), 3.0))[0]
+    nominal = rms(simulate(plant, config, regressor, Sinusoid(), 3.0))[0]
     for offset in (0.5, 1.0):
         run = simulate(plant, config, regressor, Sinusoid(offset=offset), 3.0)
-        assert not run.diverged[0] and last_second_rms(run)[0] < 3 * nominal, offset
+        assert not run.diverged[0] and rms(run)[0] < 3 * nominal, offset
     unengaged = simulate(plant, replace(config, engage=0.0), regressor, Sinusoid(offset=0.5), 3.0)
-    assert unengaged.diverged[0] or last_second_rms(unengaged)[0] > 1e3 * nominal
+    assert unengaged.diverged[0] or rms(unengaged)[0] > 1e3 * nominal
 
 
 def test_engaging_starts_at_zero_error_and_joins_the_reference_without_a_step():
@@ -99,11 +99,11 @@ def test_a_law_restarted_metres_from_the_reference_joins_it_within_its_faults(ca
     plant, config, regressor = shipped(case)
     speed = P.defaults(P.CONTROLLER)["engage.speed"]
     assert config.engage_speed == speed > 0
-    nominal = last_second_rms(simulate(plant, config, regressor, Sinusoid(), 3.0))[0]
+    nominal = rms(simulate(plant, config, regressor, Sinusoid(), 3.0))[0]
     far = simulate(plant, config, regressor, Sinusoid(offset=3.0), 6.0)
     assert not far.diverged[0]
     assert np.all(far.outputs[:, 0, col("fault")] == 0.0)
-    assert last_second_rms(far)[0] < 3 * nominal
+    assert rms(far)[0] < 3 * nominal
     # after engage.duration only the position's join is left (the velocity's keeps its 0.5 s)
     offset = far.outputs[int(config.engage / T) + 1:, 0, col("engage_offset")]
     assert np.abs(np.diff(offset)).max() <= 1.001 * speed * T
@@ -182,7 +182,7 @@ def test_section_4_s_start_engaged_in_velocity_commands_far_less_and_tracks_as_w
     paper = simulate(plant, config, regressor, Sinusoid(), 3.0)
     engaged = simulate(plant, replace(config, engage_velocity=True), regressor, Sinusoid(), 3.0)
     assert np.abs(paper.u).max() > 500.0 and np.abs(engaged.u).max() < 100.0
-    assert last_second_rms(engaged)[0] < 1.5 * last_second_rms(paper)[0]
+    assert rms(engaged)[0] < 1.5 * rms(paper)[0]
 
 
 def paused_run(case: str, engage_on_resume: bool, pause: float = 3.0):
@@ -220,7 +220,7 @@ def test_after_a_pause_the_resumed_law_converges_within_two_seconds(case):
     pauses for 10 s; here 3 s do the same at less cost without numba).
     """
     plant, config, regressor = shipped(case)
-    nominal = last_second_rms(simulate(plant, config, regressor, Sinusoid(), 5.0))[0]
+    nominal = rms(simulate(plant, config, regressor, Sinusoid(), 5.0))[0]
     errors, bounded = paused_run(case, engage_on_resume=True)
     assert bounded and np.sqrt(np.mean(errors[2000:] ** 2)) < 3 * nominal
     errors, bounded = paused_run(case, engage_on_resume=False)     # what the node did before

@@ -13,6 +13,7 @@ import pytest
 
 from friction_servo_ros import parameters as P
 from friction_servo_ros import region
+from friction_servo_ros.core import metrics
 from friction_servo_ros.core.closed_loop import simulate
 from friction_servo_ros.core.command_hold import CommandDelay, DelayLine
 from friction_servo_ros.core.controller import (
@@ -21,7 +22,6 @@ from friction_servo_ros.core.controller import (
     AdaptiveController,
     ControllerConfig,
 )
-from friction_servo_ros.core.metrics import last_window
 from friction_servo_ros.core.plant import PlantConfig, ServoPlant
 from friction_servo_ros.core.regressors import Regressor
 from friction_servo_ros.core.trajectory import Sinusoid
@@ -46,7 +46,7 @@ def fault_name(code: float) -> str:
 
 
 def last_second_rms(run) -> float:
-    return float(np.sqrt(np.mean(run.e[last_window(run.t), 0] ** 2)))
+    return metrics.last_second_rms(run.t, run.e[:, 0])
 
 
 # --- the delay ---------------------------------------------------------------------------------

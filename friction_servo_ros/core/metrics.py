@@ -18,6 +18,19 @@ def last_window(t) -> np.ndarray:
     return t >= t[-1] - LAST_WINDOW + 0.5 * (float(np.median(np.diff(t))) if t.size > 1 else 0.0)
 
 
+def last_second_rms(t, e):
+    """Return the RMS of e over the run's last second of ``t`` (K,).
+
+    e (K,), one axis's, gives a float, summed in one order wherever e comes from: a column of
+    the core's (K, N) run reduced along its axis came out an ulp off the same values from a
+    bag. e (K, N) gives each column's, an array (N,).
+    """
+    e = np.asarray(e, dtype=float)
+    if e.ndim == 1:
+        return float(np.sqrt(np.mean(np.ascontiguousarray(e)[last_window(t)] ** 2)))
+    return np.sqrt(np.mean(e[last_window(t)] ** 2, axis=0))
+
+
 def tracking_metrics(t, e, u, theta, diverged=False) -> dict:
     """Measure how one axis tracked.
 
