@@ -75,3 +75,25 @@ def test_a_stall_inside_the_clock_read_stamps_the_state_with_the_time_it_was_adv
         # (the plant's integrator within 0.1 mm of it; a stamp 0.2 s off is some 5 cm)
         assert x == pytest.approx(2 * (t - 1 + math.exp(-t)), abs=1e-4), (stamp, x)
     assert max(b - a for a, b in zip(stamps, stamps[1:])) > 0.9 * STALL     # the stall is in
+
+
+def test_a_gap_in_the_commands_is_counted_with_its_length_and_said(plant, monkeypatch):
+    """The held command in force 0.2 s: the plant says so, as under load it did not."""
+    from friction_servo_ros.nodes import plant_node
+
+    node, host, _ = plant
+    warnings = []
+    monkeypatch.setattr(node, "get_logger", lambda: SimpleNamespace(warning=warnings.append))
+    gap_at = range(100, 300)         # ticks without a command: a 0.2 s gap
+    for k in range(400):
+        if k not in gap_at:
+            command = JointState(name=["axis"], effort=[1.0])
+            command.header.stamp = host.now().to_msg()
+            node.clock.on_command(command, [1.0])
+        node.clock.tick()
+        host.time += PERIOD
+    assert node.health.counts["command_gaps"] == 1
+    assert float(node.health.values["command_gap_max_ms"]) == pytest.approx(201.0, abs=0.5)
+    said = [w for w in warnings if "command_gaps" in w]
+    assert len(said) == 1 and "no command came for 201 ms" in said[0], warnings
+    assert plant_node.COMMAND_GAP * node.period < 0.2

@@ -41,7 +41,12 @@ MAX_COAST_STEPS = 100   # periods a coasting plant catches up in one timer callb
 
 # Counters that mean the loop did not run as configured.
 MISSES = ("missed_commands", "dropped_nan", "dropped_wrong_joint", "dropped_empty",
-          "stale_commands", "failed_publishes")
+          "stale_commands", "failed_publishes", "command_gaps")
+# Periods between two commands past which the wall-clock plant says the held command stayed in
+# force that long: at section 4's pi m/s, 20 ms of an old command is centimetres of following
+# error. Under load the plant here took in no command for some 0.33 s while the controller
+# published and the tick went on, and the law faulted; the gap is what its log shows of that.
+COMMAND_GAP = 20
 
 
 class PlantNode(AxisNode):
@@ -422,6 +427,12 @@ class WallClock:
             node.health.time("command_delay", (node.get_clock().now().nanoseconds
                                                - stamp_ns(msg.header.stamp)) / 1e9)
         node.hold.arrive(now + self.delay, u)
+        gap = now - self.last_command
+        if gap > COMMAND_GAP * node.period:      # (nan before the first command)
+            node.health.count("command_gaps", f"no command came for {gap * 1e3:.0f} ms: the "
+                              "held one was in force meanwhile")
+            worst = float(node.health.values.get("command_gap_max_ms", 0.0))
+            node.health.values["command_gap_max_ms"] = f"{max(worst, gap * 1e3):.1f}"
         if not self.started and node.params.values["wall_clock.timer"] == "thread":
             # The executor's thread takes the commands in: their arrival is on the loop's path
             # as the tick is. Raised here, not at the start: the threads the executor starts
