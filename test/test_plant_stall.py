@@ -97,3 +97,25 @@ def test_a_gap_in_the_commands_is_counted_with_its_length_and_said(plant, monkey
     said = [w for w in warnings if "command_gaps" in w]
     assert len(said) == 1 and "no command came for 201 ms" in said[0], warnings
     assert plant_node.COMMAND_GAP * node.period < 0.2
+
+
+def test_a_command_after_the_run_has_ended_is_no_gap(plant, monkeypatch):
+    """The command answering the final state comes while the plant waits for its last messages."""
+    node, host, _ = plant
+    warnings = []
+    monkeypatch.setattr(node, "get_logger",
+                        lambda: SimpleNamespace(warning=warnings.append, info=lambda _: None))
+
+    def command():
+        msg = JointState(name=["axis"], effort=[1.0])
+        msg.header.stamp = host.now().to_msg()
+        node.clock.on_command(msg, [1.0])
+    for _ in range(100):
+        command()
+        node.clock.tick()
+        host.time += PERIOD
+    node.finish(0.1, 0.1)
+    host.time += 1.0                # a second later, as in wall-clock runs here
+    command()
+    assert node.health.counts["command_gaps"] == 0, warnings
+    assert "command_gap_max_ms" not in node.health.values

@@ -428,7 +428,9 @@ class WallClock:
                                                - stamp_ns(msg.header.stamp)) / 1e9)
         node.hold.arrive(now + self.delay, u)
         gap = now - self.last_command
-        if gap > COMMAND_GAP * node.period:      # (nan before the first command)
+        # (nan before the first command; once the run has ended, the command answering the
+        # final state comes while finish() waits for the last messages, a second on here)
+        if gap > COMMAND_GAP * node.period and not node.ended:
             node.health.count("command_gaps", f"no command came for {gap * 1e3:.0f} ms: the "
                               "held one was in force meanwhile")
             worst = float(node.health.values.get("command_gap_max_ms", 0.0))
