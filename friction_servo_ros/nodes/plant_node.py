@@ -382,6 +382,7 @@ class WallClock:
         self.ticker: DeadlineTicker | None = None   # the tick's own thread
         self.delay = node.params.values["command_delay"]    # simulated, over the real one
         self.switches: list[float] = []
+        self.longest_gap = 0.0          # s between two commands within the run, at most
         self.start()
 
     def start(self) -> None:
@@ -433,8 +434,8 @@ class WallClock:
         if gap > COMMAND_GAP * node.period and not node.ended:
             node.health.count("command_gaps", f"no command came for {gap * 1e3:.0f} ms: the "
                               "held one was in force meanwhile")
-            worst = float(node.health.values.get("command_gap_max_ms", 0.0))
-            node.health.values["command_gap_max_ms"] = f"{max(worst, gap * 1e3):.1f}"
+            self.longest_gap = max(self.longest_gap, gap)
+            node.health.values["command_gap_max_ms"] = f"{self.longest_gap * 1e3:.1f}"
         if not self.started and node.params.values["wall_clock.timer"] == "thread":
             # The executor's thread takes the commands in: their arrival is on the loop's path
             # as the tick is. Raised here, not at the start: the threads the executor starts
