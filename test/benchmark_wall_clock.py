@@ -57,14 +57,13 @@ def wall_run(config: str, seconds: float, folder: Path, index: int, keep: Path) 
     result = {"outcome": outcome, "rms": float("nan"), "delay": float("nan"),
               "delay_p99": float("nan"),
               "reason": done.stderr.strip().splitlines()[-1] if done.returncode else ""}
-    if done.returncode and (output / "logs").is_dir():
-        # The bag too: whether the command in force was old before a fault (a stall of the
-        # host) is in the plant's applied effort against the controller's cycles.
-        for part in ("logs", "bag"):
-            if (output / part).is_dir():
-                shutil.copytree(output / part, keep / f"{config}-{index}" / part,
-                                dirs_exist_ok=True)
-        result["reason"] += f" (logs and bag: {keep / f'{config}-{index}'})"
+    # The bag too: whether the command in force was old before a fault (a stall of the host)
+    # is in the plant's applied effort against the controller's cycles.
+    kept = [part for part in ("logs", "bag") if (output / part).is_dir()]
+    if done.returncode and kept:
+        for part in kept:
+            shutil.copytree(output / part, keep / f"{config}-{index}" / part, dirs_exist_ok=True)
+        result["reason"] += f" ({' and '.join(kept)}: {keep / f'{config}-{index}'})"
     if done.returncode in (0, HALTED):
         record = records(load_runs(output / "bag"))[0]
         plant = figures((output / "logs" / "plant.log").read_text(), "plant")
