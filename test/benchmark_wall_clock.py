@@ -6,7 +6,8 @@
 Each configuration runs with ``lockstep: false`` as three node processes and the recorder
 (``experiment``), --runs times in a row for --seconds each. Per configuration it prints how
 many runs halted (experiment's exit status 3) or failed, the last-second RMS e of each run, and
-the loop's delay as the plant measured it (state stamp to the command's arrival, p50). Beside
+the loop's delay as the plant measured it (state stamp to the command's arrival, p50), and each
+run's longest gap between two commands (command_gap_max_ms on the plant's /diagnostics). Beside
 them, the same configuration in lockstep with the plant's ``command_delay`` at that measured
 delay (the offline core, which lockstep equals bit for bit). The target (<= 3) is on each
 run's ratio to lockstep at that run's own delay, which moves from run to run with the host;
@@ -16,6 +17,7 @@ ticks, the machine's own timing floor, measured in the same run.
 The logs and the bag of a run that halted or failed are kept (--keep), to say why.
 """
 import argparse
+import math
 import os
 from pathlib import Path
 import shutil
@@ -55,7 +57,7 @@ def wall_run(config: str, seconds: float, folder: Path, index: int, keep: Path) 
                           env=ENV, capture_output=True, text=True, timeout=seconds * 4 + 180)
     outcome = {0: "ok", HALTED: "halted"}.get(done.returncode, f"failed ({done.returncode})")
     result = {"outcome": outcome, "rms": float("nan"), "delay": float("nan"),
-              "delay_p99": float("nan"),
+              "delay_p99": float("nan"), "gap": float("nan"),
               "reason": done.stderr.strip().splitlines()[-1] if done.returncode else ""}
     # The bag too: whether the command in force was old before a fault (a stall of the host)
     # is in the plant's applied effort against the controller's cycles.
@@ -69,7 +71,8 @@ def wall_run(config: str, seconds: float, folder: Path, index: int, keep: Path) 
         plant = figures((output / "logs" / "plant.log").read_text(), "plant")
         result.update(rms=record["rms_e_last1s"],
                       delay=float(plant.get("command_delay_p50_us", "nan")) / 1e6,
-                      delay_p99=float(plant.get("command_delay_p99_us", "nan")) / 1e6)
+                      delay_p99=float(plant.get("command_delay_p99_us", "nan")) / 1e6,
+                      gap=float(plant.get("command_gap_max_ms", 0.0)) / 1e3)
     return result
 
 
@@ -113,27 +116,32 @@ def main() -> int:
             halted = sum(r["outcome"] == "halted" for r in results)
             failed = [r for r in results if r["outcome"].startswith("failed")]
             measured = [r["rms"] for r in results if r["outcome"] == "ok"]
-            delays = [r["delay"] for r in results if r["delay"] == r["delay"]]
+            delays = [r["delay"] for r in results if not math.isnan(r["delay"])]
             delay = statistics.median(delays) if delays else float("nan")
-            tail = max((r["delay_p99"] for r in results if r["delay_p99"] == r["delay_p99"]),
+            tail = max((r["delay_p99"] for r in results if not math.isnan(r["delay_p99"])),
                        default=float("nan"))
+            gap = max((r["gap"] for r in results if not math.isnan(r["gap"])),
+                      default=float("nan"))
             reference = lockstep_rms(config, args.seconds, delay) if delays else float("nan")
             ratio = max(measured) / reference if measured else float("nan")
             # Each run against lockstep at its own delay: the delay moves from run to run
             # with the host, and the delay-sensitive laws' error with it.
             own = max((r["rms"] / lockstep_rms(config, args.seconds, r["delay"])
                        for r in results if r["outcome"] == "ok"), default=float("nan"))
-            worst = max(worst, own if own == own else float("inf"))
+            worst = max(worst, float("inf") if math.isnan(own) else own)
             rows.append((config, len(results), halted, len(failed),
                          statistics.median(measured) if measured else float("nan"),
                          max(measured) if measured else float("nan"), delay, reference, ratio,
                          own))
+            print(f"  {config}: longest command gap of each run, ms: "
+                  + " ".join(f"{r['gap'] * 1e3:.0f}" for r in results), flush=True)
             for r in results:
                 if r["outcome"] != "ok":
                     print(f"  {config}: {r['outcome']}: {r['reason']}")
             print(f"{config}: {args.runs} runs, {halted} halted, {len(failed)} failed, RMS e last "
                   f"1 s median {rows[-1][4]:.3e} max {rows[-1][5]:.3e}; loop delay p50 "
-                  f"{delay * 1e6:.0f} us, p99 of the worst run {tail * 1e6:.0f} us; lockstep "
+                  f"{delay * 1e6:.0f} us, p99 of the worst run {tail * 1e6:.0f} us; longest "
+                  f"command gap {gap * 1e3:.0f} ms; lockstep "
                   f"at that delay {reference:.3e}; worst / lockstep {ratio:.2f}; worst run / "
                   f"lockstep at its own delay {own:.2f}",
                   flush=True)
