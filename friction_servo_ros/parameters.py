@@ -291,6 +291,11 @@ PLANT = COMMON + [
        "misses nothing). On the wall clock, where the trajectory and a viewer subscribe too, "
        "the command topic must also have a publisher (the controller); 0: no wait.",
        low=0, high=100, read_only=True),
+    _p("wait_for_nodes", STRINGS, [], "Nodes (name, or /namespace/name) that must be in the "
+       "ROS graph before the wall-clock run starts: a viewer, a bridge, a progress watch. Fast "
+       "DDS opens a participant's shared-memory port when it first discovers it and may sleep "
+       "333 ms there with all the plant's incoming commands held (eProsima/Fast-DDS#6535): "
+       "once the run is on, the law faults. Lockstep: unused.", read_only=True),
     _p("wait_for_clock_subscribers", INTEGER, 1, "Subscribers /clock must have before the "
        "lockstep run starts (the trajectory node keeps the reference ahead of /clock; 0 when "
        "a replayed reference drives the run).", low=0, high=100, read_only=True),

@@ -119,3 +119,39 @@ def test_a_command_after_the_run_has_ended_is_no_gap(plant, monkeypatch):
     command()
     assert node.health.counts["command_gaps"] == 0, warnings
     assert "command_gap_max_ms" not in node.health.values
+
+
+def test_the_run_starts_only_once_the_nodes_it_waits_for_are_in_the_graph(monkeypatch):
+    """A participant the plant discovered a second into a wall-clock run held its commands.
+
+    Fast DDS opened that participant's shared-memory port, and slept 333 ms in its health
+    check with the plant's incoming data held (Fast-DDS#6535; experiment's progress watch,
+    about 1 run in 10 under load). The plant now waits for such a node, here one in its own
+    context.
+    """
+    import time
+
+    import rclpy
+
+    with plant_in_process("-p", "wait_for_subscribers:=0",
+                          "-p", "wait_for_nodes:=[late_viewer]") as node:
+        states = []
+        monkeypatch.setattr(node, "publish_measurement",
+                            lambda stamp, measured: states.append(stamp))
+
+        def tick_for(seconds: float) -> None:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end and not states:
+                node.clock.tick()
+                time.sleep(PERIOD)
+        tick_for(0.5)
+        assert not states, "the run started before late_viewer was there"
+        context = rclpy.Context()
+        rclpy.init(context=context, args=[])
+        try:
+            viewer = rclpy.create_node("late_viewer", context=context)
+            tick_for(15.0)
+            assert states, "the run did not start once late_viewer was there"
+            viewer.destroy_node()
+        finally:
+            rclpy.shutdown(context=context)

@@ -123,6 +123,20 @@ def test_a_halted_run_is_reported_by_experiment_and_by_analyze(tmp_path):
     assert f"halted at {halted_at:.3f} s" in table.stdout
 
 
+def test_experiment_on_the_wall_clock_starts_once_the_plant_has_discovered_its_watch(tmp_path):
+    """The progress watch of ``experiment``, a participant the plant's start did not wait for.
+
+    Discovered a second into the run, it held the plant's commands for 333 ms (Fast-DDS#6535)
+    and faulted the law, in about 1 run in 10 under load. The plant waits for it now.
+    """
+    params = params_file(tmp_path, "pid", {"/**": {"lockstep": False}}, "wall")
+    done = command("experiment", "--params-file", params, "--duration", "1.0", "--output",
+                   tmp_path / "run", timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    log = (tmp_path / "run" / "logs" / "plant.log").read_text()
+    assert "wall clock, starting once the graph has experiment_progress" in log, log
+
+
 def test_the_wall_clock_controller_keeps_the_join_on_true_time_through_a_gap():
     """The periods the law is given and the join's clock through uneven states and a gap.
 

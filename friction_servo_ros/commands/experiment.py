@@ -201,6 +201,9 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
     length = ["-p", f"duration:={float(duration)}"]
     rate = P.load_params_file(params_file)["plant"].get("rate", P.defaults(P.PLANT)["rate"])
     watch = RunWatch() if progress else None
+    # A wall-clock plant starts once it has discovered the watch too (wait_for_nodes): its
+    # discovery a second into the run held the commands for 333 ms and faulted the law.
+    plant_args = [*length, *(["-p", f"wait_for_nodes:=[{RunWatch.NAME}]"] if watch else [])]
     started = time.monotonic()
     try:
         if composed:
@@ -219,11 +222,11 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
                 wait_for_the_run(plant, duration, rate, watch, others)
             if force_source:
                 run_recorded([("force_source_node", common)], ("/command",),
-                             [*common, *length, "-p", "wait_for_subscribers:=2",
+                             [*common, *plant_args, "-p", "wait_for_subscribers:=2",
                               "-p", "wait_for_clock_subscribers:=0"], bag, logs, wait)
             else:
                 values = P.load_params_file(params_file)
-                run_processes(common, controller_args, length, bag, logs, wait,
+                run_processes(common, controller_args, plant_args, bag, logs, wait,
                               values["plant"].get("lockstep", True), recorder_types(values),
                               match_before_plant(values["controller"]))
     finally:
@@ -295,7 +298,7 @@ def match_before_plant(controller: dict) -> list[str]:
     return [*states, "/command", "/reference"]
 
 
-def run_processes(common, controller_args, length, bag: Path, logs: Path, wait,
+def run_processes(common, controller_args, plant_args, bag: Path, logs: Path, wait,
                   lockstep: bool, recorder_args, match) -> None:
     # On the wall clock the trajectory listens to the state too (it starts the reference at
     # the plant's first one): the plant waits for it as for the controller and the recorder.
@@ -304,7 +307,7 @@ def run_processes(common, controller_args, length, bag: Path, logs: Path, wait,
     run_recorded([("controller_node", [*common, *controller_args]),
                   ("trajectory_node", [*common, "-p", "wait_for_subscribers:=2"])],
                  match,
-                 [*common, *length, "-p", f"wait_for_subscribers:={listeners}",
+                 [*common, *plant_args, "-p", f"wait_for_subscribers:={listeners}",
                                       "-p", "wait_for_clock_subscribers:=2"], bag, logs, wait,
                  recorder_args)
 

@@ -46,6 +46,8 @@ class RunWatch:
     subscribes to nothing the lockstep plant waits for, so it changes nothing in the run.
     """
 
+    NAME = "experiment_progress"
+
     def __init__(self, plant: str = "/plant"):
         from diagnostic_msgs.msg import DiagnosticArray
         import rclpy
@@ -55,7 +57,7 @@ class RunWatch:
         self.cycles = 0
         self._context = rclpy.Context()
         rclpy.init(context=self._context, args=[])
-        self._node = rclpy.create_node("experiment_progress", context=self._context,
+        self._node = rclpy.create_node(self.NAME, context=self._context,
                                        start_parameter_services=False)
         self._node.create_subscription(DiagnosticArray, "/diagnostics", self._take, 10)
         self._executor = SingleThreadedExecutor(context=self._context)

@@ -97,7 +97,10 @@ class PlantNode(AxisNode):
         what = (f"the arm of its URDF ({len(self.joints)} joints, gravity {v['gravity']:g}), "
                 if self.robot else "")
         self.get_logger().info(f"plant: {what}{models} friction, {v['rate']:g} Hz, "
-                               f"{'lockstep on /clock' if self.lockstep else 'wall clock'}")
+                               f"{'lockstep on /clock' if self.lockstep else 'wall clock'}"
+                               + ("" if self.lockstep or not v["wait_for_nodes"] else
+                                  ", starting once the graph has "
+                                  + ", ".join(v["wait_for_nodes"])))
 
     @property
     def t_ns(self) -> int:
@@ -449,11 +452,27 @@ class WallClock:
         The trajectory subscribes to the state too, to start the reference on the plant's
         first state, as may a viewer: counted alone, they started the axis, and a controller
         discovered a second later (one CI run) met the reference that far along with the axis
-        at rest. The controller publishes the commands.
+        at rest. The controller publishes the commands. And every wait_for_nodes is there.
         """
         node, wanted = self.node, self.node.params.values["wait_for_subscribers"]
-        return wanted == 0 or (node.state_pub.get_subscription_count() >= wanted
-                               and node.command_sub.get_publisher_count() > 0)
+        return ((wanted == 0 or (node.state_pub.get_subscription_count() >= wanted
+                                 and node.command_sub.get_publisher_count() > 0))
+                and not self.nodes_missing())
+
+    def nodes_missing(self) -> list[str]:
+        """Return the wait_for_nodes not yet in the plant's ROS graph.
+
+        A node there has its participant discovered, shared-memory ports opened included: a
+        discovery that would hold the commands for 333 ms (Fast-DDS#6535) is over before the
+        run starts, not a second into it, where it faulted the law in about 1 run in 10
+        under load.
+        """
+        wanted = self.node.params.values["wait_for_nodes"]
+        if not wanted:
+            return []
+        known = self.node.get_node_names_and_namespaces()
+        names = {name for name, _ in known} | {f"{ns.rstrip('/')}/{name}" for name, ns in known}
+        return [n for n in wanted if n not in names]
 
     def tick(self) -> None:
         """Advance by the wall time since the last tick, so plant time keeps up with wall time.
