@@ -86,6 +86,11 @@ class NodeProcess:
         instead of the test run's.
         """
         self.name = name
+        if name == "plant_node" and domain is None and Observer.OPEN:
+            # A wall-clock plant discovers the test's observers before its run starts: one
+            # discovered during the run may hold the plant's commands for 333 ms (Fast DDS's
+            # shared-memory health check, eProsima/Fast-DDS#6535), and the law faults.
+            ros_args = ("-p", f"wait_for_nodes:=[{','.join(sorted(Observer.OPEN))}]", *ros_args)
         command = command or [str(executable(name)), *args, "--ros-args", *ros_args]
         self.log = log_dir / f"{name}-{time.monotonic_ns()}.log"
         self._file = open(self.log, "w")
@@ -148,6 +153,8 @@ class Observer:
     open then is closed at exit.
     """
 
+    OPEN: set[str] = set()      # the names of the observers open in this process
+
     def __init__(self):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
@@ -155,6 +162,7 @@ class Observer:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, args=[])
         self.node = rclpy.create_node(f"observer_{os.getpid()}", context=self.context)
+        Observer.OPEN.add(self.node.get_name())
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.lock = threading.Lock()
@@ -296,6 +304,7 @@ class Observer:
         if not self._spinning:
             return
         atexit.unregister(self.close)
+        Observer.OPEN.discard(self.node.get_name())
         self._spinning = False
         self._thread.join()
         self.executor.shutdown()
