@@ -129,12 +129,14 @@ def test_experiment_on_the_wall_clock_starts_once_the_plant_has_discovered_its_w
     Discovered a second into the run, it held the plant's commands for 333 ms (Fast-DDS#6535)
     and faulted the law, in about 1 run in 10 under load. The plant waits for it now.
     """
-    params = params_file(tmp_path, "pid", {"/**": {"lockstep": False}}, "wall")
+    # the file's own wait (here for the controller) is kept beside the watch
+    params = params_file(tmp_path, "pid", {"/**": {"lockstep": False},
+                                           "plant": {"wait_for_nodes": ["controller"]}}, "wall")
     done = command("experiment", "--params-file", params, "--duration", "1.0", "--output",
                    tmp_path / "run", timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
     log = (tmp_path / "run" / "logs" / "plant.log").read_text()
-    assert "wall clock, starting once the graph has experiment_progress" in log, log
+    assert "wall clock, starting once the graph has controller, experiment_progress" in log, log
 
 
 def test_the_wall_clock_controller_keeps_the_join_on_true_time_through_a_gap():

@@ -199,11 +199,13 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
         (output / OVERRIDES_COPY).write_text(yaml.safe_dump(overrides))
     common = ["--params-file", str(params_file)]
     length = ["-p", f"duration:={float(duration)}"]
-    rate = P.load_params_file(params_file)["plant"].get("rate", P.defaults(P.PLANT)["rate"])
+    plant_values = P.load_params_file(params_file)["plant"]
+    rate = plant_values.get("rate", P.defaults(P.PLANT)["rate"])
     watch = RunWatch() if progress else None
     # A wall-clock plant starts once it has discovered the watch too (wait_for_nodes): its
     # discovery a second into the run held the commands for 333 ms and faulted the law.
-    plant_args = [*length, *(["-p", f"wait_for_nodes:=[{RunWatch.NAME}]"] if watch else [])]
+    waits = [*plant_values.get("wait_for_nodes", []), *([RunWatch.NAME] if watch else [])]
+    plant_args = [*length, *(["-p", f"wait_for_nodes:=[{','.join(waits)}]"] if waits else [])]
     started = time.monotonic()
     try:
         if composed:
