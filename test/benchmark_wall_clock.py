@@ -92,6 +92,11 @@ def lockstep_rms(config: str, seconds: float, delay: float) -> float:
     return last_second_rms(run.t, run.e[:, 0])
 
 
+def largest(results, key: str) -> float:
+    """Return the largest ``key`` of the runs that measured it (NaN if none did)."""
+    return max((r[key] for r in results if not math.isnan(r[key])), default=float("nan"))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=10, help="runs in a row of each config")
@@ -118,10 +123,7 @@ def main() -> int:
             measured = [r["rms"] for r in results if r["outcome"] == "ok"]
             delays = [r["delay"] for r in results if not math.isnan(r["delay"])]
             delay = statistics.median(delays) if delays else float("nan")
-            tail = max((r["delay_p99"] for r in results if not math.isnan(r["delay_p99"])),
-                       default=float("nan"))
-            gap = max((r["gap"] for r in results if not math.isnan(r["gap"])),
-                      default=float("nan"))
+            tail, gap = largest(results, "delay_p99"), largest(results, "gap")
             reference = lockstep_rms(config, args.seconds, delay) if delays else float("nan")
             ratio = max(measured) / reference if measured else float("nan")
             # Each run against lockstep at its own delay: the delay moves from run to run

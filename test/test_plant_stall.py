@@ -8,9 +8,11 @@ controller carrying its reference to that stamp sees metres a second of it as fo
 Here the stall comes inside the ROS clock's read, in a plant ticked by hand.
 """
 import math
+import time
 from types import SimpleNamespace
 
 import pytest
+import rclpy
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 
@@ -129,10 +131,6 @@ def test_the_run_starts_only_once_the_nodes_it_waits_for_are_in_the_graph(monkey
     about 1 run in 10 under load). The plant now waits for such a node, here one in its own
     context.
     """
-    import time
-
-    import rclpy
-
     with plant_in_process("-p", "wait_for_subscribers:=0",
                           "-p", "wait_for_nodes:=[late_viewer]") as node:
         states = []

@@ -199,12 +199,12 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
         (output / OVERRIDES_COPY).write_text(yaml.safe_dump(overrides))
     common = ["--params-file", str(params_file)]
     length = ["-p", f"duration:={float(duration)}"]
-    plant_values = P.load_params_file(params_file)["plant"]
-    rate = plant_values.get("rate", P.defaults(P.PLANT)["rate"])
+    values = P.load_params_file(params_file)
+    rate = values["plant"].get("rate", P.defaults(P.PLANT)["rate"])
     watch = RunWatch() if progress else None
     # A wall-clock plant starts once it has discovered the watch too (wait_for_nodes): its
     # discovery a second into the run held the commands for 333 ms and faulted the law.
-    waits = [*plant_values.get("wait_for_nodes", []), *([RunWatch.NAME] if watch else [])]
+    waits = [*values["plant"].get("wait_for_nodes", []), *([RunWatch.NAME] if watch else [])]
     plant_args = [*length, *(["-p", f"wait_for_nodes:=[{','.join(waits)}]"] if waits else [])]
     started = time.monotonic()
     try:
@@ -227,7 +227,6 @@ def run_experiment(params_file: Path, duration: float, output: Path, log=print,
                              [*common, *plant_args, "-p", "wait_for_subscribers:=2",
                               "-p", "wait_for_clock_subscribers:=0"], bag, logs, wait)
             else:
-                values = P.load_params_file(params_file)
                 run_processes(common, controller_args, plant_args, bag, logs, wait,
                               values["plant"].get("lockstep", True), recorder_types(values),
                               match_before_plant(values["controller"]))

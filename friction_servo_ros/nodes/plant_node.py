@@ -457,10 +457,10 @@ class WallClock:
         node, wanted = self.node, self.node.params.values["wait_for_subscribers"]
         return ((wanted == 0 or (node.state_pub.get_subscription_count() >= wanted
                                  and node.command_sub.get_publisher_count() > 0))
-                and not self.nodes_missing())
+                and self.nodes_waited_for_are_in_the_graph())
 
-    def nodes_missing(self) -> list[str]:
-        """Return the wait_for_nodes not yet in the plant's ROS graph.
+    def nodes_waited_for_are_in_the_graph(self) -> bool:
+        """Return whether every wait_for_nodes is in the plant's ROS graph.
 
         A node there has its participant discovered, shared-memory ports opened included: a
         discovery that would hold the commands for 333 ms (Fast-DDS#6535) is over before the
@@ -469,10 +469,10 @@ class WallClock:
         """
         wanted = self.node.params.values["wait_for_nodes"]
         if not wanted:
-            return []
+            return True
         known = self.node.get_node_names_and_namespaces()
         names = {name for name, _ in known} | {f"{ns.rstrip('/')}/{name}" for name, ns in known}
-        return [n for n in wanted if n not in names]
+        return all(n in names for n in wanted)
 
     def tick(self) -> None:
         """Advance by the wall time since the last tick, so plant time keeps up with wall time.
