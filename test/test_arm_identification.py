@@ -158,7 +158,6 @@ def joint_values(path) -> dict:
 
 
 @pytest.mark.ros
-@pytest.mark.serial
 def test_identify_on_an_arm_through_the_nodes_is_the_core_s_and_its_bags_give_it_again(
         tmp_path):
     """The elbow of the two-link arm, the shoulder braked: sweep, force source, fits.
