@@ -13,7 +13,7 @@ SOURCES := setup.py setup.cfg package.xml resource/friction_servo_ros \
 
 .PHONY: venv run test test-fast lint docs docs-check colcon mutants bench bench-ros bench-joints bench-arm \
 	bench-robustness \
-	bench-wall clean
+	bench-wall bench-late-joiner clean
 
 venv: $(VENV)/.installed
 
@@ -107,6 +107,11 @@ bench-arm: venv
 # lockstep at the loop delay measured.
 bench-wall: venv
 	$(BIN)/python test/benchmark_wall_clock.py
+
+# A viewer started during a wall-clock run: the plant's command gaps over shared memory and over
+# UDP only, 15 runs of 10 s each (some 10 min).
+bench-late-joiner: venv
+	$(BIN)/python test/benchmark_late_joiner.py
 
 bench-robustness: venv
 	$(BIN)/python test/benchmark_robustness.py --full

@@ -22,7 +22,6 @@ import os
 from pathlib import Path
 import shutil
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -32,11 +31,50 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchmark_lockstep import bare_loop  # noqa: E402
 import benchmark_record  # noqa: E402
 
-from ros_harness import CONFIG, ENV, executable, figures  # noqa: E402
+from ros_harness import CONFIG, NodeProcess, executable, figures  # noqa: E402
 
 CONFIGS = ("case1", "case2", "case3", "case4", "pid", "nn", "nn_normalized", "lugre_observer",
            "static_feedforward")
 HALTED = 3          # experiment's exit status for a halted run
+
+
+def wall_clock_params(config: str, path: Path) -> Path:
+    """Write config/<config>.yaml with ``lockstep: false`` to ``path``, and return it."""
+    from friction_servo_ros import parameters as P
+    values = P.load_params_file(CONFIG / f"{config}.yaml")
+    values["/**"] = {**values.get("/**", {}), "lockstep": False}
+    return P.write_params_file(path, values, f"{config} on the wall clock")
+
+
+def experiment(params: Path, seconds: float, output: Path, env: dict | None = None,
+               meanwhile=lambda: None) -> tuple[int, str]:
+    """Run ``experiment`` of ``params``; return its exit status and, if not 0, its last line.
+
+    It runs in a process group of its own with its nodes, stopped by that group if it
+    overruns (and the overrun raised). ``meanwhile()`` is called once it has started.
+    """
+    run = NodeProcess("experiment", log_dir=output.parent, env=env, command=[
+        str(executable("experiment")), "--params-file", str(params), "--duration", str(seconds),
+        "--output", str(output)])
+    try:
+        meanwhile()
+        code = run.wait(timeout=seconds * 4 + 180)
+    finally:
+        run.stop()
+    lines = run.output().strip().splitlines()
+    return code, lines[-1] if code and lines else ""
+
+
+def keep_run(output: Path, keep: Path) -> str:
+    """Copy a run's logs and bag from ``output`` to ``keep``; return where, for its reason.
+
+    The bag too: whether the command in force was old before a fault (a stall of the host) is
+    in the plant's applied effort against the controller's cycles.
+    """
+    kept = [part for part in ("logs", "bag") if (output / part).is_dir()]
+    for part in kept:
+        shutil.copytree(output / part, keep / part, dirs_exist_ok=True)
+    return f" ({' and '.join(kept)}: {keep})" if kept else ""
 
 
 def wall_run(config: str, seconds: float, folder: Path, index: int, keep: Path) -> dict:
@@ -44,29 +82,17 @@ def wall_run(config: str, seconds: float, folder: Path, index: int, keep: Path) 
 
     A run that did not end well leaves its logs in ``keep``.
     """
-    from friction_servo_ros import parameters as P
     from friction_servo_ros.commands.analyze import records
     from friction_servo_ros.recording.analysis import load_runs
-    values = P.load_params_file(CONFIG / f"{config}.yaml")
-    values["/**"] = {**values.get("/**", {}), "lockstep": False}
-    params = P.write_params_file(folder / f"{config}-{index}.yaml", values,
-                                 f"{config} on the wall clock")
+    params = wall_clock_params(config, folder / f"{config}-{index}.yaml")
     output = folder / f"{config}-{index}"
-    done = subprocess.run([str(executable("experiment")), "--params-file", str(params),
-                           "--duration", str(seconds), "--output", str(output)],
-                          env=ENV, capture_output=True, text=True, timeout=seconds * 4 + 180)
-    outcome = {0: "ok", HALTED: "halted"}.get(done.returncode, f"failed ({done.returncode})")
+    code, reason = experiment(params, seconds, output)
+    outcome = {0: "ok", HALTED: "halted"}.get(code, f"failed ({code})")
     result = {"outcome": outcome, "rms": float("nan"), "delay": float("nan"),
-              "delay_p99": float("nan"), "gap": float("nan"),
-              "reason": done.stderr.strip().splitlines()[-1] if done.returncode else ""}
-    # The bag too: whether the command in force was old before a fault (a stall of the host)
-    # is in the plant's applied effort against the controller's cycles.
-    kept = [part for part in ("logs", "bag") if (output / part).is_dir()]
-    if done.returncode and kept:
-        for part in kept:
-            shutil.copytree(output / part, keep / f"{config}-{index}" / part, dirs_exist_ok=True)
-        result["reason"] += f" ({' and '.join(kept)}: {keep / f'{config}-{index}'})"
-    if done.returncode in (0, HALTED):
+              "delay_p99": float("nan"), "gap": float("nan"), "reason": reason}
+    if code:
+        result["reason"] += keep_run(output, keep / f"{config}-{index}")
+    if code in (0, HALTED):
         record = records(load_runs(output / "bag"))[0]
         plant = figures((output / "logs" / "plant.log").read_text(), "plant")
         result.update(rms=record["rms_e_last1s"],
@@ -97,21 +123,37 @@ def largest(results, key: str) -> float:
     return max((r[key] for r in results if not math.isnan(r[key])), default=float("nan"))
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=10, help="runs in a row of each config")
-    parser.add_argument("--seconds", type=float, default=20.0, help="sim seconds of each run")
-    parser.add_argument("--configs", nargs="+", default=list(CONFIGS))
+def add_keep(parser, name: str) -> None:
     parser.add_argument("--keep", type=Path,
-                        default=Path("runs") / time.strftime("bench-wall-%Y%m%d-%H%M%S"),
+                        default=Path("runs") / time.strftime(f"{name}-%Y%m%d-%H%M%S"),
                         help="where the logs and bag of a run that halted or failed are kept")
-    args = parser.parse_args()
+
+
+def print_machine() -> None:
+    """Print the machine and commit, a bare 1 ms loop's late ticks and the load average."""
     print(benchmark_record.header(), flush=True)
     floor = bare_loop(10.0)
     print(f"bare 1 ms loop over 10 s: {floor['late_ticks']} of {floor['cycles']} ticks late "
           f"(> 1.5 ms), period p99 {floor['period_p99_us']:.0f} us")
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} "
-          f"({os.cpu_count()} cores)")
+          f"({os.cpu_count()} cores)", flush=True)
+
+
+def print_failures(label: str, results) -> None:
+    """Print each run that halted or failed, with its reason."""
+    for r in results:
+        if r["outcome"] != "ok":
+            print(f"  {label}: {r['outcome']}: {r['reason']}")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=10, help="runs in a row of each config")
+    parser.add_argument("--seconds", type=float, default=20.0, help="sim seconds of each run")
+    parser.add_argument("--configs", nargs="+", default=list(CONFIGS))
+    add_keep(parser, "bench-wall")
+    args = parser.parse_args()
+    print_machine()
     started = time.monotonic()
     rows, worst = [], 0.0
     with tempfile.TemporaryDirectory() as tmp:
@@ -137,9 +179,7 @@ def main() -> int:
                          own))
             print(f"  {config}: longest command gap of each run, ms: "
                   + " ".join(f"{r['gap'] * 1e3:.0f}" for r in results), flush=True)
-            for r in results:
-                if r["outcome"] != "ok":
-                    print(f"  {config}: {r['outcome']}: {r['reason']}")
+            print_failures(config, results)
             print(f"{config}: {args.runs} runs, {halted} halted, {len(failed)} failed, RMS e last "
                   f"1 s median {rows[-1][4]:.3e} max {rows[-1][5]:.3e}; loop delay p50 "
                   f"{delay * 1e6:.0f} us, p99 of the worst run {tail * 1e6:.0f} us; longest "

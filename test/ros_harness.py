@@ -76,14 +76,14 @@ def command(name: str, *args, timeout: float = 600) -> subprocess.CompletedProce
 
 class NodeProcess:
     def __init__(self, name: str, *ros_args: str, log_dir: Path, file_size_limit: int = 0,
-                 args=(), command=None, domain: int | None = None):
+                 args=(), command=None, domain: int | None = None, env: dict | None = None):
         """Start ``name``'s executable with ``ros_args`` in its own process group.
 
         ``args`` come before ``--ros-args``. ``file_size_limit`` > 0: no file the process
         writes may grow beyond it (bytes), which to the process is a full disk (writes fail
         with EFBIG; Python ignores SIGXFSZ). ``command`` runs instead of the executable
         ``name`` (the launch test's launch process). ``domain``: a ROS_DOMAIN_ID of its own
-        instead of the test run's.
+        instead of the test run's. ``env``: more environment (a benchmark's transports).
         """
         self.name = name
         if name == "plant_node" and domain is None and Observer.OPEN:
@@ -103,7 +103,8 @@ class NodeProcess:
             command,
             stdout=self._file,
             stderr=subprocess.STDOUT,
-            env=ENV if domain is None else {**ENV, "ROS_DOMAIN_ID": str(domain)},
+            env={**ENV, **({} if domain is None else {"ROS_DOMAIN_ID": str(domain)}),
+                 **(env or {})},
             start_new_session=True,
             preexec_fn=limit if file_size_limit else None,
         )
