@@ -9,10 +9,9 @@ held, and every message to the process waits behind it (eProsima/Fast-DDS#6535).
 ``ros2 topic echo`` started during a run is such a participant. Each run here is
 ``experiment`` of config/<config>.yaml on the wall clock; JOIN_AT s after it starts, a process
 starts one node that subscribes to /joint_states for LISTEN s, as ``ros2 topic echo`` would,
-and counts the states it gets (none: it did not join mid-run). The logs and the bag of a run
-that halted or failed are kept (--keep). Per run: the plant's longest
-gap between two commands (command_gap_max_ms), and the outcome. Two transports, each for
---runs runs:
+and counts the states it gets (none: it did not join mid-run). Per run: the plant's longest
+gap between two commands (command_gap_max_ms), and the outcome; the logs and the bag of a run
+that halted or failed are kept (--keep). Two transports, each for --runs runs:
 
 * shared memory and UDP: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, as the tests run;
   rmw_fastrtps then sets both transports itself;
@@ -39,12 +38,15 @@ from benchmark_wall_clock import (  # noqa: E402
     add_keep,
     experiment,
     keep_run,
+    longest_gap,
+    outcome,
+    plant_figures,
     print_failures,
     print_machine,
     wall_clock_params,
 )
 
-from ros_harness import ENV, figures  # noqa: E402
+from ros_harness import ENV  # noqa: E402
 
 JOIN_AT = 5.0       # s after experiment starts: its run starts 2-4 s in on this host
 LISTEN = 2.0        # s the joiner listens
@@ -89,14 +91,10 @@ def joined_run(params: Path, seconds: float, output: Path, env: dict, keep: Path
                                 capture_output=True, text=True, timeout=60)
         seen["states"] = int(joiner.stdout.split()[-1]) if joiner.returncode == 0 else -1
     code, reason = experiment(params, seconds, output, env, meanwhile=join)
-    gap = float("nan")
-    if code in (0, HALTED):         # no gap over 20 periods: no command_gap_max_ms
-        plant = figures((output / "logs" / "plant.log").read_text(), "plant")
-        gap = float(plant.get("command_gap_max_ms", 0.0)) / 1e3
+    gap = longest_gap(plant_figures(output)) if code in (0, HALTED) else float("nan")
     if code:
         reason += keep_run(output, keep)
-    return {"outcome": {0: "ok", HALTED: "halted"}.get(code, f"failed ({code})"),
-            "gap": gap, "reason": reason, **seen}
+    return {"outcome": outcome(code), "gap": gap, "reason": reason, **seen}
 
 
 def main() -> int:

@@ -65,6 +65,21 @@ def experiment(params: Path, seconds: float, output: Path, env: dict | None = No
     return code, lines[-1] if code and lines else ""
 
 
+def outcome(code: int) -> str:
+    """Return what experiment's exit status ``code`` says of its run."""
+    return {0: "ok", HALTED: "halted"}.get(code, f"failed ({code})")
+
+
+def plant_figures(output: Path) -> dict:
+    """Return the figures the plant of the run in ``output`` printed as it shut down."""
+    return figures((output / "logs" / "plant.log").read_text(), "plant")
+
+
+def longest_gap(plant: dict) -> float:
+    """Return the plant's longest gap between two commands, s (0: none over 20 periods)."""
+    return float(plant.get("command_gap_max_ms", 0.0)) / 1e3
+
+
 def keep_run(output: Path, keep: Path) -> str:
     """Copy a run's logs and bag from ``output`` to ``keep``; return where, for its reason.
 
@@ -87,18 +102,17 @@ def wall_run(config: str, seconds: float, folder: Path, index: int, keep: Path) 
     params = wall_clock_params(config, folder / f"{config}-{index}.yaml")
     output = folder / f"{config}-{index}"
     code, reason = experiment(params, seconds, output)
-    outcome = {0: "ok", HALTED: "halted"}.get(code, f"failed ({code})")
-    result = {"outcome": outcome, "rms": float("nan"), "delay": float("nan"),
+    result = {"outcome": outcome(code), "rms": float("nan"), "delay": float("nan"),
               "delay_p99": float("nan"), "gap": float("nan"), "reason": reason}
     if code:
         result["reason"] += keep_run(output, keep / f"{config}-{index}")
     if code in (0, HALTED):
         record = records(load_runs(output / "bag"))[0]
-        plant = figures((output / "logs" / "plant.log").read_text(), "plant")
+        plant = plant_figures(output)
         result.update(rms=record["rms_e_last1s"],
                       delay=float(plant.get("command_delay_p50_us", "nan")) / 1e6,
                       delay_p99=float(plant.get("command_delay_p99_us", "nan")) / 1e6,
-                      gap=float(plant.get("command_gap_max_ms", 0.0)) / 1e3)
+                      gap=longest_gap(plant))
     return result
 
 
