@@ -32,6 +32,7 @@ from benchmark_lockstep import bare_loop  # noqa: E402
 import benchmark_record  # noqa: E402
 
 from ros_harness import CONFIG, NodeProcess, executable, figures  # noqa: E402
+from shared_memory import remove_zombies  # noqa: E402
 
 CONFIGS = ("case1", "case2", "case3", "case4", "pid", "nn", "nn_normalized", "lugre_observer",
            "static_feedforward")
@@ -51,8 +52,11 @@ def experiment(params: Path, seconds: float, output: Path, env: dict | None = No
     """Run ``experiment`` of ``params``; return its exit status and, if not 0, its last line.
 
     It runs in a process group of its own with its nodes, stopped by that group if it
-    overruns (and the overrun raised). ``meanwhile()`` is called once it has started.
+    overruns (and the overrun raised). ``meanwhile()`` is called once it has started. What a
+    node that experiment killed left in /dev/shm is removed first: a later run's nodes could
+    take a minute to discover one another, past experiment's wait for the recorder.
     """
+    remove_zombies()
     run = NodeProcess("experiment", log_dir=output.parent, env=env, command=[
         str(executable("experiment")), "--params-file", str(params), "--duration", str(seconds),
         "--output", str(output)])

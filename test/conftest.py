@@ -13,11 +13,23 @@ fits, once for all the tests that read them.
 """
 import pytest
 
+from shared_memory import remove_zombies
+
 TYPES = {
     "controller_state": "sensor_msgs.msg.JointState",
     "joint_states": "sensor_msgs.msg.JointState",
     "/diagnostics": "diagnostic_msgs.msg.DiagnosticArray",
 }
+
+
+def pytest_configure(config):
+    """Before any test (and once, not in each xdist worker): Fast DDS's files of dead processes.
+
+    Killed processes of earlier runs on the machine leave them, and a node that meets one may
+    take a minute to discover its peers (shared_memory.py).
+    """
+    if not hasattr(config, "workerinput"):
+        remove_zombies()
 
 
 @pytest.fixture

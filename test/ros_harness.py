@@ -25,6 +25,8 @@ import time
 from ament_index_python.packages import get_package_prefix
 from domain_coordinator import domain_id
 
+from shared_memory import remove_zombies
+
 PACKAGE = "friction_servo_ros"
 RESEND = 2.0                    # s without an answer before an idempotent request is sent again
 
@@ -116,9 +118,14 @@ class NodeProcess:
         return self.process.poll() is None
 
     def kill(self) -> int:
-        """SIGKILL to the process group, as a crash would end it; the exit status."""
+        """SIGKILL to the process group, as a crash would end it; the exit status.
+
+        What the crash left in /dev/shm goes with it: later runs would meet its dead ports.
+        """
         os.killpg(self.process.pid, signal.SIGKILL)
-        return self.process.wait()
+        code = self.process.wait()
+        remove_zombies()
+        return code
 
     def stop(self) -> int | None:
         """SIGINT to the process group, SIGKILL after the grace period; the exit status."""
@@ -127,8 +134,7 @@ class NodeProcess:
                 os.killpg(self.process.pid, signal.SIGINT)
                 self.process.wait(timeout=GRACE)
             except subprocess.TimeoutExpired:
-                os.killpg(self.process.pid, signal.SIGKILL)
-                self.process.wait()
+                self.kill()
             except ProcessLookupError:
                 pass
         self._file.close()

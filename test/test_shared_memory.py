@@ -1,0 +1,58 @@
+# SPDX-License-Identifier: Apache-2.0
+"""A node the harness kills takes its Fast DDS files in /dev/shm with it; a live node keeps its."""
+from pathlib import Path
+import time
+
+import pytest
+
+from ros_harness import NodeProcess
+from shared_memory import LOCK, SHM
+
+pytestmark = pytest.mark.ros
+
+
+def own_files(pid: int) -> set[str]:
+    """Return the Fast DDS files of process ``pid``: the locks it holds open, and their segments.
+
+    Not what it maps: a reader maps the segments of the writers it hears, a dead one's too.
+    """
+    links = (link.readlink() for link in Path(f"/proc/{pid}/fd").iterdir() if link.is_symlink())
+    locks = {p.name for p in links if p.parent == SHM and LOCK.match(p.name)}
+    return locks | {name[:-3] for name in locks}
+
+
+def wait_for_files(node: NodeProcess, timeout: float = 30.0) -> set[str]:
+    """Return ``node``'s own files once its participant has its segment and a port."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        found = own_files(node.process.pid)
+        if any("port" in n for n in found) and any("port" not in n for n in found):
+            return found
+        time.sleep(0.2)
+    raise AssertionError(f"{node.name} opened no shared-memory segment and port in {timeout} s")
+
+
+def test_a_killed_node_leaves_no_shared_memory_and_a_live_one_keeps_its_own(observer, tmp_path):
+    """Check that the harness removes a killed node's shared memory and no live node's.
+
+    SIGKILL ends a node without its own clean-up, as a crash does. The dead node's segment
+    and ports must go (a node that met them took a minute to discover its peers); the live
+    node's, in the same domain and hearing the dead one, must stay, and it stays in the graph.
+    """
+    killed = NodeProcess("trajectory_node", "-r", "__node:=killed", log_dir=tmp_path)
+    alive = NodeProcess("trajectory_node", "-r", "__node:=alive", log_dir=tmp_path)
+    try:
+        dead, kept = wait_for_files(killed), wait_for_files(alive)
+        assert dead - kept, "the killed node has no segment of its own"
+        time.sleep(2.5)         # past remove_zombies' MIN_AGE: none may be spared for its youth
+        killed.kill()
+        left = {n for n in dead - kept if (SHM / n).exists()}     # a port both use stays
+        assert not left, f"the killed node's files are still in {SHM}: {sorted(left)}"
+        assert all((SHM / n).exists() for n in kept), sorted(n for n in kept
+                                                             if not (SHM / n).exists())
+        assert alive.running()
+        observer.wait_for(lambda: "alive" in observer.node.get_node_names(), 10,
+                          "the live node in the graph")
+    finally:
+        alive.stop()
+        killed.stop()
