@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from friction_servo_ros import parameters as P
+from friction_servo_ros.core.trajectory import Sinusoid
 from friction_servo_ros.nodes.messages import stamp_ns
 
 from ros_harness import CONFIG, Loop, key_values
@@ -33,6 +34,7 @@ CONTROLLER_STALL = 0.04  # s the controller alone stalls: 40 states pile up for 
 FRESH = P.defaults(P.CONTROLLER)["max_state_age"]  # s: older, a state goes unanswered
 LAST_WAKES = 0.01   # s after the plant and the controller
 WALL_CLOCK = ("-p", "lockstep:=false")
+SLOW = Sinusoid(frequency=0.5)  # section 4's reference at half its frequency, for the stall
 # On the wall clock the adaptive law needs the projection and the normalised step to hold at all
 # on this machine (the benchmark's levers).
 WALL_CLOCK_LAW = (*WALL_CLOCK, "-p", "adaptation:=normalized", "-p", "mass_min:=0.1",
@@ -229,9 +231,11 @@ def test_a_stall_of_the_whole_machine_mid_run_is_ridden_through_without_a_fault(
     it is (farther than a carry goes, as a point on another clock): 36 cm of error in one run,
     the reference's 0.15 s of travel, and a fault. It waits for the reference now. The reference
     is section 4's at half its frequency: behind the held command the axis is then off by
-    jerk STALL^3 / 6 = 9 mm at most (at 1 Hz, 7 cm: a fault a real axis would have too).
+    jerk STALL^3 / 6 = 9 mm at most (at 1 Hz, 7 cm: a fault a real axis would have too). The
+    host may stretch the stall: in one CI run the axis came out 2.4 cm off, which the jerk
+    explains for 0.2 s. So the bound is taken at the stall the plant integrated.
     """
-    trajectory = (*WALL_CLOCK, "-p", "sinusoid.frequency:=0.5")
+    trajectory = (*WALL_CLOCK, "-p", f"sinusoid.frequency:={SLOW.frequency}")
     loop = Loop(tmp_path, CONFIG / "case3.yaml", 0.0, plant=WALL_CLOCK, controller=WALL_CLOCK_LAW,
                 trajectory=trajectory, ready=lambda: observer.wait_matched("controller_state"))
     # the trajectory wakes last, as the process the host runs last
@@ -245,8 +249,11 @@ def test_a_stall_of_the_whole_machine_mid_run_is_ridden_through_without_a_fault(
     run = controller_series(observer.received("controller_state"))
     t = (run["t_ns"] - run["t_ns"][0]) / 1e9
     gap = int(np.argmax(np.diff(t))) + 1
-    assert t[gap] - t[gap - 1] > 0.9 * STALL                # the stall is in the run
-    assert np.abs(run["e"][gap:]).max() < 0.02, np.abs(run["e"][gap:gap + 20])
+    stalled = t[gap] - t[gap - 1]       # as the plant integrated it: the host adds its own
+    assert stalled > 0.9 * STALL                            # the stall is in the run
+    # Twice the bound: a stale point would be off by the reference's travel, 0.2 m and more.
+    bound = 2 * SLOW.amplitude * (2 * np.pi * SLOW.frequency) ** 3 * stalled**3 / 6
+    assert np.abs(run["e"][gap:]).max() < bound, (stalled, bound, np.abs(run["e"][gap:gap + 20]))
 
 
 @pytest.mark.serial
