@@ -22,12 +22,18 @@ LOCK = re.compile(r"^fastdds_(port\d{1,5}|[0-9a-z]{16})_(el|sl)$")
 
 
 def held(lock: Path) -> bool:
-    """Return whether a live process holds ``lock`` (flock, as Fast DDS takes it)."""
+    """Return whether a live process holds ``lock`` (flock, as Fast DDS takes it).
+
+    Opened read-only, so that a lock its process has just removed is not made again; that
+    raises FileNotFoundError.
+    """
+    descriptor = os.open(lock, os.O_RDONLY)
     try:
-        with open(lock, "ab") as file:
-            fcntl.flock(file, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
+        fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
         return True
+    finally:
+        os.close(descriptor)
     return False
 
 
