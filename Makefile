@@ -40,9 +40,10 @@ run: venv
 # lockstep run once went 0.5 s without a command and its plant coasted (command_timeout).
 PARALLEL := -n 2 --dist loadgroup
 
+# Each stage prints its slowest tests: CI's time is a target (doc/benchmarks.md).
 test: venv
-	$(BIN)/pytest -q $(PARALLEL) -m "not serial" test
-	$(BIN)/pytest -q -m serial test
+	$(BIN)/pytest -q $(PARALLEL) --durations=25 -m "not serial" test
+	$(BIN)/pytest -q --durations=10 -m serial test
 
 # The tests that start no node (the ``ros`` marker, test/conftest.py), lint included.
 test-fast: venv
