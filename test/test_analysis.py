@@ -36,10 +36,11 @@ def test_declarations_the_recorder_missed_come_from_the_run_s_parameter_file(tmp
     assert declared["lambda"] == P.defaults(P.CONTROLLER)["lambda"]     # and its defaults
 
 
-def lost_tail_bag(folder, plant_says: str | None):
+def lost_tail_bag(folder, plant_says: str | None, every: int = 1):
     """Write a bag whose controller states end 0.1 s before the plant's.
 
     ``plant_says``: the plant's final ``last_command_age`` on /diagnostics (None: none).
+    ``every``: one controller state in so many is in the bag, as a recorder behind keeps them.
     """
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     folder.mkdir()
@@ -49,10 +50,12 @@ def lost_tail_bag(folder, plant_says: str | None):
     bag.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
     for k in range(1001):
         for topic, until in (("/controller_state", 900), ("/joint_states", 1000)):
-            if k <= until:
+            if k <= until and (topic == "/joint_states" or k % every == 0):
                 state = JointState(name=["e"], position=[0.0])
                 state.header.stamp.nanosec = k * 1_000_000
                 bag.write(topic, serialize_message(state), 1 + k)
+    if every > 1:
+        P.write_params_file(folder / PARAMS_COPY, {"controller": {"rate": 1000.0}})
     if plant_says is not None:
         status = DiagnosticStatus(name="/plant", message="ok",
                                   values=[KeyValue(key="last_command_age", value=plant_says)])
@@ -77,3 +80,19 @@ def test_a_bag_that_lost_the_controller_s_last_cycles_is_no_halt_when_the_plant_
                     load_run(lost_tail_bag(tmp_path / "unsaid", None)).halt):
         assert stopped is not None and "stopped commanding at its cycle of t = 0.900000 s" in \
             stopped[1], stopped
+
+
+def test_a_stop_in_a_bag_that_lost_most_of_the_controller_s_states_names_the_loss(tmp_path):
+    """Check that commands ending early in a lossy bag are a halt that names the loss.
+
+    Under load a wall-clock recorder got 3722 commands of some 10000, and none of the last
+    4.4 s, nor the plant's final diagnostics; experiment reported that "the controller stopped
+    commanding", which its log denied. The bag cannot tell the two apart: still a halt, never
+    a success, but with both readings.
+    """
+    halt = load_run(lost_tail_bag(tmp_path / "lossy", None, every=3)).halt
+    assert halt is not None and "stopped commanding at its cycle of t = 0.900000 s" in halt[1]
+    assert "the bag holds 301 of the 901 controller states of those 0.900 s at 1000 Hz" in \
+        halt[1], halt
+    complete = load_run(lost_tail_bag(tmp_path / "complete", None)).halt
+    assert complete is not None and "the bag holds" not in complete[1], complete

@@ -23,6 +23,9 @@ OVERRIDES_COPY = "controller_overrides.yaml"   # and the controller's -p overrid
 DIAGNOSTIC_ERROR = 2            # diagnostic_msgs/DiagnosticStatus.ERROR
 # The controller's states ending this much before the plant's mean it stopped commanding.
 STOPPED_BEFORE = 0.05           # s
+# A bag with fewer of the controller's states than this share of its cycles lost some: a
+# wall-clock writer keeps only its newest sample, and a recorder behind it misses the rest.
+COMPLETE = 0.9
 
 
 @dataclass
@@ -176,8 +179,24 @@ def _halt(run: RecordedRun, errors: list[str], plant_end: int,
     if plant_end >= 0 and plant_end / 1e9 - run.t[-1] >= STOPPED_BEFORE and not commanded:
         return (float(run.t[-1] - run.t[0]),
                 f"the controller stopped commanding at its cycle of t = {run.t[-1]:.6f} s; the "
-                f"plant ran on to t = {plant_end / 1e9:.6f} s")
+                f"plant ran on to t = {plant_end / 1e9:.6f} s{_loss(run)}")
     return None
+
+
+def _loss(run: RecordedRun) -> str:
+    """Return what a bag that lost the controller's states says of a stop, or nothing.
+
+    Without the plant's final word, the end of those states may be the recorder's, not the
+    controller's: still a halt, since the bag cannot show that the run went through.
+    """
+    rate = run.controller_parameters.get("rate")
+    if not rate or run.t.size < 2:
+        return ""
+    cycles = int(round((run.t[-1] - run.t[0]) * rate)) + 1
+    if run.t.size >= COMPLETE * cycles:
+        return ""
+    return (f", or the recorder lost its last states: the bag holds {run.t.size} of the "
+            f"{cycles} controller states of those {run.t[-1] - run.t[0]:.3f} s at {rate:g} Hz")
 
 
 def _joint_run(name, joint, states, friction, changes, declared, counts) -> RecordedRun:
