@@ -7,11 +7,12 @@ When Fast DDS first discovers a participant, it opens that participant's shared-
 and checks its health; on an idle port the check can sleep 333 ms with the discovery lock
 held, and every message to the process waits behind it (eProsima/Fast-DDS#6535). A viewer or
 ``ros2 topic echo`` started during a run is such a participant. Each run here is
-``experiment`` of config/<config>.yaml on the wall clock; JOIN_AT s after it starts, a process
-starts one node that subscribes to /joint_states for LISTEN s, as ``ros2 topic echo`` would,
-and counts the states it gets (none: it did not join mid-run). Per run: the plant's longest
-gap between two commands (command_gap_max_ms), and the outcome; the logs and the bag of a run
-that halted or failed are kept (--keep). Two transports, each for --runs runs:
+``experiment`` of config/<config>.yaml on the wall clock; JOIN_AFTER s after its run has
+started (its bag has grown past the header), a process starts one node that subscribes to
+/joint_states for LISTEN s, as ``ros2 topic echo`` would, and counts the states it gets
+(none: it did not join mid-run). Per run: the plant's longest gap between two commands
+(command_gap_max_ms), and the outcome; the logs and the bag of a run that halted or failed
+are kept (--keep). Two transports, each for --runs runs:
 
 * shared memory and UDP: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, as the tests run;
   rmw_fastrtps then sets both transports itself;
@@ -48,8 +49,10 @@ from benchmark_wall_clock import (  # noqa: E402
 
 from ros_harness import ENV  # noqa: E402
 
-JOIN_AT = 5.0       # s after experiment starts: its run starts 2-4 s in on this host
-LISTEN = 2.0        # s the joiner listens
+JOIN_AFTER = 2.0    # s after the run has started: its first chunk is in the bag
+STARTED = 4096      # bytes of bag: past its header, the first chunk of the states is written
+START_LIMIT = 60.0  # s experiment waits for its nodes; a run not started by then is not joined
+LISTEN = 5.0        # s the joiner listens: under load its discovery alone took over 2 s
 STALL = 0.15        # s: a gap this long is no host's hiccup here (those are 20-40 ms)
 TRANSPORTS = {
     "shared memory and UDP": {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"},
@@ -76,6 +79,11 @@ def shared_memory_ports() -> set[str]:
     return {name for name in os.listdir("/dev/shm") if name.startswith("fastdds_port")}
 
 
+def bag_size(output: Path) -> int:
+    """Return the bytes the run in ``output`` has recorded so far."""
+    return sum(f.stat().st_size for f in (output / "bag").glob("*.mcap"))
+
+
 def joined_run(params: Path, seconds: float, output: Path, env: dict, keep: Path) -> dict:
     """One recorded run that a late viewer joins: the plant's longest command gap, the outcome.
 
@@ -85,7 +93,15 @@ def joined_run(params: Path, seconds: float, output: Path, env: dict, keep: Path
     before, seen = shared_memory_ports(), {}
 
     def join():
-        time.sleep(JOIN_AT)
+        # The start takes 2-4 s on the quiet host and up to ten under load: a joiner at a
+        # fixed time came before the run in most loaded runs.
+        end = time.monotonic() + START_LIMIT
+        while bag_size(output) < STARTED:
+            if time.monotonic() > end:
+                seen.update(ports=0, states=0)
+                return
+            time.sleep(0.1)
+        time.sleep(JOIN_AFTER)
         seen["ports"] = len(shared_memory_ports() - before)
         joiner = subprocess.run([sys.executable, "-c", JOINER], env={**ENV, **env},
                                 capture_output=True, text=True, timeout=60)
