@@ -48,6 +48,7 @@ from benchmark_wall_clock import (  # noqa: E402
 )
 
 from ros_harness import ENV  # noqa: E402
+from shared_memory import SHM  # noqa: E402
 
 JOIN_AFTER = 2.0    # s after the run has started: its first chunk is in the bag
 STARTED = 4096      # bytes of bag: past its header, the first chunk of the states is written
@@ -76,7 +77,7 @@ rclpy.shutdown()
 
 
 def shared_memory_ports() -> set[str]:
-    return {name for name in os.listdir("/dev/shm") if name.startswith("fastdds_port")}
+    return {name for name in os.listdir(SHM) if name.startswith("fastdds_port")}
 
 
 def bag_size(output: Path) -> int:

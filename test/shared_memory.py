@@ -37,6 +37,11 @@ def held(lock: Path) -> bool:
     return False
 
 
+def segment_of(lock: str) -> str:
+    """Return the segment (or port) that the lock file named ``lock`` guards."""
+    return lock[:-len("_el")]           # or "_sl", a port shared
+
+
 def remove_zombies(folder: Path = SHM, min_age: float = MIN_AGE) -> list[str]:
     """Remove the segments and ports of dead Fast DDS processes; return the names removed.
 
@@ -55,7 +60,7 @@ def remove_zombies(folder: Path = SHM, min_age: float = MIN_AGE) -> list[str]:
                 continue
         except FileNotFoundError:       # its own process removed it meanwhile
             continue
-        segment = name[:-len("_el")]      # or "_sl", a port shared
+        segment = segment_of(name)
         parts = [name, segment] + ([f"sem.{segment}_mutex"] if found[1].startswith("port") else [])
         for part in parts:
             try:

@@ -23,8 +23,8 @@ OVERRIDES_COPY = "controller_overrides.yaml"   # and the controller's -p overrid
 DIAGNOSTIC_ERROR = 2            # diagnostic_msgs/DiagnosticStatus.ERROR
 # The controller's states ending this much before the plant's mean it stopped commanding.
 STOPPED_BEFORE = 0.05           # s
-# A bag with fewer of the controller's states than this share of its cycles lost some: a
-# wall-clock writer keeps only its newest sample, and a recorder behind it misses the rest.
+# A bag with fewer of the controller's states than this share of its cycles lost some: the
+# host held the recorder behind the run, and what its writers no longer kept it never saw.
 COMPLETE = 0.9
 
 
