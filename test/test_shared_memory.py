@@ -1,12 +1,15 @@
 # SPDX-License-Identifier: Apache-2.0
-"""A node the harness kills takes its Fast DDS files in /dev/shm with it; a live node keeps its."""
+"""Fast DDS's files in /dev/shm: a stopped node's go with it, a killed one's with the harness.
+
+A live node keeps its own.
+"""
 from pathlib import Path
 import time
 
 import pytest
 
-from ros_harness import NodeProcess
-from shared_memory import LOCK, SHM
+from ros_harness import CONFIG, NodeProcess
+from shared_memory import LOCK, SHM, segment_of
 
 pytestmark = pytest.mark.ros
 
@@ -18,7 +21,7 @@ def own_files(pid: int) -> set[str]:
     """
     links = (link.readlink() for link in Path(f"/proc/{pid}/fd").iterdir() if link.is_symlink())
     locks = {p.name for p in links if p.parent == SHM and LOCK.match(p.name)}
-    return locks | {name[:-3] for name in locks}
+    return locks | {segment_of(name) for name in locks}
 
 
 def wait_for_files(node: NodeProcess, timeout: float = 30.0) -> set[str]:
@@ -56,3 +59,28 @@ def test_a_killed_node_leaves_no_shared_memory_and_a_live_one_keeps_its_own(obse
     finally:
         alive.stop()
         killed.stop()
+
+
+@pytest.mark.parametrize("node, arguments", [
+    ("controller_node", ("--params-file", str(CONFIG / "pid.yaml"), "-p", "lockstep:=false")),
+    ("plant_node", ("-p", "lockstep:=false", "-p", "wall_clock.timer:=executor")),
+    ("plant_node", ("-p", "lockstep:=false",)),
+], ids=["controller", "plant, executor timer", "plant, tick thread"])
+def test_a_node_stopped_on_the_wall_clock_removes_its_own_shared_memory(node, arguments,
+                                                                        tmp_path):
+    """Check that a wall-clock node ended by SIGINT leaves none of its files behind.
+
+    With the collector kept out of its cycles (``wall_clock.gc: between_ticks``) and never
+    given back, the participant, freed only by a collection, outlived the process: each
+    clean stop left a dead segment and ports, as a SIGKILL does.
+    """
+    process = NodeProcess(node, *arguments, log_dir=tmp_path)
+    try:
+        own = wait_for_files(process)
+        time.sleep(1.0)         # its wall-clock cycles under way
+    finally:
+        process.stop()
+    assert process.process.returncode == 0, process.output()
+    # Its locks and its segment. A port's segment stays while another process maps it to write.
+    left = sorted(n for n in own if (SHM / n).exists() and (LOCK.match(n) or "port" not in n))
+    assert not left, f"{node} stopped and left its participant in {SHM}: {left}"

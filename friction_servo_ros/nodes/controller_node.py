@@ -45,11 +45,12 @@ REPEAT_HOLDOFF = 0.25       # s after a command in which an unstamped one is not
 
 class ControllerNode(AxisNode, LifecycleNode):
     def __init__(self):
+        # Before the node is made: one refused there is still destroyed, by the context.
+        self.collector = None             # the collector's thresholds while cycles run it
         super().__init__("controller", P.CONTROLLER, arm.controller_laws, build_now=False)
         self.controller: JointLaws | ArmLaws | None = None
         self.active = False
         self.configured = ([], [])        # publishers, subscriptions: configure's, for cleanup
-        self.collector = None             # the collector's thresholds while cycles run it
         self.cycles_raised = False        # wall clock: the cycles' thread claimed (or refused)
         self.real_time_thread = None      # the thread raised to wall_clock.priority, once cycling
         self.configure_error = ""
@@ -156,6 +157,14 @@ class ControllerNode(AxisNode, LifecycleNode):
     def on_error(self, state) -> TransitionCallbackReturn:
         self.release("unconfigured")
         return super().on_error(state)
+
+    def destroy_node(self):
+        # A run ended by a signal ends active, the collector still kept out: given back, it
+        # frees the participant (ticker.release_collector). The thread's priority ends with it.
+        if self.collector is not None:
+            release_collector()
+            self.collector = None
+        return super().destroy_node()
 
     def release(self, lifecycle: str) -> None:
         """No law, no subscriptions, no publishers: unconfigured, or finalized."""

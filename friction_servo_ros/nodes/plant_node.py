@@ -32,7 +32,14 @@ from .health import Health
 from .messages import JointIndex, acknowledged, stamp_ns, time_msg
 from .qos import LATEST_QOS, LOCKSTEP_QOS, NEWEST_QOS
 from .spin import run
-from .ticker import DeadlineTicker, claim_collector, claim_thread, collect_due, read_clocks
+from .ticker import (
+    DeadlineTicker,
+    claim_collector,
+    claim_thread,
+    collect_due,
+    read_clocks,
+    release_collector,
+)
 
 CLOCK_TOLERANCE = 0.1   # periods between the reads of the two clocks for one stamp, at most
 FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
@@ -383,6 +390,7 @@ class WallClock:
         self.last_command = math.nan
         self.first_tick = self.last_tick = math.nan
         self.ticker: DeadlineTicker | None = None   # the tick's own thread
+        self.collector = None           # an executor timer's claim of the collector
         self.delay = node.params.values["command_delay"]    # simulated, over the real one
         self.switches: list[float] = []
         self.longest_gap = 0.0          # s between two commands within the run, at most
@@ -404,7 +412,7 @@ class WallClock:
                                          v["wall_clock.priority"], node.get_logger().warning,
                                          on_error=self.failed)
             return
-        thresholds = claim_collector() if between_ticks else None
+        thresholds = self.collector = claim_collector() if between_ticks else None
         # The timer runs in the executor's thread: run()'s, which creates the node.
         claim_thread(v["wall_clock.priority"], node.get_logger().warning)
 
@@ -417,6 +425,9 @@ class WallClock:
     def stop(self) -> None:
         if self.ticker is not None:
             self.ticker.stop()
+        if self.collector is not None:
+            release_collector()
+            self.collector = None
 
     def failed(self, error: Exception) -> None:
         """End the run with a failure: the tick raised, and the axis no longer moves."""

@@ -138,10 +138,15 @@ def claim_collector() -> tuple[int, int, int]:
 
 
 def release_collector() -> None:
-    """One claim of the collector less; the last one gone, automatic collection is back."""
+    """One claim of the collector less; the last one gone, automatic collection is back.
+
+    And the start-up's objects are in its reach again: among them is what frees the DDS
+    participant, which a process that exits with it frozen leaves in /dev/shm as a dead one's.
+    """
     with _claims:
         _collector.pop()
         if not _collector:
+            gc.unfreeze()
             gc.enable()
 
 
