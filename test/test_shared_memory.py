@@ -9,7 +9,7 @@ import time
 import pytest
 
 from ros_harness import CONFIG, NodeProcess
-from shared_memory import LOCK, SHM, segment_of
+from shared_memory import LOCK, SHM, held, segment_of
 
 pytestmark = pytest.mark.ros
 
@@ -22,6 +22,19 @@ def own_files(pid: int) -> set[str]:
     links = (link.readlink() for link in Path(f"/proc/{pid}/fd").iterdir() if link.is_symlink())
     locks = {p.name for p in links if p.parent == SHM and LOCK.match(p.name)}
     return locks | {segment_of(name) for name in locks}
+
+
+def unheld(name: str) -> bool:
+    """Return whether ``name`` is in /dev/shm and no live process holds it, or its lock.
+
+    A port number freed is taken again by the next participant to start, in any domain.
+    """
+    locks = [name] if LOCK.match(name) else [f"{name}_el", f"{name}_sl"]
+    try:
+        return (SHM / name).exists() and not any(held(SHM / lock) for lock in locks
+                                                 if (SHM / lock).exists())
+    except FileNotFoundError:       # its owner removed it meanwhile
+        return False
 
 
 def wait_for_files(node: NodeProcess, timeout: float = 30.0) -> set[str]:
@@ -49,7 +62,7 @@ def test_a_killed_node_leaves_no_shared_memory_and_a_live_one_keeps_its_own(obse
         assert dead - kept, "the killed node has no segment of its own"
         time.sleep(2.5)         # past remove_zombies' MIN_AGE: none may be spared for its youth
         killed.kill()
-        left = {n for n in dead - kept if (SHM / n).exists()}     # a port both use stays
+        left = {n for n in dead - kept if unheld(n)}     # a port both use stays
         assert not left, f"the killed node's files are still in {SHM}: {sorted(left)}"
         assert all((SHM / n).exists() for n in kept), sorted(n for n in kept
                                                              if not (SHM / n).exists())
@@ -81,6 +94,8 @@ def test_a_node_stopped_on_the_wall_clock_removes_its_own_shared_memory(node, ar
     finally:
         process.stop()
     assert process.process.returncode == 0, process.output()
-    # Its locks and its segment. A port's segment stays while another process maps it to write.
-    left = sorted(n for n in own if (SHM / n).exists() and (LOCK.match(n) or "port" not in n))
+    # Its participant's segment and lock. Not its ports': the next participant to start, in
+    # any domain, may take the port number at once, and a port's segment stays while another
+    # process maps it to write.
+    left = sorted(n for n in own if (SHM / n).exists() and "port" not in n)
     assert not left, f"{node} stopped and left its participant in {SHM}: {left}"
