@@ -11,6 +11,8 @@ run); ``make colcon`` runs those and the ROS-free suite in a colcon workspace.
 ``nominal_identification``: both experiments on the default axis through the core, and the
 fits, once for all the tests that read them.
 """
+import sys
+
 import pytest
 
 from shared_memory import remove_zombies
@@ -30,6 +32,28 @@ def pytest_configure(config):
     """
     if not hasattr(config, "workerinput"):
         remove_zombies()
+
+
+@pytest.fixture(autouse=True)
+def no_node_outlives_its_test():
+    """Fail a test that leaves one of its nodes running, and stop the node.
+
+    Its own session outlives the test, and the next test of this worker runs in the same
+    domain. Beside nodes left over from a run killed midway, a plant took commands from the
+    old controller as well as its own, and its start waited 63 s.
+    """
+    harness = sys.modules.get("ros_harness")
+    before = len(harness.NodeProcess.STARTED) if harness else 0
+    yield
+    harness = sys.modules.get("ros_harness")
+    if harness is None:
+        return
+    started = harness.NodeProcess.STARTED[before:]
+    del harness.NodeProcess.STARTED[before:]
+    left = [process for process in started if process.running()]
+    for process in left:
+        process.stop()
+    assert not left, f"the test left running: {', '.join(p.name for p in left)}"
 
 
 @pytest.fixture

@@ -77,6 +77,8 @@ def command(name: str, *args, timeout: float = 600) -> subprocess.CompletedProce
 
 
 class NodeProcess:
+    STARTED: list["NodeProcess"] = []   # in this test process, for conftest's check after a test
+
     def __init__(self, name: str, *ros_args: str, log_dir: Path, file_size_limit: int = 0,
                  args=(), command=None, domain: int | None = None, env: dict | None = None):
         """Start ``name``'s executable with ``ros_args`` in its own process group.
@@ -110,6 +112,7 @@ class NodeProcess:
             start_new_session=True,
             preexec_fn=limit if file_size_limit else None,
         )
+        NodeProcess.STARTED.append(self)
 
     def wait(self, timeout: float) -> int:
         return self.process.wait(timeout=timeout)
