@@ -45,6 +45,7 @@ CLOCK_TOLERANCE = 0.1   # periods between the reads of the two clocks for one st
 FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers before exit
 MATCH_SETTLE = 0.2      # s from the plant seeing its listeners to the first state, with a recorder
 MAX_COAST_STEPS = 100   # periods a coasting plant catches up in one timer callback at most
+WAIT_REPORT = 10.0      # s between two reports of what a lockstep plant waiting to start sees
 
 # Counters that mean the loop did not run as configured.
 MISSES = ("missed_commands", "dropped_nan", "dropped_wrong_joint", "dropped_empty",
@@ -254,6 +255,7 @@ class LockstepClock:
         self.coasting_since = None      # wall time the coasting began, the periods coasted
         self.coasted = 0                # since, and when the state was last offered
         self.offered = math.nan
+        self.reported_wait = time.monotonic()
         # The loop's delay, by the offline core's rule: each joint switches at its own sub-step.
         delays = [CommandDelay.of(config.command_delay, node.period_ns,
                                   config.substeps(node.period)) for config in node.params.built]
@@ -332,6 +334,7 @@ class LockstepClock:
         if time.monotonic() - self.waiting_since < v["command_timeout"]:
             return
         if not self.started:           # the controller is not up yet: offer t_0 again
+            self.report_wait()
             if node.state_pub.get_subscription_count() >= v["wait_for_subscribers"] and \
                     self.clock_pub.get_subscription_count() >= v["wait_for_clock_subscribers"]:
                 now = time.monotonic()
@@ -350,6 +353,24 @@ class LockstepClock:
         self.coasting_since, self.coasted = time.monotonic(), 0
         self.offered = self.coasting_since
         self.advance_without_command(publish=True)
+
+    def report_wait(self) -> None:
+        """Say, every WAIT_REPORT s until the first command, what of the loop is discovered.
+
+        Some starts here waited a minute with every node up: the log says which match is late.
+        """
+        now = time.monotonic()
+        if now - self.reported_wait < WAIT_REPORT:
+            return
+        self.reported_wait = now
+        node, v = self.node, self.node.params.values
+        offered = (f"t_0 last offered {now - self.waiting_since:.1f} s ago"
+                   if math.isfinite(self.waiting_since) else "t_0 not offered yet")
+        node.get_logger().info(
+            f"no command yet: the state has {node.state_pub.get_subscription_count()} of "
+            f"{v['wait_for_subscribers']} subscribers, /clock "
+            f"{self.clock_pub.get_subscription_count()} of {v['wait_for_clock_subscribers']}, "
+            f"the command {node.command_sub.get_publisher_count()} publishers; {offered}")
 
     def coast(self) -> None:
         """Count the periods wall time has run through since coasting began, each a miss.
