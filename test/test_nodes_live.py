@@ -20,7 +20,7 @@ from std_srvs.srv import Trigger
 from friction_servo_ros import parameters as P
 from friction_servo_ros.nodes.messages import time_msg
 
-from ros_harness import CONFIG, ENV, Loop, NodeProcess, executable, figures
+from ros_harness import CONFIG, ENV, EXACT, Loop, NodeProcess, executable, figures
 from test_nodes_lockstep import controller_series
 from test_ticker import fifo_allowed
 
@@ -248,6 +248,32 @@ def last_if_quiet(observer):
 def states_after(observer, t: float) -> list:
     return [m for m in observer.received("joint_states")
             if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > t]
+
+
+def test_a_controller_that_comes_after_t_0_was_offered_starts_the_run_at_once(observer,
+                                                                              tmp_path):
+    """Check that a lockstep plant offers t_0 again within 0.5 s, whatever its command_timeout.
+
+    A controller that comes after an offer of t_0, or matches the state's publisher only
+    after it, never gets that offer. The plant offered t_0 again only after command_timeout,
+    and the exact runs of the tests set it to 60 s: one start in a few waited that minute.
+    """
+    params = ("--params-file", str(CONFIG / "case3.yaml"))
+    plant = NodeProcess("plant_node", *params, *EXACT, "-p", "duration:=0.5",
+                        "-p", "wait_for_clock_subscribers:=0", log_dir=tmp_path)
+    others = []
+    try:
+        observer.wait_for(lambda: observer.count("joint_states") > 0, 30, "t_0 offered")
+        others = [NodeProcess(name, *params, log_dir=tmp_path)
+                  for name in ("controller_node", "trajectory_node")]
+        try:
+            code = plant.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            pytest.fail("no run within 30 s of the controller's start:\n" + plant.output())
+        assert code == 0, plant.output()
+    finally:
+        for process in (plant, *others):
+            process.stop()
 
 
 def test_bad_messages_are_counted_and_ignored(observer, tmp_path):

@@ -46,6 +46,10 @@ FINAL_ACK_TIMEOUT = 2.0  # s the last messages get to reach their subscribers be
 MATCH_SETTLE = 0.2      # s from the plant seeing its listeners to the first state, with a recorder
 MAX_COAST_STEPS = 100   # periods a coasting plant catches up in one timer callback at most
 WAIT_REPORT = 10.0      # s between two reports of what a lockstep plant waiting to start sees
+# s at most between two offers of t_0 before the first command. A controller that matched the
+# state's publisher after an offer never gets it; offered again only after command_timeout,
+# t_0 waited a minute where that was raised to one (the tests' exact runs).
+OFFER_AGAIN = 0.5
 
 # Counters that mean the loop did not run as configured.
 MISSES = ("missed_commands", "dropped_nan", "dropped_wrong_joint", "dropped_empty",
@@ -235,10 +239,11 @@ class LockstepClock:
     """Sim time: one period per command, /clock from the plant, coasting when commands stop.
 
     Until the first command arrives the state t_0 is offered again and again (the other
-    nodes may still be starting). Afterwards a command missing for ``command_timeout`` wall
-    seconds starts the coasting: one period per period of wall time, each a miss, with the
-    held command fading, and the present state offered once per timeout. Any valid command,
-    also a stale one, ends it: the present state is offered and lockstep resumes.
+    nodes may still be starting), every ``command_timeout`` and at most OFFER_AGAIN apart.
+    Afterwards a command missing for ``command_timeout`` wall seconds starts the coasting:
+    one period per period of wall time, each a miss, with the held command fading, and the
+    present state offered once per timeout. Any valid command, also a stale one, ends it:
+    the present state is offered and lockstep resumes.
     """
 
     def __init__(self, node: PlantNode):
@@ -331,7 +336,9 @@ class LockstepClock:
         if self.coasting_since is not None:
             self.coast()
             return
-        if time.monotonic() - self.waiting_since < v["command_timeout"]:
+        timeout = v["command_timeout"] if self.started else min(v["command_timeout"],
+                                                                 OFFER_AGAIN)
+        if time.monotonic() - self.waiting_since < timeout:
             return
         if not self.started:           # the controller is not up yet: offer t_0 again
             self.report_wait()
