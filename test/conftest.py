@@ -27,8 +27,8 @@ TYPES = {
 def pytest_configure(config):
     """Before any test (and once, not in each xdist worker): Fast DDS's files of dead processes.
 
-    Killed processes of earlier runs on the machine leave them, and a node that meets one may
-    take a minute to discover its peers (shared_memory.py).
+    Killed processes of earlier runs on the machine leave them, and later participants meet
+    their dead ports (shared_memory.py).
     """
     if not hasattr(config, "workerinput"):
         remove_zombies()

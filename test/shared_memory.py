@@ -3,12 +3,13 @@
 
 Each participant keeps a segment, and each of its ports one, in /dev/shm, each with a lock
 file (``_el``; ``_sl`` for a shared port) that it holds locked while it lives. SIGINT lets a
-node remove its own; SIGKILL leaves them, and the next participant of that domain meets the
-dead port. With a few hundred of those on the machine, 5 lockstep starts in 13 waited 60 s
-for the plant to discover the controller's command publisher; with none, none of 8 did. The
-rule is that of Fast DDS's own ``fastdds shm clean``: a lock file that nobody holds belongs
-to a dead process. Here it must also be older than ``MIN_AGE``: Fast DDS creates the file a
-moment before it locks it, and another test may be starting a node.
+node remove its own; SIGKILL leaves them, and the next participants meet the dead ports.
+With a few hundred of those on the machine, 5 lockstep starts in 13 waited a minute; with
+none, none of 8 did. Most such waits had another cause (the plant's offers of t_0, since
+fixed), so what the files cost is not measured. The rule is that of Fast DDS's own
+``fastdds shm clean``: a lock file that nobody holds belongs to a dead process. Here it must
+also be older than ``MIN_AGE``: Fast DDS creates the file a moment before it locks it, and
+another test may be starting a node.
 """
 import fcntl
 import os
