@@ -39,8 +39,8 @@ def no_node_outlives_its_test():
     """Fail a test that leaves one of its nodes running, and stop the node.
 
     Its own session outlives the test, and the next test of this worker runs in the same
-    domain. Beside nodes left over from a run killed midway, a plant took commands from the
-    old controller as well as its own, and its start waited 63 s.
+    domain: beside nodes left over from a run killed midway, a plant took commands from the
+    old controller as well as its own.
     """
     harness = sys.modules.get("ros_harness")
     before = len(harness.NodeProcess.STARTED) if harness else 0
