@@ -90,7 +90,9 @@ def test_a_node_stopped_on_the_wall_clock_removes_its_own_shared_memory(node, ar
     process = NodeProcess(node, *arguments, log_dir=tmp_path)
     try:
         own = wait_for_files(process)
-        time.sleep(1.0)         # its wall-clock cycles under way
+        # Active, so the collector is claimed: a plant's cycles under way, the controller
+        # (no plant here) waiting for its first state.
+        time.sleep(1.0)
     finally:
         process.stop()
     assert process.process.returncode == 0, process.output()

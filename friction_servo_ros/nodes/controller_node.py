@@ -161,9 +161,7 @@ class ControllerNode(AxisNode, LifecycleNode):
     def destroy_node(self):
         # A run ended by a signal ends active, the collector still kept out: given back, it
         # frees the participant (ticker.release_collector). The thread's priority ends with it.
-        if self.collector is not None:
-            release_collector()
-            self.collector = None
+        self.give_back_collector()
         return super().destroy_node()
 
     def release(self, lifecycle: str) -> None:
@@ -187,6 +185,12 @@ class ControllerNode(AxisNode, LifecycleNode):
         self.real_time_thread = claim_thread(self.params.values["wall_clock.priority"],
                                              self.get_logger().warning)
 
+    def give_back_collector(self) -> None:
+        """Give the collector back to the automatic policy, if the cycles had kept it out."""
+        if self.collector is not None:
+            release_collector()
+            self.collector = None
+
     def end_wall_clock_cycles(self) -> None:
         """Give back the collector and the priority when the wall-clock cycles end.
 
@@ -194,9 +198,7 @@ class ControllerNode(AxisNode, LifecycleNode):
         policy (unless another node of the process still keeps it out); the cycles' thread lets
         go of its priority.
         """
-        if self.collector is not None:
-            release_collector()
-            self.collector = None
+        self.give_back_collector()
         release_thread(self.real_time_thread, self.params.values["wall_clock.priority"])
         self.real_time_thread, self.cycles_raised = None, False
 
