@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from rcl_interfaces.msg import ParameterType
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
 from friction_servo_ros import parameters as P
@@ -274,6 +275,46 @@ def test_a_controller_that_comes_after_t_0_was_offered_starts_the_run_at_once(ob
     finally:
         for process in (plant, *others):
             process.stop()
+
+
+def test_answers_to_t_0_offered_again_are_not_stale_commands(observer, tmp_path):
+    """Check that a controller slow to answer t_0 does not turn the plant's status to WARN.
+
+    A controller that takes longer than OFFER_AGAIN to answer its first state (its first
+    cycle compiles) is offered t_0 again, and answers each offer with the same command. The
+    plant, on at t_1 after the first answer, counted the others as stale commands: a run that
+    went as it should was reported as one that missed. This test plays that controller.
+    """
+    command = observer.node.create_publisher(JointState, "command", 10)
+    plant = NodeProcess("plant_node", *EXACT, "-p", "duration:=0.002",
+                        "-p", "wait_for_clock_subscribers:=0", log_dir=tmp_path)
+    answered = 0
+
+    def offers_of(stamp_ns: int) -> int:
+        return sum(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == stamp_ns
+                   for m in observer.received("joint_states"))
+
+    def answer(stamp_ns: int) -> None:
+        command.publish(JointState(header=Header(stamp=time_msg(stamp_ns)), name=["axis"],
+                                   effort=[0.0]))
+
+    def every_offer_answered_until_t_1() -> bool:
+        nonlocal answered
+        offers = offers_of(0)
+        if offers >= 3:         # slow: the first answer comes after the third offer
+            for _ in range(offers - answered):
+                answer(0)
+            answered = offers
+        return offers_of(1_000_000) > 0
+    try:
+        observer.wait_for(every_offer_answered_until_t_1, 30, "t_1, t_0 answered as offered")
+        answer(1_000_000)
+        assert plant.wait(timeout=30) == 0, plant.output()
+    finally:
+        plant.stop()
+    counts = figures(plant.output(), "plant")
+    assert "stale_commands" not in counts, plant.output()
+    assert answered >= 3 and int(counts["answered_repeats"]) >= 1, (answered, counts)
 
 
 def test_bad_messages_are_counted_and_ignored(observer, tmp_path):

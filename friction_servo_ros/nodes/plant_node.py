@@ -239,10 +239,11 @@ class LockstepClock:
     """Sim time: one period per command, /clock from the plant, coasting when commands stop.
 
     Until the first command arrives the state t_0 is offered again and again (the other
-    nodes may still be starting), every ``command_timeout`` and at most OFFER_AGAIN apart.
-    Afterwards a command missing for ``command_timeout`` wall seconds starts the coasting:
-    one period per period of wall time, each a miss, with the held command fading, and the
-    present state offered once per timeout. Any valid command, also a stale one, ends it:
+    nodes may still be starting), every ``command_timeout`` and at most OFFER_AGAIN apart;
+    a controller's answers to those offers after the first are counted as ``answered_repeats``,
+    not as stale. Afterwards a command missing for ``command_timeout`` wall seconds starts the
+    coasting: one period per period of wall time, each a miss, with the held command fading,
+    and the present state offered once per timeout. Any valid command, also a stale one, ends it:
     the present state is offered and lockstep resumes.
     """
 
@@ -261,6 +262,8 @@ class LockstepClock:
         self.coasted = 0                # since, and when the state was last offered
         self.offered = math.nan
         self.reported_wait = time.monotonic()
+        self.offers = 0                 # of t_0 before the first command; each gets an answer
+        self.start_stamp = None         # t_0's stamp, once a first command has answered it
         # The loop's delay, by the offline core's rule: each joint switches at its own sub-step.
         delays = [CommandDelay.of(config.command_delay, node.period_ns,
                                   config.substeps(node.period)) for config in node.params.built]
@@ -292,6 +295,12 @@ class LockstepClock:
             return
         # An unstamped command (Float64MultiArray) is for the state it follows.
         stamp = node.t_ns if node.multi_array else stamp_ns(msg.header.stamp)
+        if stamp == self.start_stamp and self.offers > 1:
+            # A controller slower than OFFER_AGAIN to answer t_0 answers each offer: the
+            # answers to the repeats are expected, not stale, up to one per offer.
+            self.offers -= 1
+            node.health.counts["answered_repeats"] += 1
+            return
         if self.coasting_since is not None:      # a controller is up: offer it the present
             self.coasting_since = None
             self.waiting_since = time.monotonic()
@@ -307,6 +316,7 @@ class LockstepClock:
         self.last_command = time.monotonic()
         if not self.started:
             self.started, self.first_command = True, self.last_command
+            self.start_stamp = stamp
         node.hold.u = u
         started = time.perf_counter()
         self.advance()
@@ -352,6 +362,7 @@ class LockstepClock:
                 # t_0 waits until both sides have had time to match.
                 if v["wait_for_subscribers"] < 2 or now - self.listened_since >= MATCH_SETTLE:
                     self.waiting_since = now
+                    self.offers += 1
                     self.publish_state()
             return
         node.health.count("missed_commands", f"no command for t = {node.t_ns / 1e9:.6f} s "
