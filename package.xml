@@ -39,6 +39,8 @@
   <!-- a ROS_DOMAIN_ID per test process and per composed run (test/ros_harness.py) -->
   <test_depend>domain_coordinator</test_depend>
   <!-- rosbags (an independent bag reader for the tests) has no rosdep key either: pip. -->
+  <!-- robots' URDFs the package was not written for (test/test_other_robots.py) -->
+  <test_depend>example-robot-data</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

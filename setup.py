@@ -95,7 +95,7 @@ setup(
     extras_require={
         # pip-only: compiled kernels; without numba the same code runs as Python, slower.
         "fast": ["numba"],
-        "test": ["pytest", "pytest-timeout", "rosbags"],
+        "test": ["pytest", "pytest-timeout", "rosbags", "example-robot-data"],
     },
     zip_safe=False,
     maintainer="friction_servo_ros maintainers",

@@ -161,6 +161,13 @@ def _edit(old: str, new: str) -> str:
     return TWO_LINK.replace(old, new, 1)
 
 
+def _massless(mass: str) -> str:
+    """Return the two-link arm with a lower link of ``mass`` and no inertia (a point at 0.2 m)."""
+    return _edit('<mass value="1.2"/>', f'<mass value="{mass}"/>').replace(
+        'ixx="0.0006" ixy="0" ixz="0" iyy="0.016" iyz="0" izz="0.016"',
+        'ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"', 1)
+
+
 @pytest.mark.parametrize("urdf, reason", [
     ("<robot name='x'><link name='a'>", "not XML"),
     ("<robot name='x'><link name='a'/></robot>", "no actuated joint"),
@@ -168,15 +175,20 @@ def _edit(old: str, new: str) -> str:
      "joint 'elbow' is 'floating'"),
     (_edit('name="elbow" type="revolute"', 'name="elbow" type="planar"'),
      "joint 'elbow' is 'planar'"),
-    (_edit('<mass value="1.2"/>', '<mass value="0.0"/>'), "link 'lower_link' has mass 0.0"),
-    (_edit('iyy="0.016"', 'iyy="-0.016"'), "link 'lower_link': its inertia"),
+    (_edit('<mass value="1.2"/>', '<mass value="-1.2"/>'), "link 'lower_link' has mass -1.2"),
+    (_edit('iyy="0.016"', 'iyy="-0.016"'),
+     "the links ['lower_link', 'tip'] that joint 'elbow' moves have an inertia with a negative"),
+    (_edit('iyy="0.016"', 'iyy="nan"'), "link 'lower_link': its inertia must be finite"),
+    (_massless("0.0"), "move no mass in some direction: the mass matrix is singular"),
+    # positive, but 2e13 times below the shoulder's: q'' would be noise
+    (_massless("1e-12"), "move no mass in some direction: the mass matrix is singular"),
     (_edit('<child link="lower_link"/>', '<child link="nowhere"/>'), "not a valid URDF"),
     ("<html><body/></html>", "not a URDF's <robot>"),
     (TWO_LINK.replace("<robot ", '<robot xmlns:xacro="http://www.ros.org/wiki/xacro" ', 1)
      .replace("</robot>", '<xacro:include filename="gripper.xacro"/></robot>'),
      "is xacro, not URDF yet (<xacro:include>): expand it first"),
-], ids=["truncated", "no_joint", "floating", "planar", "zero_mass", "not_pd", "dangling",
-        "not_urdf", "xacro"])
+], ids=["truncated", "no_joint", "floating", "planar", "negative_mass", "not_psd", "nan",
+        "massless_link", "nearly_massless_link", "dangling", "not_urdf", "xacro"])
 def test_a_bad_urdf_is_refused_with_its_reason(urdf, reason):
     with pytest.raises(RobotDescriptionError, match=re.escape(reason)):
         RigidBody(urdf)

@@ -34,6 +34,7 @@ NOT_ROS = {
 NOT_IMPORTED: dict[str, str] = {
     "python3-pytest-timeout": "a pytest plugin: pytest loads it for pyproject.toml's timeout",
     "pytest-timeout": "the same plugin, from pip",
+    "example-robot-data": "robots' URDFs, data the tests read (test/test_other_robots.py)",
 }
 
 

@@ -29,6 +29,14 @@ import numpy as np
 # constants (parameters.py); it comes in with the first robot read.
 pin: Any = None
 
+# A moving body's principal moments may fall below 0 by this much of the largest, plus the
+# floor (kg m^2): a URDF's rounding, and a frame link's inertia of 0 written with a residue.
+INERTIA_ROUNDING = 1e-6
+INERTIA_FLOOR = 1e-12
+# M(q)'s largest eigenvalue over its smallest, at most: past it, solving for q'' loses all but
+# a few of a double's digits (an iCub's eyes: 1.5e17).
+MAX_MASS_CONDITION = 1e12
+
 
 def _pinocchio() -> ModuleType:
     global pin
@@ -129,14 +137,15 @@ def _check_urdf(text: str) -> _Checked:
         except (AttributeError, TypeError, ValueError):
             raise RobotDescriptionError(f"link {name!r}: <inertial> needs a <mass value> and "
                                         "an <inertia> with all six entries") from None
-        inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        if not (math.isfinite(mass) and mass > 0):
+        # A vendor's URDF gives its frames (a flange, a massless root) mass 0 and inertia 0, a
+        # sensor a point mass, a finger a thin rod, and some links moments that break the
+        # triangle inequality: Pinocchio takes them all. What the integration needs, that the
+        # bodies the joints move have no negative moment, is checked on them (RigidBody).
+        if not (math.isfinite(mass) and mass >= 0):
             raise RobotDescriptionError(f"link {name!r} has mass {mass}: a link's mass "
-                                        "must be > 0 (leave out <inertial> for a massless one)")
-        if not np.all(np.isfinite(inertia)) or np.linalg.eigvalsh(inertia)[0] <= 0:
-            raise RobotDescriptionError(
-                f"link {name!r}: its inertia [[{ixx}, {ixy}, {ixz}], [{ixy}, {iyy}, {iyz}], "
-                f"[{ixz}, {iyz}, {izz}]] is not positive definite")
+                                        "must be 0 or more")
+        if not all(map(math.isfinite, (ixx, ixy, ixz, iyy, iyz, izz))):
+            raise RobotDescriptionError(f"link {name!r}: its inertia must be finite")
     return _Checked(robot, types, mimics, dynamics, frozenset(mimics) | set(mimics.values()))
 
 
@@ -269,9 +278,33 @@ class RigidBody:
                   if f.parentJoint == self._tip and f.type == pin.FrameType.BODY]
         self._flange = bodies[-1].placement.translation.copy() if bodies else np.zeros(3)
         self.payload_mass = 0.0
-        if not np.all(np.linalg.eigvalsh(self.mass_matrix(np.zeros(self.size))) > 0):
-            raise RobotDescriptionError(f"joints {list(joints)} move no mass in some direction: "
-                                        "the mass matrix is singular")
+        self._check_bodies()
+        moments, directions = np.linalg.eigh(self.mass_matrix(np.zeros(self.size)))
+        if not moments[0] > moments[-1] / MAX_MASS_CONDITION:
+            # an iCub's eyes: links of no inertia on joints of their own
+            share = np.abs(directions[:, 0])
+            most = [joints[i] for i in np.argsort(share)[::-1] if share[i] > 0.1]
+            raise RobotDescriptionError(
+                f"joints {most} move no mass in some direction: the mass matrix is singular "
+                f"({moments[0]:.3g} against {moments[-1]:.3g} at q = 0); give them an "
+                "armature, or leave them out with `joints`")
+
+    def _check_bodies(self) -> None:
+        """Refuse a moving body with a negative principal moment: M(q) may then be indefinite.
+
+        A body is the links a joint moves, joined by fixed joints and locked ones, as Pinocchio
+        merges them; a part fixed to the ground never moves and is not checked.
+        """
+        for i in range(1, self.model.njoints):
+            moments = np.linalg.eigvalsh(self.model.inertias[i].inertia)
+            if moments[0] < -(INERTIA_ROUNDING * abs(moments).max() + INERTIA_FLOOR):
+                links = [f.name for f in self.model.frames
+                         if f.parentJoint == i and f.type == pin.FrameType.BODY]
+                raise RobotDescriptionError(
+                    f"the links {links} that joint {self.model.names[i]!r} moves have an "
+                    f"inertia with a negative principal moment ({moments[0]:.3g} kg m^2 about "
+                    "their centre of mass): no rigid body's, and the mass matrix may lose "
+                    "its definiteness")
 
     def _depth(self, joint: int) -> int:
         depth = 0
