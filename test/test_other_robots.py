@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from friction_servo_ros import arm
+from friction_servo_ros.core import arm_plant
 from friction_servo_ros.core.arm_loop import simulate_arm
 from friction_servo_ros.core.rigid_body import RigidBody, RobotDescriptionError
 
@@ -106,3 +107,31 @@ def test_a_vendors_robot_the_plant_cannot_integrate_is_refused_naming_the_joints
     if "icub" in relative:
         assert "neck_yaw" in str(refused.value) and "armature" in str(refused.value)
 
+
+HUMAN = "human_description/robots/human.urdf"
+
+
+def test_a_falling_humanoid_is_integrated_in_halved_sub_steps_never_to_nan(tmp_path):
+    """Check that a human model under the untuned default law stays finite.
+
+    Its joints fault (torque off) and its limbs fall and swing. In some sub-steps Newton did
+    not converge, as the Jacobian leaves the rigid body's linearisation out, and the state went
+    NaN at 0.515 s (after 219 s of wall time, every stage at its iteration limit). Such a
+    sub-step is now done as two halves.
+    """
+    values = arm.load(params_file(tmp_path, ROBOTS / HUMAN))
+    plant = arm.plant(values["plant"])
+    run = simulate_arm(plant, arm.laws(values["controller"]),
+                       arm.references(values["trajectory"]), duration=0.6)
+    assert np.isfinite(run.x).all() and np.isfinite(run.v).all()
+    assert plant.halvings > 0
+
+
+def test_a_sub_step_that_halving_cannot_save_ends_the_run_with_the_reason(tmp_path,
+                                                                         monkeypatch):
+    monkeypatch.setattr(arm_plant, "MAX_HALVINGS", 0)
+    values = arm.load(params_file(tmp_path, ROBOTS / HUMAN))
+    with pytest.raises(arm_plant.IntegrationError, match="does not converge at t = .* s even "
+                       "in sub-steps of .*lower max_substep"):
+        simulate_arm(arm.plant(values["plant"]), arm.laws(values["controller"]),
+                     arm.references(values["trajectory"]), duration=0.6)

@@ -46,6 +46,12 @@ from .rigid_body import RigidBody
 # linearisation, which shrinks by beta h |dC/dq'| / |M| (some 3e-4 on the UR5) per iteration:
 # after a correction of 1e-9 rad/s the error left is near 1e-13, as the axis's stop leaves it.
 RIGID_BODY_TOLERANCE = 1e-9
+# Times a sub-step whose Newton does not converge is halved, at most, before the plant gives up.
+MAX_HALVINGS = 10
+
+
+class IntegrationError(ArithmeticError):
+    """The arm's state cannot be advanced: Newton does not converge even in the least sub-step."""
 
 
 @kernel
@@ -197,6 +203,7 @@ class ArmPlant:
         self.friction = np.zeros(n)
         self.t = 0.0
         self.iterations = 0     # RNEA-corrected Newton iterations so far (the cost benchmark)
+        self.halvings = 0       # sub-steps done again as two halves, their Newton unconverged
 
     def reconfigure(self, friction: Sequence[FrictionCoefficients], payload: Payload,
                     gravity: float) -> None:
@@ -238,23 +245,40 @@ class ArmPlant:
                 self._substep(u, h)
         self.t += period
 
-    def _substep(self, tau, h: float) -> None:
-        """TR-BDF2 over h, as plant.lugre_substep, on the whole arm."""
+    def _substep(self, tau, h: float, halvings: int = 0) -> None:
+        """TR-BDF2 over h, as plant.lugre_substep, on the whole arm.
+
+        Where a stage's Newton does not converge (the rigid body's linearisation, which the
+        Jacobian leaves out, is not small over h: a falling humanoid's limbs), the sub-step is
+        done as two of h / 2, down to 2^-MAX_HALVINGS of it; the state never becomes NaN.
+        """
         bh = TRBDF2_BETA * h
         q, v, z = self.q, self.v, self.z
         z_dot, friction = bristle_rates(v, z, self.coefficients)
         a = self.body.forward_dynamics(q, v, tau - friction)
         vs = v + bh * a
-        q_gamma, v_gamma, z_gamma = self._stage(q + bh * v, vs, z + bh * z_dot, tau, bh, a)
+        gamma = self._stage(q + bh * v, vs, z + bh * z_dot, tau, bh, a)
         # the BDF2 stage starts from the acceleration the trapezoidal one ended with
-        self.q, self.v, self.z = self._stage(
-            TRBDF2_C_NEW * q_gamma - TRBDF2_C_OLD * q, TRBDF2_C_NEW * v_gamma - TRBDF2_C_OLD * v,
-            TRBDF2_C_NEW * z_gamma - TRBDF2_C_OLD * z, tau, bh, (v_gamma - vs) / bh)
+        end = gamma and self._stage(
+            TRBDF2_C_NEW * gamma[0] - TRBDF2_C_OLD * q, TRBDF2_C_NEW * gamma[1] - TRBDF2_C_OLD * v,
+            TRBDF2_C_NEW * gamma[2] - TRBDF2_C_OLD * z, tau, bh, (gamma[1] - vs) / bh)
+        if end:
+            self.q, self.v, self.z = end
+        elif halvings < MAX_HALVINGS:
+            self.halvings += 1
+            self._substep(tau, h / 2, halvings + 1)
+            self._substep(tau, h / 2, halvings + 1)
+        else:
+            raise IntegrationError(
+                f"the arm's integration does not converge at t = {self.t:.6f} s even in "
+                f"sub-steps of {h:.3g} s (|q'| up to {np.abs(v).max():.3g}, |tau| up to "
+                f"{np.abs(tau).max():.3g}): lower max_substep, or check the URDF's inertias")
 
     def _stage(self, qs, vs, zs, tau, bh, a):
         """Solve y1 = ys + bh f(y1) for y = (q, q', z); return q1, q'1, z1 (module text).
 
-        Newton starts from q'1 = q's + bh a, ``a`` the acceleration last known.
+        Newton starts from q'1 = q's + bh a, ``a`` the acceleration last known. None where it
+        does not converge to a finite state.
         """
         body, c = self.body, self.coefficients
         v1 = vs + bh * a
@@ -267,6 +291,10 @@ class ArmPlant:
             if stage_iteration(jm, body.rnea(q1, v1, a1), tau, qs, vs, zs, bh, c, q1, v1, a1,
                                z1, friction):
                 break
+        else:
+            return None
+        if not (np.isfinite(v1).all() and np.isfinite(z1).all()):
+            return None
         self.friction = friction
         return q1, v1, z1
 
