@@ -125,13 +125,13 @@ def test_a_payload_and_the_dynamics_change_live_and_bad_values_change_nothing(ob
 def test_a_bad_urdf_stops_a_node_with_its_reason(node, tmp_path):
     bad = tmp_path / "bad.urdf"
     bad.write_text((CONFIG / "ur5.urdf").read_text().replace('<mass value="8.393"/>',
-                                                             '<mass value="0.0"/>'))
+                                                             '<mass value="-8.393"/>'))
     process = NodeProcess(node, "-p", f"robot_description_file:={bad}", log_dir=tmp_path)
     try:
         assert process.wait(timeout=60) != 0
     finally:
         process.stop()
-    assert "link 'upper_arm_link' has mass 0.0" in process.output(), process.output()
+    assert "link 'upper_arm_link' has mass -8.393" in process.output(), process.output()
 
 
 def test_a_urdf_generated_for_ros2_control_runs_the_loop_and_its_own_friction_is_named(
