@@ -73,6 +73,17 @@ def body(values: dict) -> RigidBody:
                      armature)
 
 
+def state_joints(values: dict, body: RigidBody) -> list[str]:
+    """Return the joints of an arm's joint_states: ``state_joints``, else every joint of the URDF.
+
+    The locked ones (at 0) come after ``joints``: robot_state_publisher places a link only
+    from its joint's position, and a Panda's fingers would be missing from the view.
+    """
+    if values.get("state_joints"):
+        return P.joint_order(values, "state_joints")
+    return [*P.joint_names(values), *body.locked]
+
+
 def plant(values: dict) -> ArmPlant:
     """Return the arm's plant: the URDF's rigid body, each joint's LuGre friction."""
     configs = P.per_joint(P.plant_config, values)

@@ -268,7 +268,8 @@ PLANT = COMMON + [
     JOINTS, STATE_TOPIC, COMMAND_TOPIC, COMMAND_FORMAT, COMMAND_JOINTS,
     _p("state_joints", STRINGS, [], "Joints of the published joint_states, in this order, as "
        "a robot's joint_state_broadcaster publishes them: the simulated joint and others at rest "
-       "(0). Empty: the simulated joint alone.", read_only=True),
+       "(0). Empty: the simulated joint alone; on an arm, every joint of its URDF, those left out "
+       "of joints locked at 0.", read_only=True),
     _topic("friction", "friction", "the true friction force (sensor_msgs/JointState effort)"),
     _p("command_timeout", DOUBLE, 0.5, "Wall time without a command after which the plant "
        "counts a miss and the held command fades; in lockstep it then coasts in real time "

@@ -6,7 +6,7 @@ Each is given to the plant the way a user does: a --params-file naming the file,
 Vendors' URDFs give frame links (a Panda's link8, a UR's ee_link, a Kinova's root) mass 0 and
 inertia 0, a force sensor a point mass, a finger a thin rod, and a quadruped's base moments
 that break the triangle inequality. Pinocchio takes them all, and so must the plant: it refused
-each of these robots but one, for "mass 0.0" or an inertia "not positive definite". What it
+every one of these, for "mass 0.0" or an inertia "not positive definite". What it
 must refuse is what it cannot integrate, and it must name the joints.
 """
 from __future__ import annotations
@@ -84,6 +84,22 @@ def test_a_vendors_arm_is_taken_as_written_and_runs_within_its_limits(name, tmp_
     # no command past the URDF's effort limit, each joint's u_max
     limits = np.array([joint.effort for joint in body.joints])
     assert np.all(np.abs(run.u) <= limits), name
+
+
+def test_an_arms_joint_states_hold_its_locked_joints_for_the_viewers(tmp_path):
+    """robot_state_publisher places a link only from its joint's position in joint_states.
+
+    The Panda's fingers, coupled by <mimic>, are locked at 0: without them RViz and Foxglove
+    showed the arm without its hand. They come after the driven joints, and state_joints
+    still orders the message as the user asks.
+    """
+    values = arm.load(params_file(tmp_path, ROBOTS / ARMS["panda"][0]))["plant"]
+    body = arm.body(values)
+    fingers = ["panda_finger_joint1", "panda_finger_joint2"]
+    assert list(body.locked) == fingers
+    assert arm.state_joints(values, body) == ARMS["panda"][1] + fingers
+    chosen = ["panda_finger_joint1", *ARMS["panda"][1]]
+    assert arm.state_joints({**values, "state_joints": chosen}, body) == chosen
 
 
 def test_a_part_fixed_to_the_ground_is_not_checked():

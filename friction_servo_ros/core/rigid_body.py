@@ -248,7 +248,10 @@ class RigidBody:
             raise RobotDescriptionError(
                 f"joints {coupled} are coupled by <mimic> ({pairs}): a coupled joint has no "
                 "actuator of its own; leave them out with `joints` (they are then locked at 0)")
-        locked = [full.getJointId(name) for name in actuated if name not in joints]
+        # at 0, Pinocchio's neutral: still the robot's joints, which a viewer needs to place
+        # every link (robot_state_publisher leaves a link of a joint it is not given out)
+        self.locked = tuple(name for name in actuated if name not in joints)
+        locked = [full.getJointId(name) for name in self.locked]
         self.model = (pin.buildReducedModel(full, locked, pin.neutral(full)) if locked
                       else full)
         self.data = self.model.createData()

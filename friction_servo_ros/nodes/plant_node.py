@@ -92,7 +92,8 @@ class PlantNode(AxisNode):
         self.friction_pub = self.create_publisher(JointState, v["topics.friction"], LOCKSTEP_QOS)
         self.multi_array = v["command_format"] == "float64_multi_array"
         self.command_joints = P.joint_order(v, "command_joints")
-        self.state_joints = P.joint_order(v, "state_joints")
+        self.state_joints = (arm.state_joints(v, self.robot.body) if self.robot
+                             else P.joint_order(v, "state_joints"))
         self.command_entries = [self.command_joints.index(j) for j in self.joints]
         self.command_index = JointIndex(self.joints)
         # where each state_joints entry takes its values from: a joint's index, or none (0)
