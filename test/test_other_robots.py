@@ -102,6 +102,32 @@ def test_an_arms_joint_states_hold_its_locked_joints_for_the_viewers(tmp_path):
     assert arm.state_joints({**values, "state_joints": chosen}, body) == chosen
 
 
+# Those of example-robot-data's URDFs the plant refuses, and why: each for a reason of its own.
+REFUSED = {
+    "allegro_hand_description/urdf/allegro_left_hand.urdf": "without a dot",    # joint_0.0
+    "allegro_hand_description/urdf/allegro_right_hand.urdf": "without a dot",
+    "hector_description/robots/quadrotor_base.urdf": "no actuated joint",
+    "iris_description/robots/iris_simple.urdf": "no actuated joint",
+    "icub_description/robots/icub.urdf": "move no mass in some direction",
+    "romeo_description/urdf/romeo_laas_small.urdf": "negative principal moment",
+    "ur_description/urdf/ur3.urdf": "not a valid URDF",                # no robot name
+}
+
+
+def test_every_urdf_of_example_robot_data_is_taken_or_refused_with_its_reason(tmp_path):
+    """62 of 69 taken; the old checks took 16."""
+    refused = {}
+    found = sorted(ROBOTS.rglob("*.urdf"))
+    for path in found:
+        try:
+            arm.plant(arm.load(params_file(tmp_path, path))["plant"])
+        except (RobotDescriptionError, ValueError) as error:
+            refused[str(path.relative_to(ROBOTS))] = str(error)
+    assert sorted(refused) == sorted(REFUSED), f"{len(found) - len(refused)} of {len(found)}"
+    for relative, reason in REFUSED.items():
+        assert reason in refused[relative], (relative, refused[relative])
+
+
 def test_a_part_fixed_to_the_ground_is_not_checked():
     """Tiago's antennas have an inertia no body has; they sit on the base, which never moves."""
     body = RigidBody((ROBOTS / "tiago_description/robots/tiago_no_hand.urdf").read_text())
