@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Once the plant's run has ended, nothing steps the plant again.
+"""Once the plant's run has ended, nothing steps the plant again; a failure ends it too.
 
 finish() waits up to two seconds for the last messages to be acknowledged. The command timer
 and a command answering the final state come due in that wait: the command timer then
@@ -71,3 +71,37 @@ def test_the_stand_in_steps_where_the_run_has_not_ended(clock):
     node.state_pub = SimpleNamespace(get_subscription_count=lambda: 1)
     with pytest.raises(AssertionError, match="stepped after"):
         instance.watch_command() if clock is LockstepClock else instance.tick()
+
+
+@pytest.mark.ros
+def test_an_arm_that_cannot_be_integrated_ends_the_plants_run_with_the_reason(monkeypatch):
+    """The arm's IntegrationError ends the run, as a failure, with the reason on /diagnostics.
+
+    Raised out of the command callback instead, the EventsExecutor logs it and spins on: the
+    plant would stay up, its run neither going on nor ended.
+    """
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from friction_servo_ros.core.arm_plant import IntegrationError
+    from friction_servo_ros.nodes.plant_node import PlantNode
+
+    import ros_harness
+    rclpy.init(args=["plant_node", "--ros-args", "-p", "robot_description_file:="
+                     f"{ros_harness.CONFIG / 'two_link.urdf'}"])
+    try:
+        node = PlantNode()
+        steps = []
+
+        def diverges(*_):
+            steps.append(True)
+            raise IntegrationError("the arm's integration does not converge at t = 0.000000 s")
+        monkeypatch.setattr(node.robot, "step", diverges)
+        answer = JointState(name=list(node.joints), effort=[0.0, 0.0])    # stamped t_0
+        node.clock.on_command(answer, np.zeros(2))
+        node.clock.on_command(answer, np.zeros(2))
+        assert (node.exit_status, node.ended, node.k, len(steps)) == (1, True, 0, 1)
+        assert "does not converge" in node.health.error
+        node.destroy_node()
+    finally:
+        rclpy.shutdown()

@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from .. import arm
 from .. import parameters as P
-from ..core.arm_plant import Payload
+from ..core.arm_plant import IntegrationError, Payload
 from ..core.command_hold import CommandDelay, DelayLine, HeldCommand
 from ..core.plant import ServoPlant
 from .axis_node import AxisNode
@@ -82,7 +82,7 @@ class PlantNode(AxisNode):
                     f"the URDF's <dynamics friction damping> of {described} are not simulated: "
                     "each joint's friction is its <joint>.friction.* (LuGre)")
         self.k = 0                   # samples taken so far
-        self.ended = False           # the run reached its duration (finish() began)
+        self.ended = False           # the run reached its duration (finish() began), or failed
         self.hold = HeldCommand()    # the commands in force, one per joint, and those arriving
         self.hold.u = np.zeros(len(self.joints))
         self.applied = self.hold.u   # commands held over the period that ended at t_k
@@ -145,8 +145,11 @@ class PlantNode(AxisNode):
         up to the joint's switch of the delay.
         """
         if self.robot:      # one switch: the joints share the arm's sub-steps
-            self.robot.step(u, period, t, 0.0 if earlier is None else earlier,
-                            self.clock.switches[0] if earlier is not None else 0.0)
+            try:
+                self.robot.step(u, period, t, 0.0 if earlier is None else earlier,
+                                self.clock.switches[0] if earlier is not None else 0.0)
+            except IntegrationError as error:
+                self.fail(str(error))
             return
         for j, plant in enumerate(self.plants):
             if earlier is None:     # a slice: the plant's own shape, not broadcast
@@ -216,6 +219,17 @@ class PlantNode(AxisNode):
         publishers = [self.state_pub, self.friction_pub, self.health.publisher]
         acknowledged(publishers + self.clock.publishers, FINAL_ACK_TIMEOUT)
         self.exit_status = 0
+
+    def fail(self, reason: str) -> None:
+        """End the run with a failure: the axis cannot go on, and /diagnostics says why.
+
+        Set from a callback, not raised from it: the EventsExecutor would log it and spin on.
+        """
+        self.ended = True
+        self.health.error = reason
+        self.get_logger().error(f"ending the run: {reason}")
+        self.health.publish()
+        self.exit_status = 1
 
     def destroy_node(self):
         self.clock.stop()           # no tick may publish on a destroyed node
@@ -329,6 +343,8 @@ class LockstepClock:
         node.apply_parameter_changes()
         earlier, u = self.sent.send(node.hold.u)
         node.step(u, node.period, node.t_ns / 1e9, earlier)
+        if node.ended:              # failed in that step
+            return
         node.applied = u
         node.k += 1
         node.health.counts["cycles"] += 1
@@ -471,8 +487,7 @@ class WallClock:
 
     def failed(self, error: Exception) -> None:
         """End the run with a failure: the tick raised, and the axis no longer moves."""
-        self.node.get_logger().error(f"the plant's tick failed, ending the run: {error!r}")
-        self.node.exit_status = 1
+        self.node.fail(f"the plant's tick failed: {error!r}")
 
     def on_command(self, msg, u) -> None:
         # Applied from its arrival on, as a drive applies it, not from the next tick: the
@@ -563,6 +578,8 @@ class WallClock:
         for duration, u in ([] if braked else
                             node.hold.stretches(now - min(elapsed, v["command_timeout"]), now)):
             node.step(u, duration)
+            if node.ended:          # failed in that step
+                return
         node.applied = node.hold.u
         node.k += 1
         node.health.counts["cycles"] += 1
