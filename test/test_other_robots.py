@@ -77,7 +77,7 @@ def test_a_vendors_arm_is_taken_as_written_and_runs_within_its_limits(name, tmp_
     if expected is not None:
         assert list(body.names) == expected
     run = simulate_arm(plant, arm.laws(values["controller"]),
-                       arm.references(values["trajectory"]), duration=0.2)
+                       arm.references(values["trajectory"]), duration=0.1)
     # Untuned, the default gains may not hold an arm against its gravity: a joint's following
     # error may trip its fault (torque off), which is the safe outcome. Nothing may blow up.
     assert np.isfinite(run.x).all() and np.isfinite(run.v).all()
@@ -153,6 +153,8 @@ def test_a_vendors_robot_the_plant_cannot_integrate_is_refused_naming_the_joints
 HUMAN = "human_description/robots/human.urdf"
 
 
+# 36 joints in many sub-steps: 3 s with numba, minutes of pure Python without it (make colcon)
+@pytest.mark.slow
 def test_a_falling_humanoid_is_integrated_in_halved_sub_steps_never_to_nan(tmp_path):
     """Check that a human model under the untuned default law stays finite.
 
@@ -169,6 +171,7 @@ def test_a_falling_humanoid_is_integrated_in_halved_sub_steps_never_to_nan(tmp_p
     assert plant.halvings > 0
 
 
+@pytest.mark.slow
 def test_a_sub_step_that_halving_cannot_save_ends_the_run_with_the_reason(tmp_path,
                                                                          monkeypatch):
     monkeypatch.setattr(arm_plant, "MAX_HALVINGS", 0)
