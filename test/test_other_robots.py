@@ -135,7 +135,7 @@ def test_a_part_fixed_to_the_ground_is_not_checked():
 
 
 @pytest.mark.parametrize("relative, reason", [
-    # its head has no inertia and its eyes none: the neck moves nothing in some direction
+    # its head and neck links are point masses: the neck moves nothing in some direction
     ("icub_description/robots/icub.urdf",
      "move no mass in some direction: the mass matrix is singular"),
     # a moving body with a negative principal moment, merged from its links

@@ -34,7 +34,7 @@ pin: Any = None
 INERTIA_ROUNDING = 1e-6
 INERTIA_FLOOR = 1e-12
 # M(q)'s largest eigenvalue over its smallest, at most: past it, solving for q'' loses all but
-# a few of a double's digits (an iCub's eyes: 1.5e17).
+# a few of a double's digits (an iCub's neck: 1.5e17).
 MAX_MASS_CONDITION = 1e12
 
 
@@ -284,7 +284,7 @@ class RigidBody:
         self._check_bodies()
         moments, directions = np.linalg.eigh(self.mass_matrix(np.zeros(self.size)))
         if not moments[0] > moments[-1] / MAX_MASS_CONDITION:
-            # an iCub's eyes: links of no inertia on joints of their own
+            # an iCub's neck: its head and neck links are point masses, of inertia 0
             share = np.abs(directions[:, 0])
             most = [joints[i] for i in np.argsort(share)[::-1] if share[i] > 0.1]
             raise RobotDescriptionError(
