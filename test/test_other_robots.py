@@ -63,6 +63,14 @@ def params_file(tmp_path, urdf: Path) -> Path:
     return path
 
 
+def run_as_given(tmp_path, relative: str, duration: float):
+    """Return the plant of one of the URDFs, under the defaults, and its run offline."""
+    values = arm.load(params_file(tmp_path, ROBOTS / relative))
+    plant = arm.plant(values["plant"])
+    return plant, simulate_arm(plant, arm.laws(values["controller"]),
+                               arm.references(values["trajectory"]), duration=duration)
+
+
 def test_example_robot_data_is_there():
     """The others would not fail without it, they would not run: say so."""
     assert (ROBOTS / ARMS["panda"][0]).is_file(), f"example-robot-data is not in {ROBOTS}"
@@ -71,13 +79,10 @@ def test_example_robot_data_is_there():
 @pytest.mark.parametrize("name", list(ARMS))
 def test_a_vendors_arm_is_taken_as_written_and_runs_within_its_limits(name, tmp_path):
     relative, expected = ARMS[name]
-    values = arm.load(params_file(tmp_path, ROBOTS / relative))
-    plant = arm.plant(values["plant"])
+    plant, run = run_as_given(tmp_path, relative, duration=0.1)
     body = plant.body
     if expected is not None:
         assert list(body.names) == expected
-    run = simulate_arm(plant, arm.laws(values["controller"]),
-                       arm.references(values["trajectory"]), duration=0.1)
     # Untuned, the default gains may not hold an arm against its gravity: a joint's following
     # error may trip its fault (torque off), which is the safe outcome. Nothing may blow up.
     assert np.isfinite(run.x).all() and np.isfinite(run.v).all()
@@ -163,10 +168,7 @@ def test_a_falling_humanoid_is_integrated_in_halved_sub_steps_never_to_nan(tmp_p
     NaN at 0.515 s (after 219 s of wall time, every stage at its iteration limit). Such a
     sub-step is now done as two halves.
     """
-    values = arm.load(params_file(tmp_path, ROBOTS / HUMAN))
-    plant = arm.plant(values["plant"])
-    run = simulate_arm(plant, arm.laws(values["controller"]),
-                       arm.references(values["trajectory"]), duration=0.6)
+    plant, run = run_as_given(tmp_path, HUMAN, duration=0.6)
     assert np.isfinite(run.x).all() and np.isfinite(run.v).all()
     assert plant.halvings > 0
 
@@ -175,8 +177,6 @@ def test_a_falling_humanoid_is_integrated_in_halved_sub_steps_never_to_nan(tmp_p
 def test_a_sub_step_that_halving_cannot_save_ends_the_run_with_the_reason(tmp_path,
                                                                          monkeypatch):
     monkeypatch.setattr(arm_plant, "MAX_HALVINGS", 0)
-    values = arm.load(params_file(tmp_path, ROBOTS / HUMAN))
     with pytest.raises(arm_plant.IntegrationError, match="does not converge at t = .* s even "
                        "in sub-steps of .*lower max_substep"):
-        simulate_arm(arm.plant(values["plant"]), arm.laws(values["controller"]),
-                     arm.references(values["trajectory"]), duration=0.6)
+        run_as_given(tmp_path, HUMAN, duration=0.6)
