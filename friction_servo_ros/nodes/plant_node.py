@@ -277,7 +277,7 @@ class LockstepClock:
         self.coasted = 0                # since, and when the state was last offered
         self.offered = math.nan
         self.reported_wait = time.monotonic()
-        self.offers = 0                 # of t_0 before the first command; each gets an answer
+        self.offers = 0                 # of t_0 before the first command; each may get an answer
         self.start_stamp = None         # t_0's stamp, once a first command has answered it
         # The loop's delay, by the offline core's rule: each joint switches at its own sub-step.
         delays = [CommandDelay.of(config.command_delay, node.period_ns,
